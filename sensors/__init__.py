@@ -1,0 +1,1 @@
+"""The stand's instruments, one module each. Imports neither ``bench`` nor ``analysis``."""
