@@ -1,0 +1,246 @@
+"""The vibroactuator's equations of motion (paper eqs. 1-9, closed as docs/model.md says).
+
+State ``y`` [6]: lift z above the seat [m], its rate v [m/s], rotation theta [rad],
+angular velocity w [rad/s], chamber pressure P_K [Pa], supply pressure at the
+device's inlet P_1 [Pa]. The first five are the paper's; P_1 is the end of the
+supply line, which the regulator feeds (an ideal supply pins it to the set-point).
+
+The right-hand side :func:`rhs` is a pure compiled function of time, state, a
+packed parameter vector (:func:`pack`) and the regulator's set-point table. Closure
+choices travel in the vector as integer codes, so one compiled function serves all.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from bench.gas import critical_ratio, jet_thrust, mass_flux
+from bench.params import CLOSURE_CHOICES, Device, OperatingPoint
+
+GRAVITY = 9.81  # m/s^2
+STATE_NAMES = ("lift", "velocity", "angle", "angular_velocity", "chamber_pressure", "supply_pressure")
+STATE_UNITS = ("m", "m/s", "rad", "rad/s", "Pa", "Pa")
+N_STATE = 6
+
+# Indices into the packed parameter vector. Module-level ints are compile-time
+# constants for numba.
+(P_MASS, P_INERTIA, P_SPRING, P_TIGHT, P_DAMP, P_KC, P_CC, P_AREA, P_V0, P_RT, P_BETA,
+ P_PATM, P_POLY, P_A1, P_GAP_K, P_SKIRT_A, P_LEAK, P_GAP_LAW, P_LITERAL_A, P_HOLE_A,
+ P_HOLE_R, P_HOLE_COVER, P_GATING, P_HOLE_LAW, P_TORQUE_ARM, P_DRAG, P_DRAG_LAW,
+ P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, N_PARAM) = range(32)
+
+GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
+GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
+HOLE_ORIFICE, HOLE_PAPER = 0, 1
+DRAG_QUADRATIC, DRAG_LINEAR = 0, 1
+
+
+def _code(name: str, value: str) -> int:
+    return CLOSURE_CHOICES[name].index(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SupplyLine:
+    """The regulator's output conductance and the line volume to the device.
+
+    Parameters
+    ----------
+    conductance : float  Regulator flow per pressure deficit [kg/(s Pa)]; its droop
+        at flow W is W / conductance. 0 means an ideal supply (no droop, no line).
+    volume : float  Hose and inlet volume between regulator and throttle [m^3].
+    """
+
+    conductance: float = 0.0
+    volume: float = 5.0e-5
+
+    def __post_init__(self) -> None:
+        if not (self.conductance >= 0 and math.isfinite(self.conductance)):
+            raise ValueError(f"{self.conductance=} must be >= 0 [kg/(s Pa)]")
+        if not (self.volume > 0 and math.isfinite(self.volume)):
+            raise ValueError(f"{self.volume=} must be > 0 [m^3]")
+
+
+def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), table_dt: float = 1e-3) -> np.ndarray:
+    """Flatten device, operating point and supply line into the vector :func:`rhs` reads.
+
+    Parameters
+    ----------
+    table_dt : float  Spacing of the set-point table handed to :func:`rhs` [s].
+    """
+    g, c, gas, cl = device.geometry, device.coefficients, device.gas, device.closures
+    p = np.zeros(N_PARAM)
+    p[P_MASS] = device.mass
+    p[P_INERTIA] = device.inertia
+    p[P_SPRING] = c.spring_rate
+    p[P_TIGHT] = op.tightening
+    p[P_DAMP] = c.damping
+    p[P_KC] = c.contact_stiffness
+    # Kelvin-Voigt seat whose damping ratio gives restitution e for a free impact.
+    ln_e = math.log(c.restitution)
+    zeta = -ln_e / math.sqrt(math.pi**2 + ln_e**2)
+    p[P_CC] = 2.0 * zeta * math.sqrt(c.contact_stiffness * device.mass)
+    p[P_AREA] = device.pressure_area
+    p[P_V0] = device.dead_volume
+    p[P_RT] = gas.gas_constant * gas.temperature
+    p[P_BETA] = gas.heat_capacity_ratio
+    p[P_PATM] = gas.atmospheric_pressure
+    p[P_POLY] = gas.polytropic_index
+    p[P_A1] = c.mu_supply * math.pi * g.supply_radius**2
+    p[P_GAP_K] = c.mu_gap * 2.0 * math.pi * g.seat_radius
+    p[P_SKIRT_A] = c.mu_skirt * 2.0 * math.pi * g.body_radius * g.skirt_clearance
+    p[P_LEAK] = g.leak_height
+    p[P_GAP_LAW] = _code("gap_flow", cl.gap_flow)
+    p[P_LITERAL_A] = c.mu_gap * math.pi * g.chamber_radius**2
+    p[P_HOLE_A] = c.mu_holes * g.hole_count * math.pi * g.hole_radius**2
+    p[P_HOLE_R] = g.hole_radius
+    p[P_HOLE_COVER] = g.hole_cover
+    p[P_GATING] = _code("hole_gating", cl.hole_gating)
+    p[P_HOLE_LAW] = _code("hole_flow", cl.hole_flow)
+    p[P_TORQUE_ARM] = g.moment_arm * math.sin(op.hole_angle)
+    p[P_DRAG] = c.drag
+    p[P_DRAG_LAW] = _code("drag", cl.drag)
+    p[P_LINE_G] = line.conductance
+    p[P_LINE_V] = line.volume
+    p[P_TAB_DT] = table_dt
+    p[P_RC] = critical_ratio(gas.heat_capacity_ratio)
+    return p
+
+
+def initial_state(device: Device, supply_pressure: float) -> np.ndarray:
+    """Lid seated and still, chamber at Patm, the line charged to ``supply_pressure`` [Pa].
+
+    This is the instant the valve to the device opens: nothing moves yet.
+    """
+    y = np.zeros(N_STATE)
+    y[4] = device.gas.atmospheric_pressure
+    y[5] = supply_pressure
+    return y
+
+
+@njit(cache=True, error_model="numpy")
+def table_value(table: np.ndarray, dt: float, t: float) -> float:
+    """Linear interpolation in a uniformly spaced table starting at t = 0, held at its ends."""
+    x = t / dt
+    if x <= 0.0:
+        return table[0]
+    i = int(x)
+    if i >= table.shape[0] - 1:
+        return table[table.shape[0] - 1]
+    f = x - i
+    return table[i] * (1.0 - f) + table[i + 1] * f
+
+
+@njit(cache=True, error_model="numpy")
+def port_fraction(opening: float, radius: float) -> float:
+    """Uncovered fraction of a round port of given radius whose edge has moved by ``opening`` [m]."""
+    if opening <= 0.0:
+        return 0.0
+    if opening >= 2.0 * radius:
+        return 1.0
+    d = radius - opening
+    seg = radius * radius * math.acos(d / radius) - d * math.sqrt(2.0 * radius * opening - opening * opening)
+    return seg / (math.pi * radius * radius)
+
+
+@njit(cache=True, error_model="numpy")
+def flows(y: np.ndarray, p: np.ndarray, p1: float):
+    """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
+    z = y[0]
+    pk = y[4]
+    beta = p[P_BETA]
+    rc = p[P_RC]
+    rt = p[P_RT]
+    srt = math.sqrt(rt)
+    patm = p[P_PATM]
+    w1 = p[P_A1] * mass_flux(p1, pk, beta, rc, srt)
+    # gap and holes both discharge from the chamber to Patm: one flux serves both
+    phi_out = mass_flux(pk, patm, beta, rc, srt)
+    h = max(z, 0.0) + p[P_LEAK]
+    law = int(p[P_GAP_LAW])
+    if law == GAP_LITERAL:
+        a2 = p[P_LITERAL_A]
+    else:
+        a2 = p[P_GAP_K] * h
+        if law == GAP_SERIES:
+            a_s = p[P_SKIRT_A]
+            a2 = a2 * a_s / math.sqrt(a2 * a2 + a_s * a_s)
+    w2 = a2 * phi_out
+    gating = int(p[P_GATING])
+    opening = h - p[P_HOLE_COVER]
+    if gating == GATE_PORT:
+        gate = port_fraction(opening, p[P_HOLE_R])
+    elif gating == GATE_RAMP:
+        gate = min(1.0, max(opening, 0.0) / (2.0 * p[P_HOLE_R]))
+    else:
+        gate = 1.0
+    a3 = p[P_HOLE_A] * gate
+    if int(p[P_HOLE_LAW]) == HOLE_PAPER:
+        # eq. 9 as printed: always choked, with the printed (too large) flux factor.
+        k = beta * math.sqrt((2.0 / (beta + 1.0)) ** (1.0 / (beta - 1.0)))
+        w3 = a3 * pk / srt * k if pk > patm else 0.0
+    else:
+        w3 = a3 * phi_out
+    return w1, w2, w3, jet_thrust(pk, patm, beta, rc, rt, w3, a3) * p[P_TORQUE_ARM]
+
+
+@njit(cache=True, error_model="numpy")
+def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarray) -> None:
+    """Time derivative of the state, written into ``dy`` (no allocation on the hot path).
+
+    Parameters
+    ----------
+    t : float  Time [s].
+    y : ndarray (6,)  State (see module docstring), SI.
+    p : ndarray  Packed parameters from :func:`pack`.
+    table : ndarray  Regulator set-point [Pa] sampled every ``p[P_TAB_DT]`` s from t = 0.
+    dy : ndarray (6,)  Output.
+    """
+    z = y[0]
+    v = y[1]
+    w = y[3]
+    pk = y[4]
+    m = p[P_MASS]
+    p_set = table_value(table, p[P_TAB_DT], t)
+    g_line = p[P_LINE_G]
+    p1 = y[5] if g_line > 0.0 else p_set
+    w1, w2, w3, torque = flows(y, p, p1)
+
+    # Seat: one-sided Kelvin-Voigt contact that never pulls the lid down onto it.
+    fc = 0.0
+    if z < 0.0:
+        fc = max(0.0, -p[P_KC] * z - p[P_CC] * v)
+    force = p[P_AREA] * (pk - p[P_PATM]) - m * GRAVITY - p[P_SPRING] * (z + p[P_TIGHT]) - p[P_DAMP] * v + fc
+
+    if int(p[P_DRAG_LAW]) == DRAG_QUADRATIC:
+        drag = p[P_DRAG] * w * abs(w)
+    else:
+        drag = p[P_DRAG] * w
+
+    vol = p[P_V0] + p[P_AREA] * z
+    dy[0] = v
+    dy[1] = force / m
+    dy[2] = w
+    dy[3] = (torque - drag) / p[P_INERTIA]
+    dy[4] = p[P_POLY] * (p[P_RT] / vol * (w1 - w2 - w3) - pk / vol * p[P_AREA] * v)
+    if g_line > 0.0:
+        dy[5] = p[P_RT] / p[P_LINE_V] * (g_line * (p_set - y[5]) - w1)
+    else:
+        dt = p[P_TAB_DT]
+        dy[5] = (table_value(table, dt, t + 0.5 * dt) - table_value(table, dt, t - 0.5 * dt)) / dt
+
+
+def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLine = SupplyLine(),
+           table_dt: float = 1e-3):
+    """The same right-hand side as a ``f(t, y) -> dy`` callable, for scipy's solvers."""
+    p = pack(device, op, line, table_dt)
+
+    def f(t, y):
+        dy = np.empty(N_STATE)
+        rhs(float(t), np.ascontiguousarray(y, dtype=np.float64), p, table, dy)
+        return dy
+
+    return f
