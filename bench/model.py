@@ -31,12 +31,13 @@ N_STATE = 6
 (P_MASS, P_INERTIA, P_SPRING, P_TIGHT, P_DAMP, P_KC, P_CC, P_AREA, P_V0, P_RT, P_BETA,
  P_PATM, P_POLY, P_A1, P_GAP_K, P_SKIRT_A, P_LEAK, P_GAP_LAW, P_LITERAL_A, P_HOLE_A,
  P_HOLE_R, P_HOLE_COVER, P_GATING, P_HOLE_LAW, P_TORQUE_ARM, P_DRAG, P_DRAG_LAW,
- P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, N_PARAM) = range(32)
+ P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE, N_PARAM) = range(34)
 
 GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
 GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
 HOLE_ORIFICE, HOLE_PAPER = 0, 1
 DRAG_QUADRATIC, DRAG_LINEAR = 0, 1
+DAMP_CONSTANT, DAMP_SQUEEZE = 0, 1
 
 
 def _code(name: str, value: str) -> int:
@@ -77,7 +78,7 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_INERTIA] = device.inertia
     p[P_SPRING] = c.spring_rate
     p[P_TIGHT] = op.tightening
-    p[P_DAMP] = c.damping
+    p[P_DAMP] = c.residual_damping if cl.damping == "squeeze" else c.damping
     p[P_KC] = c.contact_stiffness
     # Kelvin-Voigt seat whose damping ratio gives restitution e for a free impact.
     ln_e = math.log(c.restitution)
@@ -107,6 +108,8 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_LINE_V] = line.volume
     p[P_TAB_DT] = table_dt
     p[P_RC] = critical_ratio(gas.heat_capacity_ratio)
+    p[P_DAMP_LAW] = _code("damping", cl.damping)
+    p[P_SQUEEZE] = device.squeeze_coefficient
     return p
 
 
@@ -213,7 +216,13 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
     fc = 0.0
     if z < 0.0:
         fc = max(0.0, -p[P_KC] * z - p[P_CC] * v)
-    force = p[P_AREA] * (pk - p[P_PATM]) - m * GRAVITY - p[P_SPRING] * (z + p[P_TIGHT]) - p[P_DAMP] * v + fc
+    if int(p[P_DAMP_LAW]) == DAMP_SQUEEZE:
+        # the air film on the land damps as 1/h^3: strong near the seat, nil in flight
+        h = max(z, 0.0) + p[P_LEAK]
+        damp = p[P_DAMP] + p[P_SQUEEZE] / (h * h * h)
+    else:
+        damp = p[P_DAMP]
+    force = p[P_AREA] * (pk - p[P_PATM]) - m * GRAVITY - p[P_SPRING] * (z + p[P_TIGHT]) - damp * v + fc
 
     if int(p[P_DRAG_LAW]) == DRAG_QUADRATIC:
         drag = p[P_DRAG] * w * abs(w)

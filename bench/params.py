@@ -18,13 +18,18 @@ CLOSURE_CHOICES: dict[str, tuple[str, ...]] = {
     "hole_gating": ("port", "ramp", "always"),
     "hole_flow": ("orifice", "paper"),
     "drag": ("quadratic", "linear"),
+    "damping": ("constant", "squeeze"),
 }
 
 
-def _check_positive(obj, *, allow_zero: tuple[str, ...] = ()) -> None:
+def _check_positive(obj, *, allow_zero: tuple[str, ...] = (), signed: tuple[str, ...] = ()) -> None:
     for f in fields(obj):
         value = getattr(obj, f.name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if f.name in signed:
+            if not math.isfinite(value):
+                raise ValueError(f"{type(obj).__name__}.{f.name}={value!r} must be finite")
             continue
         if not math.isfinite(value):
             raise ValueError(f"{type(obj).__name__}.{f.name}={value!r} must be finite")
@@ -43,6 +48,7 @@ class Gas:
     heat_capacity_ratio : float  beta [-].
     atmospheric_pressure : float  Patm [Pa].
     polytropic_index : float  n of the chamber process, 1 isothermal (the paper) [-].
+    viscosity : float  Dynamic viscosity of air [Pa s] (squeeze-film damping).
     """
 
     gas_constant: float = 287.0
@@ -50,6 +56,7 @@ class Gas:
     heat_capacity_ratio: float = 1.405
     atmospheric_pressure: float = 1.0e5
     polytropic_index: float = 1.0
+    viscosity: float = 1.81e-5
 
     def __post_init__(self) -> None:
         _check_positive(self)
@@ -85,7 +92,7 @@ class Geometry:
     gyration_radius: float = 10.96e-3
 
     def __post_init__(self) -> None:
-        _check_positive(self, allow_zero=("hole_cover",))
+        _check_positive(self, signed=("hole_cover",))
         if int(self.hole_count) != self.hole_count:
             raise ValueError(f"{self.hole_count=} must be a whole number")
 
@@ -97,7 +104,9 @@ class Coefficients:
     Parameters
     ----------
     mu_supply, mu_gap, mu_holes, mu_skirt : float  Discharge coefficients [-], 0.6-0.9.
-    damping : float  K, viscous damping of the lid [kg/s].
+    damping : float  K, the paper's constant viscous damping [kg/s] (``constant`` closure).
+    residual_damping : float  Gap-independent damping added to the squeeze film by the
+        ``squeeze`` closure (guide bearing, spring hysteresis) [kg/s].
     spring_rate : float  C [N/m].
     restitution : float  Seat coefficient of restitution e [-].
     contact_stiffness : float  Penalty stiffness of the seat [N/m].
@@ -109,13 +118,14 @@ class Coefficients:
     mu_holes: float = 0.9
     mu_skirt: float = 0.7
     damping: float = 38.2
+    residual_damping: float = 0.0
     spring_rate: float = 14.7e3
     restitution: float = 0.95
     contact_stiffness: float = 1.0e8
-    drag: float = 1.5e-4
+    drag: float = 2.8e-5
 
     def __post_init__(self) -> None:
-        _check_positive(self, allow_zero=("damping",))
+        _check_positive(self, allow_zero=("damping", "residual_damping"))
         for name in ("mu_supply", "mu_gap", "mu_holes", "mu_skirt"):
             value = getattr(self, name)
             if not 0.0 < value <= 1.0:
@@ -133,6 +143,7 @@ class Closures:
     hole_gating: str = "port"
     hole_flow: str = "orifice"
     drag: str = "quadratic"
+    damping: str = "squeeze"
 
     def __post_init__(self) -> None:
         for name, choices in CLOSURE_CHOICES.items():
@@ -171,6 +182,18 @@ class Device:
         g = self.geometry
         r = g.lid_chamber_radius if self.closures.pressure_area == "lid" else g.chamber_radius
         return math.pi * r * r
+
+    @property
+    def squeeze_coefficient(self) -> float:
+        """Squeeze-film damping of the annular land times h^3 [kg m^3/s].
+
+        Reynolds' equation for an annulus r_i..r_o (here chamber_radius..body_radius)
+        gives c(h) = 3 pi mu / (2 h^3) (r_o^4 - r_i^4 - (r_o^2 - r_i^2)^2 / ln(r_o/r_i)).
+        """
+        g = self.geometry
+        ri, ro = g.chamber_radius, g.body_radius
+        shape = ro**4 - ri**4 - (ro**2 - ri**2) ** 2 / math.log(ro / ri)
+        return 1.5 * math.pi * self.gas.viscosity * shape
 
     @property
     def dead_volume(self) -> float:
