@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from bench.jit import njit
 
 #: Below this pressure difference [Pa] the flow is taken linear in the difference.
 #: The orifice law's slope is infinite at equal pressures (sqrt(1 - r)); a
@@ -17,13 +17,13 @@ from numba import njit
 LINEAR_DP = 50.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def critical_ratio(beta: float) -> float:
     """Critical pressure ratio (2/(beta+1))^(beta/(beta-1)) [-]: 0.527 for air."""
     return (2.0 / (beta + 1.0)) ** (beta / (beta - 1.0))
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def psi(r: float, beta: float, rc: float) -> float:
     """Dimensionless mass flux of an orifice at pressure ratio r = Pd/Pu in (0, 1].
 
@@ -39,7 +39,7 @@ def psi(r: float, beta: float, rc: float) -> float:
     return math.sqrt(2.0 * beta / (beta - 1.0) * (a * a - r * a))
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def mass_flux(p_up: float, p_down: float, beta: float, rc: float, sqrt_rt: float) -> float:
     """Signed mass flux through a unit effective area [kg/(s m^2)], positive from up to down.
 
@@ -61,7 +61,7 @@ def mass_flux(p_up: float, p_down: float, beta: float, rc: float, sqrt_rt: float
     return sign * p_up / sqrt_rt * psi(p_down / p_up, beta, rc)
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def jet_thrust(p_k: float, p_atm: float, beta: float, rc: float, rt: float, flow: float, area: float) -> float:
     """Reaction force of an isentropic jet from stagnation pressure p_k [N].
 

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from bench.jit import njit
 
 from bench.gas import critical_ratio, jet_thrust, mass_flux
 from bench.params import CLOSURE_CHOICES, Device, OperatingPoint
@@ -124,7 +124,7 @@ def initial_state(device: Device, supply_pressure: float) -> np.ndarray:
     return y
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def table_value(table: np.ndarray, dt: float, t: float) -> float:
     """Linear interpolation in a uniformly spaced table starting at t = 0, held at its ends."""
     x = t / dt
@@ -137,7 +137,7 @@ def table_value(table: np.ndarray, dt: float, t: float) -> float:
     return table[i] * (1.0 - f) + table[i + 1] * f
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def port_fraction(opening: float, radius: float) -> float:
     """Uncovered fraction of a round port of given radius whose edge has moved by ``opening`` [m]."""
     if opening <= 0.0:
@@ -149,7 +149,7 @@ def port_fraction(opening: float, radius: float) -> float:
     return seg / (math.pi * radius * radius)
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def flows(y: np.ndarray, p: np.ndarray, p1: float):
     """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
     z = y[0]
@@ -190,7 +190,7 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     return w1, w2, w3, jet_thrust(pk, patm, beta, rc, rt, w3, a3) * p[P_TORQUE_ARM]
 
 
-@njit(cache=True, error_model="numpy")
+@njit
 def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarray) -> None:
     """Time derivative of the state, written into ``dy`` (no allocation on the hot path).
 

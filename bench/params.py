@@ -86,7 +86,7 @@ class Geometry:
     hole_count: int = 8
     seat_radius: float = 10.0e-3
     skirt_clearance: float = 0.5e-3
-    leak_height: float = 5.0e-6
+    leak_height: float = 15.0e-6
     hole_cover: float = 0.0
     moment_arm: float = 15.5e-3
     gyration_radius: float = 10.96e-3
@@ -122,7 +122,7 @@ class Coefficients:
     spring_rate: float = 14.7e3
     restitution: float = 0.95
     contact_stiffness: float = 1.0e8
-    drag: float = 2.8e-5
+    drag: float = 1.2e-5
 
     def __post_init__(self) -> None:
         _check_positive(self, allow_zero=("damping", "residual_damping"))

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from bench.jit import njit
 
 from bench.model import N_STATE, rhs
 
@@ -65,7 +65,7 @@ class Trajectory:
         return np.arange(self.y.shape[0]) / self.fs
 
 
-@njit(cache=True)
+@njit
 def _dense_fill(out, j, dt_out, t, h, y, k, q):
     """Write the grid points in (t, t + h] from the step's interpolant; return the next index."""
     n = y.shape[0]
@@ -86,7 +86,7 @@ def _dense_fill(out, j, dt_out, t, h, y, k, q):
     return j
 
 
-@njit(cache=True)
+@njit
 def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
     n_out = out.shape[0]
     n = y0.shape[0]

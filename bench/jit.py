@@ -1,0 +1,37 @@
+"""Compilation for the model's hot path, cached on disk and invalidated by its sources.
+
+numba's own cache keys a function on its own file only: a compiled solver that
+inlined the right-hand side of another module keeps the old right-hand side after
+that module changes. Here the cache folder is named by a hash of every compiled
+source, so any edit starts a fresh cache, and a second process with unchanged
+sources loads the compiled code instead of compiling again (~5 s).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+#: Every module whose functions are compiled into the solver.
+COMPILED_SOURCES = ("gas.py", "model.py", "solver.py", "jit.py")
+
+
+def cache_dir() -> Path:
+    """Folder of this source version's compiled code (``VIBROBENCH_CACHE`` overrides the root)."""
+    digest = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for name in COMPILED_SOURCES:
+        digest.update((here / name).read_bytes())
+    root = Path(os.environ.get("VIBROBENCH_CACHE") or Path.home() / ".cache" / "vibrobench")
+    return root / f"numba-{numba.__version__}-{digest.hexdigest()[:16]}"
+
+
+numba.config.CACHE_DIR = str(cache_dir())
+
+
+def njit(func):
+    """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks)."""
+    return numba.njit(cache=True, error_model="numpy")(func)
