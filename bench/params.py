@@ -82,7 +82,7 @@ class Geometry:
     lid_chamber_height: float = 11.0e-3
     body_radius: float = 15.0e-3
     supply_radius: float = 1.5e-3
-    hole_radius: float = 0.5e-3
+    hole_radius: float = 1.0e-3
     hole_count: int = 8
     seat_radius: float = 10.0e-3
     skirt_clearance: float = 0.5e-3
@@ -122,7 +122,7 @@ class Coefficients:
     spring_rate: float = 14.7e3
     restitution: float = 0.95
     contact_stiffness: float = 1.0e8
-    drag: float = 1.2e-5
+    drag: float = 3.1e-5
 
     def __post_init__(self) -> None:
         _check_positive(self, allow_zero=("damping", "residual_damping"))
