@@ -238,8 +238,17 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
     if g_line > 0.0:
         dy[5] = p[P_RT] / p[P_LINE_V] * (g_line * (p_set - y[5]) - w1)
     else:
-        dt = p[P_TAB_DT]
-        dy[5] = (table_value(table, dt, t + 0.5 * dt) - table_value(table, dt, t - 0.5 * dt)) / dt
+        # ideal supply: P_1 is the set-point itself (filled in by ideal_supply_column);
+        # integrating the table's kinks would only cost steps
+        dy[5] = 0.0
+
+
+def ideal_supply_column(t: np.ndarray, p: np.ndarray, table: np.ndarray) -> np.ndarray | None:
+    """P_1 [Pa] at times ``t`` [s] when the supply is ideal (the set-point), else None."""
+    if p[P_LINE_G] > 0.0:
+        return None
+    grid = np.arange(table.shape[0]) * p[P_TAB_DT]
+    return np.interp(t, grid, table)
 
 
 def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLine = SupplyLine(),
@@ -252,4 +261,5 @@ def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLi
         rhs(float(t), np.ascontiguousarray(y, dtype=np.float64), p, table, dy)
         return dy
 
+    f.params, f.table = p, table
     return f

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from bench.jit import njit
 
-from bench.model import N_STATE, rhs
+from bench.model import N_STATE, ideal_supply_column, rhs
 
 # Dormand-Prince 5(4): the tableau is written out in _integrate; this is its dense-output
 # matrix (Hairer, Norsett and Wanner; as in scipy.integrate.RK45).
@@ -220,6 +220,9 @@ def solve(y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: fl
         float(h_max), int(max_steps), out)
     if code != OK:
         raise SolverError(f"integration failed at t = {t_fail:.6g} s: {_MESSAGES[code]}")
+    column = ideal_supply_column(np.arange(n_out) / fs, p, table)
+    if column is not None:
+        out[:, 5] = column
     return Trajectory(fs=float(fs), y=out, steps=int(steps), rejected=int(rejected), evaluations=int(nfev))
 
 
@@ -234,4 +237,8 @@ def solve_reference(f, y0: np.ndarray, t_end: float, fs: float, *, method: str =
                     rtol=rtol, atol=atol, max_step=max_step)
     if not sol.success:
         raise SolverError(f"solve_ivp failed: {sol.message}")
-    return Trajectory(fs=float(fs), y=sol.y.T.copy(), steps=int(sol.t.size), rejected=0, evaluations=int(sol.nfev))
+    y = sol.y.T.copy()
+    column = ideal_supply_column(t_eval, f.params, f.table) if hasattr(f, "params") else None
+    if column is not None:
+        y[:, 5] = column
+    return Trajectory(fs=float(fs), y=y, steps=int(sol.t.size), rejected=0, evaluations=int(sol.nfev))

@@ -76,6 +76,9 @@ def load(name_or_path: str | Path) -> Profile:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ProfileError(f"{path}: cannot read profile: {exc}") from None
     meta = data.pop("meta", {})
+    extra = set(meta) - {"name", "description"}
+    if extra:
+        raise ProfileError(f"{path}: [meta] has unknown keys {sorted(extra)} (device values go above [meta])")
     sources: dict[str, str] = {}
     kwargs = {}
     mass = data.pop("mass", None)
