@@ -37,9 +37,13 @@ LIMITS = {
     "hole_angle": (0.0, math.radians(60)),  # rad
     "hole_radius": (0.1e-3, 4.0e-3),        # m
     "mass": (0.2, 10.0),                    # kg
-    "duration": (0.05, 60.0),               # s
+    "duration": (0.2, 60.0),                # s: at least two manometer readings
 }
 _SET_POINT_DT = 2.5e-4  # s: resolves the regulator noise band (200 Hz) with margin
+#: The analogue world is simulated at least this fast [Hz] whatever the analyser's rate,
+#: so the probe's 10 kHz bandwidth and the impacts' harmonics exist before the
+#: anti-aliasing filter removes them.
+MIN_INTERNAL_RATE = 65536.0
 
 
 class SettingsError(ValueError):
@@ -125,8 +129,6 @@ class Instruments:
     tachometer: AngularVelocitySensor = field(default_factory=AngularVelocitySensor)
     manometer: Manometer = field(default_factory=Manometer)
     analyser: Analyser = field(default_factory=Analyser)
-    displacement_range: float = 31.6
-    angular_velocity_range: float = 10.0
     supply: AirSupply | None = None
     ideal_supply: bool = False
 
@@ -186,6 +188,13 @@ class Run:
     timings: dict
 
 
+def _range_for(analyser: Analyser, full_scale_v: float) -> float:
+    """The input range [V] for a transducer's full-scale output (the largest if it has none)."""
+    if not math.isfinite(full_scale_v) or full_scale_v > max(analyser.input_ranges_v):
+        return max(analyser.input_ranges_v)
+    return analyser.select_range(full_scale_v)
+
+
 def simulate(settings: RunSettings, instruments: Instruments | None = None) -> Run:
     """Run the stand once.
 
@@ -195,8 +204,9 @@ def simulate(settings: RunSettings, instruments: Instruments | None = None) -> R
     """
     instruments = instruments or Instruments.for_settings(settings)
     analyser = instruments.analyser
-    if analyser.sample_rate != settings.sample_rate:
-        analyser = replace(analyser, sample_rate=settings.sample_rate)
+    oversampling = max(analyser.oversampling, int(MIN_INTERNAL_RATE // settings.sample_rate))
+    if analyser.sample_rate != settings.sample_rate or analyser.oversampling != oversampling:
+        analyser = replace(analyser, sample_rate=settings.sample_rate, oversampling=oversampling)
         instruments = replace(instruments, analyser=analyser)
     start_time = datetime.now().astimezone().isoformat(timespec="milliseconds")
     timings = {}
@@ -211,13 +221,22 @@ def simulate(settings: RunSettings, instruments: Instruments | None = None) -> R
     timings["model_s"] = t1 - t0
 
     lift, theta, omega, p1 = traj.y[:, 0], traj.y[:, 2], traj.y[:, 3], traj.y[:, 5]
-    probe_v = instruments.probe.output(lift, theta, fs_int, _rng(settings.seed, "probe"))
-    rate_v = instruments.tachometer.output(theta, omega, fs_int, _rng(settings.seed, "tachometer"))
-    disp = analyser.acquire(probe_v, fs_int, instruments.displacement_range,
+    # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
+    # from its own stream, so the file records the unit that made the channel.
+    rngs = {name: _rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
+    probe = instruments.probe.realize(rngs["probe"])
+    tachometer = instruments.tachometer.realize(rngs["tachometer"])
+    manometer = instruments.manometer.realize(rngs["manometer"])
+    instruments = replace(instruments, probe=probe, tachometer=tachometer, manometer=manometer)
+    probe_v = probe.output(lift, theta, fs_int, rngs["probe"])
+    rate_v = tachometer.output(theta, omega, fs_int, rngs["tachometer"])
+    # Ranges are set for the transducers' full-scale outputs, as an operator sets them
+    # before a run; a signal beyond that is clipped and flagged, not re-ranged.
+    disp = analyser.acquire(probe_v, fs_int, _range_for(analyser, abs(instruments.probe.saturation_v)),
                             _rng(settings.seed, "analyser_displacement"))
-    rate = analyser.acquire(rate_v, fs_int, instruments.angular_velocity_range,
+    rate = analyser.acquire(rate_v, fs_int, _range_for(analyser, instruments.tachometer.output_limit_v),
                             _rng(settings.seed, "analyser_angular_velocity"))
-    reading = instruments.manometer.read(p1, fs_int, _rng(settings.seed, "manometer"))
+    reading = manometer.read(p1, fs_int, rngs["manometer"])
     channels = (
         Channel(name="displacement", data=disp.samples, measurement="displacement", units="V",
                 sample_rate=disp.sample_rate, sensor="displacement_probe",

@@ -1,0 +1,221 @@
+"""Supply-pressure manometer: digital gauge, accuracy class 1.0 on 0-4 bar absolute.
+
+Each reading is the mean pressure over its sampling interval (an integrating converter, so the
+40-70 Hz chamber and line ripple cannot alias into the slow channel), plus a fixed calibration
+error within the class band, reading noise, and rounding to the display resolution. Readings
+beyond the range are counted; past a small over-range margin the display holds at its limit.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from collections.abc import Iterator
+from typing import ClassVar
+
+import numpy as np
+
+from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative, check_positive
+
+PA_PER_BAR = 1.0e5
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ManometerReading:
+    """Readings of one record; unpacks as ``values_pa, sample_rate_hz = manometer.read(...)``.
+
+    Attributes
+    ----------
+    values_pa : ndarray
+        Absolute pressure readings [Pa], one per interval, read-only.
+    sample_rate_hz : float
+        Reading rate [Hz].
+    start_offset_s : float
+        Time of the first reading after the record's first sample [s]: the centre of its
+        averaging interval, ``0.5 / sample_rate_hz``.
+    over_range_count : int
+        Readings beyond the range, where the class accuracy no longer holds [-]; those further
+        out than the over-range margin are held at the display limit.
+    """
+
+    values_pa: np.ndarray
+    sample_rate_hz: float
+    start_offset_s: float
+    over_range_count: int
+    record_units: ClassVar[str] = "bar"
+
+    @property
+    def over_range(self) -> bool:
+        """True if any reading was beyond the range."""
+        return self.over_range_count > 0
+
+    def to_record_units(self) -> np.ndarray:
+        """The readings in :attr:`record_units` (bar absolute) [bar]."""
+        return self.values_pa / PA_PER_BAR
+
+    def __iter__(self) -> Iterator[object]:
+        return iter((self.values_pa, self.sample_rate_hz))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Manometer:
+    """Absolute-pressure gauge: pressure [Pa] in, slow readings [Pa] out.
+
+    Parameters
+    ----------
+    model, serial : str
+        Identification for the NXsensor group.
+    range_pa : (float, float)
+        Measuring range, absolute [Pa]; the class band is a percentage of its span.
+    accuracy_class : float
+        Maximum permissible error in % of span (class 1.0: 1 % of 4 bar = 0.04 bar).
+    resolution_pa : float
+        Display step [Pa] (100 Pa = 0.001 bar); 0: no rounding.
+    noise_pa_rms : float
+        Reading-to-reading noise [Pa].
+    sample_rate_hz : float
+        Reading rate [Hz]; every reading averages its whole interval.
+    over_range_fraction : float
+        How far past each end of the range, as a fraction of span, the display still follows
+        before it holds at its limit [-].
+    zero_error_pa, span_error_pa : float or None
+        Realised calibration error: offset, and extra error at full scale [Pa]; None: drawn.
+    """
+
+    model: str = "digital manometer 0-4 bar abs, class 1.0"
+    serial: str = "SIM-MAN-0001"
+    range_pa: tuple[float, float] = (0.0, 4.0e5)
+    accuracy_class: float = 1.0
+    resolution_pa: float = 100.0
+    noise_pa_rms: float = 20.0
+    sample_rate_hz: float = 10.0
+    over_range_fraction: float = 0.05
+    zero_error_pa: float | None = None
+    span_error_pa: float | None = None
+    record_units: ClassVar[str] = "bar"
+
+    def __post_init__(self) -> None:
+        lo, hi = self.range_pa
+        if not (0 <= lo < hi and math.isfinite(hi)):
+            raise ValueError(f"range_pa={self.range_pa!r} must be (min, max) absolute with 0 <= min < max")
+        for name in ("accuracy_class", "resolution_pa", "noise_pa_rms", "over_range_fraction"):
+            check_non_negative(name, getattr(self, name))
+        check_positive("sample_rate_hz", self.sample_rate_hz)
+        for name in ("zero_error_pa", "span_error_pa"):
+            if getattr(self, name) is not None:
+                check_finite(name, getattr(self, name))
+        if None not in (self.zero_error_pa, self.span_error_pa):
+            if abs(self.zero_error_pa) + abs(self.span_error_pa) > self.class_band_pa * (1 + 1e-12):
+                raise ValueError(f"zero_error_pa={self.zero_error_pa!r} and span_error_pa={self.span_error_pa!r}"
+                                 f" exceed the class band of {self.class_band_pa!r} Pa")
+
+    @property
+    def span_pa(self) -> float:
+        """Span of the range [Pa]."""
+        return self.range_pa[1] - self.range_pa[0]
+
+    @property
+    def class_band_pa(self) -> float:
+        """Maximum permissible calibration error, +- [Pa]."""
+        return self.accuracy_class / 100.0 * self.span_pa
+
+    @staticmethod
+    def to_record_units(values_pa: np.ndarray) -> np.ndarray:
+        """Pa -> bar, the unit the stand records this channel in [bar]."""
+        return np.asarray(values_pa) / PA_PER_BAR
+
+    @classmethod
+    def ideal(cls, **overrides: object) -> Manometer:
+        """Keep the interval averaging and the range; no calibration error, noise or rounding."""
+        off = dict(accuracy_class=0.0, resolution_pa=0.0, noise_pa_rms=0.0, zero_error_pa=0.0, span_error_pa=0.0)
+        return cls(**{**off, **overrides})
+
+    def realize(self, rng: np.random.Generator) -> Manometer:
+        """Fix this unit's calibration error (fields left None), drawn from ``rng``.
+
+        Zero error and full-scale span error are each uniform in +-half the class band, so the
+        total error ``zero + span * (p - min) / span`` stays inside the band over the range.
+        """
+        rng = as_generator(rng)
+        zero, span = rng.uniform(-0.5, 0.5, 2) * self.class_band_pa
+        return dataclasses.replace(
+            self,
+            zero_error_pa=self.zero_error_pa if self.zero_error_pa is not None else float(zero),
+            span_error_pa=self.span_error_pa if self.span_error_pa is not None else float(span),
+        )
+
+    def error_pa(self, p_pa: np.ndarray) -> np.ndarray:
+        """Calibration error of this (realised) unit at pressure ``p_pa`` [Pa]."""
+        if None in (self.zero_error_pa, self.span_error_pa):
+            raise ValueError("calibration error not drawn yet: call realize(rng) first")
+        return self.zero_error_pa + self.span_error_pa * (np.asarray(p_pa) - self.range_pa[0]) / self.span_pa
+
+    def read(self, p_pa: np.ndarray, fs_hz: float, rng: np.random.Generator) -> ManometerReading:
+        """Readings for a uniformly sampled pressure record.
+
+        Parameters
+        ----------
+        p_pa : array_like
+            Absolute supply pressure [Pa], sampled at ``fs_hz``.
+        fs_hz : float
+            Sample rate of ``p_pa`` [Hz], at least ``sample_rate_hz``.
+        rng : numpy.random.Generator
+            Source of the calibration error left None (drawn first) and of the noise.
+
+        Returns
+        -------
+        ManometerReading
+            One reading per complete interval; a partial last interval is not read.
+
+        Raises
+        ------
+        ValueError
+            If the record is shorter than one interval.
+        """
+        rng = as_generator(rng)
+        p = as_signal("p_pa", p_pa)
+        check_positive("fs_hz", fs_hz)
+        n_out = int(math.floor(p.size * self.sample_rate_hz / fs_hz + 1e-9))
+        if n_out < 1:
+            raise ValueError(f"a record of {p.size} samples at {fs_hz=} Hz is shorter than one "
+                             f"{1.0 / self.sample_rate_hz} s reading interval")
+        unit = self if None not in (self.zero_error_pa, self.span_error_pa) else self.realize(rng)
+        bounds = np.round(np.arange(n_out + 1) * (fs_hz / self.sample_rate_hz)).astype(np.int64)
+        mean = np.add.reduceat(p[: bounds[-1]], bounds[:-1]) / np.diff(bounds)
+        v = mean + unit.error_pa(mean)
+        if self.noise_pa_rms > 0:
+            v = v + self.noise_pa_rms * rng.standard_normal(n_out)
+        lo, hi = self.range_pa
+        margin = self.over_range_fraction * self.span_pa
+        over = (v < lo) | (v > hi)
+        v = np.clip(v, lo - margin, hi + margin)
+        if self.resolution_pa > 0:
+            v = np.round(v / self.resolution_pa) * self.resolution_pa
+        v.flags.writeable = False
+        return ManometerReading(values_pa=v, sample_rate_hz=float(self.sample_rate_hz),
+                                start_offset_s=0.5 / self.sample_rate_hz, over_range_count=int(over.sum()))
+
+    def nx_attributes(self) -> NxAttributes:
+        """The parameters in use, for the NXsensor group: name -> (value, unit or None)."""
+        lo, hi = self.range_pa
+        attrs: NxAttributes = {
+            "model": (self.model, None),
+            "serial_number": (self.serial, None),
+            "type": ("digital absolute-pressure gauge, integrating", None),
+            "measurement": ("pressure", None),
+            "range_min": (lo, "Pa"),
+            "range_max": (hi, "Pa"),
+            "accuracy_class": (self.accuracy_class, "% of span"),
+            "max_permissible_error": (self.class_band_pa, "Pa"),
+            "resolution": (self.resolution_pa, "Pa"),
+            "noise_rms": (self.noise_pa_rms, "Pa"),
+            "sample_rate": (float(self.sample_rate_hz), "Hz"),
+            "averaging": ("mean over each reading interval", None),
+            "over_range_limit": (self.over_range_fraction * self.span_pa, "Pa"),
+            "record_units": (self.record_units, None),
+        }
+        if self.zero_error_pa is not None:
+            attrs["zero_error"] = (self.zero_error_pa, "Pa")
+        if self.span_error_pa is not None:
+            attrs["span_error"] = (self.span_error_pa, "Pa")
+        return attrs

@@ -1,0 +1,112 @@
+"""Known answers for the supply-pressure manometer (sensors.manometer)."""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sensors import Manometer, ManometerReading
+
+FS = 262144.0
+
+
+def record(p_pa, seconds=2.0, fs=FS):
+    return np.full(int(seconds * fs), float(p_pa))
+
+
+@settings(max_examples=30, deadline=None)
+@given(p_bar=st.floats(0.2, 3.8), seed=st.integers(0, 2**32 - 1))
+def test_error_within_class(p_bar, seed):
+    gauge = Manometer()
+    reading = gauge.read(record(p_bar * 1e5, 1.0, 8192.0), 8192.0, np.random.default_rng(seed))
+    band = 0.01 * 4e5  # class 1.0 on 0-4 bar: 0.04 bar
+    err = reading.values_pa - p_bar * 1e5
+    assert np.all(np.abs(err) <= band + gauge.resolution_pa / 2 + 5 * gauge.noise_pa_rms)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_drawn_calibration_error_inside_band_everywhere(seed):
+    unit = Manometer().realize(np.random.default_rng(seed))
+    p = np.linspace(0.0, 4e5, 41)
+    assert np.all(np.abs(unit.error_pa(p)) <= unit.class_band_pa)
+    assert abs(unit.zero_error_pa) <= unit.class_band_pa / 2 and abs(unit.span_error_pa) <= unit.class_band_pa / 2
+
+
+def test_rate_count_and_time_stamps():
+    reading = Manometer().read(record(1.8e5, 2.05), FS, np.random.default_rng(0))
+    assert reading.sample_rate_hz == 10.0
+    assert reading.values_pa.size == 20  # a partial last interval is not read
+    assert reading.start_offset_s == pytest.approx(0.05)  # centre of the first interval
+    values, rate = reading  # unpacks as (values_pa, rate_hz)
+    assert values is reading.values_pa and rate == 10.0
+
+
+def test_each_reading_is_the_mean_of_its_interval():
+    fs = 8192.0  # 819.2 samples an interval: boundaries fall on the nearest sample
+    t = np.arange(int(3 * fs)) / fs
+    p = 1.8e5 + 2e4 * t + 5e3 * np.sin(2 * np.pi * 45.0 * t)  # drift plus 45 Hz chamber ripple
+    reading = Manometer.ideal().read(p, fs, np.random.default_rng(0))
+    bounds = np.round(np.arange(31) * fs / 10).astype(int)
+    expected = [p[a:b].mean() for a, b in zip(bounds[:-1], bounds[1:])]
+    np.testing.assert_allclose(reading.values_pa, expected, rtol=1e-12)
+    # No aliasing: 45 Hz over 4.5 cycles leaves at most A / (pi f T) = 354 Pa of the 5000 Pa ripple.
+    ramp_at_centres = 1.8e5 + 2e4 * (np.arange(30) + 0.5) / 10
+    assert np.max(np.abs(reading.values_pa - ramp_at_centres)) < 5e3 / (np.pi * 45.0 * 0.1) + 5
+
+
+def test_readings_are_rounded_to_the_resolution():
+    reading = Manometer().read(record(1.23456e5), FS, np.random.default_rng(1))
+    steps = reading.values_pa / 100.0
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    np.testing.assert_allclose(reading.to_record_units(), reading.values_pa / 1e5)
+    assert Manometer.record_units == ManometerReading.record_units == "bar"
+
+
+def test_over_range_held_at_display_limit_and_flagged():
+    gauge = Manometer.ideal()
+    reading = gauge.read(record(5.0e5, 1.0, 1000.0), 1000.0, np.random.default_rng(0))
+    np.testing.assert_array_equal(reading.values_pa, 4.2e5)
+    assert reading.over_range and reading.over_range_count == 10
+    inside = gauge.read(record(3.9e5, 1.0, 1000.0), 1000.0, np.random.default_rng(0))
+    assert not inside.over_range
+
+
+def test_ideal_reads_the_truth():
+    p = np.linspace(1.0e5, 2.5e5, 10000)
+    reading = Manometer.ideal().read(p, 1000.0, np.random.default_rng(0))
+    np.testing.assert_allclose(reading.values_pa, p.reshape(100, 100).mean(axis=1), rtol=1e-12)
+
+
+def test_same_seed_same_reading_other_seed_other_unit():
+    gauge = Manometer()
+    p = record(1.8e5)
+    a = gauge.read(p, FS, np.random.default_rng(3)).values_pa
+    b = gauge.read(p, FS, np.random.default_rng(3)).values_pa
+    c = gauge.read(p, FS, np.random.default_rng(4)).values_pa
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    unit = gauge.realize(np.random.default_rng(3))  # the same unit as drawn inside read()
+    assert unit.read(p, FS, np.random.default_rng(0)).values_pa.mean() == pytest.approx(a.mean(), abs=60)
+    assert "zero_error" in unit.nx_attributes() and "zero_error" not in gauge.nx_attributes()
+
+
+def test_short_record_rejected():
+    with pytest.raises(ValueError, match="shorter than one 0.1 s reading interval"):
+        Manometer().read(np.full(100, 1e5), 8192.0, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(range_pa=(4e5, 0.0)), r"range_pa=\(400000.0, 0.0\)"),
+    (dict(sample_rate_hz=0.0), "sample_rate_hz=0.0"),
+    (dict(accuracy_class=-1.0), "accuracy_class=-1.0"),
+    (dict(zero_error_pa=3e3, span_error_pa=3e3), "exceed the class band"),
+])
+def test_invalid_parameters_echo_the_value(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Manometer(**kwargs)
+
+
+def test_readings_are_read_only():
+    reading = Manometer().read(record(1.8e5, 0.2), FS, np.random.default_rng(0))
+    with pytest.raises(ValueError):
+        reading.values_pa[0] = 0.0
