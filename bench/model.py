@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from bench.jit import njit
 
-from bench.gas import critical_ratio, jet_thrust, mass_flux
+from bench.gas import LINEAR_DP, critical_ratio, jet_thrust, mass_flux
 from bench.params import CLOSURE_CHOICES, Device, OperatingPoint
 
 GRAVITY = 9.81  # m/s^2
@@ -183,8 +183,10 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     a3 = p[P_HOLE_A] * gate
     if int(p[P_HOLE_LAW]) == HOLE_PAPER:
         # eq. 9 as printed: always choked, with the printed (too large) flux factor.
+        # the printed law jumps from 0 to its full value at P_K = Patm; a ramp over
+        # the orifice law's linear band keeps it continuous (the solver stalls otherwise)
         k = beta * math.sqrt((2.0 / (beta + 1.0)) ** (1.0 / (beta - 1.0)))
-        w3 = a3 * pk / srt * k if pk > patm else 0.0
+        w3 = a3 * pk / srt * k * min(1.0, (pk - patm) / LINEAR_DP) if pk > patm else 0.0
     else:
         w3 = a3 * phi_out
     return w1, w2, w3, jet_thrust(pk, patm, beta, rc, rt, w3, a3) * p[P_TORQUE_ARM]
