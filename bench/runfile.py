@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import h5py
 import numpy as np
 
-from analysis._atomic import atomic_target  # TODO(lead): make public once helper-1 is done
+from analysis.atomic import atomic_target
 from bench.model import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:

@@ -1,0 +1,69 @@
+"""Small, careful HDF5 accessors for the reader: every failure becomes a RunFileError.
+
+h5py answers a damaged object header or a dangling link with OSError, KeyError or
+RuntimeError depending on the case; these helpers turn all of them into a
+:class:`analysis.errors.RunFileError` naming the file and the part.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .errors import RunFileError
+
+
+def child(group: h5py.Group, name: str, path: Path, kind: type) -> h5py.HLObject:
+    """``group[name]``, which must exist and be a ``kind`` (h5py.Group or h5py.Dataset)."""
+    part = f"{group.name.lstrip('/')}/{name}".lstrip("/")
+    try:
+        obj = group.get(name)
+    except (OSError, KeyError, RuntimeError) as exc:  # damaged object header or link
+        raise RunFileError(path, part, f"unreadable ({exc})") from None
+    if obj is None:
+        raise RunFileError(path, part, "missing")
+    if not isinstance(obj, kind):
+        raise RunFileError(path, part, f"is not an HDF5 {kind.__name__.lower()}")
+    return obj
+
+
+def text(ds: h5py.Dataset, path: Path, part: str) -> str:
+    """A scalar string dataset's value (variable- or fixed-length, bytes decoded as UTF-8)."""
+    try:
+        value = ds[()]
+    except OSError as exc:
+        raise RunFileError(path, part, f"unreadable ({exc})") from None
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    if isinstance(value, str):
+        return value
+    raise RunFileError(path, part, f"is not a string (got {value!r})")
+
+
+def attr(obj: h5py.HLObject, name: str, default: object = None) -> object:
+    """An attribute as a plain Python value (str, float, int, bool), or ``default``."""
+    value = obj.attrs.get(name, default)
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    if isinstance(value, np.ndarray) and value.size == 1:
+        return value.reshape(-1)[0].item()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def number(obj: h5py.HLObject, name: str, path: Path, part: str, default=None) -> float:
+    """A finite numeric attribute; ``default`` when absent (None: it is required)."""
+    value = attr(obj, name, default)
+    if value is None:
+        raise RunFileError(path, f"{part}/@{name}", "missing")
+    try:
+        result = float(value)
+    except (TypeError, ValueError):
+        raise RunFileError(path, f"{part}/@{name}", f"{value!r} is not a number") from None
+    if not math.isfinite(result):
+        raise RunFileError(path, f"{part}/@{name}", f"{result} is not finite")
+    return result

@@ -1,0 +1,144 @@
+"""Command-line front end of the analysis: ``analyze`` and ``import``.
+
+Both are module-level :class:`click.Command` objects for the ``bench`` group to register::
+
+    from analysis.cli import analyze, import_cmd
+    bench.add_command(analyze)
+    bench.add_command(import_cmd)   # registered under its own name, "import"
+
+The commands only parse, validate and delegate; every bad file is reported as one line,
+``error: FILE: part: reason``, on stderr, and never as a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import click
+
+from .errors import FileError
+from .importers import FORMATS, import_file
+from .pipeline import analyze_file
+from .results import RunAnalysis
+from .writeback import write_back
+
+_COLUMNS = (  # header, JSON key, format
+    ("oscillation", "oscillation", "{}"),
+    ("f [Hz]", "frequency_hz", "{:.4f}"),
+    ("p-p [mm]", "peak_to_peak_mm", "{:.4f}"),
+    ("A [mm]", "amplitude_mm", "{:.4f}"),
+    ("spin [rpm]", "angular_velocity_rpm", "{:.2f}"),
+    ("supply [bar]", "supply_pressure_bar", "{:.4f}"),
+    ("mode", "mode", "{}"),
+    ("channels", "channels", "{}"),
+)
+
+
+@click.command("analyze")
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path, dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the contract JSON (an array for several files).")
+@click.option("--channel", metavar="NAME", help="Displacement channel to use when there are several.")
+@click.option("--write-back", "write", is_flag=True, help="Store the results in each file as /entry/analysis.")
+def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: bool) -> None:
+    """Analyse run files: vibration regime, frequency, amplitude, spin, supply pressure.
+
+    Prints a table (one row per file), or with --json the contract's JSON. A bad file gets
+    a one-line error on stderr and the others are still analysed; the exit status is 1 if
+    any file failed.
+    """
+    results: list[RunAnalysis] = []
+    failed = False
+    for path in files:
+        try:
+            result = analyze_file(path, channel=channel)
+            if write:
+                write_back(path, result)
+        except FileError as exc:
+            click.echo(f"error: {exc}", err=True)
+            failed = True
+            continue
+        except Exception as exc:  # noqa: BLE001 - one file's bug must not cost the others
+            click.echo(f"error: {path}: analysis: {type(exc).__name__}: {exc}", err=True)
+            failed = True
+            continue
+        results.append(result)
+    if as_json:
+        payload = [r.to_dict() for r in results]
+        if len(files) > 1:
+            click.echo(json.dumps(payload, indent=2))
+        elif payload:
+            click.echo(json.dumps(payload[0], indent=2))
+    elif results:
+        click.echo(_table(results))
+    if failed:
+        _fail()
+
+
+@click.command("import")
+@click.argument("src", type=click.Path(path_type=Path, dir_okay=False))
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="Run file to write (.h5).")
+@click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
+@click.option("--format", "fmt", type=click.Choice(sorted(FORMATS)),
+              help="Source format (default: from the file extension).")
+@click.option("--supply-pressure-bar", type=click.FloatRange(min=0.0, min_open=True),
+              help="Nominal absolute supply pressure [bar] (default: unknown, NaN).")
+@click.option("--tightening-mm", type=float, help="Nominal tightening H_z [mm].")
+@click.option("--hole-angle-deg", type=float, help="Nominal hole angle gamma [deg].")
+@click.option("--hole-radius-mm", type=click.FloatRange(min=0.0, min_open=True), help="Hole radius r_h [mm].")
+@click.option("--mass-kg", type=click.FloatRange(min=0.0, min_open=True), help="Lid mass M [kg].")
+def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressure_bar,
+               tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg) -> None:
+    """Convert a measured recording (UFF58, PULSE MATLAB, CSV) into a run file.
+
+    The run file has mode "measured", channels in SI, and the contract's settings: those
+    given as options, the others NaN (not known). OUTPUT is written atomically and never
+    replaced without --force.
+    """
+    given = {
+        "supply_pressure": (supply_pressure_bar, 1e5),
+        "tightening": (tightening_mm, 1e-3),
+        "hole_angle": (hole_angle_deg, math.pi / 180.0),
+        "hole_radius": (hole_radius_mm, 1e-3),
+        "mass": (mass_kg, 1.0),
+    }
+    settings = {k: v * scale for k, (v, scale) in given.items() if v is not None}
+    try:
+        written = import_file(src, out, fmt=fmt, force=force, settings=settings)
+    except FileError as exc:
+        click.echo(f"error: {exc}", err=True)
+        _fail()
+    except FileExistsError:
+        click.echo(f"error: {out}: file: exists (use --force to replace it)", err=True)
+        _fail()
+    except OSError as exc:  # an unwritable or missing output folder
+        click.echo(f"error: {out}: file: {exc.strerror or exc}", err=True)
+        _fail()
+    click.echo(f"{src} -> {written}")
+
+
+def _fail() -> None:
+    """Exit with status 1, the errors already printed.
+
+    SystemExit rather than ``ctx.exit(1)``: a group run with ``standalone_mode=False``
+    (as ``bench``'s is) gets ctx.exit's code as a return value and may drop it.
+    """
+    raise SystemExit(1)
+
+
+def _table(results: list[RunAnalysis]) -> str:
+    """One row per file, fixed-width columns, '-' for undefined values."""
+    rows = [["file", *(h for h, _, _ in _COLUMNS)]]
+    for r in results:
+        d = r.to_dict()
+        rows.append([str(d["file"]), *(_cell(d[key], fmt) for _, key, fmt in _COLUMNS)])
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)
+
+
+def _cell(value, fmt: str) -> str:
+    if isinstance(value, dict):  # the channels entry: how many
+        value = len(value)
+    return "-" if value is None else fmt.format(value)

@@ -1,0 +1,88 @@
+"""Importers: foreign recordings to contract run files, one module per format.
+
+=============  =========================================  ==========================
+format         module                                     extensions
+=============  =========================================  ==========================
+``uff``        :mod:`analysis.importers.uff` (pyuff)      .uff .unv .uf
+``pulse-mat``  :mod:`analysis.importers.pulse_mat`        .mat
+``csv``        :mod:`analysis.importers.csv` (pandas)     .csv .txt
+=============  =========================================  ==========================
+
+Each ``read(path) -> Recording`` raises :class:`analysis.errors.SourceFileError` for a
+source it cannot convert; :func:`import_file` writes the result (mode ``"measured"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from os import PathLike
+from pathlib import Path
+
+from ..errors import SourceFileError
+from ..runfile_writer import write_run
+from . import csv, pulse_mat, uff
+from ._common import Recording, snap_sample_rate
+
+FORMATS: dict[str, Callable[[Path], Recording]] = {
+    "uff": uff.read,
+    "pulse-mat": pulse_mat.read,
+    "csv": csv.read,
+}
+EXTENSIONS = {".uff": "uff", ".unv": "uff", ".uf": "uff", ".mat": "pulse-mat",
+              ".csv": "csv", ".txt": "csv"}
+
+__all__ = ["FORMATS", "EXTENSIONS", "Recording", "import_file", "read_source", "snap_sample_rate"]
+
+
+def read_source(src: str | PathLike[str], fmt: str | None = None) -> Recording:
+    """Read a foreign recording; ``fmt`` (a :data:`FORMATS` key) defaults from the extension."""
+    src = Path(src)
+    if not src.is_file():
+        raise SourceFileError(src, "file", "no such file")
+    if fmt is None:
+        fmt = EXTENSIONS.get(src.suffix.lower())
+        if fmt is None:
+            raise SourceFileError(
+                src, "file", f"unknown extension {src.suffix!r}; use --format ({', '.join(FORMATS)})"
+            )
+    if fmt not in FORMATS:
+        raise SourceFileError(src, "file", f"unknown format {fmt!r}; valid: {', '.join(FORMATS)}")
+    return FORMATS[fmt](src)
+
+
+def import_file(
+    src: str | PathLike[str],
+    dst: str | PathLike[str],
+    *,
+    fmt: str | None = None,
+    force: bool = False,
+    settings: Mapping[str, float] | None = None,
+) -> Path:
+    """Convert ``src`` into the run file ``dst`` (atomically; never replaced without ``force``).
+
+    Parameters
+    ----------
+    src, dst : str or path-like
+    fmt : str, optional
+        A :data:`FORMATS` key; default from the extension of ``src``.
+    force : bool
+        Replace an existing ``dst``.
+    settings : Mapping[str, float], optional
+        Nominal settings in SI by contract name; the rest are written as NaN (unknown).
+
+    Raises
+    ------
+    SourceFileError
+        ``src`` cannot be converted.
+    FileExistsError
+        ``dst`` exists and ``force`` is false.
+    """
+    dst = Path(dst)
+    if not Path(src).is_file():
+        raise SourceFileError(src, "file", "no such file")
+    if dst.exists() and not force:  # before reading: a large source should not be wasted
+        raise FileExistsError(f"{dst} exists (use force to replace it)")
+    recording = read_source(src, fmt)
+    return write_run(dst, recording.channels, mode="measured", start_time=recording.start_time,
+                     settings=settings, creator=f"vibrobench import ({recording.source_format})",
+                     force=force, compress=True)

@@ -1,0 +1,131 @@
+"""CSV time data with a header row, via pandas.
+
+Convention:
+
+- the first column is time (``time [s]``, ``t [ms]`` ...; seconds when no unit is given),
+  uniformly spaced; its first value is the ``start_offset``. The rate comes from a straight
+  line fitted through the times (times written with few digits jitter by more than a
+  step's last digit, the fit does not), snapped to a standard rate;
+- every other column is a channel named ``name [unit]`` (or ``name (unit)``); the
+  measurement is implied by the unit (mm -> displacement, m/s2 -> acceleration, rpm ->
+  angular_velocity, bar/kPa/Pa -> pressure, V -> voltage). Units may instead be given in
+  a second row under a plain header (``z`` / ``mm``);
+- separator ``,``, ``;`` or tab, guessed from the header; with ``;`` a decimal comma is
+  accepted. Cells must all be numbers.
+- start_time: not in a CSV; the file's modification time (UTC) stands in.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import SourceFileError
+from ..runfile_writer import ChannelSpec
+from ..units import measurement_of_unit, to_si
+from ._common import Recording, iso_time, snap_sample_rate, unique_names
+
+_LABEL = re.compile(r"^\s*(?P<name>.*?)\s*(?:[\[(]\s*(?P<unit>[^\])]*?)\s*[\])])?\s*$")
+
+
+def read(path: Path) -> Recording:
+    """Read a CSV recording (see the module docstring for the layout).
+
+    Raises
+    ------
+    SourceFileError
+        No header, fewer than two columns, a non-number cell, a column without a unit or
+        with an unknown one, uneven time steps.
+    """
+    try:
+        with open(path, encoding="utf-8-sig", errors="replace") as fh:
+            head = [fh.readline(), fh.readline()]
+    except OSError as exc:
+        raise SourceFileError(path, "file", exc.strerror or str(exc)) from None
+    if not head[0].strip():
+        raise SourceFileError(path, "header", "missing (first line is empty)")
+    sep = max([",", ";", "\t"], key=head[0].count)
+    decimal = "," if sep == ";" else "."
+    labels = [_LABEL.match(c).groupdict() for c in head[0].rstrip("\r\n").split(sep)]
+    units_row = head[1].strip() and not _numeric_row(head[1], sep, decimal)
+    if units_row:
+        for label, unit in zip(labels, head[1].rstrip("\r\n").split(sep)):
+            label["unit"] = label["unit"] or unit.strip()
+    if len(labels) < 2:
+        raise SourceFileError(path, "header", f"needs a time column and a channel (separator {sep!r})")
+    try:
+        table = pd.read_csv(path, sep=sep, decimal=decimal, header=None,
+                            skiprows=2 if units_row else 1, skipinitialspace=True,
+                            encoding="utf-8-sig", dtype=str, engine="c")
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeError) as exc:
+        raise SourceFileError(path, "data", f"unreadable ({exc})".splitlines()[0]) from None
+    if table.shape[1] != len(labels):
+        raise SourceFileError(path, "data", f"{table.shape[1]} columns under {len(labels)} headers")
+    if len(table) < 2:
+        raise SourceFileError(path, "data", f"{len(table)} rows: need at least two samples")
+    columns = [_column(path, table.iloc[:, i], labels[i]["name"], decimal) for i in range(len(labels))]
+    fs, offset = _time_axis(path, columns[0], labels[0]["unit"] or "s")
+    names = unique_names([label["name"] or f"column_{i + 1}" for i, label in enumerate(labels)])
+    channels = [_channel(path, data, names[i], labels[i]["unit"], fs, offset)
+                for i, data in enumerate(columns) if i > 0]
+    return Recording(channels=channels, start_time=iso_time(None, (), path), source_format="csv")
+
+
+def _numeric_row(line: str, sep: str, decimal: str) -> bool:
+    try:
+        [float(c.strip().replace(decimal, ".")) for c in line.rstrip("\r\n").split(sep)]
+    except ValueError:
+        return False
+    return True
+
+
+def _column(path: Path, cells: pd.Series, name: str, decimal: str) -> np.ndarray:
+    text = cells.str.strip()
+    if decimal != ".":
+        text = text.str.replace(decimal, ".", regex=False)
+    values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        raise SourceFileError(path, f"column {name!r}",
+                              f"row {bad[0] + 2}: {cells.iloc[bad[0]]!r} is not a number")
+    return values
+
+
+def _time_axis(path: Path, t: np.ndarray, unit: str) -> tuple[float, float]:
+    """Sampling rate [Hz] and first-sample time [s] of the time column."""
+    try:
+        si_unit, factor = to_si(unit)
+    except KeyError as exc:
+        raise SourceFileError(path, "column 1 (time)", exc.args[0]) from None
+    if si_unit != "s":
+        raise SourceFileError(path, "column 1 (time)", f"unit {unit!r} is not a time")
+    t = t * factor
+    index = np.arange(t.size)
+    step, start = np.polyfit(index, t, 1)
+    if not step > 0:
+        raise SourceFileError(path, "column 1 (time)", "times do not increase")
+    # times written with few digits jitter, but never by half a step
+    off_line = np.max(np.abs(t - (start + step * index)))
+    if off_line > 0.5 * step or np.max(np.abs(np.diff(t) - step)) > 0.5 * step:
+        raise SourceFileError(path, "column 1 (time)", "uneven time steps: need uniform sampling")
+    return snap_sample_rate(1.0 / step), float(start)
+
+
+def _channel(path: Path, data: np.ndarray, name: str, unit: str | None, fs: float,
+             offset: float) -> ChannelSpec:
+    part = f"column {name!r}"
+    if not unit:
+        raise SourceFileError(path, part, f"no unit (write '{name} [mm]' or add a units row)")
+    try:
+        si_unit, factor = to_si(unit)
+        measurement = measurement_of_unit(unit)
+    except KeyError as exc:
+        raise SourceFileError(path, part, exc.args[0]) from None
+    if measurement is None:
+        raise SourceFileError(path, part, f"cannot tell what {unit!r} measures")
+    return ChannelSpec(name=name, data=data * factor, measurement=measurement, units=si_unit,
+                       sample_rate=fs, start_offset=offset, sensor={"model": name},
+                       attrs={"original_units": unit, "source": f"{path.name} {part}"})

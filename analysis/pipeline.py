@@ -1,0 +1,100 @@
+"""Analyse a run file: every channel, then the vibroactuator's own numbers.
+
+SI units throughout; millimetres, rpm and bar appear only in :meth:`RunAnalysis.to_dict`,
+the reporting edge, in keys that name their unit.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+from .errors import RunFileError
+from .oscillation import Oscillation, analyze_oscillation
+from .reader import Channel, Run, read_run
+from .results import ChannelResult, RunAnalysis
+from .rotation import steady_mean
+
+
+def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
+    """Read and analyse a run file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Run file.
+    channel : str, optional
+        Name of the displacement channel to use when there are several; default the first.
+
+    Raises
+    ------
+    RunFileError
+        The file breaks the contract, or ``channel`` is not one of its displacement channels.
+    """
+    return analyze_run(read_run(path), channel=channel)
+
+
+def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
+    """Analyse a run already read by :func:`analysis.reader.read_run` (see :func:`analyze_file`)."""
+    disp = _displacement(run, channel)
+    oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
+    channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}
+    result = {"file": run.path, "mode": run.mode, "channels": channels}
+    if disp is not None and oscillations[disp.name] is not None:
+        osc = oscillations[disp.name]
+        result.update(
+            displacement_channel=disp.name,
+            oscillation=osc.oscillation,
+            frequency_hz=osc.frequency_hz,
+            peak_to_peak_m=osc.peak_to_peak,
+            amplitude_m=osc.amplitude,
+            steady_start_s=disp.start_offset + osc.window_start_s,
+            fft=osc.fft,
+        )
+    pressure = _supply_pressure(run)
+    if pressure is not None:
+        result["supply_pressure_pa"] = float(pressure.data.mean())
+    spins = run.by_measurement("angular_velocity")
+    if spins:
+        spin, _ = steady_mean(spins[0].data, spins[0].sample_rate)
+        result.update(angular_velocity_rad_s=spin.mean, angular_velocity_settled=spin.settled)
+    return RunAnalysis(**result)
+
+
+def _displacement(run: Run, name: str | None) -> Channel | None:
+    if name is None:
+        found = run.by_measurement("displacement")
+        return found[0] if found else None
+    if name not in run.channels:
+        raise RunFileError(run.path, f"entry/channels/{name}", "no such channel (--channel)")
+    chosen = run.channels[name]
+    if chosen.measurement != "displacement":
+        raise RunFileError(
+            run.path, f"entry/channels/{name}",
+            f"measurement is {chosen.measurement!r}, not displacement (--channel)",
+        )
+    return chosen
+
+
+def _supply_pressure(run: Run) -> Channel | None:
+    """The manometer: the channel called supply_pressure if several measure pressure."""
+    found = run.by_measurement("pressure")
+    named = [c for c in found if c.name == "supply_pressure"]
+    return (named or found or [None])[0]
+
+
+def _oscillation(c: Channel) -> Oscillation | None:
+    return analyze_oscillation(c.data, c.sample_rate)
+
+
+def _summary(c: Channel, osc: Oscillation | None) -> ChannelResult:
+    return ChannelResult(
+        measurement=c.measurement,
+        units=c.units,
+        sample_rate_hz=c.sample_rate,
+        mean=float(c.data.mean()),
+        dominant_frequency_hz=None if osc is None else osc.record_frequency_hz,
+        amplitude=None if osc is None else osc.amplitude,
+        oscillation=None if osc is None else osc.oscillation,
+        overload=c.overload,
+        overload_count=c.overload_count,
+    )

@@ -1,0 +1,238 @@
+"""Read a run file by the contract, into SI numbers, or refuse it whole.
+
+The reader looks only at the parts the contract promises (``/entry/mode``,
+``/entry/start_time``, ``/entry/settings``, ``/entry/channels``) and finds channels by their
+``@measurement``, never by name. It never opens ``/entry/truth``: the analysis must give the
+same answer for a measured file, which has none.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from datetime import datetime
+from os import PathLike
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ._hdf5 import attr, child, number, text
+from .errors import RunFileError
+from .units import SI_UNIT_OF_MEASUREMENT, to_si
+
+#: The contract's nominal settings and the SI unit each must convert to.
+SETTINGS_SI_UNITS: dict[str, str] = {
+    "supply_pressure": "Pa",
+    "tightening": "m",
+    "hole_angle": "rad",
+    "hole_radius": "m",
+    "mass": "kg",
+}
+MODES = ("simulated", "measured")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Channel:
+    """One recorded signal, converted to SI.
+
+    Attributes
+    ----------
+    name : str
+        Dataset name under ``/entry/channels``.
+    measurement : str
+        The ``@measurement`` word, e.g. ``"displacement"``.
+    units : str
+        SI unit of :attr:`data`, e.g. ``"m"``.
+    stored_units : str
+        ``@units`` as stored in the file, e.g. ``"V"``.
+    sample_rate : float
+        Sampling rate [Hz].
+    start_offset : float
+        Time of the first sample after ``start_time`` [s].
+    data : numpy.ndarray
+        Samples in :attr:`units`, float64, read-only.
+    overload : bool or None
+        The instrument's ``@overload`` flag, None when the file does not say.
+    overload_count : int or None
+        ``@overload_count``, None when the file does not say.
+    """
+
+    name: str
+    measurement: str
+    units: str
+    stored_units: str
+    sample_rate: float
+    start_offset: float
+    data: np.ndarray
+    overload: bool | None = None
+    overload_count: int | None = None
+
+    @property
+    def duration(self) -> float:
+        """Record length N/fs [s]."""
+        return self.data.size / self.sample_rate
+
+
+@dataclass(frozen=True, kw_only=True)
+class Run:
+    """A run file's contract content: mode, start time, SI settings and SI channels."""
+
+    path: str
+    mode: str
+    start_time: str
+    settings: Mapping[str, float]
+    channels: Mapping[str, Channel]
+
+    def by_measurement(self, measurement: str) -> list[Channel]:
+        """Channels whose ``@measurement`` is ``measurement``, in file order."""
+        return [c for c in self.channels.values() if c.measurement == measurement]
+
+
+def read_run(path: str | PathLike[str]) -> Run:
+    """Open a run file and return its content in SI units.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The HDF5 run file.
+
+    Returns
+    -------
+    Run
+        Mode, start time, settings [SI] and channels [SI].
+
+    Raises
+    ------
+    RunFileError
+        For any breach of the contract: not a file, not HDF5, truncated, a required part
+        missing, an unknown unit, a channel empty, not 1-D or not finite. The message names
+        the file and the part.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RunFileError(path, "file", "no such file")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as exc:  # h5py's one answer to empty, truncated or foreign files
+        raise RunFileError(path, "file", f"not a readable HDF5 file ({exc})") from None
+    with h5:
+        try:
+            mode, start_time, settings, channels = _read_entry(h5, path)
+        except RunFileError:
+            raise
+        except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
+            # a damaged object the checks above did not reach: still one error, one line
+            raise RunFileError(path, "file", f"unreadable ({type(exc).__name__}: {exc})") from None
+    return Run(
+        path=str(path), mode=mode, start_time=start_time, settings=settings, channels=channels
+    )
+
+
+def _read_entry(h5: h5py.File, path: Path) -> tuple[str, str, dict[str, float], dict[str, Channel]]:
+    entry = child(h5, "entry", path, h5py.Group)
+    mode = text(child(entry, "mode", path, h5py.Dataset), path, "entry/mode")
+    if mode not in MODES:
+        raise RunFileError(path, "entry/mode", f"{mode=} is not one of {MODES}")
+    start_time = text(child(entry, "start_time", path, h5py.Dataset), path, "entry/start_time")
+    try:
+        datetime.fromisoformat(start_time.replace("Z", "+00:00"))
+    except ValueError:
+        raise RunFileError(path, "entry/start_time", f"{start_time=} is not ISO 8601") from None
+    settings = _read_settings(child(entry, "settings", path, h5py.Group), path)
+    group = child(entry, "channels", path, h5py.Group)
+    names = list(group)
+    if not names:
+        raise RunFileError(path, "entry/channels", "holds no channels")
+    return mode, start_time, settings, {n: _read_channel(group, n, path) for n in names}
+
+
+def _read_settings(group: h5py.Group, path: Path) -> dict[str, float]:
+    settings = {}
+    for name, si_unit in SETTINGS_SI_UNITS.items():
+        part = f"entry/settings/{name}"
+        ds = child(group, name, path, h5py.Dataset)
+        unit = attr(ds, "units")
+        if not isinstance(unit, str):
+            raise RunFileError(path, f"{part}/@units", "missing")
+        try:
+            unit_si, factor = to_si(unit)
+            value = float(np.asarray(ds[()]).reshape(-1)[0])
+        except KeyError as exc:
+            raise RunFileError(path, f"{part}/@units", exc.args[0]) from None
+        except (OSError, TypeError, ValueError, IndexError) as exc:
+            raise RunFileError(path, part, f"not a readable number ({exc})") from None
+        if unit_si != si_unit:
+            raise RunFileError(path, f"{part}/@units", f"{unit!r} is not a unit of {si_unit}")
+        settings[name] = value * factor  # NaN stays NaN: an import that does not know
+    return settings
+
+
+def _read_channel(group: h5py.Group, name: str, path: Path) -> Channel:
+    part = f"entry/channels/{name}"
+    ds = child(group, name, path, h5py.Dataset)
+    if ds.ndim != 1:
+        raise RunFileError(path, part, f"must be 1-D, has shape {ds.shape}")
+    if ds.dtype.kind not in "fiu":
+        raise RunFileError(path, part, f"is not numeric (dtype {ds.dtype})")
+    if ds.size == 0:
+        raise RunFileError(path, part, "is empty")
+    measurement = attr(ds, "measurement")
+    if not isinstance(measurement, str) or not measurement:
+        raise RunFileError(path, f"{part}/@measurement", "missing")
+    unit = attr(ds, "units")
+    if not isinstance(unit, str) or not unit.strip():
+        raise RunFileError(path, f"{part}/@units", "missing")
+    sample_rate = number(ds, "sample_rate", path, part)
+    if sample_rate <= 0:
+        raise RunFileError(path, f"{part}/@sample_rate", f"{sample_rate=} must be > 0")
+    start_offset = number(ds, "start_offset", path, part, default=0.0)
+    si_unit, scale = _si_scale(ds, measurement, unit.strip(), path, part)
+    try:
+        raw = ds[()]
+    except OSError as exc:  # a truncated file fails here, not at open
+        raise RunFileError(path, part, f"data unreadable, file truncated? ({exc})") from None
+    data = np.asarray(raw, dtype=np.float64)  # a fresh array: scaled in place
+    if scale != 1.0:
+        data *= scale
+    if not np.isfinite(data).all():
+        bad = np.count_nonzero(~np.isfinite(data))
+        raise RunFileError(path, part, f"holds {bad} non-finite samples (NaN or inf)")
+    data.flags.writeable = False
+    overload = attr(ds, "overload")
+    count = attr(ds, "overload_count")
+    return Channel(
+        name=name,
+        measurement=measurement,
+        units=si_unit,
+        stored_units=unit.strip(),
+        sample_rate=sample_rate,
+        start_offset=start_offset,
+        data=data,
+        overload=None if overload is None else bool(overload),
+        overload_count=None if count is None else int(count),
+    )
+
+
+def _si_scale(
+    ds: h5py.Dataset, measurement: str, unit: str, path: Path, part: str
+) -> tuple[str, float]:
+    """SI unit and the factor turning stored numbers into it."""
+    expected = SI_UNIT_OF_MEASUREMENT.get(measurement)
+    if unit == "V" and measurement != "voltage":
+        # a transducer's output voltage: @sensitivity is volts per SI unit of the measurand
+        sensitivity = number(ds, "sensitivity", path, part)
+        if sensitivity == 0:
+            raise RunFileError(path, f"{part}/@sensitivity", "is zero")
+        if expected is None:
+            raise RunFileError(
+                path, f"{part}/@measurement", f"SI unit of {measurement!r} unknown for volts"
+            )
+        return expected, 1.0 / sensitivity
+    try:
+        si_unit, factor = to_si(unit)
+    except KeyError as exc:
+        raise RunFileError(path, f"{part}/@units", exc.args[0]) from None
+    if expected is not None and si_unit != expected:
+        raise RunFileError(path, f"{part}/@units", f"{unit!r} is not a unit of {measurement}")
+    return si_unit, factor

@@ -1,0 +1,148 @@
+"""Typed analysis results, SI inside, and their JSON form (the run-file contract's keys).
+
+Millimetres, rpm and bar appear only in :meth:`RunAnalysis.to_dict`, the reporting edge,
+in keys that name their unit; JSON has no NaN, so undefined numbers become null there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .rotation import RAD_S_TO_RPM
+from .spectrum import FftSetup
+
+ANALYSIS_VERSION = "1"
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelResult:
+    """Summary of one channel, in its SI unit :attr:`units`.
+
+    Attributes
+    ----------
+    measurement, units : str
+    sample_rate_hz : float
+        [Hz].
+    mean : float
+        Mean over the record [units].
+    dominant_frequency_hz : float or None
+        Strongest line of the whole record [Hz]; None for a channel too short for a
+        spectrum. (The file-level ``frequency_hz`` is that of the analysed window.)
+    amplitude : float or None
+        Half the steady peak-to-peak of the oscillating part [units].
+    oscillation : str or None
+        Regime of this channel's oscillation.
+    overload : bool or None
+        The instrument's overload flag, as recorded.
+    overload_count : int or None
+    """
+
+    measurement: str
+    units: str
+    sample_rate_hz: float
+    mean: float
+    dominant_frequency_hz: float | None
+    amplitude: float | None
+    oscillation: str | None
+    overload: bool | None
+    overload_count: int | None
+
+    def to_dict(self) -> dict:
+        """The contract's per-channel entry, plus ``oscillation``, ``overload`` and ``overload_count``."""
+        return {
+            "measurement": self.measurement,
+            "units": self.units,
+            "sample_rate": self.sample_rate_hz,
+            "mean": _num(self.mean),
+            "dominant_frequency_hz": _num(self.dominant_frequency_hz),
+            "amplitude": _num(self.amplitude),
+            "oscillation": self.oscillation,
+            "overload": self.overload,
+            "overload_count": self.overload_count,
+        }
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunAnalysis:
+    """Analysis of one run file, SI inside.
+
+    Attributes
+    ----------
+    file, mode : str
+    displacement_channel : str or None
+        Channel the vibration numbers come from.
+    oscillation : str or None
+        Regime of that channel (None: no displacement channel).
+    frequency_hz : float or None
+        [Hz].
+    peak_to_peak_m, amplitude_m : float or None
+        [m].
+    steady_start_s : float or None
+        Start of the analysed window [s after the file's start_time].
+    fft : FftSetup or None
+        FFT of the analysed window.
+    supply_pressure_pa : float or None
+        Mean absolute supply pressure [Pa].
+    angular_velocity_rad_s : float or None
+        Steady angular velocity [rad/s] (the final quarter's mean if it never settled).
+    angular_velocity_settled : bool or None
+        Whether the angular velocity reached a steady value within the record.
+    channels : dict[str, ChannelResult]
+    """
+
+    file: str
+    mode: str
+    displacement_channel: str | None = None
+    oscillation: str | None = None
+    frequency_hz: float | None = None
+    peak_to_peak_m: float | None = None
+    amplitude_m: float | None = None
+    steady_start_s: float | None = None
+    fft: FftSetup | None = None
+    supply_pressure_pa: float | None = None
+    angular_velocity_rad_s: float | None = None
+    angular_velocity_settled: bool | None = None
+    channels: dict[str, ChannelResult] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The contract's JSON object (mm, rpm, bar at this edge), plus extra keys."""
+        w = self.angular_velocity_rad_s
+        return {
+            "file": self.file,
+            "mode": self.mode,
+            "supply_pressure_bar": _num(self.supply_pressure_pa, 1e-5),
+            "oscillation": self.oscillation,
+            "amplitude_mm": _num(self.amplitude_m, 1e3),
+            "peak_to_peak_mm": _num(self.peak_to_peak_m, 1e3),
+            "frequency_hz": _num(self.frequency_hz),
+            "angular_velocity_rpm": _num(w, RAD_S_TO_RPM),
+            "angular_velocity_rad_s": _num(w),
+            "channels": {name: c.to_dict() for name, c in self.channels.items()},
+            "angular_velocity_settled": self.angular_velocity_settled,
+            "displacement_channel": self.displacement_channel,
+            "steady_start_s": _num(self.steady_start_s),
+            "fft": None if self.fft is None else {
+                "span_hz": self.fft.span_hz,
+                "lines": self.fft.lines,
+                "window": self.fft.window,
+                "resolution_hz": self.fft.resolution_hz,
+                "sample_rate_hz": self.fft.sample_rate_hz,
+                "n_samples": self.fft.n_samples,
+            },
+            "analysis_version": ANALYSIS_VERSION,
+        }
+
+    def to_frame(self):
+        """One-row :class:`pandas.DataFrame` of the scalar results (JSON keys as columns)."""
+        import pandas as pd
+
+        row = {k: v for k, v in self.to_dict().items() if not isinstance(v, dict)}
+        return pd.DataFrame([row])
+
+
+def _num(value: float | None, scale: float = 1.0) -> float | None:
+    """A JSON number: scaled float, or None for missing/NaN (JSON has no NaN)."""
+    if value is None or not math.isfinite(value):
+        return None
+    return float(value) * scale

@@ -1,0 +1,190 @@
+"""A minimal, generic writer of contract run files (used by the importers).
+
+It writes exactly what the contract requires (root and entry attributes, mode, start time,
+settings, one NXsensor per channel, the channels) plus whatever extra channel attributes
+and sensor fields the caller hands it. Writing is atomic: the file is built under a
+temporary name in the destination folder and moved into place with :func:`os.replace`, so
+a crash or an error never leaves a half-written run file behind.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from os import PathLike
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .atomic import atomic_target
+from .reader import MODES, SETTINGS_SI_UNITS
+from .units import SI_UNIT_OF_MEASUREMENT, to_si
+
+__all__ = ["ChannelSpec", "write_run"]
+
+DEFAULT_CREATOR = "vibrobench analysis"
+_CHUNK = 65536
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelSpec:
+    """One channel to write.
+
+    Attributes
+    ----------
+    name : str
+        Dataset name under ``/entry/channels`` (no ``/``).
+    data : numpy.ndarray
+        1-D finite samples in :attr:`units`.
+    measurement : str
+        Measurement word, e.g. ``"acceleration"``.
+    units : str
+        Unit of the stored numbers, e.g. ``"m/s2"``.
+    sample_rate : float
+        [Hz].
+    start_offset : float
+        First sample after start_time [s].
+    sensitivity : float or None
+        Volts per SI unit of the measurement; required when ``units == "V"``.
+    sensor : Mapping
+        Extra NXsensor fields (``model``, ``serial``, ...) written as datasets.
+    attrs : Mapping
+        Extra channel attributes (``original_units``, ``overload`` ...).
+    """
+
+    name: str
+    data: np.ndarray
+    measurement: str
+    units: str
+    sample_rate: float
+    start_offset: float = 0.0
+    sensitivity: float | None = None
+    sensor: Mapping[str, object] = field(default_factory=dict)
+    attrs: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        data = np.asarray(self.data)
+        if "/" in self.name or not self.name.strip():
+            raise ValueError(f"channel name={self.name!r} must be non-empty without '/'")
+        if data.ndim != 1 or data.size == 0:
+            raise ValueError(f"channel {self.name!r}: data must be 1-D, non-empty ({data.shape=})")
+        if not np.all(np.isfinite(data)):
+            raise ValueError(f"channel {self.name!r}: data must be finite")
+        if not (math.isfinite(self.sample_rate) and self.sample_rate > 0):
+            raise ValueError(f"channel {self.name!r}: sample_rate={self.sample_rate} must be > 0")
+        if self.units == "V" and self.measurement != "voltage" and not self.sensitivity:
+            raise ValueError(f"channel {self.name!r}: units 'V' need a sensitivity")
+        to_si(self.units)  # an unknown unit raises here, not in the reader later
+
+
+def write_run(
+    path: str | PathLike[str],
+    channels: Sequence[ChannelSpec],
+    *,
+    mode: str,
+    start_time: str | None = None,
+    settings: Mapping[str, float] | None = None,
+    creator: str = DEFAULT_CREATOR,
+    force: bool = False,
+    compress: bool = False,
+) -> Path:
+    """Write a contract run file atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination ``.h5`` file.
+    channels : sequence of ChannelSpec
+        At least one channel.
+    mode : {"simulated", "measured"}
+    start_time : str, optional
+        ISO 8601 with time zone; now (UTC) if omitted.
+    settings : Mapping[str, float], optional
+        Nominal settings in SI (Pa, m, rad, m, kg) by contract name; any not given is written
+        as NaN with its SI unit, meaning "not known" (imports of foreign recordings).
+    creator : str
+        Root ``@creator``.
+    force : bool
+        Replace an existing file; without it an existing file is an error.
+    compress : bool
+        Store channels gzip-compressed (level 1, byte-shuffled, 64 Ki-sample chunks), as
+        the simulator does: most of the gain of higher levels at a fraction of the time.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` exists and ``force`` is false.
+    ValueError
+        Bad mode, no channels, duplicate names, unknown settings.
+    """
+    path = Path(path)
+    if mode not in MODES:
+        raise ValueError(f"{mode=} must be one of {MODES}")
+    if not channels:
+        raise ValueError("a run file needs at least one channel")
+    names = [c.name for c in channels]
+    if len(set(names)) != len(names):
+        raise ValueError(f"channel names must be unique, got {names}")
+    settings = dict(settings or {})
+    unknown = set(settings) - set(SETTINGS_SI_UNITS)
+    if unknown:
+        raise ValueError(f"unknown settings {sorted(unknown)}; valid: {sorted(SETTINGS_SI_UNITS)}")
+    if path.exists() and not force:
+        raise FileExistsError(f"{path} exists (use force to replace it)")
+    now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    with atomic_target(path) as tmp, h5py.File(tmp, "w") as h5:
+        h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
+        entry = h5.create_group("entry")
+        entry.attrs["NX_class"] = "NXentry"
+        entry["start_time"] = start_time or now
+        entry["mode"] = mode
+        group = entry.create_group("settings")
+        group.attrs["NX_class"] = "NXparameters"
+        for name, unit in SETTINGS_SI_UNITS.items():
+            group[name] = float(settings.get(name, math.nan))
+            group[name].attrs["units"] = unit
+        instrument = entry.create_group("instrument")
+        instrument.attrs["NX_class"] = "NXinstrument"
+        chans = entry.create_group("channels")
+        for spec in channels:
+            _write_channel(chans, instrument, spec, compress)
+    return path
+
+
+def _write_channel(chans: h5py.Group, instrument: h5py.Group, spec: ChannelSpec,
+                   compress: bool) -> None:
+    data = np.asarray(spec.data)
+    options = {}
+    if compress:
+        options = dict(chunks=(min(_CHUNK, data.size),), compression="gzip", compression_opts=1,
+                       shuffle=True)
+    ds = chans.create_dataset(spec.name, data=data, **options)
+    ds.attrs.update(
+        measurement=spec.measurement,
+        units=spec.units,
+        sample_rate=float(spec.sample_rate),
+        start_offset=float(spec.start_offset),
+    )
+    if spec.sensitivity is not None:
+        ds.attrs["sensitivity"] = float(spec.sensitivity)
+    ds.attrs.update(dict(spec.attrs))
+    sensor = instrument.create_group(spec.name)
+    sensor.attrs["NX_class"] = "NXsensor"
+    sensor["measurement"] = spec.measurement
+    sensor["model"] = str(spec.sensor.get("model", "unknown"))
+    if spec.sensitivity is not None:
+        si = SI_UNIT_OF_MEASUREMENT.get(spec.measurement, "SI")
+        sensor["sensitivity"] = float(spec.sensitivity)
+        sensor["sensitivity"].attrs["units"] = f"V/{si}"
+    for key, value in spec.sensor.items():
+        if key != "model":
+            sensor[key] = value
+    sensor["channel"] = h5py.SoftLink(ds.name)  # the sensor points at what it recorded
