@@ -10,6 +10,8 @@ import math
 import os
 import secrets
 import sys
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 from datetime import datetime
 from pathlib import Path
 
@@ -20,6 +22,14 @@ from bench import __version__
 PA_PER_BAR = 1.0e5  # the paper's P1/Patm with Patm = 1.0e5 Pa: bar absolute
 M_PER_MM = 1.0e-3
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
+
+
+def _range(name: str, per_unit: float) -> click.FloatRange:
+    """The stand's limit for a setting, in the option's unit (1 unit = ``per_unit`` SI)."""
+    from bench.stand import LIMITS
+
+    lo, hi = LIMITS[name]
+    return click.FloatRange(round(lo / per_unit, 9), round(hi / per_unit, 9))
 
 
 class UserError(click.ClickException):
@@ -52,6 +62,96 @@ def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     return path
 
 
+class Interrupted(click.ClickException):
+    """Ctrl-C after the run file was written (while streaming it)."""
+
+    exit_code = 130
+
+
+def live_options(command):
+    """The options shared by ``run`` and ``view`` that say where and how to stream."""
+    options = [
+        click.option("--rrd", type=click.Path(path_type=Path, dir_okay=False), default=None,
+                     help="Save the live stream as a rerun recording (.rrd file); needs no viewer (headless, CI)."),
+        click.option("--connect", metavar="URL", default=None,
+                     help="Stream to a rerun viewer or server already running, at its gRPC URL "
+                          "(e.g. rerun+http://127.0.0.1:9876/proxy)."),
+        click.option("--realtime", is_flag=True,
+                     help="Pace the stream to the wall clock, 1 s of run per 1 s [s/s], as an acquisition "
+                          "arrives  [default: as fast as possible]"),
+        click.option("--block-size", type=click.IntRange(256, 1 << 20), default=None,
+                     help="Samples per streamed block, at the fastest channel's rate [samples]  [default: 8192]"),
+        click.option("--truth", is_flag=True,
+                     help="Also show the model's true state beside the channels, labelled truth/ (simulated runs)."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+def rrd_target(rrd: Path | None, force: bool) -> Path | None:
+    """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
+    if rrd is None:
+        return None
+    if rrd.suffix != ".rrd":
+        raise UserError(f"--rrd {rrd}: a rerun recording ends in .rrd")
+    parent = rrd.parent
+    if not parent.is_dir():
+        raise UserError(f"--rrd {rrd}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"--rrd {rrd}: folder {parent} is not writable")
+    if rrd.exists() and not force:
+        raise UserError(f"--rrd {rrd}: file exists; use --force to replace it")
+    return rrd
+
+
+@contextmanager
+def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[object]:
+    """The open recording for the block (None when nothing is to be streamed).
+
+    Sinks are checked and the viewer spawned on entry, before any work; the recording is
+    flushed and closed on exit, and the .rrd file appears only if everything went well.
+    """
+    if not (view or connect or rrd):
+        yield None
+        return
+    from analysis.atomic import atomic_target
+    from bench.live import LiveError, ViewerUnavailable, check_reachable, close_recording, open_recording
+
+    if connect:
+        try:
+            check_reachable(connect)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint="--connect") from None
+        except LiveError as exc:
+            raise UserError(f"--connect {connect}: {exc}") from None
+    with ExitStack() as stack:
+        tmp = stack.enter_context(atomic_target(rrd)) if rrd else None
+        try:
+            rec = open_recording(rrd=tmp, connect=connect, spawn=view)
+        except ViewerUnavailable as exc:
+            raise UserError(f"{exc}; use --rrd PATH to save a recording") from None
+        try:
+            yield rec
+        except LiveError as exc:  # a sink lost while streaming
+            rec.disconnect()
+            raise click.ClickException(f"live view: {exc}") from None
+        except BaseException:
+            rec.disconnect()
+            raise
+        try:
+            close_recording(rec)
+        except LiveError as exc:
+            raise click.ClickException(f"live view: {exc}") from None
+
+
+def live_report(stats, rrd: Path | None) -> str:
+    """One line on what was streamed."""
+    where = f" -> {rrd}" if rrd else ""
+    return (f"live: {stats.blocks} blocks, {stats.data_s:.2f} s of run in {stats.wall_s:.2f} s, "
+            f"block produced-to-sent max {stats.max_latency_s * 1e3:.0f} ms{where}")
+
+
 class BenchGroup(click.Group):
     """A click group whose errors are one line on stderr: no usage block, no traceback."""
 
@@ -59,7 +159,8 @@ class BenchGroup(click.Group):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         try:
-            super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
+            # without standalone mode click returns a command's ctx.exit(code) instead of exiting
+            code = super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
         except click.exceptions.Exit as exc:
             sys.exit(exc.exit_code)
         except click.ClickException as exc:
@@ -68,7 +169,7 @@ class BenchGroup(click.Group):
         except (click.Abort, KeyboardInterrupt):
             click.echo("error: interrupted; no file written", err=True)
             sys.exit(130)
-        sys.exit(0)
+        sys.exit(code if isinstance(code, int) else 0)
 
 
 @click.group(cls=BenchGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -78,17 +179,17 @@ def cli() -> None:
 
 
 @cli.command()
-@click.option("--pressure", "pressure_bar", type=float, default=1.8, show_default=True,
+@click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8, show_default=True,
               help="Supply set-point [bar absolute] (= the paper's P1/Patm).")
-@click.option("--tightening", "tightening_mm", type=float, default=0.5, show_default=True,
+@click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
               help="Initial spring tightening H_z [mm].")
-@click.option("--hole-angle", "hole_angle_deg", type=float, default=25.0, show_default=True,
+@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0, show_default=True,
               help="Outlet hole angle gamma [deg].")
-@click.option("--hole-radius", "hole_radius_mm", type=float, default=None,
+@click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
               help="Outlet hole radius r_h [mm]  [default: the profile's]")
-@click.option("--mass", "mass_kg", type=float, default=None,
+@click.option("--mass", "mass_kg", type=_range("mass", 1.0), default=None,
               help="Lid mass M [kg]  [default: the profile's, 1.45]")
-@click.option("--duration", "duration_s", type=float, default=2.0, show_default=True, help="Run length [s].")
+@click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True, help="Run length [s].")
 @click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
               show_default=True, help="Analyser sample rate [Hz].")
 @click.option("--profile", default="paper", show_default=True, help="Model constant set: a name or a .toml path.")
@@ -97,10 +198,13 @@ def cli() -> None:
 @click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off.")
 @click.option("--out", type=click.Path(path_type=Path), default=None,
               help="Run file, or a folder for it  [default: runs/ with a unique, sortable name]")
-@click.option("--force", is_flag=True, help="Replace an existing file.")
+@click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
+@click.option("--view", is_flag=True,
+              help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
+@live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, force) -> None:
-    """Simulate one run on the stand and write its run file."""
+        profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
+    """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     from bench.profiles import ProfileError
     from bench.runfile import write_run
     from bench.stand import RunSettings, SettingsError, simulate
@@ -118,16 +222,57 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     except (SettingsError, ProfileError) as exc:
         raise UserError(_edge_units(str(exc))) from None
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
+    rrd = rrd_target(rrd, force)
+    streaming = bool(view or connect or rrd)
+    if not streaming and (realtime or truth or block_size):
+        raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
+    with live_session(view=view, connect=connect, rrd=rrd) as rec:
+        try:
+            result = simulate(settings)
+        except SolverError as exc:
+            raise click.ClickException(f"run failed, nothing written: {exc}") from None
+        try:
+            write_run(result, path, force=force)
+        except OSError as exc:
+            raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
+        click.echo(str(path))
+        click.echo(summary_line(path))
+        if rec is not None:
+            from bench.live import DEFAULT_BLOCK_SIZE, blocks_from_run, stream
+
+            # the stand delivers the run whole; blocks are cut from it as the analyser's would come
+            blocks = blocks_from_run(result, block_size or DEFAULT_BLOCK_SIZE, truth=truth, name=path.stem)
+            try:
+                stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
+            except KeyboardInterrupt:
+                raise Interrupted(f"interrupted while streaming; {path} is written, the recording is not") from None
+    if streaming:
+        click.echo(live_report(stats, rrd))
+
+
+@cli.command()
+@click.argument("file", type=click.Path(path_type=Path, dir_okay=False))
+@live_options
+@click.option("--force", is_flag=True, help="Replace an existing --rrd file.")
+def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
+    """Replay a run file (simulated, measured or imported) in rerun, block by block.
+
+    Spawns the rerun viewer unless --rrd or --connect says where the stream goes.
+    """
+    from analysis.errors import RunFileError
+    from bench.live import DEFAULT_BLOCK_SIZE, blocks_from_file, stream
+
+    rrd = rrd_target(rrd, force)
     try:
-        result = simulate(settings)
-    except SolverError as exc:
-        raise click.ClickException(f"run failed, nothing written: {exc}") from None
-    try:
-        write_run(result, path, force=force)
-    except OSError as exc:
-        raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
-    click.echo(str(path))
-    click.echo(summary_line(path))
+        blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
+    except RunFileError as exc:
+        raise UserError(str(exc)) from None
+    with live_session(view=not (rrd or connect), connect=connect, rrd=rrd) as rec:
+        try:
+            stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
+        except KeyboardInterrupt:
+            raise Interrupted("interrupted while streaming; the recording is not complete") from None
+    click.echo(live_report(stats, rrd))
 
 
 def _edge_units(message: str) -> str:
@@ -146,6 +291,8 @@ def summary_line(path: Path) -> str:
     from analysis.pipeline import analyze_file
 
     r = analyze_file(path)
+    # the pipeline returns a RunAnalysis; its to_dict() is the contract's JSON object
+    r = r.to_dict() if hasattr(r, "to_dict") else r
 
     def fmt(value, spec):
         return "n/a" if value is None else format(value, spec)
@@ -159,3 +306,15 @@ def summary_line(path: Path) -> str:
 def main() -> None:
     """Console entry point."""
     cli()
+
+
+def _register_analysis_commands() -> None:
+    # The analysis owns its commands (it must work on files without the simulator);
+    # the bench command line only gathers them.
+    from analysis.cli import analyze, import_cmd
+
+    cli.add_command(analyze)
+    cli.add_command(import_cmd, name="import")
+
+
+_register_analysis_commands()
