@@ -9,9 +9,10 @@ disturb the others' noise.
 
 from __future__ import annotations
 
+import json
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from datetime import datetime
 
 import numpy as np
@@ -50,6 +51,40 @@ class SettingsError(ValueError):
     """A setting outside what the stand can do."""
 
 
+def constant_names(device: Device | None = None) -> tuple[str, ...]:
+    """Dotted names of the numeric device constants an override may set."""
+    device = device or Device()
+    names = ["mass"]
+    for group in ("gas", "geometry", "coefficients"):
+        for f in fields(getattr(device, group)):
+            if isinstance(getattr(getattr(device, group), f.name), (int, float)):
+                names.append(f"{group}.{f.name}")
+    return tuple(names)
+
+
+def apply_overrides(device: Device, overrides) -> Device:
+    """``device`` with constants replaced by dotted name; validated by the dataclasses.
+
+    Raises
+    ------
+    SettingsError
+        An unknown name (the message lists the valid ones) or a value the constant refuses.
+    """
+    valid = constant_names(device)
+    for name, value in overrides:
+        if name not in valid:
+            raise SettingsError(f"unknown constant {name!r}; valid: {', '.join(valid)}")
+        try:
+            if name == "mass":
+                device = replace(device, mass=float(value))
+            else:
+                group, key = name.split(".")
+                device = replace(device, **{group: replace(getattr(device, group), **{key: value})})
+        except ValueError as exc:
+            raise SettingsError(f"{name}={value!r}: {exc}") from None
+    return device
+
+
 def _rng(seed: int, stream: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(STREAMS[stream],)))
 
@@ -66,6 +101,9 @@ class RunSettings:
     duration : float  [s].  sample_rate : float  Analyser rate [Hz].
     profile : str  Profile name or .toml path.  seed : int  Root of all random streams.
     ideal : bool  All instrument and supply imperfections off.
+    overrides : tuple of (str, float)  Device constants replacing the profile's, by dotted
+        name (``"coefficients.restitution"``, ``"geometry.leak_height"``, ``"mass"``), SI;
+        what a calibration varies.
     """
 
     supply_pressure: float = 1.8e5
@@ -78,6 +116,7 @@ class RunSettings:
     profile: str = "paper"
     seed: int = 0
     ideal: bool = False
+    overrides: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in LIMITS.items():
@@ -93,8 +132,8 @@ class RunSettings:
             raise SettingsError(f"seed={self.seed!r} must be a non-negative integer")
 
     def device(self) -> Device:
-        """The profile's device with this run's hole radius and mass."""
-        device = profiles.load(self.profile).device
+        """The profile's device with this run's overrides, hole radius and mass."""
+        device = apply_overrides(profiles.load(self.profile).device, self.overrides)
         if self.hole_radius is not None:
             device = replace(device, geometry=replace(device.geometry, hole_radius=self.hole_radius))
         if self.mass is not None:
@@ -118,6 +157,7 @@ class RunSettings:
             ("profile", self.profile, None),
             ("seed", self.seed, None),
             ("ideal_instruments", self.ideal, None),
+            ("overrides", json.dumps([[n, float(v)] for n, v in self.overrides]), None),
         ]
 
 

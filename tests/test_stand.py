@@ -96,3 +96,13 @@ def test_each_sample_rate_gives_its_own_channel_rate():
     disp = channel(run, "displacement")
     assert disp.sample_rate == 2048.0 and disp.data.size == round(0.25 * 2048)
     assert run.truth.shape[0] == disp.data.size and math.isclose(run.truth_rate, 2048.0)
+
+
+def test_overrides_replace_profile_constants_and_are_validated():
+    s = RunSettings(overrides=(("coefficients.restitution", 0.8), ("geometry.leak_height", 20e-6)))
+    d = s.device()
+    assert d.coefficients.restitution == 0.8 and d.geometry.leak_height == 20e-6
+    with pytest.raises(SettingsError, match="unknown constant 'coefficients.restitutoin'; valid: mass"):
+        RunSettings(overrides=(("coefficients.restitutoin", 0.8),)).device()
+    with pytest.raises(SettingsError, match="restitution=1.5"):
+        RunSettings(overrides=(("coefficients.restitution", 1.5),)).device()
