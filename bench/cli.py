@@ -308,13 +308,16 @@ def main() -> None:
     cli()
 
 
-def _register_analysis_commands() -> None:
+def _register_commands() -> None:
     # The analysis owns its commands (it must work on files without the simulator);
-    # the bench command line only gathers them.
+    # the bench command line only gathers them, and the sweep commands live apart.
     from analysis.cli import analyze, import_cmd
+    from bench.sweep_cli import COMMANDS
 
     cli.add_command(analyze)
     cli.add_command(import_cmd, name="import")
+    for command in COMMANDS:
+        cli.add_command(command)
 
 
-_register_analysis_commands()
+_register_commands()

@@ -1,0 +1,135 @@
+"""Sweeps: specifications, seeds, resuming after a kill, and the same table on every executor."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from analysis.reader import read_run
+from bench.cli import cli
+from bench.stand import RunSettings
+from bench.sweep import (Executor, SweepError, grid, make_tasks, parse_values, read_journal, read_settings_csv,
+                         run_seed, run_sweep)
+
+FAST = RunSettings(duration=0.3, sample_rate=2048.0)
+
+
+def test_a_range_includes_both_ends():
+    assert parse_values("pressure", "1.3:2.2:0.1") == (1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2)
+    assert parse_values("tightening", "0.5,1.0") == (0.5, 1.0)
+    assert parse_values("pressure", "1.8:1.8:0.1") == (1.8,)
+
+
+@pytest.mark.parametrize("axis, text, match", [
+    ("pressure", "2.2:1.3:0.1", "empty range"),
+    ("pressure", "1.3:2.2:0", "empty range"),
+    ("pressure", "1.3:2.25:0.1", "does not land"),
+    ("pressure", "1.3:x:0.1", "not a number"),
+    ("pressure", "0.5,1.8", "outside the stand's range"),
+    ("tightening", ",", "no values"),
+])
+def test_bad_specifications(axis, text, match):
+    with pytest.raises(SweepError, match=match):
+        parse_values(axis, text)
+
+
+def test_settings_csv(tmp_path):
+    good = tmp_path / "s.csv"
+    good.write_text("pressure [bar],tightening\n1.5,0.5\n1.9,1.0\n")
+    assert read_settings_csv(good) == [{"pressure": 1.5, "tightening": 0.5}, {"pressure": 1.9, "tightening": 1.0}]
+    missing = tmp_path / "m.csv"
+    missing.write_text("pressure,tightening\n1.5,0.5\n1.9,\n")
+    with pytest.raises(SweepError, match="missing value in line 3"):
+        read_settings_csv(missing)
+    unknown = tmp_path / "u.csv"
+    unknown.write_text("pressure,preload\n1.5,0.5\n")
+    with pytest.raises(SweepError, match=r"unknown setting column\(s\) \['preload'\]"):
+        read_settings_csv(unknown)
+
+
+def test_seeds_are_distinct_and_reproducible():
+    seeds = [run_seed(5, i) for i in range(100)]
+    assert len(set(seeds)) == 100 and seeds == [run_seed(5, i) for i in range(100)]
+    assert run_seed(6, 0) != run_seed(5, 0)
+
+
+@pytest.mark.parametrize("args", [
+    ["--pressure", "2.2:1.3:0.1"],
+    ["--bogus", "1"],
+    [],
+    ["--pressure", "1.5", "--settings", "__CSV__"],
+])
+def test_bad_sweep_commands_fail_in_one_line_and_run_nothing(tmp_path, args):
+    csv = tmp_path / "s.csv"
+    csv.write_text("pressure\n1.5\n")
+    out = tmp_path / "sweep"
+    args = [str(csv) if a == "__CSV__" else a for a in args]
+    result = CliRunner().invoke(cli, ["sweep", *args, "--out", str(out)])
+    assert result.exit_code == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith("error:")
+    assert not out.exists()
+
+
+def test_csv_with_a_missing_column_value_is_refused(tmp_path):
+    csv = tmp_path / "s.csv"
+    csv.write_text("pressure,tightening\n1.5,0.5\n1.6,\n")
+    result = CliRunner().invoke(cli, ["sweep", "--settings", str(csv), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "missing value in line 3" in result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def _sweep_cmd(out: Path) -> list[str]:
+    return [sys.executable, "-m", "bench", "sweep", "--pressure", "1.4:2.3:0.1", "--tightening", "0.5,1.0",
+            "--duration", "0.3", "--sample-rate", "2048", "--executor", "processes", "--workers", "2",
+            "--no-progress", "--out", str(out)]
+
+
+def test_a_sweep_killed_midway_finishes_the_rest_and_nothing_twice(tmp_path):
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen(_sweep_cmd(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    journal = out / "journal.jsonl"
+    while time.monotonic() < deadline:
+        if journal.exists() and len(journal.read_text().splitlines()) >= 4:
+            break
+        if proc.poll() is not None:
+            pytest.fail(f"sweep ended before it could be killed: {proc.stderr.read().decode()}")
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = len(read_journal(out))
+    assert 4 <= done_before < 20
+    subprocess.run(_sweep_cmd(out), check=True, capture_output=True)
+    lines = journal.read_text().splitlines()
+    indices = [json.loads(line)["index"] for line in lines if line.strip()]
+    assert sorted(set(indices)) == list(range(20)) and len(indices) == len(set(indices))
+    table = pd.read_csv(out / "results.csv")
+    assert len(table) == 20 and list(table["index"]) == list(range(20))
+    files = sorted(out.glob("*.h5"))
+    assert len(files) == 20
+    for f in files:
+        read_run(f)  # every file is whole
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_dask_local_cluster_gives_the_in_process_table(tmp_path):
+    points = grid({"pressure": (1.5, 1.9), "tightening": (0.5, 1.0)})
+    tasks = make_tasks(points, FAST, 11, None)
+    local = run_sweep(tasks, tmp_path / "a", Executor("inprocess"))
+    dask = run_sweep(tasks, tmp_path / "b", Executor("dask", workers=2))
+    pd.testing.assert_frame_equal(local, dask)
+
+
+def test_results_only_and_files_give_the_same_numbers(tmp_path):
+    points = grid({"pressure": (1.6,)})
+    with_files = run_sweep(make_tasks(points, FAST, 3, tmp_path / "f"), tmp_path / "f", Executor("inprocess"))
+    only = run_sweep(make_tasks(points, FAST, 3, None), tmp_path / "r", Executor("inprocess"))
+    cols = ["oscillation", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm", "supply_pressure_bar"]
+    pd.testing.assert_frame_equal(with_files[cols], only[cols])
