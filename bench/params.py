@@ -122,7 +122,7 @@ class Coefficients:
     spring_rate: float = 14.7e3
     restitution: float = 0.95
     contact_stiffness: float = 1.0e8
-    drag: float = 3.1e-5
+    drag: float = 2.6e-5
 
     def __post_init__(self) -> None:
         _check_positive(self, allow_zero=("damping", "residual_damping"))
