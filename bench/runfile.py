@@ -103,6 +103,7 @@ def write_run(run: "Run", path: Path, *, force: bool = False) -> Path:
         _nx_group(instrument, "analyser", "NXcollection", run.instruments.analyser.nx_attributes())
 
         channels = entry.create_group("channels")
+        channels.attrs["NX_class"] = "NXcollection"
         for ch in run.channels:
             ds = _dataset(channels, ch.name, ch.data, ch.units)
             ds.attrs.update(measurement=ch.measurement, sample_rate=float(ch.sample_rate),
