@@ -18,6 +18,7 @@ from pathlib import Path
 import click
 
 from bench import __version__
+from bench.limits import LIMITS
 
 PA_PER_BAR = 1.0e5  # the paper's P1/Patm with Patm = 1.0e5 Pa: bar absolute
 M_PER_MM = 1.0e-3
@@ -26,8 +27,6 @@ ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
 
 def _range(name: str, per_unit: float) -> click.FloatRange:
     """The stand's limit for a setting, in the option's unit (1 unit = ``per_unit`` SI)."""
-    from bench.stand import LIMITS
-
     lo, hi = LIMITS[name]
     return click.FloatRange(round(lo / per_unit, 9), round(hi / per_unit, 9))
 
@@ -153,7 +152,19 @@ def live_report(stats, rrd: Path | None) -> str:
 
 
 class BenchGroup(click.Group):
-    """A click group whose errors are one line on stderr: no usage block, no traceback."""
+    """A click group whose errors are one line on stderr (no usage block, no traceback), and
+    whose commands from other modules load on first use."""
+
+    def list_commands(self, ctx):
+        return sorted({*super().list_commands(ctx), *LAZY_COMMANDS})
+
+    def get_command(self, ctx, name):
+        if name in LAZY_COMMANDS and name not in self.commands:
+            import importlib
+
+            module, attr = LAZY_COMMANDS[name].split(":")
+            self.add_command(getattr(importlib.import_module(module), attr), name=name)
+        return super().get_command(ctx, name)
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
@@ -304,20 +315,16 @@ def summary_line(path: Path) -> str:
 
 
 def main() -> None:
-    """Console entry point."""
+    """Console entry point (see :mod:`bench.entry`)."""
     cli()
 
 
-def _register_commands() -> None:
-    # The analysis owns its commands (it must work on files without the simulator);
-    # the bench command line only gathers them, and the sweep commands live apart.
-    from analysis.cli import analyze, import_cmd
-    from bench.sweep_cli import COMMANDS
-
-    cli.add_command(analyze)
-    cli.add_command(import_cmd, name="import")
-    for command in COMMANDS:
-        cli.add_command(command)
-
-
-_register_commands()
+#: Commands defined elsewhere, imported only when used, so `bench run` does not pay for
+#: the importers' or the sweeps' imports.
+LAZY_COMMANDS = {
+    "analyze": "analysis.cli:analyze",
+    "import": "analysis.cli:import_cmd",
+    "sweep": "bench.sweep_cli:sweep",
+    "paper": "bench.sweep_cli:paper",
+    "map": "bench.sweep_cli:regime_map",
+}

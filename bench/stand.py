@@ -21,6 +21,7 @@ from bench import profiles
 from bench.model import initial_state, pack
 from bench.params import Device, OperatingPoint
 from bench.solver import solve
+from bench.limits import LIMITS
 from bench.supply import AirSupply
 from sensors.analyser import SAMPLE_RATES, Analyser
 from sensors.manometer import Manometer
@@ -31,15 +32,6 @@ from sensors.tachometer import AngularVelocitySensor
 STREAMS = {"supply": 1, "probe": 2, "tachometer": 3, "manometer": 4, "analyser_displacement": 5,
            "analyser_angular_velocity": 6}
 
-#: Operating limits the stand accepts [SI]; they cover the paper's envelope (Table 5) with margin.
-LIMITS = {
-    "supply_pressure": (1.0e5, 4.0e5),     # Pa abs: the manometer's 0-4 bar range
-    "tightening": (0.0, 5.0e-3),            # m
-    "hole_angle": (0.0, math.radians(60)),  # rad
-    "hole_radius": (0.1e-3, 4.0e-3),        # m
-    "mass": (0.2, 10.0),                    # kg
-    "duration": (0.2, 60.0),                # s: at least two manometer readings
-}
 _SET_POINT_DT = 2.5e-4  # s: resolves the regulator noise band (200 Hz) with margin
 #: The analogue world is simulated at least this fast [Hz] whatever the analyser's rate,
 #: so the probe's 10 kHz bandwidth and the impacts' harmonics exist before the

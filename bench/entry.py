@@ -1,0 +1,12 @@
+"""The ``bench`` console script: a Ctrl-C even while the modules load ends in one line."""
+
+import sys
+
+
+def main() -> None:
+    try:
+        from bench.cli import cli
+    except KeyboardInterrupt:
+        sys.stderr.write("error: interrupted; no file written\n")
+        sys.exit(130)
+    cli()
