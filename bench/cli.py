@@ -47,17 +47,22 @@ def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
     folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
     path = (out or Path("runs")) / name if folder_given else out
-    if path.suffix not in (".h5", ".hdf5", ".nxs"):
-        raise UserError(f"--out {path}: a run file ends in .h5")
-    parent = path.parent
     if out is None:
-        parent.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
+    return check_target("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
+
+
+def check_target(option: str, path: Path, suffixes: tuple[str, ...], what: str, force: bool) -> Path:
+    """Check a file to be written before any work: its suffix, a writable folder, no unasked replacing."""
+    if path.suffix not in suffixes:
+        raise UserError(f"{option} {path}: {what} ends in {suffixes[0]}")
+    parent = path.parent
     if not parent.is_dir():
-        raise UserError(f"--out {path}: folder {parent} does not exist")
+        raise UserError(f"{option} {path}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"--out {path}: folder {parent} is not writable")
+        raise UserError(f"{option} {path}: folder {parent} is not writable")
     if path.exists() and not force:
-        raise UserError(f"--out {path}: file exists; use --force to replace it")
+        raise UserError(f"{option} {path}: file exists; use --force to replace it")
     return path
 
 
@@ -92,16 +97,7 @@ def rrd_target(rrd: Path | None, force: bool) -> Path | None:
     """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
     if rrd is None:
         return None
-    if rrd.suffix != ".rrd":
-        raise UserError(f"--rrd {rrd}: a rerun recording ends in .rrd")
-    parent = rrd.parent
-    if not parent.is_dir():
-        raise UserError(f"--rrd {rrd}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"--rrd {rrd}: folder {parent} is not writable")
-    if rrd.exists() and not force:
-        raise UserError(f"--rrd {rrd}: file exists; use --force to replace it")
-    return rrd
+    return check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
 
 
 @contextmanager
