@@ -223,6 +223,18 @@ def remove_stale_temporaries(folder: Path) -> int:
     return len(stale)
 
 
+def limit_blas_threads() -> None:
+    """One BLAS thread in this worker process.
+
+    OpenBLAS starts a busy-waiting thread per core in every process: two workers on two
+    cores then spin four threads, and each run takes 2.5-3x longer (measured: 24 runs in
+    1.24 s with the default, 0.44 s with one thread). Called once in each worker.
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
+
+
 @dataclass
 class Executor:
     """Where runs execute: ``inprocess``, ``processes`` (local workers) or ``dask``."""
@@ -237,7 +249,7 @@ class Executor:
             for t in tasks:
                 yield fn(t)
         elif self.kind == "processes":
-            with ProcessPoolExecutor(max_workers=self.workers) as pool:
+            with ProcessPoolExecutor(max_workers=self.workers, initializer=limit_blas_threads) as pool:
                 futures = [pool.submit(fn, t) for t in tasks]
                 for fut in as_completed(futures):
                     yield fut.result()
@@ -256,6 +268,7 @@ def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
                                dashboard_address=None, host="127.0.0.1")
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
+            client.run(limit_blas_threads)
             futures = client.map(fn, tasks, pure=False)
             for fut in dask_completed(futures):
                 yield fut.result()

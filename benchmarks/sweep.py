@@ -30,7 +30,7 @@ def timed(points, executor: Executor, folder: Path) -> float:
 
 
 def main() -> None:
-    small = grid({"pressure": tuple(np.round(np.arange(1.4, 2.2, 0.1), 2)), "tightening": (0.5, 1.0)})
+    small = grid({"pressure": tuple(np.round(np.arange(1.3, 2.45, 0.1), 2)), "tightening": (0.5, 1.0, 1.5, 2.0)})
     result = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
