@@ -199,7 +199,8 @@ def cli() -> None:
 @click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True, help="Run length [s].")
 @click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
               show_default=True, help="Analyser sample rate [Hz].")
-@click.option("--profile", default="paper", show_default=True, help="Model constant set: a name or a .toml path.")
+@click.option("--profile", default="lab", show_default=True,
+              help="Model constant set: a name (lab: fitted to the lab's Table 2 data; paper) or a .toml path.")
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
               help="Seed of all noise [int]  [default: a fresh one, recorded in the file]")
 @click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off.")
@@ -323,4 +324,5 @@ LAZY_COMMANDS = {
     "sweep": "bench.sweep_cli:sweep",
     "paper": "bench.sweep_cli:paper",
     "map": "bench.sweep_cli:regime_map",
+    "calibrate": "bench.calibrate_cli:calibrate",
 }

@@ -105,7 +105,7 @@ class RunSettings:
     mass: float | None = None
     duration: float = 2.0
     sample_rate: float = 65536.0
-    profile: str = "paper"
+    profile: str = "lab"
     seed: int = 0
     ideal: bool = False
     overrides: tuple[tuple[str, float], ...] = ()

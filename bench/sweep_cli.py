@@ -35,7 +35,7 @@ def _common_options(command):
                      help="Length of each run [s]."),
         click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
                      show_default=True, help="Analyser sample rate [Hz]."),
-        click.option("--profile", default="paper", show_default=True, help="Model constant set: a name or a .toml path."),
+        click.option("--profile", default="lab", show_default=True, help="Model constant set: a name or a .toml path."),
         click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True,
                      help="Sweep seed [int]; each run's seed derives from it and the run's index."),
         click.option("--executor", type=click.Choice(["auto", "inprocess", "processes", "dask"]), default="auto",
