@@ -70,3 +70,8 @@ def test_derived_quantities():
     assert d.inertia == pytest.approx(1.45 * 10.96e-3**2)
     # the paper's K = 38.2 kg/s is the land's squeeze film at a ~17 um gap
     assert (d.squeeze_coefficient / 38.2) ** (1 / 3) == pytest.approx(16.7e-6, rel=0.02)
+
+
+def test_the_dataclass_defaults_are_the_paper_profile():
+    # Device() is the paper's device; the profile file is its documented source of truth
+    assert dataclasses.replace(profiles.load("paper").device, name="custom") == Device()
