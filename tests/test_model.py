@@ -87,7 +87,7 @@ def test_amplitude_rises_with_supply_pressure_at_half_a_millimetre():
     assert np.all(np.diff(pp) > 0), pp
 
 
-_KNOWN_SLOW = pytest.mark.xfail(strict=True, reason="known gap (docs/model.md): test 1 spins 17 % slow; "
+_KNOWN_SLOW = pytest.mark.xfail(strict=True, reason="known gap (docs/model.md): test 1 spins ~17 % slow (true w); "
                                 "at 0.9 mm peak-to-peak the 1 mm ports are open little of the cycle")
 
 
