@@ -1,6 +1,7 @@
 """Benchmark: a 2 s run of the default model against scipy's solve_ivp on the same right-hand side.
 
-Run: ``python benchmarks/model.py``. Both integrate the paper profile at P1 = 1.8 bar,
+Run: ``python benchmarks/model.py [PROFILE]``. Both integrate the default profile (``lab``, as
+``bench run`` uses it; or PROFILE) at P1 = 1.8 bar,
 H_z = 0.5 mm from rest onto the stand's internal grid (4 x 65536 Hz), the compiled
 solver after a warm-up call, solve_ivp (LSODA, rtol 1e-6) calling the same compiled
 right-hand side. Prints the medians and, last, one JSON line.
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import json
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -44,7 +46,9 @@ def median_ms(fn) -> tuple[float, object]:
 
 
 def main() -> None:
-    device = profiles.load("paper").device
+    from bench.stand import RunSettings
+
+    device = profiles.load(sys.argv[1] if len(sys.argv) > 1 else RunSettings().profile).device
     op = OperatingPoint(supply_pressure=1.8e5, tightening=0.5e-3)
     table = np.array([op.supply_pressure, op.supply_pressure])
     p = pack(device, op)
