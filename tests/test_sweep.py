@@ -132,4 +132,4 @@ def test_results_only_and_files_give_the_same_numbers(tmp_path):
     with_files = run_sweep(make_tasks(points, FAST, 3, tmp_path / "f"), tmp_path / "f", Executor("inprocess"))
     only = run_sweep(make_tasks(points, FAST, 3, None), tmp_path / "r", Executor("inprocess"))
     cols = ["oscillation", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm", "supply_pressure_bar"]
-    pd.testing.assert_frame_equal(with_files[cols], only[cols])
+    pd.testing.assert_frame_equal(with_files[cols], only[cols], check_exact=True)
