@@ -1,0 +1,154 @@
+"""The constants a calibration may free: their physical ranges (with reasons) and scaling.
+
+A free constant is fitted in a unit coordinate ``u`` in [0, 1] spanning its bounds,
+logarithmically for scale quantities (a stiffness, a mass) and linearly for fractions and
+quantities that may be zero, so one finite-difference step means the same for all.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+
+class CalibrationError(ValueError):
+    """A calibration that cannot be set up (bad constant name, bounds, targets)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class PhysicalRange:
+    """Where a constant may physically lie, in SI, and why.
+
+    Parameters
+    ----------
+    lo, hi : float  Bounds [unit].
+    unit : str  SI unit of the constant.
+    scale : {"log", "linear"}  How the fit spaces it.
+    reason : str  Why these bounds.
+    """
+
+    lo: float
+    hi: float
+    unit: str
+    scale: str
+    reason: str
+
+    def __post_init__(self) -> None:
+        if not self.lo < self.hi:
+            raise ValueError(f"{self.lo=} must be below {self.hi=}")
+        if self.scale not in ("log", "linear") or (self.scale == "log" and self.lo <= 0):
+            raise ValueError(f"{self.scale=} must be 'linear' or 'log' with positive bounds")
+
+
+def _r(lo, hi, unit, scale, reason) -> PhysicalRange:
+    return PhysicalRange(lo=lo, hi=hi, unit=unit, scale=scale, reason=reason)
+
+
+#: Every constant ``bench calibrate`` may free, with its physical range. Bounds given on
+#: the command line must lie inside these; a constant missing here cannot be freed.
+PHYSICAL_RANGES: dict[str, PhysicalRange] = {
+    "mass": _r(0.2, 3.0, "kg", "log",
+               "effective moving mass: down to the lid shell alone (a changeable mass on a compliant mount "
+               "decouples above the mount's resonance; the stand's 0.2 kg limit), up to twice the stated 1.45 kg"),
+    "coefficients.spring_rate": _r(5.0e3, 60.0e3, "N/m", "log",
+                                   "effective rate, 1/3 to 4x the stated 14.7 N/mm: a progressive spring, the "
+                                   "chamber's gas spring (n P A_p^2 / V_0 ~ 7 N/mm at 1.9 bar) and the preload "
+                                   "fixture's compliance all shift it"),
+    "coefficients.restitution": _r(0.30, 0.99, "-", "linear",
+                                   "0.3 an elastomer seat; 0.99 an impact of hardened faces with no loss at all"),
+    "coefficients.residual_damping": _r(0.0, 50.0, "kg/s", "linear",
+                                        "0: a free guide; 50: beyond the paper's K = 38.2 kg/s, itself at odds with "
+                                        "the near-free-flight orbits"),
+    "coefficients.damping": _r(0.0, 100.0, "kg/s", "linear",
+                               "constant-damping closure: 0 to 2.6x the paper's K = 38.2 kg/s"),
+    "coefficients.contact_stiffness": _r(1.0e6, 1.0e10, "N/m", "log",
+                                         "seat stiffness: an elastomer seal ring (1e6) to a hardened steel annulus "
+                                         "(Hertzian flat contact, 1e9-1e10)"),
+    # spec section 4: "keep each mu within 0.6-0.9" (sharp-edged orifice 0.6 to well-rounded entry 0.9)
+    "coefficients.mu_supply": _r(0.6, 0.9, "-", "linear", "discharge coefficient of the supply channel, "
+                                 "within the spec's 0.6-0.9 (sharp-edged to rounded entry)"),
+    "coefficients.mu_gap": _r(0.6, 0.9, "-", "linear", "discharge coefficient of the annular curtain, "
+                              "within the spec's 0.6-0.9 (sharp edge to rounded lip)"),
+    "coefficients.mu_holes": _r(0.6, 0.9, "-", "linear", "discharge coefficient of the drilled ports, "
+                                "within the spec's 0.6-0.9 (burred to rounded inlet)"),
+    "coefficients.mu_skirt": _r(0.3, 1.0, "-", "linear",
+                                "skirt annulus (curtain_series only): friction of an 11 mm long, 0.5 mm gap"),
+    "coefficients.drag": _r(1.0e-6, 1.0e-3, "N m s^2", "log",
+                            "rotational drag: bearing and air drag of the lid, three decades around the paper's fit"),
+    "geometry.leak_height": _r(2.0e-6, 60.0e-6, "m", "log",
+                               "seated film: lapped faces (2 um) to coarse turned faces with a burr (60 um)"),
+    "geometry.seat_radius": _r(10.0e-3, 15.5e-3, "m", "linear",
+                               "where the curtain opens: between the chamber edge r_k and the lid's inner radius R_1"),
+    "geometry.chamber_height": _r(10.0e-3, 60.0e-3, "m", "log",
+                                  "dead volume as an equivalent chamber height: half the stated 20 mm (inserts) to 3x "
+                                  "(supply bore and fittings downstream of the restriction)"),
+    "geometry.hole_cover": _r(-0.5e-3, 0.5e-3, "m", "linear",
+                              "ports' lower edge within half a hole radius of the seat line (machining tolerance)"),
+    "geometry.moment_arm": _r(10.0e-3, 15.5e-3, "m", "linear",
+                              "jet lever arm: between the chamber radius and the lid wall"),
+    "geometry.gyration_radius": _r(5.0e-3, 15.5e-3, "m", "linear",
+                                   "mass near the axis (5 mm) to a thin cup of radius R_1"),
+    "gas.polytropic_index": _r(1.0, 1.405, "-", "linear", "isothermal (1) to adiabatic (beta)"),
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class FreeConstant:
+    """A constant to fit, its bounds [SI] and how the fit scales it."""
+
+    name: str
+    lo: float
+    hi: float
+    scale: str
+    unit: str
+
+    def to_unit(self, value: float) -> float:
+        """The unit coordinate of ``value`` (0 at ``lo``, 1 at ``hi``) [-]."""
+        if self.scale == "log":
+            return (math.log(value) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
+        return (value - self.lo) / (self.hi - self.lo)
+
+    def from_unit(self, u: float) -> float:
+        """The value [SI] at unit coordinate ``u``."""
+        if self.scale == "log":
+            return math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo)))
+        return self.lo + u * (self.hi - self.lo)
+
+    def slope(self, u: float) -> float:
+        """d value / d u at ``u`` [SI]: converts an uncertainty in u to one in the value."""
+        if self.scale == "log":
+            return self.from_unit(u) * (math.log(self.hi) - math.log(self.lo))
+        return self.hi - self.lo
+
+
+def parse_free(spec: str, valid_names: Sequence[str]) -> FreeConstant:
+    """A ``--free`` specification: ``NAME`` (its physical range) or ``NAME=LO:HI`` [SI].
+
+    Raises
+    ------
+    CalibrationError
+        An unknown name, a constant without a physical range, malformed or inverted
+        bounds, or bounds outside the physical range.
+    """
+    name, _, bounds = spec.partition("=")
+    name = name.strip()
+    if name not in valid_names:
+        raise CalibrationError(f"--free {spec!r}: unknown constant {name!r}; valid: {', '.join(valid_names)}")
+    if name not in PHYSICAL_RANGES:
+        raise CalibrationError(f"--free {spec!r}: {name} has no physical range to fit within; "
+                               f"calibratable: {', '.join(PHYSICAL_RANGES)}")
+    rng = PHYSICAL_RANGES[name]
+    lo, hi = rng.lo, rng.hi
+    if bounds:
+        try:
+            lo_text, hi_text = bounds.split(":")
+            lo, hi = float(lo_text), float(hi_text)
+        except ValueError:
+            raise CalibrationError(f"--free {spec!r}: bounds are LO:HI in SI units ({rng.unit})") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise CalibrationError(f"--free {spec!r}: need finite bounds with LO < HI")
+        if lo < rng.lo or hi > rng.hi:
+            raise CalibrationError(f"--free {spec!r}: bounds [{lo:g}, {hi:g}] {rng.unit} leave the physical range "
+                                   f"[{rng.lo:g}, {rng.hi:g}] {rng.unit} ({rng.reason})")
+    return FreeConstant(name=name, lo=lo, hi=hi, scale=rng.scale, unit=rng.unit)
