@@ -1,6 +1,9 @@
 from pathlib import Path
 
+import click
 import pytest
+
+from analysis.cli import analyze, import_cmd
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 REAL = SHARED / "reference" / "real"
@@ -11,3 +14,12 @@ def real_dir():
     if not REAL.is_dir():
         pytest.skip(f"real recordings not present: {REAL} is absent (a fresh clone has no ../shared)")
     return REAL
+
+
+@pytest.fixture
+def bench():
+    """The analysis commands in a throwaway group: the analysis is tested without the simulator."""
+    group = click.Group("bench")
+    group.add_command(analyze)
+    group.add_command(import_cmd)
+    return group

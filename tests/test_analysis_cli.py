@@ -6,14 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-import click
 import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
 import analysis.writeback
-from analysis.cli import analyze, import_cmd
 from analysis.runfile_writer import ChannelSpec, write_run
 from analysis.synth import bouncing, simulated_style_run
 
@@ -24,13 +22,6 @@ CONTRACT_KEYS = {
 CHANNEL_KEYS = {"measurement", "units", "sample_rate", "mean", "dominant_frequency_hz", "amplitude"}
 REPO = Path(__file__).resolve().parents[1]
 
-
-@pytest.fixture
-def bench():
-    group = click.Group("bench")
-    group.add_command(analyze)
-    group.add_command(import_cmd)
-    return group
 
 
 @pytest.fixture(scope="module")

@@ -1,20 +1,15 @@
 """End-to-end: run files shaped like the simulator's, through analyze_file."""
 
-import ast
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import analysis
 from analysis.pipeline import analyze_file
 from analysis.results import RunAnalysis
 from analysis.runfile_writer import ChannelSpec, write_run
 from analysis.synth import bouncing, clipped_sine, simulated_style_run
-
-PACKAGE = Path(analysis.__file__).parent
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
@@ -77,20 +72,6 @@ def test_to_frame_has_one_row():
     frame_source = RunAnalysis(file="x.h5", mode="measured")
     frame = frame_source.to_frame()
     assert frame.shape[0] == 1 and frame.loc[0, "file"] == "x.h5"
-
-
-def test_analysis_never_imports_the_simulator_or_instruments():
-    """The import-linter contract of pyproject.toml, checked without import-linter."""
-    for source in PACKAGE.rglob("*.py"):
-        tree = ast.parse(source.read_text())
-        for node in ast.walk(tree):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module or ""]
-            for name in names:
-                assert name.split(".")[0] not in {"bench", "sensors"}, f"{source}: imports {name}"
 
 
 @pytest.mark.parametrize("module", ["analysis.peaks", "analysis.rotation", "analysis.importers._common"])

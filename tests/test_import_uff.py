@@ -4,12 +4,10 @@ The dominant tone of every imported channel is checked against an independent an
 a plain numpy periodogram (no window, mean removed), its argmax above 1 Hz.
 """
 
-import click
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from analysis.cli import analyze, import_cmd
 from analysis.errors import SourceFileError
 from analysis.importers import import_file, read_source
 from analysis.pipeline import analyze_file
@@ -18,13 +16,6 @@ from analysis.reader import read_run
 MIC = ["Sample_UFF58_ascii.uff", "Sample_UFF58b_bin.uff"]
 MPSTD = "MPSTD_Set001_2024_10_08_10_27_07.uff"
 
-
-@pytest.fixture
-def bench():
-    group = click.Group("bench")
-    group.add_command(analyze)
-    group.add_command(import_cmd)
-    return group
 
 
 def _periodogram_peak(x, fs, f_min=1.0):

@@ -20,18 +20,6 @@ def _modules():
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: p.name)
-def test_sensors_import_neither_bench_nor_analysis(path):
-    tree = ast.parse(path.read_text())
-    for node in ast.walk(tree):
-        names = []
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0:
-            names = [node.module or ""]
-        assert not [n for n in names if n.split(".")[0] in ("bench", "analysis")], f"{path.name}: {names}"
-
-
-@pytest.mark.parametrize("path", _modules(), ids=lambda p: p.name)
 def test_no_global_rng(path):
     # np.random.<anything but the Generator type> would be the global state or a hidden seed
     tree = ast.parse(path.read_text())

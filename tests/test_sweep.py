@@ -1,7 +1,6 @@
 """Sweeps: specifications, seeds, resuming after a kill, and the same table on every executor."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
