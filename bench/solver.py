@@ -66,30 +66,32 @@ class Trajectory:
 
 
 @njit
-def _dense_fill(out, j, dt_out, t, h, y, k, q):
+def _dense_fill(out, j, dt_out, t, h, y, k):
     """Write the grid points in (t, t + h] from the step's interpolant; return the next index.
 
-    ``out`` is (state, sample): each state's samples are written contiguously, which lets
-    the compiler vectorise the polynomial (row-major (sample, state) writes cost 4x more).
+    ``out`` is (state, sample): each state's samples are written contiguously through a
+    1-D row view, which lets the compiler vectorise the polynomial (2-D indexing or
+    row-major (sample, state) writes cost 2.5-4x more).
     """
-    n = y.shape[0]
-    for i in range(n):
-        for c in range(4):
-            acc = 0.0
-            for r in range(7):
-                acc += k[r, i] * _P[r, c]
-            q[i, c] = h * acc
-    t_new = t + h
     n_out = out.shape[1]
-    j_end = j
-    while j_end < n_out and j_end * dt_out <= t_new:
-        j_end += 1
-    inv_h = 1.0 / h
-    for i in range(n):
-        yi, q0, q1, q2, q3 = y[i], q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        for jj in range(j, j_end):
-            x = (jj * dt_out - t) * inv_h
-            out[i, jj] = yi + x * (q0 + x * (q1 + x * (q2 + x * q3)))
+    j_end = min(n_out, int((t + h) / dt_out) + 1)
+    m = j_end - j
+    if m <= 0:
+        return j
+    x0 = (j * dt_out - t) / h
+    dx = dt_out / h
+    for i in range(y.shape[0]):
+        # the interpolant's coefficients; row 1 of the dense-output matrix is zero
+        k0, k2, k3, k4, k5, k6 = k[0, i], k[2, i], k[3, i], k[4, i], k[5, i], k[6, i]
+        q0 = h * (k0 * _P[0, 0] + k2 * _P[2, 0] + k3 * _P[3, 0] + k4 * _P[4, 0] + k5 * _P[5, 0] + k6 * _P[6, 0])
+        q1 = h * (k0 * _P[0, 1] + k2 * _P[2, 1] + k3 * _P[3, 1] + k4 * _P[4, 1] + k5 * _P[5, 1] + k6 * _P[6, 1])
+        q2 = h * (k0 * _P[0, 2] + k2 * _P[2, 2] + k3 * _P[3, 2] + k4 * _P[4, 2] + k5 * _P[5, 2] + k6 * _P[6, 2])
+        q3 = h * (k0 * _P[0, 3] + k2 * _P[2, 3] + k3 * _P[3, 3] + k4 * _P[4, 3] + k5 * _P[5, 3] + k6 * _P[6, 3])
+        yi = y[i]
+        row = out[i, j:j_end]
+        for jj in range(m):
+            x = x0 + jj * dx
+            row[jj] = yi + x * (q0 + x * (q1 + x * (q2 + x * q3)))
     return j_end
 
 
@@ -102,7 +104,6 @@ def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
     ytmp = np.empty(n)
     ynew = np.empty(n)
     dy = np.empty(n)
-    q = np.empty((n, 4))
     t = 0.0
     rhs(t, y, p, table, k[0])
     dy[:] = k[0]
@@ -180,8 +181,8 @@ def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
             continue
         # accepted: fill the output grid inside (t, t + h] from the dense interpolant
         t_new = t + h
-        if j < n_out and j * dt_out <= t_new:
-            j = _dense_fill(out, j, dt_out, t, h, y, k, q)
+        if j < n_out:
+            j = _dense_fill(out, j, dt_out, t, h, y, k)
         t = t_new
         y[:] = ynew
         k[0, :] = k[6, :]
