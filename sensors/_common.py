@@ -86,6 +86,54 @@ def butter_lowpass(order: int, cutoff_hz: float, fs_hz: float) -> tuple[np.ndarr
     return b, a, float(np.sqrt(np.dot(h, h)))
 
 
+class AnalogueStage:
+    """A transducer's analogue output stage as a stream: its own noise, then its output filter.
+
+    The noise is injected ahead of the filter and scaled so that its rms *after* the filter is
+    ``noise_rms``: electronic noise of a conditioner is band-limited by the same output stage.
+    The causal Butterworth filter starts in its steady state for the first sample (the
+    instrument was switched on long before the record started), so a DC level does not ring
+    in from zero; after that its state is carried from chunk to chunk, so a record pushed in
+    pieces comes out as the same record pushed whole. ``cutoff_hz = inf`` means no filter
+    (white noise of rms ``noise_rms``). Not a value object: it holds the filter's state.
+    """
+
+    def __init__(self, *, noise_rms: float, fs_hz: float, cutoff_hz: float, order: int,
+                 rng: np.random.Generator) -> None:
+        self.filtered = not math.isinf(cutoff_hz)
+        self.noise_scale = noise_rms
+        if self.filtered:
+            self.b, self.a, gain = butter_lowpass(order, float(cutoff_hz), float(fs_hz))
+            self.noise_scale = noise_rms / gain
+        self.rng = rng
+        self._zi: np.ndarray | None = None
+
+    def push(self, v: np.ndarray, scratch32: np.ndarray | None = None) -> np.ndarray:
+        """The stage's output [V] for the next input chunk ``v`` [V] (any length, 0 included).
+
+        ``v`` is overwritten: callers pass their own temporary (fresh 4 MB arrays cost more in
+        page faults than the arithmetic). ``scratch32``, a float32 array of the same length,
+        is reused for the noise if given.
+        """
+        if v.size == 0:
+            return v
+        if self.noise_scale > 0:
+            # float32 normals are cheaper and far finer than any noise model needs; drawn in
+            # order, chunk after chunk, they are the same numbers as one whole draw.
+            if scratch32 is not None:
+                noise = self.rng.standard_normal(dtype=np.float32, out=scratch32)
+            else:
+                noise = self.rng.standard_normal(v.size, dtype=np.float32)
+            noise *= np.float32(self.noise_scale)
+            v += noise
+        if not self.filtered:
+            return v
+        if self._zi is None:
+            self._zi = signal.lfilter_zi(self.b, self.a) * v[0]
+        y, self._zi = signal.lfilter(self.b, self.a, v, zi=self._zi)
+        return y
+
+
 def analogue_output(
     v: np.ndarray,
     *,
@@ -96,30 +144,6 @@ def analogue_output(
     rng: np.random.Generator,
     scratch32: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Pass ``v`` plus the stage's own white noise through its causal Butterworth output filter.
-
-    The noise is injected ahead of the filter and scaled so that its rms *after* the filter is
-    ``noise_rms``: electronic noise of a conditioner is band-limited by the same output stage.
-    The filter starts in its steady state for the first sample (the instrument was switched
-    on long before the record started), so a DC level does not ring in from zero.
-    ``cutoff_hz = inf`` means no filter (white noise of rms ``noise_rms``).
-
-    ``v`` is overwritten: callers pass their own temporary (fresh 4 MB arrays cost more in page
-    faults than the arithmetic). ``scratch32``, a float32 array of the same length, is reused
-    for the noise if given.
-    """
-    filtered = not math.isinf(cutoff_hz)
-    if filtered:
-        b, a, gain = butter_lowpass(order, float(cutoff_hz), float(fs_hz))
-    if noise_rms > 0:
-        # float32 normals are cheaper and far finer than any noise model needs.
-        if scratch32 is not None:
-            noise = rng.standard_normal(dtype=np.float32, out=scratch32)
-        else:
-            noise = rng.standard_normal(v.size, dtype=np.float32)
-        noise *= np.float32(noise_rms / gain if filtered else noise_rms)
-        v += noise
-    if not filtered:
-        return v
-    y, _ = signal.lfilter(b, a, v, zi=signal.lfilter_zi(b, a) * v[0])
-    return y
+    """A whole record through a fresh :class:`AnalogueStage` (``v`` is overwritten)."""
+    stage = AnalogueStage(noise_rms=noise_rms, fs_hz=fs_hz, cutoff_hz=cutoff_hz, order=order, rng=rng)
+    return stage.push(v, scratch32)
