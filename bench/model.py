@@ -245,20 +245,21 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
         dy[5] = 0.0
 
 
-def ideal_supply_column(n: int, fs: float, p: np.ndarray, table: np.ndarray) -> np.ndarray | None:
-    """P_1 [Pa] at the ``n`` grid instants k / fs when the supply is ideal (the set-point), else None."""
+def ideal_supply_column(first: int, n: int, fs: float, p: np.ndarray, table: np.ndarray) -> np.ndarray | None:
+    """P_1 [Pa] at the ``n`` grid instants k / fs from k = ``first`` when the supply is ideal
+    (the set-point), else None."""
     if p[P_LINE_G] > 0.0:
         return None
     out = np.empty(n)
-    _fill_table(out, 1.0 / fs, table, p[P_TAB_DT])
+    _fill_table(out, first, 1.0 / fs, table, p[P_TAB_DT])
     return out
 
 
 @njit
-def _fill_table(out: np.ndarray, dt_out: float, table: np.ndarray, dt: float) -> None:
+def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, dt: float) -> None:
     # the same interpolation the right-hand side uses, on a uniform grid: no search
     for k in range(out.shape[0]):
-        out[k] = table_value(table, dt, k * dt_out)
+        out[k] = table_value(table, dt, (first + k) * dt_out)
 
 
 def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLine = SupplyLine(),

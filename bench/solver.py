@@ -16,7 +16,7 @@ from bench.jit import njit
 
 from bench.model import N_STATE, ideal_supply_column, rhs
 
-# Dormand-Prince 5(4): the tableau is written out in _integrate; this is its dense-output
+# Dormand-Prince 5(4): the tableau is written out in _advance; this is its dense-output
 # matrix (Hairer, Norsett and Wanner; as in scipy.integrate.RK45).
 _P = np.array([
     [1, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
@@ -66,20 +66,26 @@ class Trajectory:
 
 
 @njit
-def _dense_fill(out, j, dt_out, t, h, y, k):
-    """Write the grid points in (t, t + h] from the step's interpolant; return the next index.
+def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k):
+    """Write the grid points of (t, t + h] below ``j_stop`` from the step's interpolant.
 
-    ``out`` is (state, sample): each state's samples are written contiguously through a
-    1-D row view, which lets the compiler vectorise the polynomial (2-D indexing or
-    row-major (sample, state) writes cost 2.5-4x more).
+    Grid point ``jj`` (at ``jj * dt_out``) goes to ``out[:, jj - j0]``. Returns the next index
+    and the end of the step's own points, which passes ``j_stop`` when the step reaches
+    into the next segment. ``out`` is (state, sample): each state's samples are written
+    contiguously through a 1-D row view, which lets the compiler vectorise the polynomial
+    (2-D indexing or row-major (sample, state) writes cost 2.5-4x more).
     """
-    n_out = out.shape[1]
-    j_end = min(n_out, int((t + h) / dt_out) + 1)
+    j_step = int((t + h) / dt_out) + 1
+    j_end = min(j_stop, j_step)
     m = j_end - j
     if m <= 0:
-        return j
-    x0 = (j * dt_out - t) / h
+        return j, j_step
+    # times from the step's own first point, wherever this fill starts: a step split
+    # between two segments writes the numbers it writes whole
+    j_first = int(t / dt_out) + 1
+    x0 = (j_first * dt_out - t) / h
     dx = dt_out / h
+    skip = j - j_first
     for i in range(y.shape[0]):
         # the interpolant's coefficients; row 1 of the dense-output matrix is zero
         k0, k2, k3, k4, k5, k6 = k[0, i], k[2, i], k[3, i], k[4, i], k[5, i], k[6, i]
@@ -88,50 +94,72 @@ def _dense_fill(out, j, dt_out, t, h, y, k):
         q2 = h * (k0 * _P[0, 2] + k2 * _P[2, 2] + k3 * _P[3, 2] + k4 * _P[4, 2] + k5 * _P[5, 2] + k6 * _P[6, 2])
         q3 = h * (k0 * _P[0, 3] + k2 * _P[2, 3] + k3 * _P[3, 3] + k4 * _P[4, 3] + k5 * _P[5, 3] + k6 * _P[6, 3])
         yi = y[i]
-        row = out[i, j:j_end]
+        row = out[i, j - j0:j_end - j0]
         for jj in range(m):
-            x = x0 + jj * dx
+            x = x0 + (jj + skip) * dx
             row[jj] = yi + x * (q0 + x * (q1 + x * (q2 + x * q3)))
-    return j_end
+    return j_end, j_step
+
+
+# Slots of the integrator's carried state (floats st[], integers ist[]).
+_T, _H, _ERR_OLD, _T_PEND, _H_PEND = range(5)
+_J, _PENDING, _JUST_REJECTED, _STEPS, _REJECTED, _NFEV = range(6)
 
 
 @njit
-def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
-    n_out = out.shape[1]
-    n = y0.shape[0]
-    k = np.zeros((7, n))
-    y = y0.copy()
-    ytmp = np.empty(n)
-    ynew = np.empty(n)
-    dy = np.empty(n)
-    t = 0.0
-    rhs(t, y, p, table, k[0])
-    dy[:] = k[0]
-    nfev = 1
-    # initial step from the derivative scale (Hairer's simple estimate)
+def _start(y, p, table, k, st, ist, rtol, atol, h_max):
+    """Derivative at t = 0 and the first step size (Hairer's simple estimate)."""
+    n = y.shape[0]
+    rhs(0.0, y, p, table, k[0])
     d0 = 0.0
     d1 = 0.0
     for i in range(n):
         sc = atol[i] + abs(y[i]) * rtol
         d0 += (y[i] / sc) ** 2
-        d1 += (dy[i] / sc) ** 2
+        d1 += (k[0, i] / sc) ** 2
     d0 = np.sqrt(d0 / n)
     d1 = np.sqrt(d1 / n)
-    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else min(h_max, 0.01 * d0 / d1)
-    dt_out = 1.0 / fs
-    j = 0  # next output index
-    if n_out > 0:
-        out[:, 0] = y
+    st[_T] = 0.0
+    st[_H] = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else min(h_max, 0.01 * d0 / d1)
+    st[_ERR_OLD] = 1e-4
+    ist[_NFEV] = 1
+
+
+@njit
+def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol, h_max, max_steps, out, j0, j_stop):
+    """Integrate until the grid points below ``j_stop`` are written to ``out`` (global index j0 first).
+
+    The carried state is y, k[0] (the derivative at y), st and ist; a step that reaches past
+    ``j_stop`` is kept (``y_pend``, ``k_pend``) to fill the next segment's first points, so
+    the steps taken do not depend on where segments end: a run cut into segments is the
+    same numbers as the run integrated at once. Returns an error code.
+    """
+    n = y.shape[0]
+    ytmp = np.empty(n)
+    ynew = np.empty(n)
+    j = ist[_J]
+    if j == 0 and j_stop > 0:
+        out[:, 0 - j0] = y
         j = 1
-    steps = 0
-    rejected = 0
-    err_old = 1e-4
-    just_rejected = False
-    while t < t_end:
+    if ist[_PENDING] == 1:
+        j, j_step = _dense_fill(out, j0, j, j_stop, dt_out, st[_T_PEND], st[_H_PEND], y_pend, k_pend)
+        if j_step <= j_stop:
+            ist[_PENDING] = 0
+    t = st[_T]
+    h = st[_H]
+    err_old = st[_ERR_OLD]
+    just_rejected = ist[_JUST_REJECTED] == 1
+    steps = ist[_STEPS]
+    rejected = ist[_REJECTED]
+    nfev = ist[_NFEV]
+    code = OK
+    while j < j_stop and t < t_end:
         if steps + rejected >= max_steps:
-            return ERR_MAX_STEPS, t, steps, rejected, nfev
+            code = ERR_MAX_STEPS
+            break
         if h < 1e-12:
-            return ERR_STEP_UNDERFLOW, t, steps, rejected, nfev
+            code = ERR_STEP_UNDERFLOW
+            break
         if t + h > t_end:
             h = t_end - t
         # stages unrolled with literal coefficients: the general loop over the
@@ -170,7 +198,8 @@ def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
         err = np.sqrt(err / n)
         if not finite or not np.isfinite(err):
             if h < 1e-10:
-                return ERR_NONFINITE, t, steps, rejected, nfev
+                code = ERR_NONFINITE
+                break
             h *= 0.25
             rejected += 1
             continue
@@ -180,10 +209,14 @@ def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
             just_rejected = True
             continue
         # accepted: fill the output grid inside (t, t + h] from the dense interpolant
-        t_new = t + h
-        if j < n_out:
-            j = _dense_fill(out, j, dt_out, t, h, y, k)
-        t = t_new
+        j, j_step = _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k)
+        if j_step > j_stop:
+            y_pend[:] = y
+            k_pend[:, :] = k
+            st[_T_PEND] = t
+            st[_H_PEND] = h
+            ist[_PENDING] = 1
+        t = t + h
         y[:] = ynew
         k[0, :] = k[6, :]
         steps += 1
@@ -195,7 +228,94 @@ def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
         just_rejected = False
         err_old = err
         h = min(h * fac, h_max)
-    return OK, t, steps, rejected, nfev
+    st[_T] = t
+    st[_H] = h
+    st[_ERR_OLD] = err_old
+    ist[_J] = j
+    ist[_JUST_REJECTED] = 1 if just_rejected else 0
+    ist[_STEPS] = steps
+    ist[_REJECTED] = rejected
+    ist[_NFEV] = nfev
+    return code
+
+
+class Integrator:
+    """The model integrated forward segment by segment onto a uniform grid.
+
+    What a block-wise stand drives: each :meth:`advance` integrates just far enough to
+    write the next grid points, keeping the method's state (step size, controller memory,
+    the last step's interpolant) for the next call. The steps do not depend on where the
+    segments end, so any segmentation gives the numbers :func:`solve` gives. Not a value
+    object: it holds the integration's state.
+
+    Parameters
+    ----------
+    y0 : ndarray (6,)  Initial state, SI.
+    p : ndarray  Packed parameters (:func:`bench.model.pack`).
+    table : ndarray  Regulator set-point samples [Pa].
+    t_end : float  Duration [s].  fs : float  Output rate [Hz]; sample k is at k / fs.
+    rtol : float  Relative tolerance [-]. atol : ndarray (6,)  Absolute tolerances, SI.
+    h_max : float  Largest step [s].  max_steps : int  Step budget for the whole run.
+    """
+
+    def __init__(self, y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: float, *,
+                 rtol: float = 1e-6, atol: np.ndarray = DEFAULT_ATOL, h_max: float = 1e-3,
+                 max_steps: int = 5_000_000) -> None:
+        if not (t_end > 0 and np.isfinite(t_end)):
+            raise ValueError(f"{t_end=} must be a positive duration [s]")
+        if not (fs > 0 and np.isfinite(fs)):
+            raise ValueError(f"{fs=} must be a positive rate [Hz]")
+        self.p = p
+        self.table = np.ascontiguousarray(table, dtype=np.float64)
+        self.t_end, self.fs = float(t_end), float(fs)
+        self.rtol, self.atol = float(rtol), np.ascontiguousarray(atol, dtype=np.float64)
+        self.h_max, self.max_steps = float(h_max), int(max_steps)
+        #: Grid points of the whole run.
+        self.n_samples = int(np.floor(self.t_end * self.fs + 1e-9))
+        self.y = np.array(y0, dtype=np.float64)
+        n = self.y.shape[0]
+        self._k = np.zeros((7, n))
+        self._y_pend = np.empty(n)
+        self._k_pend = np.empty((7, n))
+        self._st = np.zeros(5)
+        self._ist = np.zeros(6, dtype=np.int64)
+        _start(self.y, p, self.table, self._k, self._st, self._ist, self.rtol, self.atol, self.h_max)
+
+    @property
+    def position(self) -> int:
+        """Index of the next grid point to be written."""
+        return int(self._ist[_J])
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """Steps accepted, rejected and right-hand-side evaluations so far."""
+        return {"steps": int(self._ist[_STEPS]), "rejected": int(self._ist[_REJECTED]),
+                "evaluations": int(self._ist[_NFEV])}
+
+    def advance(self, stop: int) -> np.ndarray:
+        """The state at grid points ``position`` .. ``stop`` - 1, as a (state, sample) array.
+
+        ``stop`` is clipped to :attr:`n_samples`; the ideal supply's P_1 row is the
+        set-point itself (:func:`bench.model.ideal_supply_column`).
+
+        Raises
+        ------
+        SolverError
+            A non-finite state, a vanishing step or an exhausted step budget.
+        """
+        j0 = self.position
+        stop = min(int(stop), self.n_samples)
+        out = np.empty((self.y.shape[0], max(0, stop - j0)))
+        if stop <= j0:
+            return out
+        code = _advance(self.y, self._k, self._y_pend, self._k_pend, self._st, self._ist, self.p, self.table,
+                        self.t_end, 1.0 / self.fs, self.rtol, self.atol, self.h_max, self.max_steps, out, j0, stop)
+        if code != OK:
+            raise SolverError(f"integration failed at t = {self._st[_T]:.6g} s: {_MESSAGES[code]}")
+        column = ideal_supply_column(j0, stop - j0, self.fs, self.p, self.table)
+        if column is not None:
+            out[5] = column
+        return out
 
 
 def solve(y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: float, *,
@@ -216,23 +336,12 @@ def solve(y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: fl
     SolverError
         A non-finite state, a vanishing step or an exhausted step budget.
     """
-    if not (t_end > 0 and np.isfinite(t_end)):
-        raise ValueError(f"{t_end=} must be a positive duration [s]")
-    if not (fs > 0 and np.isfinite(fs)):
-        raise ValueError(f"{fs=} must be a positive rate [Hz]")
-    n_out = int(np.floor(t_end * fs + 1e-9))
-    out = np.empty((N_STATE, n_out))
-    code, t_fail, steps, rejected, nfev = _integrate(
-        np.ascontiguousarray(y0, dtype=np.float64), p, np.ascontiguousarray(table, dtype=np.float64),
-        float(t_end), float(fs), float(rtol), np.ascontiguousarray(atol, dtype=np.float64),
-        float(h_max), int(max_steps), out)
-    if code != OK:
-        raise SolverError(f"integration failed at t = {t_fail:.6g} s: {_MESSAGES[code]}")
-    column = ideal_supply_column(n_out, fs, p, table)
-    if column is not None:
-        out[5] = column
+    run = Integrator(y0, p, table, t_end, fs, rtol=rtol, atol=atol, h_max=h_max, max_steps=max_steps)
+    out = run.advance(run.n_samples)
+    stats = run.stats
     # (sample, state) view of the (state, sample) buffer: columns are contiguous
-    return Trajectory(fs=float(fs), y=out.T, steps=int(steps), rejected=int(rejected), evaluations=int(nfev))
+    return Trajectory(fs=float(fs), y=out.T, steps=stats["steps"], rejected=stats["rejected"],
+                      evaluations=stats["evaluations"])
 
 
 def solve_reference(f, y0: np.ndarray, t_end: float, fs: float, *, method: str = "LSODA",
@@ -247,7 +356,7 @@ def solve_reference(f, y0: np.ndarray, t_end: float, fs: float, *, method: str =
     if not sol.success:
         raise SolverError(f"solve_ivp failed: {sol.message}")
     y = sol.y.T.copy()
-    column = ideal_supply_column(n_out, fs, f.params, f.table) if hasattr(f, "params") else None
+    column = ideal_supply_column(0, n_out, fs, f.params, f.table) if hasattr(f, "params") else None
     if column is not None:
         y[:, 5] = column
     return Trajectory(fs=float(fs), y=y, steps=int(sol.t.size), rejected=0, evaluations=int(sol.nfev))

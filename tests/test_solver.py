@@ -6,11 +6,13 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bench import profiles
 from bench.model import initial_state, pack, rhs_py
 from bench.params import OperatingPoint
-from bench.solver import SolverError, solve, solve_reference
+from bench.solver import Integrator, SolverError, solve, solve_reference
 from truth_metrics import steady
 
 PAPER = profiles.load("paper").device
@@ -71,13 +73,27 @@ def test_a_second_process_loads_the_compiled_solver_from_the_cache(tmp_path):
         "from bench import profiles\n"
         "from bench.model import initial_state, pack\n"
         "from bench.params import OperatingPoint\n"
-        "from bench.solver import _integrate, solve\n"
+        "from bench.solver import _advance, solve\n"
         "d = profiles.load('paper').device\n"
         "solve(initial_state(d, 1.8e5), pack(d, OperatingPoint()), np.full(2, 1.8e5), 0.01, 1000.0)\n"
-        "print(sum(_integrate.stats.cache_hits.values()), sum(_integrate.stats.cache_misses.values()))\n"
+        "print(sum(_advance.stats.cache_hits.values()), sum(_advance.stats.cache_misses.values()))\n"
     )
     env = {**os.environ, "VIBROBENCH_CACHE": str(tmp_path)}
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert first.stdout.split() == ["0", "1"]   # compiled and stored
     assert second.stdout.split() == ["1", "0"]  # loaded, not compiled
+
+
+@settings(max_examples=15, deadline=None)
+@given(cuts=st.lists(st.integers(min_value=0, max_value=8192), max_size=12))
+def test_a_run_advanced_in_segments_is_the_run_solved_at_once(cuts):
+    # The block-wise stand relies on this: where a segment ends must not change a number.
+    op = OperatingPoint(supply_pressure=1.8e5, tightening=0.5e-3)
+    y0, p, table = initial_state(PAPER, 1.8e5), pack(PAPER, op), np.full(2, 1.8e5)
+    whole = solve(y0, p, table, 0.125, 65536.0).y
+    run = Integrator(y0, p, table, 0.125, 65536.0)
+    pieces = [run.advance(stop) for stop in sorted(cuts) + [run.n_samples]]
+    assert run.position == run.n_samples == whole.shape[0]
+    np.testing.assert_array_equal(np.concatenate(pieces, axis=1).T, whole)
+    assert run.stats["steps"] > 100
