@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
+import numba
 import numpy as np
-import scipy.fft as sf
 from scipy import signal
 
 from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative
@@ -38,46 +38,131 @@ def anti_alias_fir(sample_rate: float, oversampling: int, stopband_db: float) ->
     return taps
 
 
-@lru_cache(maxsize=8)
-def _phase_spectra(taps_key: bytes, factor: int, length: int) -> np.ndarray:
-    """Spectra of the polyphase components of the taps, each with its alignment shift built in."""
-    taps = np.frombuffer(taps_key)
-    half = (taps.size - 1) // 2
-    rows = np.zeros((factor, length))
-    shift = np.empty((factor, 1))
-    for phase in range(factor):
-        rows[phase, : taps[phase::factor].size] = taps[phase::factor]
-        shift[phase] = (2 * half - phase) // factor
-    k = np.arange(length // 2 + 1)
-    return sf.rfft(rows, axis=-1) * np.exp(2j * np.pi * shift * k / length)
-
-
 def fir_decimate(x: np.ndarray, taps: np.ndarray, factor: int) -> np.ndarray:
-    """Zero-delay FIR filter and keep every ``factor``-th sample (polyphase, in one FFT pass).
+    """Zero-delay FIR filter and keep every ``factor``-th sample: a whole record at once.
 
     Output ``m`` is the centred filter applied around input ``m * factor`` (odd symmetric
     ``taps``: the group delay (len - 1) / 2 is removed). The record is extended with its end
     values, as if the signal had been steady before and after it. Equal to
-    ``upfirdn(taps, pad(x, half, "edge"))[2 half::factor]``: each polyphase branch is
-    convolved at the output rate, the branches are summed in the frequency domain.
+    ``upfirdn(taps, pad(x, half, "edge"))[2 half::factor]``, and to what
+    :class:`AcquisitionStream` computes chunk by chunk.
     """
-    n, half = x.size, (taps.size - 1) // 2
-    n_out = -(-n // factor)
-    per_phase = -(-(n + 2 * half) // factor)
-    length = sf.next_fast_len(per_phase + -(-taps.size // factor), real=True)
-    branches = np.zeros((factor, length))
-    for phase in range(factor):
-        # Branch input: padded[i * factor + r] with padded[j] = x[clip(j - half, 0, n - 1)].
-        offset = (2 * half - phase) % factor - half
-        first = max(0, -(offset // factor))
-        last = (n - 1 - offset) // factor
-        count = -(-(n + 2 * half - offset - half) // factor)
-        branches[phase, first:last + 1] = x[first * factor + offset::factor][: last + 1 - first]
-        branches[phase, :first] = x[0]
-        branches[phase, last + 1:count] = x[-1]
-    spectra = sf.rfft(branches, axis=-1)
-    spectra *= _phase_spectra(np.ascontiguousarray(taps).tobytes(), factor, length)
-    return sf.irfft(spectra.sum(axis=0), length)[:n_out]
+    half = (taps.size - 1) // 2
+    n_out = -(-x.size // factor)
+    out = np.empty(n_out)
+    _fir_outputs(np.pad(np.asarray(x, dtype=np.float64), half, mode="edge"),
+                 np.ascontiguousarray(taps, dtype=np.float64), factor, n_out, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _fir_outputs(padded: np.ndarray, taps: np.ndarray, factor: int, count: int, out: np.ndarray) -> None:
+    """out[i] = sum_k taps[k] padded[i factor + len - 1 - k], summed in k order for every output.
+
+    Each output's sum has one fixed order whatever the chunk it falls in, so a record
+    filtered in pieces is bit for bit the record filtered whole; the loop over outputs is
+    innermost, with one accumulator each, which keeps it fast without reassociation.
+    """
+    last = taps.size - 1
+    for i in range(count):
+        out[i] = 0.0
+    for k in range(taps.size):
+        tk = taps[k]
+        base = last - k
+        for i in range(count):
+            out[i] += tk * padded[i * factor + base]
+
+
+class AcquisitionStream:
+    """One channel of the front end, fed chunk by chunk as the stand produces its input.
+
+    Saturation, the anti-alias FIR, decimation, noise and the ADC, as :meth:`Analyser.acquire`
+    describes them, with their state carried between chunks: the FIR's history, the
+    overload detector, the noise stream. The zero-delay FIR needs (len - 1) / 2 input samples
+    beyond an output's instant, so :meth:`push` returns the samples complete so far and
+    :meth:`finish` the rest (the record's end extended by its last value). Any chunking
+    gives the same samples. Not a value object: it holds the channel's state.
+    """
+
+    def __init__(self, analyser: "Analyser", range_v: float, rng: np.random.Generator) -> None:
+        self.analyser, self.range_v, self.rng = analyser, range_v, rng
+        self.factor = analyser.oversampling
+        self.taps = np.ascontiguousarray(analyser.anti_alias_taps()) if analyser.anti_alias else None
+        self.half = 0 if self.taps is None else (self.taps.size - 1) // 2
+        self.lsb_v = 2.0 * range_v / 2.0**analyser.adc_bits
+        self.noise_rms_v = analyser.noise_rms_v(range_v)
+        self.overload_count = 0
+        self._n_in = 0             # input samples received
+        self._n_out = 0            # output samples delivered
+        self._last_over = -1       # last output interval counted as overloaded
+        self._padded = np.empty(0)  # the FIR's input from output _n_out's window on
+        self._last_x = 0.0
+
+    def push(self, signal_v: np.ndarray) -> np.ndarray:
+        """The samples [V] completed by this chunk of input [V] (at the input rate)."""
+        x = np.asarray(signal_v, dtype=np.float64)
+        if x.size == 0:
+            return np.empty(0)
+        r, d = self.range_v, self.factor
+        x = self._saturate(x)
+        first = self._n_in
+        self._n_in += x.size
+        self._last_x = x[-1]
+        if self.taps is None:
+            start = -(-first // d) * d
+            return self._digitise(x[start - first::d].copy())
+        if first == 0:  # the record's start extended by its first value
+            x = np.concatenate([np.full(self.half, x[0]), x])
+        self._padded = np.concatenate([self._padded, x]) if self._padded.size else x
+        return self._filter(final=False)
+
+    def finish(self) -> np.ndarray:
+        """The last samples [V]: ``ceil(n_in / oversampling)`` in all."""
+        if self.taps is None or self._n_in == 0:
+            return np.empty(0)
+        self._padded = np.concatenate([self._padded, np.full(self.half, self._last_x)])
+        return self._filter(final=True)
+
+    def _saturate(self, x: np.ndarray) -> np.ndarray:
+        """Clip at the range and count the output intervals [m D, (m+1) D) holding an overload."""
+        r, d = self.range_v, self.factor
+        if not (x.max() > r or x.min() < -r):
+            return x
+        intervals = np.unique((self._n_in + np.flatnonzero(np.abs(x) > r)) // d)
+        self.overload_count += int(intervals.size) - int(intervals[0] == self._last_over)
+        self._last_over = int(intervals[-1])
+        return np.clip(x, -r, r)  # the input amplifier saturates before the filter sees the signal
+
+    def _filter(self, final: bool) -> np.ndarray:
+        d, span = self.factor, self.taps.size
+        total = -(-self._n_in // d) if final else self._n_out + max(0, (self._padded.size - span) // d + 1)
+        count = total - self._n_out
+        if count <= 0:
+            return np.empty(0)
+        y = np.empty(count)
+        _fir_outputs(self._padded, self.taps, d, count, y)
+        self._padded = self._padded[count * d:]
+        self._n_out = total
+        return self._digitise(y)
+
+    def _digitise(self, y: np.ndarray) -> np.ndarray:
+        """Front-end noise, then the ADC's rounding to ``lsb_v`` and its end codes."""
+        if self.noise_rms_v > 0:
+            # float32 normals drawn in order: chunks draw what one whole record draws
+            y += self.noise_rms_v * self.rng.standard_normal(y.size, dtype=np.float32)
+        half = 2.0 ** (self.analyser.adc_bits - 1)
+        y /= self.lsb_v  # in place: fresh arrays cost more in page faults than the arithmetic
+        np.rint(y, out=y)
+        np.clip(y, -half, half - 1, out=y)
+        y *= self.lsb_v
+        return y
+
+    def channel(self, samples: np.ndarray) -> "AcquiredChannel":
+        """The finished channel from all the samples this stream delivered."""
+        samples.flags.writeable = False
+        return AcquiredChannel(samples=samples, sample_rate=float(self.analyser.sample_rate), range_v=self.range_v,
+                               lsb_v=self.lsb_v, noise_rms_v=self.noise_rms_v, overload=self.overload_count > 0,
+                               overload_count=self.overload_count)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -230,34 +315,27 @@ class Analyser:
         AcquiredChannel
             ``ceil(len(signal_v) / oversampling)`` samples, time-aligned with the input.
         """
-        rng = as_generator(rng)
         x = as_signal("signal_v", signal_v)
         if not math.isclose(fs_in_hz, self.input_rate_hz, rel_tol=1e-12):
             raise ValueError(f"{fs_in_hz=} Hz must be oversampling * sample_rate = {self.input_rate_hz} Hz")
+        stream = self.stream(range_v, rng)
+        return stream.channel(np.concatenate([stream.push(x), stream.finish()]))
+
+    def stream(self, range_v: float, rng: np.random.Generator) -> AcquisitionStream:
+        """A channel to feed chunk by chunk at :attr:`input_rate_hz` (see :class:`AcquisitionStream`).
+
+        Parameters
+        ----------
+        range_v : float
+            Input range, peak [V], one of ``input_ranges_v``.
+        rng : numpy.random.Generator
+            Source of the front-end noise.
+        """
+        rng = as_generator(rng)
         matches = [r for r in self.input_ranges_v if math.isclose(r, range_v, rel_tol=1e-9)]
         if not matches:
             raise ValueError(f"{range_v=} V is not an input range; valid: {', '.join(map(str, self.input_ranges_v))} V")
-        r, d = matches[0], self.oversampling
-        n_out = -(-x.size // d)
-        count = 0
-        if x.max() > r or x.min() < -r:
-            over = np.zeros(n_out * d, dtype=bool)
-            over[: x.size] = np.abs(x) > r
-            count = int(over.reshape(n_out, d).any(axis=1).sum())
-            x = np.clip(x, -r, r)  # the input amplifier saturates before the filter sees the signal
-        y = fir_decimate(x, self.anti_alias_taps(), d) if self.anti_alias else x[::d].copy()
-        noise = self.noise_rms_v(r)
-        if noise > 0:
-            y += noise * rng.standard_normal(n_out, dtype=np.float32)
-        lsb = 2.0 * r / 2.0**self.adc_bits
-        half = 2.0 ** (self.adc_bits - 1)
-        y /= lsb  # in place: fresh arrays cost more in page faults than the arithmetic
-        np.rint(y, out=y)
-        np.clip(y, -half, half - 1, out=y)
-        y *= lsb
-        y.flags.writeable = False
-        return AcquiredChannel(samples=y, sample_rate=float(self.sample_rate), range_v=r, lsb_v=lsb,
-                               noise_rms_v=noise, overload=count > 0, overload_count=count)
+        return AcquisitionStream(self, matches[0], rng)
 
     def nx_attributes(self) -> NxAttributes:
         """The set-up in use, for the NXinstrument group: name -> (value, unit or None)."""

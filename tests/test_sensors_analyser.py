@@ -55,7 +55,7 @@ def test_dc_level_has_no_edge_transient():
 
 
 @pytest.mark.parametrize("factor", [2, 3, 4, 8])
-def test_polyphase_fft_equals_upfirdn_reference(factor):
+def test_fir_decimate_equals_upfirdn_reference(factor):
     # cross-check of two implementations of the same filter (scipy's direct polyphase as reference)
     rng = np.random.default_rng(factor)
     taps = Analyser().anti_alias_taps()
@@ -170,3 +170,19 @@ def test_other_oversampling_ratios_keep_span_flat_and_aliases_out(oversampling):
     assert abs(20 * math.log10(tone(passed.samples[500:-500], 0.3 * FS, FS) / 0.9)) < 0.01
     stopped = analyser.acquire(sine(0.7 * FS, 0.9, n=n, fs=fs_in), fs_in, R, np.random.default_rng(0))
     assert 20 * math.log10(np.abs(stopped.samples[500:-500]).max() / 0.9 + 1e-12) < -80
+
+
+@settings(max_examples=40, deadline=None)
+@given(cuts=st.lists(st.integers(min_value=0, max_value=6000), max_size=8),
+       ideal=st.booleans(), seed=st.integers(min_value=0, max_value=2**32))
+def test_a_channel_fed_in_chunks_is_the_channel_acquired_whole(cuts, ideal, seed):
+    # what the block-wise stand relies on: chunk edges leave no trace, overloads included
+    analyser = Analyser.ideal() if ideal else Analyser()
+    rng = np.random.default_rng(seed)
+    x = np.cumsum(rng.standard_normal(6001)) * 0.05 + 1.5 * np.sin(np.arange(6001) * 0.003)
+    whole = analyser.acquire(x, FS_IN, 0.7071, np.random.default_rng(seed))
+    stream = analyser.stream(0.7071, np.random.default_rng(seed))
+    edges = [0, *sorted(cuts), x.size]
+    parts = [stream.push(x[a:b]) for a, b in zip(edges[:-1], edges[1:])] + [stream.finish()]
+    np.testing.assert_array_equal(np.concatenate(parts), whole.samples)
+    assert stream.overload_count == whole.overload_count > 0
