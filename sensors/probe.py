@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._common import (
+    AnalogueStage,
     NxAttributes,
-    analogue_output,
     as_generator,
     as_signal,
     check_finite,
@@ -160,28 +160,16 @@ class DisplacementProbe:
         ndarray
             Output voltage [V], same length as ``lift_m``.
         """
-        rng = as_generator(rng)
         lift = as_signal("lift_m", lift_m)
+        return self.stream(fs_hz, rng).push(lift, theta_rad)
+
+    def stream(self, fs_hz: float, rng: np.random.Generator) -> ProbeStream:
+        """The probe fed chunk by chunk (see :class:`ProbeStream`); runout phases left None are
+        drawn from ``rng`` first, as :meth:`output` draws them."""
+        rng = as_generator(rng)
         check_positive("fs_hz", fs_hz)
         unit = self if None not in (self.runout_phase_rad, self.runout_2x_phase_rad) else self.realize(rng)
-        gap = lift + self.gap_at_seat_m  # our own array from here on: the rest works in place
-        work = None
-        if self.runout_m or self.runout_2x_m:
-            # float32 trigonometry is 20x faster; its phase error (< 1e-3 rad for |theta| < 1e4 rad)
-            # moves the um-sized runout by picometres.
-            th = np.broadcast_to(np.asarray(theta_rad, dtype=np.float32), lift.shape)
-            work = np.empty(lift.shape, dtype=np.float32)
-            for k, amp, phase in ((1, self.runout_m, unit.runout_phase_rad),
-                                  (2, self.runout_2x_m, unit.runout_2x_phase_rad)):
-                if amp:
-                    np.multiply(th, np.float32(k), out=work)
-                    work += np.float32(phase)
-                    np.cos(work, out=work)
-                    work *= np.float32(amp)
-                    gap += work
-        v = self._shape(gap)
-        return analogue_output(v, noise_rms=self.noise_v_rms, fs_hz=fs_hz, cutoff_hz=self.bandwidth_hz,
-                               order=self.filter_order, rng=rng, scratch32=work)
+        return ProbeStream(unit, fs_hz, rng)
 
     def nx_attributes(self) -> NxAttributes:
         """The parameters in use, for the NXsensor group: name -> (value, unit or None)."""
@@ -212,3 +200,41 @@ class DisplacementProbe:
         if self.runout_2x_phase_rad is not None:
             attrs["runout_2x_phase"] = (self.runout_2x_phase_rad, "rad")
         return attrs
+
+
+class ProbeStream:
+    """A realised probe's output for a record that arrives in chunks.
+
+    Everything but the demodulator filter and its noise acts sample by sample; those are an
+    :class:`~sensors._common.AnalogueStage` whose state is carried, so any chunking gives the
+    record :meth:`DisplacementProbe.output` gives. Not a value object: it holds the filter's state.
+    """
+
+    def __init__(self, probe: DisplacementProbe, fs_hz: float, rng: np.random.Generator) -> None:
+        if None in (probe.runout_phase_rad, probe.runout_2x_phase_rad):
+            raise ValueError("runout phases not drawn yet: use DisplacementProbe.stream or realize(rng) first")
+        self.probe = probe
+        self.stage = AnalogueStage(noise_rms=probe.noise_v_rms, fs_hz=fs_hz, cutoff_hz=probe.bandwidth_hz,
+                                   order=probe.filter_order, rng=rng)
+
+    def push(self, lift_m: np.ndarray, theta_rad: np.ndarray | float) -> np.ndarray:
+        """Probe voltage [V] for the next chunk of lift [m] and rotation angle [rad] (scalar:
+        a lid that does not turn)."""
+        probe = self.probe
+        lift = np.asarray(lift_m, dtype=np.float64)
+        gap = lift + probe.gap_at_seat_m  # our own array from here on: the rest works in place
+        work = None
+        if probe.runout_m or probe.runout_2x_m:
+            # float32 trigonometry is 20x faster; its phase error (< 1e-3 rad for |theta| < 1e4 rad)
+            # moves the um-sized runout by picometres.
+            th = np.broadcast_to(np.asarray(theta_rad, dtype=np.float32), lift.shape)
+            work = np.empty(lift.shape, dtype=np.float32)
+            for k, amp, phase in ((1, probe.runout_m, probe.runout_phase_rad),
+                                  (2, probe.runout_2x_m, probe.runout_2x_phase_rad)):
+                if amp:
+                    np.multiply(th, np.float32(k), out=work)
+                    work += np.float32(phase)
+                    np.cos(work, out=work)
+                    work *= np.float32(amp)
+                    gap += work
+        return self.stage.push(probe._shape(gap), scratch32=work)

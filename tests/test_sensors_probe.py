@@ -165,3 +165,18 @@ def test_bad_inputs_rejected():
         probe.output(np.array([0.0, np.nan]), 0.0, FS, np.random.default_rng(0))
     with pytest.raises(TypeError, match="Generator"):
         probe.output(np.zeros(10), 0.0, FS, 42)
+
+
+@settings(max_examples=30, deadline=None)
+@given(cuts=st.lists(st.integers(min_value=0, max_value=20_000), max_size=8), seed=st.integers(0, 2**32))
+def test_a_record_fed_in_chunks_is_the_record_output_whole(cuts, seed):
+    # the block-wise stand relies on this: the filter's state and the noise carry over
+    fs = 262144.0
+    t = np.arange(20_001) / fs
+    lift = 1e-3 * (1 - np.cos(2 * np.pi * 45 * t))
+    theta = 2.0 * t
+    whole = DisplacementProbe().output(lift, theta, fs, np.random.default_rng(seed))
+    stream = DisplacementProbe().stream(fs, np.random.default_rng(seed))
+    edges = [0, *sorted(cuts), lift.size]
+    got = np.concatenate([stream.push(lift[a:b], theta[a:b]) for a, b in zip(edges[:-1], edges[1:])])
+    np.testing.assert_array_equal(got, whole)
