@@ -172,28 +172,35 @@ class Manometer:
         ValueError
             If the record is shorter than one interval.
         """
-        rng = as_generator(rng)
         p = as_signal("p_pa", p_pa)
         check_positive("fs_hz", fs_hz)
-        n_out = int(math.floor(p.size * self.sample_rate_hz / fs_hz + 1e-9))
-        if n_out < 1:
+        if int(math.floor(p.size * self.sample_rate_hz / fs_hz + 1e-9)) < 1:
             raise ValueError(f"a record of {p.size} samples at {fs_hz=} Hz is shorter than one "
                              f"{1.0 / self.sample_rate_hz} s reading interval")
+        stream = self.stream(fs_hz, rng)
+        return stream.reading(stream.push(p))
+
+    def stream(self, fs_hz: float, rng: np.random.Generator) -> ManometerStream:
+        """The gauge fed chunk by chunk (see :class:`ManometerStream`); a calibration error left
+        None is drawn from ``rng`` first, as :meth:`read` draws it."""
+        rng = as_generator(rng)
+        check_positive("fs_hz", fs_hz)
         unit = self if None not in (self.zero_error_pa, self.span_error_pa) else self.realize(rng)
-        bounds = np.round(np.arange(n_out + 1) * (fs_hz / self.sample_rate_hz)).astype(np.int64)
-        mean = np.add.reduceat(p[: bounds[-1]], bounds[:-1]) / np.diff(bounds)
-        v = mean + unit.error_pa(mean)
+        return ManometerStream(unit, fs_hz, rng)
+
+    def _display(self, mean_pa: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+        """Readings [Pa] for interval means [Pa]: error, noise, over-range hold, rounding; and
+        how many were beyond the range."""
+        v = mean_pa + self.error_pa(mean_pa)
         if self.noise_pa_rms > 0:
-            v = v + self.noise_pa_rms * rng.standard_normal(n_out)
+            v = v + self.noise_pa_rms * rng.standard_normal(v.size)
         lo, hi = self.range_pa
         margin = self.over_range_fraction * self.span_pa
         over = (v < lo) | (v > hi)
         v = np.clip(v, lo - margin, hi + margin)
         if self.resolution_pa > 0:
             v = np.round(v / self.resolution_pa) * self.resolution_pa
-        v.flags.writeable = False
-        return ManometerReading(values_pa=v, sample_rate_hz=float(self.sample_rate_hz),
-                                start_offset_s=0.5 / self.sample_rate_hz, over_range_count=int(over.sum()))
+        return v, int(over.sum())
 
     def nx_attributes(self) -> NxAttributes:
         """The parameters in use, for the NXsensor group: name -> (value, unit or None)."""
@@ -219,3 +226,51 @@ class Manometer:
         if self.span_error_pa is not None:
             attrs["span_error"] = (self.span_error_pa, "Pa")
         return attrs
+
+
+class ManometerStream:
+    """A realised gauge reading a pressure record that arrives in chunks.
+
+    A reading is made when its interval is complete: the samples of an unfinished interval
+    wait for the next chunk, and each interval is averaged over its own samples in one
+    piece, so any chunking gives the readings :meth:`Manometer.read` gives. A partial last
+    interval is never read. Not a value object: it holds the unfinished interval.
+    """
+
+    def __init__(self, manometer: Manometer, fs_hz: float, rng: np.random.Generator) -> None:
+        if None in (manometer.zero_error_pa, manometer.span_error_pa):
+            raise ValueError("calibration error not drawn yet: use Manometer.stream or realize(rng) first")
+        self.manometer, self.fs_hz, self.rng = manometer, float(fs_hz), rng
+        self.ratio = self.fs_hz / manometer.sample_rate_hz
+        self.over_range_count = 0
+        self._readings = 0           # readings made
+        self._pending = np.empty(0)  # samples of the unfinished interval
+        self._first = 0              # index of _pending[0] in the record
+
+    def push(self, p_pa: np.ndarray) -> np.ndarray:
+        """Readings [Pa] completed by this chunk of pressure samples [Pa] (often none)."""
+        p = np.asarray(p_pa, dtype=np.float64)
+        buf = np.concatenate([self._pending, p]) if self._pending.size else p
+        end = self._first + buf.size
+        total = int(math.floor(end / self.ratio + 1e-9))  # intervals complete by the chunk's end
+        done = total - self._readings
+        if done < 1:
+            self._pending = buf
+            return np.empty(0)
+        bounds = np.round(np.arange(self._readings, total + 1) * self.ratio).astype(np.int64)
+        rel = bounds - self._first
+        mean = np.add.reduceat(buf[: rel[-1]], rel[:-1]) / np.diff(rel)
+        self._pending = buf[rel[-1]:].copy()
+        self._first = int(bounds[done])
+        self._readings += done
+        values, over = self.manometer._display(mean, self.rng)
+        self.over_range_count += over
+        return values
+
+    def reading(self, values_pa: np.ndarray) -> ManometerReading:
+        """The record's readings from all this stream delivered."""
+        values_pa = np.asarray(values_pa, dtype=np.float64)
+        values_pa.flags.writeable = False
+        m = self.manometer
+        return ManometerReading(values_pa=values_pa, sample_rate_hz=float(m.sample_rate_hz),
+                                start_offset_s=0.5 / m.sample_rate_hz, over_range_count=self.over_range_count)

@@ -110,3 +110,18 @@ def test_readings_are_read_only():
     reading = Manometer().read(record(1.8e5, 0.2), FS, np.random.default_rng(0))
     with pytest.raises(ValueError):
         reading.values_pa[0] = 0.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(cuts=st.lists(st.integers(min_value=0, max_value=50_000), max_size=8), seed=st.integers(0, 2**32))
+def test_a_record_read_in_chunks_gives_the_readings_of_the_record_read_whole(cuts, seed):
+    # the block-wise stand relies on this: an interval split between chunks is read once, whole
+    rng = np.random.default_rng(seed)
+    fs = 26214.4 * 1.5  # not a multiple of the reading rate: interval lengths alternate
+    p = 1.8e5 + 3e3 * np.sin(np.arange(50_001) * 0.01) + 500.0 * rng.standard_normal(50_001)
+    whole = Manometer().read(p, fs, np.random.default_rng(seed))
+    stream = Manometer().stream(fs, np.random.default_rng(seed))
+    edges = [0, *sorted(cuts), p.size]
+    got = np.concatenate([stream.push(p[a:b]) for a, b in zip(edges[:-1], edges[1:])])
+    np.testing.assert_array_equal(got, whole.values_pa)
+    assert stream.over_range_count == whole.over_range_count
