@@ -1,10 +1,12 @@
-"""Runs as a sequence of analyser blocks: what the live view (and later a block-wise stand) passes on.
+"""Runs as a sequence of analyser blocks: what the stand hands on as it runs, and what the live view shows.
 
-A :class:`Block` holds, for every signal, the samples whose times fall in [start, end),
-in SI, with the signal's own rate and start offset, so slow and fast channels travel
-side by side unresampled, as in the run file. :func:`blocks_from_run` cuts a finished
-simulated run, :func:`blocks_from_file` any run file (read by :mod:`analysis.reader`),
-both with :func:`cut_blocks`. Channels are converted to SI exactly as the analysis reader
+A :class:`Block` holds, for every signal, the samples delivered in [start, end), in SI
+(those whose times fall in it; a slow reading that averages an interval is delivered
+when its interval ends), with the signal's own rate and start offset, so slow and fast channels travel
+side by side unresampled, as in the run file. :func:`blocks_from_acquisition` takes
+them from the stand while it simulates (:class:`bench.stand.Acquisition`),
+:func:`blocks_from_file` cuts any run file (read by :mod:`analysis.reader`) with
+:func:`cut_blocks`. Channels are converted to SI exactly as the analysis reader
 does (the stored numbers as float64 times one factor), so what is shown equals what is
 analysed. No rerun here: that is :mod:`bench.live`.
 """
@@ -23,12 +25,12 @@ import numpy as np
 
 from analysis.reader import SETTINGS_SI_UNITS, read_run
 from analysis.units import SI_UNIT_OF_MEASUREMENT, to_si
+from bench.limits import DEFAULT_BLOCK_SIZE
 from bench.model import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
-    from bench.stand import Run
+    from bench.stand import Acquisition
 
-DEFAULT_BLOCK_SIZE = 8192  # samples: an analyser block, 125 ms at 65536 Hz
 MEASURED, TRUTH = "measured", "truth"
 #: Which channel a true state is shown beside (by measurement word); others stand alone.
 TRUTH_MEASUREMENT = {"lift": "displacement", "angular_velocity": "angular_velocity",
@@ -72,7 +74,7 @@ class Signal:
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Block:
-    """One analyser block: every signal's samples with times in [start, end).
+    """One analyser block: every signal's samples delivered in [start, end).
 
     Attributes
     ----------
@@ -80,7 +82,8 @@ class Block:
     start, end : float
         [s after start_time]; a live source delivers the block at ``end``.
     signals : tuple of Signal
-        Measured channels (a slow channel's slice may be empty).
+        Measured channels (a slow channel's slice may be empty; a file's blocks cut it by
+        sample time, the stand's deliver a reading when its interval is over).
     truth : tuple of Signal
         The model's true state, when the caller asked for it.
     """
@@ -171,33 +174,45 @@ def si_samples(data: np.ndarray, measurement: str, units: str, sensitivity: floa
     return si, np.asarray(data, dtype=np.float64) * scale
 
 
-def blocks_from_run(run: Run, block_size: int = DEFAULT_BLOCK_SIZE, *, truth: bool = False,
-                    name: str | None = None) -> Blocks:
-    """Blocks of a simulated :class:`bench.stand.Run`, channels in SI.
+def blocks_from_acquisition(acquisition: Acquisition, *, truth: bool = False, name: str | None = None) -> Blocks:
+    """The blocks of a run on the stand as they are acquired, channels in SI.
+
+    Iterating the result drives the acquisition: each block is simulated when it is asked
+    for. The analyser channels' slices are those of :func:`blocks_from_file` on the run's
+    file; the manometer's readings come in the block in which their interval ends.
 
     Parameters
     ----------
-    run : bench.stand.Run
-    block_size : int
-        Samples per block at the fastest channel's rate.
+    acquisition : bench.stand.Acquisition
+        Not yet iterated.
     truth : bool
         Also carry the model's true state and the regulator's set point.
     name : str, optional
         Recording name (default: "simulated run").
     """
-    signals = []
-    for ch in run.channels:
-        units, data = si_samples(ch.data, ch.measurement, ch.units, ch.sensitivity)
-        signals.append(Signal(kind=MEASURED, name=ch.name, measurement=ch.measurement, units=units,
-                              sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset), data=data))
-    states = ()
-    if truth:
-        states = tuple(_truth_signal(n, u, run.truth[:, i], run.truth_rate)
-                       for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
-        states += (_truth_signal("regulator_set_point", "Pa", run.set_point_table, 1.0 / run.table_dt),)
-    info = RunInfo(name=name or "simulated run", mode="simulated", start_time=run.start_time,
-                   settings=tuple(run.settings.file_items(run.device)), source="bench run")
-    return Blocks(info=info, blocks=cut_blocks(signals, block_size, truth=states))
+    channels = acquisition.channels()
+    fs = float(acquisition.settings.sample_rate)
+
+    def blocks() -> Iterator[Block]:
+        for b in acquisition:
+            signals = []
+            for ch in channels:
+                units, data = si_samples(b.data[ch.name], ch.measurement, ch.units, ch.sensitivity)
+                signals.append(Signal(kind=MEASURED, name=ch.name, measurement=ch.measurement, units=units,
+                                      sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
+                                      data=data, first=b.first[ch.name]))
+            states = ()
+            if truth:
+                states = tuple(replace(_truth_signal(n, u, b.truth[:, i], fs), first=b.truth_first)
+                               for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
+                whole = _truth_signal("regulator_set_point", "Pa", acquisition.table, acquisition.table_rate)
+                last = b.index == acquisition.n_blocks - 1
+                states += (_piece(whole, -math.inf if b.index == 0 else b.start, math.inf if last else b.end),)
+            yield Block(index=b.index, start=b.start, end=b.end, signals=tuple(signals), truth=states)
+
+    info = RunInfo(name=name or "simulated run", mode="simulated", start_time=acquisition.start_time,
+                   settings=tuple(acquisition.settings.file_items(acquisition.device)), source="bench run")
+    return Blocks(info=info, blocks=blocks())
 
 
 def blocks_from_file(path: str | PathLike[str], block_size: int = DEFAULT_BLOCK_SIZE, *,

@@ -67,7 +67,7 @@ def check_target(option: str, path: Path, suffixes: tuple[str, ...], what: str, 
 
 
 class Interrupted(click.ClickException):
-    """Ctrl-C after the run file was written (while streaming it)."""
+    """Ctrl-C while streaming (exit 130, as for any interrupt)."""
 
     exit_code = 130
 
@@ -215,7 +215,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     from bench.profiles import ProfileError
     from bench.runfile import write_run
-    from bench.stand import RunSettings, SettingsError, simulate
+    from bench.stand import Acquisition, RunSettings, SettingsError, simulate
     from bench.solver import SolverError
 
     seed = secrets.randbits(32) if seed is None else seed
@@ -236,7 +236,19 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
     with live_session(view=view, connect=connect, rrd=rrd) as rec:
         try:
-            result = simulate(settings)
+            if rec is None:
+                result = simulate(settings)
+            else:
+                from bench.live import DEFAULT_BLOCK_SIZE, blocks_from_acquisition, stream
+
+                # each block goes to the viewer as the stand produces it; the file follows the last
+                acquisition = Acquisition(settings, block_size=block_size or DEFAULT_BLOCK_SIZE)
+                blocks = blocks_from_acquisition(acquisition, truth=truth, name=path.stem)
+                try:
+                    stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
+                except KeyboardInterrupt:
+                    raise Interrupted("interrupted while streaming the run; no file written") from None
+                result = acquisition.run()
         except SolverError as exc:
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
         try:
@@ -245,15 +257,6 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
         click.echo(str(path))
         click.echo(summary_line(path))
-        if rec is not None:
-            from bench.live import DEFAULT_BLOCK_SIZE, blocks_from_run, stream
-
-            # the stand delivers the run whole; blocks are cut from it as the analyser's would come
-            blocks = blocks_from_run(result, block_size or DEFAULT_BLOCK_SIZE, truth=truth, name=path.stem)
-            try:
-                stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
-            except KeyboardInterrupt:
-                raise Interrupted(f"interrupted while streaming; {path} is written, the recording is not") from None
     if streaming:
         click.echo(live_report(stats, rrd))
 

@@ -1,5 +1,5 @@
-"""What the stand accepts, in SI: a module of its own so that the command line can state the
-limits in its options without importing the simulator."""
+"""What the stand accepts, in SI, and how it hands a run on: a module of its own so that the
+command line and the live view can state them without importing the simulator."""
 
 import math
 
@@ -12,3 +12,6 @@ LIMITS = {
     "mass": (0.2, 10.0),                    # kg
     "duration": (0.2, 60.0),                # s: at least two manometer readings
 }
+
+#: Analyser samples per block: what the stand hands on at a time (125 ms at 65536 Hz).
+DEFAULT_BLOCK_SIZE = 8192

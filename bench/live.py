@@ -1,8 +1,8 @@
 """Live view in rerun: stream a run block by block, as an acquisition delivers it.
 
 :func:`stream` consumes an iterator of :class:`bench.blocks.Block`, so any producer can
-feed it: a finished simulated run (:func:`blocks_from_run`), any run file
-(:func:`blocks_from_file`), or later a block-wise stand. Each block goes out with
+feed it: the stand while it simulates (:func:`blocks_from_acquisition`) or any run file
+(:func:`blocks_from_file`). Each block goes out with
 ``send_columns``: every signal on its own time column at its own rate, every sample.
 Then the derived values and the displacement spectrum are re-estimated on the growing
 record with the analysis pipeline's own estimators. :func:`open_recording` sets up the
@@ -34,10 +34,11 @@ from analysis.oscillation import analyze_oscillation
 from analysis.rotation import RAD_S_TO_RPM, steady_mean
 from analysis.spectrum import dominant_frequency
 from bench import blueprint
-from bench.blocks import DEFAULT_BLOCK_SIZE, Block, Blocks, RunInfo, Signal, blocks_from_file, blocks_from_run, cut_blocks
+from bench.blocks import (DEFAULT_BLOCK_SIZE, Block, Blocks, RunInfo, Signal, blocks_from_acquisition, blocks_from_file,
+                          cut_blocks)
 
 __all__ = ["DEFAULT_BLOCK_SIZE", "Block", "Blocks", "LiveError", "RunInfo", "Signal", "StreamStats", "ViewerUnavailable",
-           "blocks_from_file", "blocks_from_run", "check_reachable", "close_recording", "cut_blocks",
+           "blocks_from_acquisition", "blocks_from_file", "check_reachable", "close_recording", "cut_blocks",
            "display_available", "grpc_address", "open_recording", "stream", "viewer_executable"]
 
 APP_ID = "vibrobench"

@@ -18,13 +18,13 @@ from datetime import datetime
 import numpy as np
 
 from bench import profiles
-from bench.model import initial_state, pack
+from bench.model import N_STATE, initial_state, pack
 from bench.params import Device, OperatingPoint
-from bench.solver import solve
-from bench.limits import LIMITS
+from bench.solver import Integrator
+from bench.limits import DEFAULT_BLOCK_SIZE, LIMITS
 from bench.supply import AirSupply
 from sensors.analyser import SAMPLE_RATES, Analyser
-from sensors.manometer import Manometer
+from sensors.manometer import PA_PER_BAR, Manometer
 from sensors.probe import DisplacementProbe
 from sensors.tachometer import AngularVelocitySensor
 
@@ -227,68 +227,222 @@ def _range_for(analyser: Analyser, full_scale_v: float) -> float:
     return analyser.select_range(full_scale_v)
 
 
-def simulate(settings: RunSettings, instruments: Instruments | None = None) -> Run:
-    """Run the stand once.
+@dataclass(frozen=True, kw_only=True, eq=False)
+class StandBlock:
+    """What the stand delivered during one analyser block.
+
+    Attributes
+    ----------
+    index : int
+    start, end : float
+        [s after start_time]: analyser samples k B .. (k+1) B - 1 of block k (the last block
+        ends with the record).
+    data : dict of str to ndarray
+        Per channel, the samples delivered during the block, as recorded (record units):
+        the analyser channels' samples with times in [start, end); the manometer's
+        readings completed by ``end`` (a reading is made when its interval is over).
+    first : dict of str to int
+        Index of each ``data`` array's first sample within its channel.
+    truth : ndarray (m, 6)
+        The true state at the analyser's instants in [start, end), SI.
+    truth_first : int
+        Index of ``truth[0]`` at the analyser's rate.
+    """
+
+    index: int
+    start: float
+    end: float
+    data: dict
+    first: dict
+    truth: np.ndarray
+    truth_first: int
+
+
+class Acquisition:
+    """One run on the stand, acquired block by block as the model is integrated.
+
+    The model advances one analyser block at a time (plus the few samples of look-ahead
+    the zero-delay anti-alias filter and the tachometer's hold need); each segment goes
+    through the instruments' streams at once, and the block is handed on: iterate the
+    acquisition to watch it, call :meth:`run` for the finished :class:`Run`. Every stage
+    carries its state from block to block, so the run does not depend on the block size:
+    ``Acquisition(s, block_size=B).run()`` is the same run for every B. Not a value
+    object: it is the stand while it runs.
+
+    Parameters
+    ----------
+    settings : RunSettings
+    instruments : Instruments, optional
+        Default: the lab's (or the ideal ones for ``settings.ideal``).
+    block_size : int
+        Analyser samples per block.
+
+    Raises
+    ------
+    SettingsError, bench.profiles.ProfileError
+        On construction. The iteration raises bench.solver.SolverError.
+    """
+
+    def __init__(self, settings: RunSettings, instruments: Instruments | None = None, *,
+                 block_size: int = DEFAULT_BLOCK_SIZE) -> None:
+        if not (isinstance(block_size, int) and not isinstance(block_size, bool) and block_size >= 1):
+            raise SettingsError(f"block_size={block_size!r} must be an integer >= 1 (analyser samples)")
+        instruments = instruments or Instruments.for_settings(settings)
+        analyser = instruments.analyser
+        oversampling = max(analyser.oversampling, int(MIN_INTERNAL_RATE // settings.sample_rate))
+        if analyser.sample_rate != settings.sample_rate or analyser.oversampling != oversampling:
+            analyser = replace(analyser, sample_rate=settings.sample_rate, oversampling=oversampling)
+            instruments = replace(instruments, analyser=analyser)
+        self.settings, self.block_size = settings, block_size
+        self.start_time = datetime.now().astimezone().isoformat(timespec="milliseconds")
+        self.timings = {"model_s": 0.0, "instruments_s": 0.0}
+        t0 = time.perf_counter()
+        self.device = settings.device()
+        supply = instruments.supply_for(settings)
+        #: The regulator's set-point [Pa] every ``table_dt`` [s] from t = 0.
+        self.table = supply.set_point_table(settings.duration, _SET_POINT_DT, _rng(settings.seed, "supply"))
+        self.table_dt = _SET_POINT_DT
+        params = pack(self.device, settings.operating_point(), supply.line(), _SET_POINT_DT)
+        self.fs_int = analyser.sample_rate * analyser.oversampling
+        self._integrator = Integrator(initial_state(self.device, self.table[0]), params, self.table,
+                                      settings.duration, self.fs_int)
+        # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
+        # from its own stream, so the file records the unit that made the channel.
+        rngs = {name: _rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
+        probe = instruments.probe.realize(rngs["probe"])
+        tachometer = instruments.tachometer.realize(rngs["tachometer"])
+        manometer = instruments.manometer.realize(rngs["manometer"])
+        self.instruments = replace(instruments, probe=probe, tachometer=tachometer, manometer=manometer)
+        self._probe = probe.stream(self.fs_int, rngs["probe"])
+        self._tachometer = tachometer.stream(self.fs_int, rngs["tachometer"])
+        self._manometer = manometer.stream(self.fs_int, rngs["manometer"])
+        # Ranges are set for the transducers' full-scale outputs, as an operator sets them
+        # before a run; a signal beyond that is clipped and flagged, not re-ranged.
+        self._adc = {
+            "displacement": analyser.stream(_range_for(analyser, abs(probe.saturation_v)),
+                                            _rng(settings.seed, "analyser_displacement")),
+            "angular_velocity": analyser.stream(_range_for(analyser, tachometer.output_limit_v),
+                                                _rng(settings.seed, "analyser_angular_velocity")),
+        }
+        # Look-ahead [internal samples] for block k's last analyser sample: the FIR's half
+        # length, the tachometer's hold-back, and one output period of rounding.
+        self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
+        self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
+        self._pieces = {name: [] for name in (*self._adc, "supply_pressure")}
+        self._truth_pieces: list[np.ndarray] = []
+        self._stats: dict = {}
+        self._started = False
+        self.timings["model_s"] += time.perf_counter() - t0
+
+    @property
+    def table_rate(self) -> float:
+        """Rate of the set-point table [Hz]."""
+        return 1.0 / self.table_dt
+
+    @property
+    def n_blocks(self) -> int:
+        """Blocks in the run."""
+        return max(1, -(-self.n_out // self.block_size))
+
+    def __iter__(self):
+        if self._started:
+            raise RuntimeError("an acquisition is iterated once")
+        self._started = True
+        return self._blocks()
+
+    def _blocks(self):
+        d, b = self.instruments.analyser.oversampling, self.block_size
+        fs = self.settings.sample_rate
+        pending = {name: np.empty(0) for name in self._adc}
+        delivered = {name: 0 for name in (*self._adc, "supply_pressure")}
+        pending_truth, truth_done = np.empty((0, N_STATE)), 0
+        for k in range(self.n_blocks):
+            last = k == self.n_blocks - 1
+            hi = self.n_out if last else (k + 1) * b
+            t0 = time.perf_counter()
+            j0 = self._integrator.position
+            y = self._integrator.advance(self._integrator.n_samples if last else hi * d + self._ahead)
+            t1 = time.perf_counter()
+            lift, theta, omega, p1 = y[0], y[2], y[3], y[5]
+            voltages = {"displacement": self._probe.push(lift, theta),
+                        "angular_velocity": self._tachometer.push(theta, omega)}
+            if last:
+                voltages["angular_velocity"] = np.concatenate([voltages["angular_velocity"], self._tachometer.finish()])
+            data = {}
+            for name, stream in self._adc.items():
+                got = stream.push(voltages[name])
+                if last:
+                    got = np.concatenate([got, stream.finish()])
+                have = np.concatenate([pending[name], got]) if pending[name].size else got
+                keep = hi - delivered[name]
+                data[name], pending[name] = have[:keep], have[keep:]
+            data["supply_pressure"] = self._manometer.push(p1) / PA_PER_BAR
+            first = dict(delivered)
+            for name, values in data.items():
+                delivered[name] += values.size
+                self._pieces[name].append(values)
+            # the truth at the analyser's instants: internal samples that are multiples of d
+            states = y[:, -j0 % d::d].T
+            states = np.concatenate([pending_truth, states]) if pending_truth.size else states
+            truth, pending_truth = np.ascontiguousarray(states[:hi - truth_done]), states[hi - truth_done:]
+            self._truth_pieces.append(truth)
+            block = StandBlock(index=k, start=k * b / fs, end=hi / fs, data=data, first=first,
+                               truth=truth, truth_first=truth_done)
+            truth_done += truth.shape[0]
+            self.timings["model_s"] += t1 - t0
+            self.timings["instruments_s"] += time.perf_counter() - t1
+            yield block
+        self._stats = {**self._integrator.stats, "internal_rate_hz": self.fs_int}
+
+    def run(self) -> "Run":
+        """The finished run (acquiring the blocks not yet taken)."""
+        if not self._started:
+            for _ in self:
+                pass
+        elif not self._stats:
+            raise RuntimeError("the acquisition was not iterated to its end")
+        ins = self.instruments
+        disp = self._adc["displacement"].channel(np.concatenate(self._pieces["displacement"]))
+        rate = self._adc["angular_velocity"].channel(np.concatenate(self._pieces["angular_velocity"]))
+        reading = self._manometer.reading(np.concatenate(self._pieces["supply_pressure"]) * PA_PER_BAR)
+        channels = self.channels(disp, rate, reading)
+        return Run(settings=self.settings, device=self.device, instruments=ins, channels=channels,
+                   truth=np.concatenate(self._truth_pieces), truth_rate=self.settings.sample_rate,
+                   set_point_table=self.table, table_dt=_SET_POINT_DT, start_time=self.start_time,
+                   solver_stats=self._stats, timings=dict(self.timings))
+
+    def channels(self, disp=None, rate=None, reading=None) -> tuple[Channel, ...]:
+        """The run's channels: recorded data when given, else empty (the layout before a run)."""
+        ins = self.instruments
+        empty = np.empty(0)
+        fs = float(self.settings.sample_rate)
+        adc_d, adc_r = self._adc["displacement"], self._adc["angular_velocity"]
+        return (
+            Channel(name="displacement", data=empty if disp is None else disp.samples, measurement="displacement",
+                    units="V", sample_rate=fs, sensor="displacement_probe",
+                    sensor_attributes=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
+                    input_range=adc_d.range_v, overload=adc_d.overload_count > 0,
+                    overload_count=adc_d.overload_count),
+            Channel(name="angular_velocity", data=empty if rate is None else rate.samples,
+                    measurement="angular_velocity", units="V", sample_rate=fs, sensor="angular_velocity_sensor",
+                    sensor_attributes=ins.tachometer.nx_attributes(),
+                    sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
+                    overload=adc_r.overload_count > 0, overload_count=adc_r.overload_count),
+            Channel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
+                    measurement="pressure", units=ins.manometer.record_units,
+                    sample_rate=float(ins.manometer.sample_rate_hz), sensor="manometer",
+                    sensor_attributes=ins.manometer.nx_attributes(), start_offset=0.5 / ins.manometer.sample_rate_hz,
+                    overload=self._manometer.over_range_count > 0,
+                    overload_count=self._manometer.over_range_count),
+        )
+
+
+def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
+             block_size: int = DEFAULT_BLOCK_SIZE) -> Run:
+    """Run the stand once, to the end (:class:`Acquisition` gives the blocks as they come).
 
     Raises
     ------
     SettingsError, bench.profiles.ProfileError, bench.solver.SolverError
     """
-    instruments = instruments or Instruments.for_settings(settings)
-    analyser = instruments.analyser
-    oversampling = max(analyser.oversampling, int(MIN_INTERNAL_RATE // settings.sample_rate))
-    if analyser.sample_rate != settings.sample_rate or analyser.oversampling != oversampling:
-        analyser = replace(analyser, sample_rate=settings.sample_rate, oversampling=oversampling)
-        instruments = replace(instruments, analyser=analyser)
-    start_time = datetime.now().astimezone().isoformat(timespec="milliseconds")
-    timings = {}
-    t0 = time.perf_counter()
-    device = settings.device()
-    supply = instruments.supply_for(settings)
-    table = supply.set_point_table(settings.duration, _SET_POINT_DT, _rng(settings.seed, "supply"))
-    params = pack(device, settings.operating_point(), supply.line(), _SET_POINT_DT)
-    fs_int = analyser.sample_rate * analyser.oversampling
-    traj = solve(initial_state(device, table[0]), params, table, settings.duration, fs_int)
-    t1 = time.perf_counter()
-    timings["model_s"] = t1 - t0
-
-    lift, theta, omega, p1 = traj.y[:, 0], traj.y[:, 2], traj.y[:, 3], traj.y[:, 5]
-    # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
-    # from its own stream, so the file records the unit that made the channel.
-    rngs = {name: _rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
-    probe = instruments.probe.realize(rngs["probe"])
-    tachometer = instruments.tachometer.realize(rngs["tachometer"])
-    manometer = instruments.manometer.realize(rngs["manometer"])
-    instruments = replace(instruments, probe=probe, tachometer=tachometer, manometer=manometer)
-    probe_v = probe.output(lift, theta, fs_int, rngs["probe"])
-    rate_v = tachometer.output(theta, omega, fs_int, rngs["tachometer"])
-    # Ranges are set for the transducers' full-scale outputs, as an operator sets them
-    # before a run; a signal beyond that is clipped and flagged, not re-ranged.
-    disp = analyser.acquire(probe_v, fs_int, _range_for(analyser, abs(instruments.probe.saturation_v)),
-                            _rng(settings.seed, "analyser_displacement"))
-    rate = analyser.acquire(rate_v, fs_int, _range_for(analyser, instruments.tachometer.output_limit_v),
-                            _rng(settings.seed, "analyser_angular_velocity"))
-    reading = manometer.read(p1, fs_int, rngs["manometer"])
-    channels = (
-        Channel(name="displacement", data=disp.samples, measurement="displacement", units="V",
-                sample_rate=disp.sample_rate, sensor="displacement_probe",
-                sensor_attributes=instruments.probe.nx_attributes(),
-                sensitivity=instruments.probe.sensitivity_v_per_m, input_range=disp.range_v,
-                overload=disp.overload, overload_count=disp.overload_count),
-        Channel(name="angular_velocity", data=rate.samples, measurement="angular_velocity", units="V",
-                sample_rate=rate.sample_rate, sensor="angular_velocity_sensor",
-                sensor_attributes=instruments.tachometer.nx_attributes(),
-                sensitivity=instruments.tachometer.sensitivity_v_per_rad_s, input_range=rate.range_v,
-                overload=rate.overload, overload_count=rate.overload_count),
-        Channel(name="supply_pressure", data=reading.to_record_units(), measurement="pressure",
-                units=reading.record_units, sample_rate=reading.sample_rate_hz, sensor="manometer",
-                sensor_attributes=instruments.manometer.nx_attributes(),
-                start_offset=reading.start_offset_s, overload=reading.over_range,
-                overload_count=reading.over_range_count),
-    )
-    timings["instruments_s"] = time.perf_counter() - t1
-    return Run(settings=settings, device=device, instruments=instruments, channels=channels,
-               truth=traj.y[:: analyser.oversampling], truth_rate=analyser.sample_rate,
-               set_point_table=table, table_dt=_SET_POINT_DT, start_time=start_time,
-               solver_stats={"steps": traj.steps, "rejected": traj.rejected, "evaluations": traj.evaluations,
-                             "internal_rate_hz": fs_int}, timings=timings)
+    return Acquisition(settings, instruments, block_size=block_size).run()

@@ -21,7 +21,7 @@ from analysis.runfile_writer import ChannelSpec, write_run as write_measured
 from bench import blueprint, live
 from bench.cli import cli
 from bench.runfile import write_run
-from bench.stand import RunSettings, simulate
+from bench.stand import Acquisition, RunSettings, simulate
 from rrd_series import expected_times_ns, free_port, run_bench, scalar_series, static_components
 
 NO_DISPLAY = "error: cannot start the rerun viewer (no display); use --rrd PATH to save a recording\n"
@@ -174,21 +174,29 @@ def _view_contents(path: Path, view_name: str) -> list:
 
 # --- blocks ---------------------------------------------------------------------------------
 
-def test_blocks_from_run_equal_blocks_from_its_file(simulated):
+def test_blocks_from_the_running_stand_equal_blocks_from_its_file(simulated):
     run, path = simulated
-    from_run = list(live.blocks_from_run(run, 4096, truth=True))
+    acquisition = Acquisition(run.settings, block_size=4096)
+    live_blocks = list(live.blocks_from_acquisition(acquisition, truth=True))
     from_file = list(live.blocks_from_file(path, 4096, truth=True))
-    assert len(from_run) == len(from_file) == 4  # 0.25 s at 65536 Hz
-    for a, b in zip(from_run, from_file):
+    assert len(live_blocks) == len(from_file) == 4  # 0.25 s at 65536 Hz
+    whole = {}
+    for a, b in zip(live_blocks, from_file):
         assert (a.start, a.end) == (b.start, b.end)
-        for kind in ("signals", "truth"):  # the file lists channels by name, the run in stand order
+        for kind in ("signals", "truth"):  # the file lists channels by name, the stand in its order
             mine, theirs = getattr(a, kind), {(s.kind, s.name): s for s in getattr(b, kind)}
             assert {(s.kind, s.name) for s in mine} == set(theirs) and mine
             for sa in mine:
                 sb = theirs[sa.kind, sa.name]
-                assert (sa.units, sa.sample_rate, sa.start_offset, sa.first) == \
-                    (sb.units, sb.sample_rate, sb.start_offset, sb.first)
-                np.testing.assert_array_equal(sa.data, sb.data)
+                assert (sa.units, sa.sample_rate, sa.start_offset) == (sb.units, sb.sample_rate, sb.start_offset)
+                whole.setdefault((sa.kind, sa.name), []).append(sa.data)
+                if sa.name != "supply_pressure":  # a reading comes when its interval ends, not at its centre
+                    assert sa.first == sb.first
+                    np.testing.assert_array_equal(sa.data, sb.data)
+    for (kind, name), pieces in whole.items():  # and all of it, every sample once, in order
+        np.testing.assert_array_equal(np.concatenate(pieces),
+                                      np.concatenate([s.data for b in from_file for s in getattr(
+                                          b, "signals" if kind == "measured" else "truth") if s.name == name]))
 
 
 def test_blocks_carry_the_analyser_block_and_the_slow_channel_between(simulated):
