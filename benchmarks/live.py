@@ -9,7 +9,10 @@ the spectrum re-estimated after each block, as ``bench run --rrd/--connect`` doe
 2. ``server``: to a local ``rerun --save`` gRPC server on 127.0.0.1, as fast as possible,
    each block's flush waited for (so "sent" means handed to the server connection), and
    the arrival of the last sample on the server's disk timed by polling its file;
-3. ``server-realtime``: the same, paced to the wall clock as a real acquisition arrives.
+3. ``server-realtime``: the same, paced to the wall clock as a real acquisition arrives;
+4. ``stand-server``: the stand itself (``bench run --pressure 1.8 --truth --connect``): a 2 s
+   run simulated block by block, each block streamed to the server as it is produced (3
+   channels and 7 true states); its wall time includes the simulation.
 
 The baseline, in the same process, is the time to copy one block's arrays. Prints the
 per-block medians and maxima, their ratios to the baseline, the real-time factor (record
@@ -110,8 +113,18 @@ def arrived(saved: Path, n: int) -> bool:
     return rows >= n
 
 
-def run_case(name: str, sigs, rec, *, realtime=False, flush_wait_s=0.0) -> dict:
-    stats = live.stream(live.cut_blocks(sigs, BLOCK), rec, realtime=realtime, flush_wait_s=flush_wait_s)
+def stand_blocks():
+    """The stand's blocks as it simulates them, with the true state (a warm compile cache)."""
+    from bench.stand import Acquisition, RunSettings
+
+    Acquisition(RunSettings(duration=0.2)).run()  # load the compiled model before timing
+    return live.blocks_from_acquisition(Acquisition(RunSettings(duration=DURATION_S, seed=1), block_size=BLOCK),
+                                        truth=True)
+
+
+def run_case(name: str, sigs, rec, *, realtime=False, flush_wait_s=0.0, blocks=None) -> dict:
+    blocks = live.cut_blocks(sigs, BLOCK) if blocks is None else blocks
+    stats = live.stream(blocks, rec, realtime=realtime, flush_wait_s=flush_wait_s)
     return {"case": name, "blocks": stats.blocks, "wall_s": stats.wall_s, "realtime_factor": DURATION_S / stats.wall_s,
             "send_median_s": statistics.median(stats.latency_s), "send_max_s": max(stats.latency_s),
             "analysis_median_s": statistics.median(stats.analysis_s), "analysis_max_s": max(stats.analysis_s),
@@ -130,13 +143,14 @@ def main() -> None:
         rec = live.open_recording(rrd=tmp / "bench.rrd")
         results.append(run_case("file", sigs, rec))
         live.close_recording(rec)
-        for case, realtime in (("server", False), ("server-realtime", True)):
+        for case, realtime in (("server", False), ("server-realtime", True), ("stand-server", False)):
             folder = tmp / case
             folder.mkdir()
             proc, url, saved = start_server(folder)
             try:
                 rec = live.open_recording(connect=url)
-                result = run_case(case, sigs, rec, realtime=realtime, flush_wait_s=10.0)
+                blocks = stand_blocks() if case == "stand-server" else None
+                result = run_case(case, sigs, rec, realtime=realtime, flush_wait_s=10.0, blocks=blocks)
                 deadline = time.monotonic() + 30.0
                 while not arrived(saved, n) and time.monotonic() < deadline:
                     time.sleep(0.005)

@@ -55,22 +55,33 @@ def fir_decimate(x: np.ndarray, taps: np.ndarray, factor: int) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
 def _fir_outputs(padded: np.ndarray, taps: np.ndarray, factor: int, count: int, out: np.ndarray) -> None:
     """out[i] = sum_k taps[k] padded[i factor + len - 1 - k], summed in k order for every output.
 
     Each output's sum has one fixed order whatever the chunk it falls in, so a record
-    filtered in pieces is bit for bit the record filtered whole; the loop over outputs is
-    innermost, with one accumulator each, which keeps it fast without reassociation.
+    filtered in pieces is bit for bit the record filtered whole.
     """
+    # the input split into its polyphase rows: the loop over outputs then reads contiguously
+    n_rows = count + (taps.size - 1) // factor + 1
+    rows = np.zeros((factor, n_rows))
+    for r in range(factor):
+        branch = padded[r::factor][:n_rows]
+        rows[r, :branch.size] = branch
+    _fir_rows(rows, np.ascontiguousarray(taps), factor, count, out)
+
+
+@numba.njit(cache=True)
+def _fir_rows(rows: np.ndarray, taps: np.ndarray, factor: int, count: int, out: np.ndarray) -> None:
+    # one accumulator per output, taps in order, outputs innermost: fast without reassociation
     last = taps.size - 1
     for i in range(count):
         out[i] = 0.0
     for k in range(taps.size):
         tk = taps[k]
         base = last - k
+        row = rows[base % factor, base // factor:base // factor + count]
         for i in range(count):
-            out[i] += tk * padded[i * factor + base]
+            out[i] += tk * row[i]
 
 
 class AcquisitionStream:
