@@ -220,9 +220,10 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
         y[:] = ynew
         k[0, :] = k[6, :]
         steps += 1
-        # PI step control (Gustafsson): steadier steps, fewer rejections at the seat
+        # PI step control with the gains of Hairer's DOPRI5 code (beta = 0.04): 9 % fewer
+        # evaluations than the (0.14, 0.08) pair used before, at the same error (docs/model.md §9)
         err = max(err, 1e-10)
-        fac = min(5.0, max(0.2, 0.9 * err ** -0.14 * err_old ** 0.08))
+        fac = min(10.0, max(0.2, 0.9 * err ** -0.17 * err_old ** 0.04))
         if just_rejected:
             fac = min(fac, 1.0)
         just_rejected = False
