@@ -243,9 +243,11 @@ class TachometerStream:
     its jitter (bounded at ``JITTER_BOUND_SIGMA`` sigma) and the counter's truncation (< one
     clock period). The hold at a sample is therefore final once the input is
     ``lag = ceil((4 edge_jitter_s + 1/clock_hz) fs) + 2`` samples further (the clock term only
-    for a finite clock; the 2 spare samples absorb rounding): no edge found later can fall on
-    a sample already emitted. After ``n`` input samples ``max(0, n - lag)`` are out;
-    :meth:`finish` gives the rest. The continuous (ideal) sensor has no lag.
+    for a finite clock; of the 2, one for the crossing's place between its samples, one spare
+    for rounding): no edge found later can fall on a sample already emitted, and a timeout
+    (no edge for ``timeout_s``) is certain once it falls before the samples being emitted.
+    After ``n`` input samples ``max(0, n - lag)`` are out; :meth:`finish` gives the rest. The
+    continuous (ideal) sensor has no lag.
 
     **Direction.** A single-track pickup cannot tell the direction; the wheel counts in the
     direction in which the angle first leaves ``theta[0]``: by more than
