@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from bench.jit import njit
 
-from bench.gas import LINEAR_DP, critical_ratio, jet_thrust, mass_flux
+from bench.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
 from bench.params import CLOSURE_CHOICES, Device, OperatingPoint
 
 GRAVITY = 9.81  # m/s^2
@@ -27,11 +27,18 @@ STATE_UNITS = ("m", "m/s", "rad", "rad/s", "Pa", "Pa")
 N_STATE = 6
 
 # Indices into the packed parameter vector. Module-level ints are compile-time
-# constants for numba.
+# constants for numba. Layout: the model's parameters (SI), then constants derived
+# from them (so the right-hand side divides and takes roots less), then, from
+# P_FLOW to the end, the gas's flow block (bench.gas.flow_coefficients, offsets F_*).
 (P_MASS, P_INERTIA, P_SPRING, P_TIGHT, P_DAMP, P_KC, P_CC, P_AREA, P_V0, P_RT, P_BETA,
  P_PATM, P_POLY, P_A1, P_GAP_K, P_SKIRT_A, P_LEAK, P_GAP_LAW, P_LITERAL_A, P_HOLE_A,
  P_HOLE_R, P_HOLE_COVER, P_GATING, P_HOLE_LAW, P_TORQUE_ARM, P_DRAG, P_DRAG_LAW,
- P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE, N_PARAM) = range(34)
+ P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE,
+ # derived: 1/M [1/kg], 1/I [1/(kg m^2)], M g + C H_z [N], sqrt(R T) [m/s], 1/sqrt(R T) [s/m],
+ # n R T [J/kg], n A [m^2], R T / V_line [J/(kg m^3)], eq. 9's printed flux factor / sqrt(R T) [s/m]
+ P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
+ P_PAPER_K, P_FLOW) = range(43)
+N_PARAM = P_FLOW + N_FLOW
 
 GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
 GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
@@ -110,6 +117,17 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_RC] = critical_ratio(gas.heat_capacity_ratio)
     p[P_DAMP_LAW] = _code("damping", cl.damping)
     p[P_SQUEEZE] = device.squeeze_coefficient
+    b = gas.heat_capacity_ratio
+    p[P_INV_MASS] = 1.0 / device.mass
+    p[P_INV_INERTIA] = 1.0 / device.inertia
+    p[P_PRELOAD] = device.mass * GRAVITY + c.spring_rate * op.tightening
+    p[P_SRT] = math.sqrt(p[P_RT])
+    p[P_INV_SRT] = 1.0 / p[P_SRT]
+    p[P_POLY_RT] = gas.polytropic_index * p[P_RT]
+    p[P_POLY_AREA] = gas.polytropic_index * p[P_AREA]
+    p[P_LINE_RT_V] = p[P_RT] / line.volume
+    p[P_PAPER_K] = b * math.sqrt((2.0 / (b + 1.0)) ** (1.0 / (b - 1.0))) / p[P_SRT]
+    p[P_FLOW:P_FLOW + N_FLOW] = flow_coefficients(b)
     return p
 
 
@@ -154,14 +172,10 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
     z = y[0]
     pk = y[4]
-    beta = p[P_BETA]
-    rc = p[P_RC]
-    rt = p[P_RT]
-    srt = math.sqrt(rt)
     patm = p[P_PATM]
-    w1 = p[P_A1] * mass_flux(p1, pk, beta, rc, srt)
+    w1 = p[P_A1] * mass_flux_fit(p1, pk, p, P_FLOW, p[P_INV_SRT])
     # gap and holes both discharge from the chamber to Patm: one flux serves both
-    phi_out = mass_flux(pk, patm, beta, rc, srt)
+    phi_out = mass_flux_fit(pk, patm, p, P_FLOW, p[P_INV_SRT])
     h = max(z, 0.0) + p[P_LEAK]
     law = int(p[P_GAP_LAW])
     if law == GAP_LITERAL:
@@ -185,11 +199,10 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
         # eq. 9 as printed: always choked, with the printed (too large) flux factor.
         # the printed law jumps from 0 to its full value at P_K = Patm; a ramp over
         # the orifice law's linear band keeps it continuous (the solver stalls otherwise)
-        k = beta * math.sqrt((2.0 / (beta + 1.0)) ** (1.0 / (beta - 1.0)))
-        w3 = a3 * pk / srt * k * min(1.0, (pk - patm) / LINEAR_DP) if pk > patm else 0.0
+        w3 = a3 * pk * p[P_PAPER_K] * min(1.0, (pk - patm) * (1.0 / LINEAR_DP)) if pk > patm else 0.0
     else:
         w3 = a3 * phi_out
-    return w1, w2, w3, jet_thrust(pk, patm, beta, rc, rt, w3, a3) * p[P_TORQUE_ARM]
+    return w1, w2, w3, jet_thrust_fit(pk, patm, p, P_FLOW, p[P_SRT], w3, a3) * p[P_TORQUE_ARM]
 
 
 @njit
@@ -208,7 +221,6 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
     v = y[1]
     w = y[3]
     pk = y[4]
-    m = p[P_MASS]
     p_set = table_value(table, p[P_TAB_DT], t)
     g_line = p[P_LINE_G]
     p1 = y[5] if g_line > 0.0 else p_set
@@ -224,21 +236,21 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
         damp = p[P_DAMP] + p[P_SQUEEZE] / (h * h * h)
     else:
         damp = p[P_DAMP]
-    force = p[P_AREA] * (pk - p[P_PATM]) - m * GRAVITY - p[P_SPRING] * (z + p[P_TIGHT]) - damp * v + fc
+    force = p[P_AREA] * (pk - p[P_PATM]) - p[P_PRELOAD] - p[P_SPRING] * z - damp * v + fc
 
     if int(p[P_DRAG_LAW]) == DRAG_QUADRATIC:
         drag = p[P_DRAG] * w * abs(w)
     else:
         drag = p[P_DRAG] * w
 
-    vol = p[P_V0] + p[P_AREA] * z
+    inv_vol = 1.0 / (p[P_V0] + p[P_AREA] * z)
     dy[0] = v
-    dy[1] = force / m
+    dy[1] = force * p[P_INV_MASS]
     dy[2] = w
-    dy[3] = (torque - drag) / p[P_INERTIA]
-    dy[4] = p[P_POLY] * (p[P_RT] / vol * (w1 - w2 - w3) - pk / vol * p[P_AREA] * v)
+    dy[3] = (torque - drag) * p[P_INV_INERTIA]
+    dy[4] = (p[P_POLY_RT] * (w1 - w2 - w3) - p[P_POLY_AREA] * pk * v) * inv_vol
     if g_line > 0.0:
-        dy[5] = p[P_RT] / p[P_LINE_V] * (g_line * (p_set - y[5]) - w1)
+        dy[5] = p[P_LINE_RT_V] * (g_line * (p_set - y[5]) - w1)
     else:
         # ideal supply: P_1 is the set-point itself (filled in by ideal_supply_column);
         # integrating the table's kinks would only cost steps
