@@ -5,9 +5,8 @@ them; they are plain Python-callable too, which the tests use.
 
 :func:`psi`, :func:`mass_flux` and :func:`jet_thrust` are the closed forms. The
 right-hand side calls their ``*_fit`` twins, which replace the powers r^(1/beta) and
-r^((beta-1)/beta) by polynomials fitted once per beta (:func:`flow_coefficients`):
-a power costs ~25 ns on the critical path, the polynomial ~8 ns, and the fit is
-within 3e-14 (relative) of the closed form for every 1 < beta < 2.
+r^((beta-1)/beta) by polynomials fitted once per beta (:func:`flow_coefficients`,
+:mod:`bench.fitpoly`), within 3e-14 (relative) of the closed form for every 1 < beta < 2.
 """
 
 from __future__ import annotations
@@ -16,8 +15,8 @@ import functools
 import math
 
 import numpy as np
-from numpy.polynomial import chebyshev
 
+from bench.fitpoly import N_COEF, monomials, nodes, poly
 from bench.jit import njit
 
 #: Below this pressure difference [Pa] the flow is taken linear in the difference.
@@ -93,16 +92,13 @@ def jet_thrust(p_k: float, p_atm: float, beta: float, rc: float, rt: float, flow
     return flow * v + (rc * p_k - p_atm) * area
 
 
-#: Degree of the fitted polynomials: 16 keeps the relative error below 3e-14 for
-#: 1 < beta < 2 (14 would do for air, 2e-13 at beta = 2).
-FIT_DEGREE = 16
 # Layout of the block :func:`flow_coefficients` returns (offsets from its start):
 # 1 - rc [-], 2 / (1 - rc) [-], psi when choked [-], rc [-], sonic speed / sqrt(R T) [-],
 # then the coefficients of G and of J (constant term first), see flow_coefficients.
 F_U_CRIT, F_X_SCALE, F_PSI_CRIT, F_RC, F_SONIC = range(5)
 F_G = 5
-F_J = F_G + FIT_DEGREE + 1
-N_FLOW = F_J + FIT_DEGREE + 1
+F_J = F_G + N_COEF
+N_FLOW = F_J + N_COEF
 
 
 def _fit_targets(u: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -120,19 +116,15 @@ def _fit_targets(u: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
 def _flow_coefficients(beta: float) -> np.ndarray:
     rc = critical_ratio(beta)
     u_crit = 1.0 - rc
-    # interpolation at Chebyshev points of x = 2 u / (1 - rc) - 1 in [-1, 1]: near-minimax;
-    # monomials in x (centred) stay well conditioned (sum |a_k| ~ 1.5)
-    n = FIT_DEGREE + 1
-    x = np.cos(np.pi * (np.arange(n) + 0.5) / n)
-    g, j = _fit_targets((x + 1.0) * (u_crit / 2.0), beta)
+    g, j = _fit_targets((nodes() + 1.0) * (u_crit / 2.0), beta)
     c = np.empty(N_FLOW)
     c[F_U_CRIT] = u_crit
     c[F_X_SCALE] = 2.0 / u_crit
     c[F_PSI_CRIT] = psi(rc, beta, rc)
     c[F_RC] = rc
     c[F_SONIC] = math.sqrt(2.0 * beta / (beta + 1.0))
-    c[F_G:F_G + n] = chebyshev.cheb2poly(chebyshev.chebfit(x, g.astype(float), FIT_DEGREE))
-    c[F_J:F_J + n] = chebyshev.cheb2poly(chebyshev.chebfit(x, j.astype(float), FIT_DEGREE))
+    c[F_G:F_G + N_COEF] = monomials(g)
+    c[F_J:F_J + N_COEF] = monomials(j)
     c.setflags(write=False)
     return c
 
@@ -143,7 +135,7 @@ def flow_coefficients(beta: float) -> np.ndarray:
     With u = 1 - r = (P_up - P_down) / P_up and x = 2 u / (1 - rc) - 1 in [-1, 1]:
     psi(r) = sqrt(u) G(x) and the jet's 1 - r^((beta-1)/beta) = u J(x)^2 (beta-1)/(2 beta),
     G and J analytic on the subsonic range (G = J = sqrt(2) at r = 1). Splitting off
-    sqrt(u) leaves smooth functions a degree-16 polynomial fits to 3e-14, and computing
+    sqrt(u) leaves smooth functions a polynomial of degree 16 fits to 3e-14, and computing
     u from the pressure difference avoids the closed form's cancellation near r = 1.
 
     Parameters
@@ -159,28 +151,7 @@ def flow_coefficients(beta: float) -> np.ndarray:
     return _flow_coefficients(float(beta))
 
 
-@njit
-def _poly(x: float, c, o: int) -> float:
-    """sum c[o + k] x^k, k = 0..16, by Estrin's scheme (depth 5 against Horner's 16)."""
-    x2 = x * x
-    x4 = x2 * x2
-    x8 = x4 * x4
-    a0 = c[o] + c[o + 1] * x
-    a1 = c[o + 2] + c[o + 3] * x
-    a2 = c[o + 4] + c[o + 5] * x
-    a3 = c[o + 6] + c[o + 7] * x
-    a4 = c[o + 8] + c[o + 9] * x
-    a5 = c[o + 10] + c[o + 11] * x
-    a6 = c[o + 12] + c[o + 13] * x
-    a7 = c[o + 14] + c[o + 15] * x
-    b0 = a0 + a1 * x2
-    b1 = a2 + a3 * x2
-    b2 = a4 + a5 * x2
-    b3 = a6 + a7 * x2
-    return ((b0 + b1 * x4) + (b2 + b3 * x4) * x8) + c[o + 16] * (x8 * x8)
-
-
-@njit
+@njit(inline=True)
 def psi_fit(u: float, c, o: int) -> float:
     """:func:`psi` at r = 1 - u from the block ``c[o:o + N_FLOW]`` (:func:`flow_coefficients`).
 
@@ -190,10 +161,10 @@ def psi_fit(u: float, c, o: int) -> float:
     """
     if u >= c[o + F_U_CRIT]:
         return c[o + F_PSI_CRIT]
-    return math.sqrt(u) * _poly(u * c[o + F_X_SCALE] - 1.0, c, o + F_G)
+    return math.sqrt(u) * poly(u * c[o + F_X_SCALE] - 1.0, c, o + F_G)
 
 
-@njit
+@njit(inline=True)
 def mass_flux_fit(p_up: float, p_down: float, c, o: int, inv_sqrt_rt: float) -> float:
     """:func:`mass_flux` [kg/(s m^2)] through the fitted block ``c[o:o + N_FLOW]``.
 
@@ -212,7 +183,7 @@ def mass_flux_fit(p_up: float, p_down: float, c, o: int, inv_sqrt_rt: float) -> 
     return sign * p_up * inv_sqrt_rt * psi_fit(dp / p_up, c, o)
 
 
-@njit
+@njit(inline=True)
 def jet_thrust_fit(p_k: float, p_atm: float, c, o: int, sqrt_rt: float, flow: float, area: float) -> float:
     """:func:`jet_thrust` [N] through the fitted block ``c[o:o + N_FLOW]``.
 
@@ -226,5 +197,5 @@ def jet_thrust_fit(p_k: float, p_atm: float, c, o: int, sqrt_rt: float, flow: fl
         return 0.0
     u = (p_k - p_atm) / p_k
     if u < c[o + F_U_CRIT]:
-        return flow * sqrt_rt * math.sqrt(u) * _poly(u * c[o + F_X_SCALE] - 1.0, c, o + F_J)
+        return flow * sqrt_rt * math.sqrt(u) * poly(u * c[o + F_X_SCALE] - 1.0, c, o + F_J)
     return flow * sqrt_rt * c[o + F_SONIC] + (c[o + F_RC] * p_k - p_atm) * area

@@ -16,7 +16,7 @@ from pathlib import Path
 import numba
 
 #: Every module whose functions are compiled into the solver.
-COMPILED_SOURCES = ("gas.py", "model.py", "solver.py", "jit.py")
+COMPILED_SOURCES = ("fitpoly.py", "gas.py", "model.py", "solver.py", "jit.py")
 
 
 def cache_dir() -> Path:
@@ -32,6 +32,14 @@ def cache_dir() -> Path:
 numba.config.CACHE_DIR = str(cache_dir())
 
 
-def njit(func):
-    """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks)."""
-    return numba.njit(cache=True, error_model="numpy")(func)
+def njit(func=None, *, inline: bool = False):
+    """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks).
+
+    ``inline=True`` inlines the function into its compiled callers (numba's
+    ``inline="always"``). A call that passes arrays costs an atomic reference count
+    up and down per array (~2-5 ns each) besides the call; on the right-hand side's
+    helpers that was a fifth of its time. Inlined, the counts cancel.
+    """
+    if func is None:
+        return lambda f: njit(f, inline=inline)
+    return numba.njit(cache=True, error_model="numpy", inline="always" if inline else "never")(func)

@@ -142,7 +142,7 @@ def initial_state(device: Device, supply_pressure: float) -> np.ndarray:
     return y
 
 
-@njit
+@njit(inline=True)
 def table_value(table: np.ndarray, dt: float, t: float) -> float:
     """Linear interpolation in a uniformly spaced table starting at t = 0, held at its ends."""
     x = t / dt
@@ -155,7 +155,7 @@ def table_value(table: np.ndarray, dt: float, t: float) -> float:
     return table[i] * (1.0 - f) + table[i + 1] * f
 
 
-@njit
+@njit(inline=True)
 def port_fraction(opening: float, radius: float) -> float:
     """Uncovered fraction of a round port of given radius whose edge has moved by ``opening`` [m]."""
     if opening <= 0.0:
@@ -167,7 +167,7 @@ def port_fraction(opening: float, radius: float) -> float:
     return seg / (math.pi * radius * radius)
 
 
-@njit
+@njit(inline=True)
 def flows(y: np.ndarray, p: np.ndarray, p1: float):
     """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
     z = y[0]
