@@ -12,12 +12,14 @@ choices travel in the vector as integer codes, so one compiled function serves a
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from bench.jit import njit
 
+from bench.fitpoly import N_COEF, monomials, nodes, poly
 from bench.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
 from bench.params import CLOSURE_CHOICES, Device, OperatingPoint
 
@@ -28,17 +30,20 @@ N_STATE = 6
 
 # Indices into the packed parameter vector. Module-level ints are compile-time
 # constants for numba. Layout: the model's parameters (SI), then constants derived
-# from them (so the right-hand side divides and takes roots less), then, from
-# P_FLOW to the end, the gas's flow block (bench.gas.flow_coefficients, offsets F_*).
+# from them (so the right-hand side divides and takes roots less), then the gas's
+# flow block from P_FLOW (bench.gas.flow_coefficients, offsets F_*), then the port
+# fraction's polynomial from P_PORT (port_coefficients) to the end.
 (P_MASS, P_INERTIA, P_SPRING, P_TIGHT, P_DAMP, P_KC, P_CC, P_AREA, P_V0, P_RT, P_BETA,
  P_PATM, P_POLY, P_A1, P_GAP_K, P_SKIRT_A, P_LEAK, P_GAP_LAW, P_LITERAL_A, P_HOLE_A,
  P_HOLE_R, P_HOLE_COVER, P_GATING, P_HOLE_LAW, P_TORQUE_ARM, P_DRAG, P_DRAG_LAW,
  P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE,
  # derived: 1/M [1/kg], 1/I [1/(kg m^2)], M g + C H_z [N], sqrt(R T) [m/s], 1/sqrt(R T) [s/m],
- # n R T [J/kg], n A [m^2], R T / V_line [J/(kg m^3)], eq. 9's printed flux factor / sqrt(R T) [s/m]
+ # n R T [J/kg], n A [m^2], R T / V_line [J/(kg m^3)], eq. 9's printed flux factor / sqrt(R T) [s/m],
+ # 1 / (2 r_h) [1/m]
  P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
- P_PAPER_K, P_FLOW) = range(43)
-N_PARAM = P_FLOW + N_FLOW
+ P_PAPER_K, P_INV_HOLE_D, P_FLOW) = range(44)
+P_PORT = P_FLOW + N_FLOW
+N_PARAM = P_PORT + N_COEF
 
 GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
 GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
@@ -127,7 +132,9 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_POLY_AREA] = gas.polytropic_index * p[P_AREA]
     p[P_LINE_RT_V] = p[P_RT] / line.volume
     p[P_PAPER_K] = b * math.sqrt((2.0 / (b + 1.0)) ** (1.0 / (b - 1.0))) / p[P_SRT]
+    p[P_INV_HOLE_D] = 0.5 / g.hole_radius
     p[P_FLOW:P_FLOW + N_FLOW] = flow_coefficients(b)
+    p[P_PORT:P_PORT + N_COEF] = port_coefficients()
     return p
 
 
@@ -167,6 +174,54 @@ def port_fraction(opening: float, radius: float) -> float:
     return seg / (math.pi * radius * radius)
 
 
+def _port_fraction_exact(s: np.ndarray) -> np.ndarray:
+    """:func:`port_fraction` at s = opening / diameter in [0, 1], in extended precision.
+
+    With x = 4 asin(sqrt(s)) (twice the segment's angle) the fraction is (x - sin x) / (2 pi);
+    a series takes x - sin x for small x, where the difference cancels.
+    """
+    x = 4 * np.arcsin(np.sqrt(np.asarray(s, dtype=np.longdouble)))
+    series = np.zeros_like(x)
+    term = x**3 / 6
+    for k in range(3, 27, 2):
+        series += term
+        term = -term * x * x / ((k + 1) * (k + 2))
+    return np.where(x < 0.5, series, x - np.sin(x)) / (2 * np.pi)
+
+
+@functools.lru_cache(maxsize=1)
+def port_coefficients() -> np.ndarray:
+    """Polynomial F with :func:`port_fraction` = s^(3/2) F(4 s - 1) for s = opening / diameter <= 1/2.
+
+    The fraction grows as s^(3/2) from the port's edge; F is smooth on [0, 1/2] and the
+    polynomial (degree 16, :mod:`bench.fitpoly`) is within 1e-15 of it. The upper half
+    follows from the symmetry f(s) = 1 - f(1 - s). Read-only, (N_COEF,).
+    """
+    s = (nodes() + 1.0) / 4.0
+    c = monomials(_port_fraction_exact(s) / np.asarray(s, dtype=np.longdouble) ** 1.5)
+    c.setflags(write=False)
+    return c
+
+
+@njit(inline=True)
+def port_fraction_fit(opening: float, inv_diameter: float, c: np.ndarray, o: int) -> float:
+    """:func:`port_fraction` through the fit ``c[o:o + N_COEF]`` (:func:`port_coefficients`).
+
+    Parameters
+    ----------
+    opening : float  Travel of the port's edge [m].
+    inv_diameter : float  1 / (2 radius) [1/m].
+    """
+    s = opening * inv_diameter
+    if s <= 0.0:
+        return 0.0
+    if s >= 1.0:
+        return 1.0
+    q = min(s, 1.0 - s)
+    f = q * math.sqrt(q) * poly(4.0 * q - 1.0, c, o)
+    return f if s <= 0.5 else 1.0 - f
+
+
 @njit(inline=True)
 def flows(y: np.ndarray, p: np.ndarray, p1: float):
     """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
@@ -189,9 +244,9 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     gating = int(p[P_GATING])
     opening = h - p[P_HOLE_COVER]
     if gating == GATE_PORT:
-        gate = port_fraction(opening, p[P_HOLE_R])
+        gate = port_fraction_fit(opening, p[P_INV_HOLE_D], p, P_PORT)
     elif gating == GATE_RAMP:
-        gate = min(1.0, max(opening, 0.0) / (2.0 * p[P_HOLE_R]))
+        gate = min(1.0, max(opening, 0.0) * p[P_INV_HOLE_D])
     else:
         gate = 1.0
     a3 = p[P_HOLE_A] * gate

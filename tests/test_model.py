@@ -8,8 +8,10 @@ import pytest
 
 from bench import profiles
 from bench.bounds import free_flight_frequency, lift_off_pressure
-from bench.model import N_STATE, initial_state, pack, port_fraction, rhs, SupplyLine
-from bench.params import OperatingPoint
+from bench.gas import critical_ratio, jet_thrust, mass_flux
+from bench.model import (GRAVITY, N_PARAM, N_STATE, _port_fraction_exact, initial_state, pack, port_coefficients,
+                         port_fraction, port_fraction_fit, rhs, SupplyLine)
+from bench.params import CLOSURE_CHOICES, OperatingPoint
 from bench.solver import solve
 from truth_metrics import steady, sustained
 
@@ -45,6 +47,105 @@ def test_port_fraction_is_the_circular_segment():
     d = r - s
     area = r * r * math.acos(d / r) - d * math.sqrt(2 * r * s - s * s)
     assert port_fraction(s, r) == pytest.approx(area / (math.pi * r * r), rel=1e-12)
+
+
+def test_fitted_port_fraction_is_the_segment_to_1e_12():
+    r = 1e-3
+    c = port_coefficients()
+    edge = np.geomspace(1e-12, 1e-2, 500)
+    s = np.concatenate([np.linspace(0.0, 1.0, 100_001)[1:-1], edge, 1 - edge])
+    fit = np.array([port_fraction_fit(x * 2 * r, 0.5 / r, c, 0) for x in s])
+    # the fit sees s = opening / diameter after one rounding; the reference takes that s
+    s_seen = s * 2 * r * (0.5 / r)
+    assert np.max(np.abs(fit / _port_fraction_exact(s_seen) - 1)) <= 1e-12
+    # the closed form loses digits to cancellation near the edges (1e-12 at s = 0.01 and 0.99)
+    wide = (s > 0.02) & (s < 0.98)
+    closed = np.array([port_fraction(x * 2 * r, r) for x in s[wide]])
+    np.testing.assert_allclose(fit[wide], closed, rtol=1e-12, atol=0)
+    assert port_fraction_fit(-1e-4, 0.5 / r, c, 0) == 0.0
+    assert port_fraction_fit(0.0, 0.5 / r, c, 0) == 0.0
+    assert port_fraction_fit(2 * r, 0.5 / r, c, 0) == 1.0
+
+
+def _closed_form_rhs(device, op, line, y, p_set):
+    """The right-hand side written out from the device with the closed-form gas laws (no packing, no fits).
+
+    Returns the derivative and, per component, the sum of its terms' magnitudes (the scale of rounding).
+    """
+    g, c, gas, cl = device.geometry, device.coefficients, device.gas, device.closures
+    z, v, _, w, pk, p_line = y
+    beta, patm = gas.heat_capacity_ratio, gas.atmospheric_pressure
+    rc, rt = critical_ratio(beta), gas.gas_constant * gas.temperature
+    srt = math.sqrt(rt)
+    p1 = p_line if line.conductance > 0 else p_set
+    w1 = c.mu_supply * math.pi * g.supply_radius**2 * mass_flux(p1, pk, beta, rc, srt)
+    phi_out = mass_flux(pk, patm, beta, rc, srt)
+    h = max(z, 0.0) + g.leak_height
+    if cl.gap_flow == "literal":
+        a2 = c.mu_gap * math.pi * g.chamber_radius**2
+    else:
+        a2 = c.mu_gap * 2 * math.pi * g.seat_radius * h
+        if cl.gap_flow == "curtain_series":
+            a_s = c.mu_skirt * 2 * math.pi * g.body_radius * g.skirt_clearance
+            a2 = a2 * a_s / math.sqrt(a2**2 + a_s**2)
+    opening = h - g.hole_cover
+    if cl.hole_gating == "port":
+        gate = port_fraction(opening, g.hole_radius)
+    elif cl.hole_gating == "ramp":
+        gate = min(1.0, max(opening, 0.0) / (2 * g.hole_radius))
+    else:
+        gate = 1.0
+    a3 = c.mu_holes * g.hole_count * math.pi * g.hole_radius**2 * gate
+    if cl.hole_flow == "paper":
+        k = beta * math.sqrt((2 / (beta + 1)) ** (1 / (beta - 1)))
+        w3 = a3 * pk / srt * k * min(1.0, (pk - patm) / 50.0) if pk > patm else 0.0
+    else:
+        w3 = a3 * phi_out
+    torque = jet_thrust(pk, patm, beta, rc, rt, w3, a3) * g.moment_arm * math.sin(op.hole_angle)
+    ln_e = math.log(c.restitution)
+    cc = 2 * -ln_e / math.sqrt(math.pi**2 + ln_e**2) * math.sqrt(c.contact_stiffness * device.mass)
+    fc = max(0.0, -c.contact_stiffness * z - cc * v) if z < 0 else 0.0
+    damp = c.residual_damping + device.squeeze_coefficient / h**3 if cl.damping == "squeeze" else c.damping
+    area = device.pressure_area
+    force = (area * (pk - patm) - device.mass * GRAVITY - c.spring_rate * (z + op.tightening) - damp * v + fc)
+    drag = c.drag * w * abs(w) if cl.drag == "quadratic" else c.drag * w
+    vol = device.dead_volume + area * z
+    dp_line = rt / line.volume * (line.conductance * (p_set - p_line) - w1) if line.conductance > 0 else 0.0
+    n = gas.polytropic_index
+    w2 = a2 * phi_out
+    dy = np.array([v, force / device.mass, w, (torque - drag) / device.inertia,
+                   n * (rt / vol * (w1 - w2 - w3) - pk / vol * area * v), dp_line])
+    terms = [area * pk, area * patm, device.mass * GRAVITY, c.spring_rate * (abs(z) + op.tightening),
+             abs(damp * v), fc]
+    scale = np.array([abs(v), sum(terms) / device.mass, abs(w), (abs(torque) + abs(drag)) / device.inertia,
+                      n * (rt / vol * (abs(w1) + abs(w2) + abs(w3)) + pk / vol * area * abs(v)),
+                      rt / line.volume * (line.conductance * (p_set + p_line) + abs(w1))])
+    return dy, scale
+
+
+@pytest.mark.parametrize("closures, line", [
+    ({}, SupplyLine()), ({}, SupplyLine(conductance=1e-6)),
+    *[({name: choice}, SupplyLine()) for name, choices in CLOSURE_CHOICES.items() for choice in choices[1:]],
+])
+def test_rhs_is_the_closed_form_model(closures, line):
+    device = replace(PAPER, closures=replace(PAPER.closures, **closures))
+    op = OperatingPoint(supply_pressure=1.8e5, tightening=0.5e-3)
+    p = pack(device, op, line)
+    assert p.shape == (N_PARAM,)
+    table = np.full(2, op.supply_pressure)
+    rng = np.random.default_rng(7)
+    patm = device.gas.atmospheric_pressure
+    dy = np.empty(N_STATE)
+    for i in range(3000):
+        pk = rng.uniform(0.9e5, 2.1e5)
+        if i % 3 == 0:  # the linear bands around Patm and around P_1
+            pk = rng.choice([patm, op.supply_pressure]) + rng.uniform(-80.0, 80.0)
+        y = np.array([rng.uniform(-3e-5, 3e-3), rng.uniform(-0.5, 0.5), rng.uniform(0, 50),
+                      rng.uniform(-30, 30), pk, rng.uniform(1.6e5, 1.9e5)])
+        rhs(0.1, y, p, table, dy)
+        ref, scale = _closed_form_rhs(device, op, line, y, op.supply_pressure)
+        # the sums cancel: the tolerance scales with their terms, not with the result
+        assert np.all(np.abs(dy - ref) <= 1e-12 * scale), (y, dy, ref)
 
 
 def test_rhs_is_pure():
