@@ -32,14 +32,16 @@ def cache_dir() -> Path:
 numba.config.CACHE_DIR = str(cache_dir())
 
 
-def njit(func=None, *, inline: bool = False):
+def njit(func=None, *, inline: bool = False, nrt: bool = True):
     """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks).
 
-    ``inline=True`` inlines the function into its compiled callers (numba's
-    ``inline="always"``). A call that passes arrays costs an atomic reference count
-    up and down per array (~2-5 ns each) besides the call; on the right-hand side's
-    helpers that was a fifth of its time. Inlined, the counts cancel.
+    A call that passes arrays costs an atomic reference count up and down per array
+    (~2-5 ns each) besides the call itself; on the right-hand side these were a third
+    of its time. ``inline=True`` inlines the function into its compiled callers
+    (numba's ``inline="always"``), where the counts cancel; ``nrt=False`` compiles
+    without numba's runtime (its ``_nrt`` option), for a function that allocates
+    nothing (it does not compile if it does), so its array arguments are not counted.
     """
     if func is None:
-        return lambda f: njit(f, inline=inline)
-    return numba.njit(cache=True, error_model="numpy", inline="always" if inline else "never")(func)
+        return lambda f: njit(f, inline=inline, nrt=nrt)
+    return numba.njit(cache=True, error_model="numpy", inline="always" if inline else "never", _nrt=nrt)(func)

@@ -260,7 +260,7 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     return w1, w2, w3, jet_thrust_fit(pk, patm, p, P_FLOW, p[P_SRT], w3, a3) * p[P_TORQUE_ARM]
 
 
-@njit
+@njit(nrt=False)
 def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarray) -> None:
     """Time derivative of the state, written into ``dy`` (no allocation on the hot path).
 
