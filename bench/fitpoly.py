@@ -10,6 +10,10 @@ factor of the best (minimax) polynomial.
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 from numpy.polynomial import chebyshev
 
 from bench.jit import njit
@@ -36,22 +40,39 @@ def monomials(values: np.ndarray) -> np.ndarray:
     return chebyshev.cheb2poly(chebyshev.chebfit(nodes(), values, FIT_DEGREE))
 
 
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """a * b + c rounded once (IEEE 754 fusedMultiplyAdd, ``llvm.fma``).
+
+    Defined to the bit, so deterministic on any machine (unlike fastmath, which lets
+    the compiler contract wherever it likes); it halves the polynomial's operations.
+    """
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType()] * 3)
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
 @njit(inline=True)
 def poly(x: float, c, o: int) -> float:
-    """sum c[o + k] x^k, k = 0..16, by Estrin's scheme (depth 5 against Horner's 16)."""
+    """sum c[o + k] x^k, k = 0..16, by Estrin's scheme in fused multiply-adds (depth 5 against Horner's 16)."""
     x2 = x * x
     x4 = x2 * x2
     x8 = x4 * x4
-    a0 = c[o] + c[o + 1] * x
-    a1 = c[o + 2] + c[o + 3] * x
-    a2 = c[o + 4] + c[o + 5] * x
-    a3 = c[o + 6] + c[o + 7] * x
-    a4 = c[o + 8] + c[o + 9] * x
-    a5 = c[o + 10] + c[o + 11] * x
-    a6 = c[o + 12] + c[o + 13] * x
-    a7 = c[o + 14] + c[o + 15] * x
-    b0 = a0 + a1 * x2
-    b1 = a2 + a3 * x2
-    b2 = a4 + a5 * x2
-    b3 = a6 + a7 * x2
-    return ((b0 + b1 * x4) + (b2 + b3 * x4) * x8) + c[o + 16] * (x8 * x8)
+    a0 = _fma(c[o + 1], x, c[o])
+    a1 = _fma(c[o + 3], x, c[o + 2])
+    a2 = _fma(c[o + 5], x, c[o + 4])
+    a3 = _fma(c[o + 7], x, c[o + 6])
+    a4 = _fma(c[o + 9], x, c[o + 8])
+    a5 = _fma(c[o + 11], x, c[o + 10])
+    a6 = _fma(c[o + 13], x, c[o + 12])
+    a7 = _fma(c[o + 15], x, c[o + 14])
+    b0 = _fma(a1, x2, a0)
+    b1 = _fma(a3, x2, a2)
+    b2 = _fma(a5, x2, a4)
+    b3 = _fma(a7, x2, a6)
+    return _fma(c[o + 16], x8 * x8, _fma(_fma(b3, x4, b2), x8, _fma(b1, x4, b0)))
