@@ -39,9 +39,9 @@ N_STATE = 6
  P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE,
  # derived: 1/M [1/kg], 1/I [1/(kg m^2)], M g + C H_z [N], sqrt(R T) [m/s], 1/sqrt(R T) [s/m],
  # n R T [J/kg], n A [m^2], R T / V_line [J/(kg m^3)], eq. 9's printed flux factor / sqrt(R T) [s/m],
- # 1 / (2 r_h) [1/m]
+ # 1 / (2 r_h) [1/m], set-point samples per second [1/s]
  P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
- P_PAPER_K, P_INV_HOLE_D, P_FLOW) = range(44)
+ P_PAPER_K, P_INV_HOLE_D, P_TAB_RATE, P_FLOW) = range(45)
 P_PORT = P_FLOW + N_FLOW
 N_PARAM = P_PORT + N_COEF
 
@@ -133,6 +133,7 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_LINE_RT_V] = p[P_RT] / line.volume
     p[P_PAPER_K] = b * math.sqrt((2.0 / (b + 1.0)) ** (1.0 / (b - 1.0))) / p[P_SRT]
     p[P_INV_HOLE_D] = 0.5 / g.hole_radius
+    p[P_TAB_RATE] = 1.0 / table_dt
     p[P_FLOW:P_FLOW + N_FLOW] = flow_coefficients(b)
     p[P_PORT:P_PORT + N_COEF] = port_coefficients()
     return p
@@ -150,9 +151,9 @@ def initial_state(device: Device, supply_pressure: float) -> np.ndarray:
 
 
 @njit(inline=True)
-def table_value(table: np.ndarray, dt: float, t: float) -> float:
-    """Linear interpolation in a uniformly spaced table starting at t = 0, held at its ends."""
-    x = t / dt
+def table_value(table: np.ndarray, rate: float, t: float) -> float:
+    """Linear interpolation in a table sampled at ``rate`` [1/s] from t = 0, held at its ends."""
+    x = t * rate
     if x <= 0.0:
         return table[0]
     i = int(x)
@@ -276,7 +277,7 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
     v = y[1]
     w = y[3]
     pk = y[4]
-    p_set = table_value(table, p[P_TAB_DT], t)
+    p_set = table_value(table, p[P_TAB_RATE], t)
     g_line = p[P_LINE_G]
     p1 = y[5] if g_line > 0.0 else p_set
     w1, w2, w3, torque = flows(y, p, p1)
@@ -317,16 +318,44 @@ def ideal_supply_column(n: int, fs: float, p: np.ndarray, table: np.ndarray) -> 
     if p[P_LINE_G] > 0.0:
         return None
     out = np.empty(n)
-    _fill_table(out, 1.0 / fs, table, p[P_TAB_DT])
+    _fill_table(out, 1.0 / fs, table, p[P_TAB_RATE])
     return out
 
 
 @njit
-def _fill_table(out: np.ndarray, dt_out: float, table: np.ndarray, dt: float) -> None:
-    # the same interpolation the right-hand side uses, on a uniform grid: no search
-    for k in range(out.shape[0]):
-        out[k] = table_value(table, dt, k * dt_out)
+def _fill_table(out: np.ndarray, dt_out: float, table: np.ndarray, rate: float) -> None:
+    """:func:`table_value` at t = k dt_out for every k, bit for bit, one table interval at a time.
 
+    Within an interval the samples need no branch and no indexed load, so the loop
+    vectorises (with the rate instead of a division per sample: 0.64 -> 0.22 ms for
+    2 s at 262144 Hz); the interval's ends are found with the very expression
+    table_value evaluates.
+    """
+    n = out.shape[0]
+    last = table.shape[0] - 1
+    if n == 0:
+        return
+    out[0] = table_value(table, rate, 0.0)
+    k = 1
+    samples_per_interval = 1.0 / (dt_out * rate)
+    for i in range(last):
+        if k >= n:
+            return
+        # k_end: the first sample with x = k dt_out rate >= i + 1 (a guess, then exact)
+        guess = (i + 1) * samples_per_interval
+        k_end = n if guess >= n else max(k, int(guess))
+        while k_end > k and (k_end - 1) * dt_out * rate >= i + 1:
+            k_end -= 1
+        while k_end < n and k_end * dt_out * rate < i + 1:
+            k_end += 1
+        a = table[i]
+        b = table[i + 1]
+        for kk in range(k, k_end):
+            f = kk * dt_out * rate - i
+            out[kk] = a * (1.0 - f) + b * f
+        k = k_end
+    for kk in range(k, n):
+        out[kk] = table[last]
 
 def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLine = SupplyLine(),
            table_dt: float = 1e-3):

@@ -9,8 +9,9 @@ import pytest
 from bench import profiles
 from bench.bounds import free_flight_frequency, lift_off_pressure
 from bench.gas import critical_ratio, jet_thrust, mass_flux
-from bench.model import (GRAVITY, N_PARAM, N_STATE, _port_fraction_exact, initial_state, pack, port_coefficients,
-                         port_fraction, port_fraction_fit, rhs, SupplyLine)
+from bench.model import (GRAVITY, N_PARAM, N_STATE, P_TAB_RATE, _port_fraction_exact, ideal_supply_column,
+                         initial_state, pack, port_coefficients, port_fraction, port_fraction_fit, rhs, table_value,
+                         SupplyLine)
 from bench.params import CLOSURE_CHOICES, OperatingPoint
 from bench.solver import solve
 from truth_metrics import steady, sustained
@@ -146,6 +147,18 @@ def test_rhs_is_the_closed_form_model(closures, line):
         ref, scale = _closed_form_rhs(device, op, line, y, op.supply_pressure)
         # the sums cancel: the tolerance scales with their terms, not with the result
         assert np.all(np.abs(dy - ref) <= 1e-12 * scale), (y, dy, ref)
+
+
+@pytest.mark.parametrize("n_table, table_dt, fs", [(1, 1e-3, 8192.0), (2, 1e-3, 262144.0), (37, 3e-3, 8192.0),
+                                                     (200, 1e-3 / 3, 65536.0), (5, 0.7, 1000.0)])
+def test_ideal_supply_column_is_the_set_point_the_rhs_sees(n_table, table_dt, fs):
+    # the column is filled interval by interval; it must be the rhs's interpolation to the bit
+    table = np.random.default_rng(n_table).uniform(1.2e5, 2.2e5, n_table)
+    p = pack(PAPER, OperatingPoint(), table_dt=table_dt)
+    n = int(1.2 * n_table * table_dt * fs) + 10  # past the table's end, where it is held
+    column = ideal_supply_column(n, fs, p, table)
+    expected = np.array([table_value(table, p[P_TAB_RATE], k * (1.0 / fs)) for k in range(n)])
+    np.testing.assert_array_equal(column, expected)
 
 
 def test_rhs_is_pure():
