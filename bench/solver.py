@@ -105,6 +105,8 @@ def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
     ynew = np.empty(n)
     dy = np.empty(n)
     t = 0.0
+    # the stages' rows of k, made once: a view made at each call is counted up and down
+    k1, k2, k3, k4, k5, k6 = k[1], k[2], k[3], k[4], k[5], k[6]
     rhs(t, y, p, table, k[0])
     dy[:] = k[0]
     nfev = 1
@@ -138,25 +140,25 @@ def _integrate(y0, p, table, t_end, fs, rtol, atol, h_max, max_steps, out):
         # tableau cost as much as the right-hand side itself
         for i in range(n):
             ytmp[i] = y[i] + h * (0.2 * k[0, i])
-        rhs(t + 0.2 * h, ytmp, p, table, k[1])
+        rhs(t + 0.2 * h, ytmp, p, table, k1)
         for i in range(n):
             ytmp[i] = y[i] + h * (3 / 40 * k[0, i] + 9 / 40 * k[1, i])
-        rhs(t + 0.3 * h, ytmp, p, table, k[2])
+        rhs(t + 0.3 * h, ytmp, p, table, k2)
         for i in range(n):
             ytmp[i] = y[i] + h * (44 / 45 * k[0, i] - 56 / 15 * k[1, i] + 32 / 9 * k[2, i])
-        rhs(t + 0.8 * h, ytmp, p, table, k[3])
+        rhs(t + 0.8 * h, ytmp, p, table, k3)
         for i in range(n):
             ytmp[i] = y[i] + h * (19372 / 6561 * k[0, i] - 25360 / 2187 * k[1, i]
                                   + 64448 / 6561 * k[2, i] - 212 / 729 * k[3, i])
-        rhs(t + 8 / 9 * h, ytmp, p, table, k[4])
+        rhs(t + 8 / 9 * h, ytmp, p, table, k4)
         for i in range(n):
             ytmp[i] = y[i] + h * (9017 / 3168 * k[0, i] - 355 / 33 * k[1, i] + 46732 / 5247 * k[2, i]
                                   + 49 / 176 * k[3, i] - 5103 / 18656 * k[4, i])
-        rhs(t + h, ytmp, p, table, k[5])
+        rhs(t + h, ytmp, p, table, k5)
         for i in range(n):
             ynew[i] = y[i] + h * (35 / 384 * k[0, i] + 500 / 1113 * k[2, i] + 125 / 192 * k[3, i]
                                   - 2187 / 6784 * k[4, i] + 11 / 84 * k[5, i])
-        rhs(t + h, ynew, p, table, k[6])
+        rhs(t + h, ynew, p, table, k6)
         nfev += 6
         err = 0.0
         finite = True
