@@ -36,8 +36,8 @@ def njit(func=None, *, inline: bool = False, nrt: bool = True):
     """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks).
 
     A call that passes arrays costs an atomic reference count up and down per array
-    (~2-5 ns each) besides the call itself; on the right-hand side these were a third
-    of its time. ``inline=True`` inlines the function into its compiled callers
+    (~2-5 ns each, more behind pending stores) besides the call itself; on the
+    right-hand side these were ~30 of its 75 ns. ``inline=True`` inlines the function into its compiled callers
     (numba's ``inline="always"``), where the counts cancel; ``nrt=False`` compiles
     without numba's runtime (its ``_nrt`` option), for a function that allocates
     nothing (it does not compile if it does), so its array arguments are not counted.

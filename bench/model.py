@@ -163,7 +163,7 @@ def table_value(table: np.ndarray, rate: float, t: float) -> float:
     return table[i] * (1.0 - f) + table[i + 1] * f
 
 
-@njit(inline=True)
+@njit
 def port_fraction(opening: float, radius: float) -> float:
     """Uncovered fraction of a round port of given radius whose edge has moved by ``opening`` [m]."""
     if opening <= 0.0:
