@@ -16,7 +16,7 @@ from pathlib import Path
 import numba
 
 #: Every module whose functions are compiled into the solver.
-COMPILED_SOURCES = ("gas.py", "model.py", "solver.py", "jit.py")
+COMPILED_SOURCES = ("fitpoly.py", "gas.py", "model.py", "solver.py", "jit.py")
 
 
 def cache_dir() -> Path:
@@ -32,6 +32,16 @@ def cache_dir() -> Path:
 numba.config.CACHE_DIR = str(cache_dir())
 
 
-def njit(func):
-    """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks)."""
-    return numba.njit(cache=True, error_model="numpy")(func)
+def njit(func=None, *, inline: bool = False, nrt: bool = True):
+    """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks).
+
+    A call that passes arrays costs an atomic reference count up and down per array
+    (~2-5 ns each, more behind pending stores) besides the call itself; on the
+    right-hand side these were ~30 of its 75 ns. ``inline=True`` inlines the function into its compiled callers
+    (numba's ``inline="always"``), where the counts cancel; ``nrt=False`` compiles
+    without numba's runtime (its ``_nrt`` option), for a function that allocates
+    nothing (it does not compile if it does), so its array arguments are not counted.
+    """
+    if func is None:
+        return lambda f: njit(f, inline=inline, nrt=nrt)
+    return numba.njit(cache=True, error_model="numpy", inline="always" if inline else "never", _nrt=nrt)(func)

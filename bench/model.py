@@ -12,13 +12,15 @@ choices travel in the vector as integer codes, so one compiled function serves a
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from bench.jit import njit
 
-from bench.gas import LINEAR_DP, critical_ratio, jet_thrust, mass_flux
+from bench.fitpoly import N_COEF, monomials, nodes, poly
+from bench.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
 from bench.params import CLOSURE_CHOICES, Device, OperatingPoint
 
 GRAVITY = 9.81  # m/s^2
@@ -27,11 +29,21 @@ STATE_UNITS = ("m", "m/s", "rad", "rad/s", "Pa", "Pa")
 N_STATE = 6
 
 # Indices into the packed parameter vector. Module-level ints are compile-time
-# constants for numba.
+# constants for numba. Layout: the model's parameters (SI), then constants derived
+# from them (so the right-hand side divides and takes roots less), then the gas's
+# flow block from P_FLOW (bench.gas.flow_coefficients, offsets F_*), then the port
+# fraction's polynomial from P_PORT (port_coefficients) to the end.
 (P_MASS, P_INERTIA, P_SPRING, P_TIGHT, P_DAMP, P_KC, P_CC, P_AREA, P_V0, P_RT, P_BETA,
  P_PATM, P_POLY, P_A1, P_GAP_K, P_SKIRT_A, P_LEAK, P_GAP_LAW, P_LITERAL_A, P_HOLE_A,
  P_HOLE_R, P_HOLE_COVER, P_GATING, P_HOLE_LAW, P_TORQUE_ARM, P_DRAG, P_DRAG_LAW,
- P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE, N_PARAM) = range(34)
+ P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE,
+ # derived: 1/M [1/kg], 1/I [1/(kg m^2)], M g + C H_z [N], sqrt(R T) [m/s], 1/sqrt(R T) [s/m],
+ # n R T [J/kg], n A [m^2], R T / V_line [J/(kg m^3)], eq. 9's printed flux factor / sqrt(R T) [s/m],
+ # 1 / (2 r_h) [1/m], set-point samples per second [1/s]
+ P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
+ P_PAPER_K, P_INV_HOLE_D, P_TAB_RATE, P_FLOW) = range(45)
+P_PORT = P_FLOW + N_FLOW
+N_PARAM = P_PORT + N_COEF
 
 GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
 GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
@@ -110,6 +122,20 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_RC] = critical_ratio(gas.heat_capacity_ratio)
     p[P_DAMP_LAW] = _code("damping", cl.damping)
     p[P_SQUEEZE] = device.squeeze_coefficient
+    b = gas.heat_capacity_ratio
+    p[P_INV_MASS] = 1.0 / device.mass
+    p[P_INV_INERTIA] = 1.0 / device.inertia
+    p[P_PRELOAD] = device.mass * GRAVITY + c.spring_rate * op.tightening
+    p[P_SRT] = math.sqrt(p[P_RT])
+    p[P_INV_SRT] = 1.0 / p[P_SRT]
+    p[P_POLY_RT] = gas.polytropic_index * p[P_RT]
+    p[P_POLY_AREA] = gas.polytropic_index * p[P_AREA]
+    p[P_LINE_RT_V] = p[P_RT] / line.volume
+    p[P_PAPER_K] = b * math.sqrt((2.0 / (b + 1.0)) ** (1.0 / (b - 1.0))) / p[P_SRT]
+    p[P_INV_HOLE_D] = 0.5 / g.hole_radius
+    p[P_TAB_RATE] = 1.0 / table_dt
+    p[P_FLOW:P_FLOW + N_FLOW] = flow_coefficients(b)
+    p[P_PORT:P_PORT + N_COEF] = port_coefficients()
     return p
 
 
@@ -124,10 +150,10 @@ def initial_state(device: Device, supply_pressure: float) -> np.ndarray:
     return y
 
 
-@njit
-def table_value(table: np.ndarray, dt: float, t: float) -> float:
-    """Linear interpolation in a uniformly spaced table starting at t = 0, held at its ends."""
-    x = t / dt
+@njit(inline=True)
+def table_value(table: np.ndarray, rate: float, t: float) -> float:
+    """Linear interpolation in a table sampled at ``rate`` [1/s] from t = 0, held at its ends."""
+    x = t * rate
     if x <= 0.0:
         return table[0]
     i = int(x)
@@ -149,19 +175,63 @@ def port_fraction(opening: float, radius: float) -> float:
     return seg / (math.pi * radius * radius)
 
 
-@njit
+def _port_fraction_exact(s: np.ndarray) -> np.ndarray:
+    """:func:`port_fraction` at s = opening / diameter in [0, 1], in extended precision.
+
+    With x = 4 asin(sqrt(s)) (twice the segment's angle) the fraction is (x - sin x) / (2 pi);
+    a series takes x - sin x for small x, where the difference cancels.
+    """
+    x = 4 * np.arcsin(np.sqrt(np.asarray(s, dtype=np.longdouble)))
+    series = np.zeros_like(x)
+    term = x**3 / 6
+    for k in range(3, 27, 2):
+        series += term
+        term = -term * x * x / ((k + 1) * (k + 2))
+    return np.where(x < 0.5, series, x - np.sin(x)) / (2 * np.pi)
+
+
+@functools.lru_cache(maxsize=1)
+def port_coefficients() -> np.ndarray:
+    """Polynomial F with :func:`port_fraction` = s^(3/2) F(4 s - 1) for s = opening / diameter <= 1/2.
+
+    The fraction grows as s^(3/2) from the port's edge; F is smooth on [0, 1/2] and the
+    polynomial (degree 16, :mod:`bench.fitpoly`) is within 1e-15 of it. The upper half
+    follows from the symmetry f(s) = 1 - f(1 - s). Read-only, (N_COEF,).
+    """
+    s = (nodes() + 1.0) / 4.0
+    c = monomials(_port_fraction_exact(s) / np.asarray(s, dtype=np.longdouble) ** 1.5)
+    c.setflags(write=False)
+    return c
+
+
+@njit(inline=True)
+def port_fraction_fit(opening: float, inv_diameter: float, c: np.ndarray, o: int) -> float:
+    """:func:`port_fraction` through the fit ``c[o:o + N_COEF]`` (:func:`port_coefficients`).
+
+    Parameters
+    ----------
+    opening : float  Travel of the port's edge [m].
+    inv_diameter : float  1 / (2 radius) [1/m].
+    """
+    s = opening * inv_diameter
+    if s <= 0.0:
+        return 0.0
+    if s >= 1.0:
+        return 1.0
+    q = min(s, 1.0 - s)
+    f = q * math.sqrt(q) * poly(4.0 * q - 1.0, c, o)
+    return f if s <= 0.5 else 1.0 - f
+
+
+@njit(inline=True)
 def flows(y: np.ndarray, p: np.ndarray, p1: float):
     """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
     z = y[0]
     pk = y[4]
-    beta = p[P_BETA]
-    rc = p[P_RC]
-    rt = p[P_RT]
-    srt = math.sqrt(rt)
     patm = p[P_PATM]
-    w1 = p[P_A1] * mass_flux(p1, pk, beta, rc, srt)
+    w1 = p[P_A1] * mass_flux_fit(p1, pk, p, P_FLOW, p[P_INV_SRT])
     # gap and holes both discharge from the chamber to Patm: one flux serves both
-    phi_out = mass_flux(pk, patm, beta, rc, srt)
+    phi_out = mass_flux_fit(pk, patm, p, P_FLOW, p[P_INV_SRT])
     h = max(z, 0.0) + p[P_LEAK]
     law = int(p[P_GAP_LAW])
     if law == GAP_LITERAL:
@@ -175,9 +245,9 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     gating = int(p[P_GATING])
     opening = h - p[P_HOLE_COVER]
     if gating == GATE_PORT:
-        gate = port_fraction(opening, p[P_HOLE_R])
+        gate = port_fraction_fit(opening, p[P_INV_HOLE_D], p, P_PORT)
     elif gating == GATE_RAMP:
-        gate = min(1.0, max(opening, 0.0) / (2.0 * p[P_HOLE_R]))
+        gate = min(1.0, max(opening, 0.0) * p[P_INV_HOLE_D])
     else:
         gate = 1.0
     a3 = p[P_HOLE_A] * gate
@@ -185,14 +255,13 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
         # eq. 9 as printed: always choked, with the printed (too large) flux factor.
         # the printed law jumps from 0 to its full value at P_K = Patm; a ramp over
         # the orifice law's linear band keeps it continuous (the solver stalls otherwise)
-        k = beta * math.sqrt((2.0 / (beta + 1.0)) ** (1.0 / (beta - 1.0)))
-        w3 = a3 * pk / srt * k * min(1.0, (pk - patm) / LINEAR_DP) if pk > patm else 0.0
+        w3 = a3 * pk * p[P_PAPER_K] * min(1.0, (pk - patm) * (1.0 / LINEAR_DP)) if pk > patm else 0.0
     else:
         w3 = a3 * phi_out
-    return w1, w2, w3, jet_thrust(pk, patm, beta, rc, rt, w3, a3) * p[P_TORQUE_ARM]
+    return w1, w2, w3, jet_thrust_fit(pk, patm, p, P_FLOW, p[P_SRT], w3, a3) * p[P_TORQUE_ARM]
 
 
-@njit
+@njit(nrt=False)
 def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarray) -> None:
     """Time derivative of the state, written into ``dy`` (no allocation on the hot path).
 
@@ -208,8 +277,7 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
     v = y[1]
     w = y[3]
     pk = y[4]
-    m = p[P_MASS]
-    p_set = table_value(table, p[P_TAB_DT], t)
+    p_set = table_value(table, p[P_TAB_RATE], t)
     g_line = p[P_LINE_G]
     p1 = y[5] if g_line > 0.0 else p_set
     w1, w2, w3, torque = flows(y, p, p1)
@@ -224,21 +292,21 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
         damp = p[P_DAMP] + p[P_SQUEEZE] / (h * h * h)
     else:
         damp = p[P_DAMP]
-    force = p[P_AREA] * (pk - p[P_PATM]) - m * GRAVITY - p[P_SPRING] * (z + p[P_TIGHT]) - damp * v + fc
+    force = p[P_AREA] * (pk - p[P_PATM]) - p[P_PRELOAD] - p[P_SPRING] * z - damp * v + fc
 
     if int(p[P_DRAG_LAW]) == DRAG_QUADRATIC:
         drag = p[P_DRAG] * w * abs(w)
     else:
         drag = p[P_DRAG] * w
 
-    vol = p[P_V0] + p[P_AREA] * z
+    inv_vol = 1.0 / (p[P_V0] + p[P_AREA] * z)
     dy[0] = v
-    dy[1] = force / m
+    dy[1] = force * p[P_INV_MASS]
     dy[2] = w
-    dy[3] = (torque - drag) / p[P_INERTIA]
-    dy[4] = p[P_POLY] * (p[P_RT] / vol * (w1 - w2 - w3) - pk / vol * p[P_AREA] * v)
+    dy[3] = (torque - drag) * p[P_INV_INERTIA]
+    dy[4] = (p[P_POLY_RT] * (w1 - w2 - w3) - p[P_POLY_AREA] * pk * v) * inv_vol
     if g_line > 0.0:
-        dy[5] = p[P_RT] / p[P_LINE_V] * (g_line * (p_set - y[5]) - w1)
+        dy[5] = p[P_LINE_RT_V] * (g_line * (p_set - y[5]) - w1)
     else:
         # ideal supply: P_1 is the set-point itself (filled in by ideal_supply_column);
         # integrating the table's kinks would only cost steps
@@ -251,15 +319,46 @@ def ideal_supply_column(first: int, n: int, fs: float, p: np.ndarray, table: np.
     if p[P_LINE_G] > 0.0:
         return None
     out = np.empty(n)
-    _fill_table(out, first, 1.0 / fs, table, p[P_TAB_DT])
+    _fill_table(out, first, 1.0 / fs, table, p[P_TAB_RATE])
     return out
 
 
 @njit
-def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, dt: float) -> None:
-    # the same interpolation the right-hand side uses, on a uniform grid: no search
-    for k in range(out.shape[0]):
-        out[k] = table_value(table, dt, (first + k) * dt_out)
+def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, rate: float) -> None:
+    """:func:`table_value` at t = (first + k) dt_out for every k, bit for bit, one table interval at a time.
+
+    Within an interval the samples need no branch and no indexed load, so the loop
+    vectorises (with the rate instead of a division per sample: 0.64 -> 0.22 ms for
+    2 s at 262144 Hz); the interval's ends are found with the very expression
+    table_value evaluates.
+    """
+    n = out.shape[0]
+    last = table.shape[0] - 1
+    k = 0
+    while k < n and (first + k) * dt_out * rate <= 0.0:  # t = 0 reads the first entry
+        out[k] = table[0]
+        k += 1
+    if k >= n:
+        return
+    i = int((first + k) * dt_out * rate)
+    samples_per_interval = 1.0 / (dt_out * rate)
+    while i < last and k < n:
+        # k_end: the first sample with x = (first + k) dt_out rate >= i + 1 (a guess, then exact)
+        guess = (i + 1) * samples_per_interval - first
+        k_end = n if guess >= n else max(k, int(guess))
+        while k_end > k and (first + k_end - 1) * dt_out * rate >= i + 1:
+            k_end -= 1
+        while k_end < n and (first + k_end) * dt_out * rate < i + 1:
+            k_end += 1
+        a = table[i]
+        b = table[i + 1]
+        for kk in range(k, k_end):
+            f = (first + kk) * dt_out * rate - i
+            out[kk] = a * (1.0 - f) + b * f
+        k = k_end
+        i += 1
+    for kk in range(k, n):
+        out[kk] = table[last]
 
 
 def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLine = SupplyLine(),
