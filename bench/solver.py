@@ -65,15 +65,16 @@ class Trajectory:
         return np.arange(self.y.shape[0]) / self.fs
 
 
-@njit
-def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k):
+@njit(nrt=False)
+def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill):
     """Write the grid points of (t, t + h] below ``j_stop`` from the step's interpolant.
 
-    Grid point ``jj`` (at ``jj * dt_out``) goes to ``out[:, jj - j0]``. Returns the next index
-    and the end of the step's own points, which passes ``j_stop`` when the step reaches
-    into the next segment. ``out`` is (state, sample): each state's samples are written
-    contiguously through a 1-D row view, which lets the compiler vectorise the polynomial
-    (2-D indexing or row-major (sample, state) writes cost 2.5-4x more).
+    Grid point ``jj`` (at ``jj * dt_out``) goes to ``out[:, jj - j0]``, for the first
+    ``n_fill`` states. Returns the next index and the end of the step's own points, which
+    passes ``j_stop`` when the step reaches into the next segment. ``out`` is (state,
+    sample), so each state's samples are written contiguously; unsigned indices spare
+    the negative-index check that kept the loop from vectorising, and no row views are
+    made (each would be counted up and down, 6 per step).
     """
     j_step = int((t + h) / dt_out) + 1
     j_end = min(j_stop, j_step)
@@ -86,7 +87,9 @@ def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k):
     x0 = (j_first * dt_out - t) / h
     dx = dt_out / h
     skip = j - j_first
-    for i in range(y.shape[0]):
+    base = np.uint64(j - j0)
+    count = np.uint64(m)
+    for i in range(n_fill):
         # the interpolant's coefficients; row 1 of the dense-output matrix is zero
         k0, k2, k3, k4, k5, k6 = k[0, i], k[2, i], k[3, i], k[4, i], k[5, i], k[6, i]
         q0 = h * (k0 * _P[0, 0] + k2 * _P[2, 0] + k3 * _P[3, 0] + k4 * _P[4, 0] + k5 * _P[5, 0] + k6 * _P[6, 0])
@@ -94,10 +97,10 @@ def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k):
         q2 = h * (k0 * _P[0, 2] + k2 * _P[2, 2] + k3 * _P[3, 2] + k4 * _P[4, 2] + k5 * _P[5, 2] + k6 * _P[6, 2])
         q3 = h * (k0 * _P[0, 3] + k2 * _P[2, 3] + k3 * _P[3, 3] + k4 * _P[4, 3] + k5 * _P[5, 3] + k6 * _P[6, 3])
         yi = y[i]
-        row = out[i, j - j0:j_end - j0]
-        for jj in range(m):
-            x = x0 + (jj + skip) * dx
-            row[jj] = yi + x * (q0 + x * (q1 + x * (q2 + x * q3)))
+        ui = np.uint64(i)
+        for jj in range(count):
+            x = x0 + (np.int64(jj) + skip) * dx
+            out[ui, base + jj] = yi + x * (q0 + x * (q1 + x * (q2 + x * q3)))
     return j_end, j_step
 
 
@@ -126,7 +129,8 @@ def _start(y, p, table, k, st, ist, rtol, atol, h_max):
 
 
 @njit
-def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol, h_max, max_steps, out, j0, j_stop):
+def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol, h_max, max_steps, out, j0, j_stop,
+             n_fill):
     """Integrate until the grid points below ``j_stop`` are written to ``out`` (global index j0 first).
 
     The carried state is y, k[0] (the derivative at y), st and ist; a step that reaches past
@@ -141,10 +145,10 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
     k1, k2, k3, k4, k5, k6 = k[1], k[2], k[3], k[4], k[5], k[6]
     j = ist[_J]
     if j == 0 and j_stop > 0:
-        out[:, 0 - j0] = y
+        out[:n_fill, 0 - j0] = y[:n_fill]
         j = 1
     if ist[_PENDING] == 1:
-        j, j_step = _dense_fill(out, j0, j, j_stop, dt_out, st[_T_PEND], st[_H_PEND], y_pend, k_pend)
+        j, j_step = _dense_fill(out, j0, j, j_stop, dt_out, st[_T_PEND], st[_H_PEND], y_pend, k_pend, n_fill)
         if j_step <= j_stop:
             ist[_PENDING] = 0
     t = st[_T]
@@ -211,7 +215,7 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
             just_rejected = True
             continue
         # accepted: fill the output grid inside (t, t + h] from the dense interpolant
-        j, j_step = _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k)
+        j, j_step = _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill)
         if j_step > j_stop:
             y_pend[:] = y
             k_pend[:, :] = k
@@ -311,11 +315,14 @@ class Integrator:
         out = np.empty((self.y.shape[0], max(0, stop - j0)))
         if stop <= j0:
             return out
+        column = ideal_supply_column(j0, stop - j0, self.fs, self.p, self.table)
+        # the ideal supply's P_1 is the set-point: its row is the column, not the interpolant
+        n_fill = N_STATE - 1 if column is not None else N_STATE
         code = _advance(self.y, self._k, self._y_pend, self._k_pend, self._st, self._ist, self.p, self.table,
-                        self.t_end, 1.0 / self.fs, self.rtol, self.atol, self.h_max, self.max_steps, out, j0, stop)
+                        self.t_end, 1.0 / self.fs, self.rtol, self.atol, self.h_max, self.max_steps, out, j0, stop,
+                        n_fill)
         if code != OK:
             raise SolverError(f"integration failed at t = {self._st[_T]:.6g} s: {_MESSAGES[code]}")
-        column = ideal_supply_column(j0, stop - j0, self.fs, self.p, self.table)
         if column is not None:
             out[5] = column
         return out
