@@ -4,7 +4,10 @@ Run: ``python benchmarks/model.py [PROFILE]``. Both integrate the default profil
 ``bench run`` uses it; or PROFILE) at P1 = 1.8 bar,
 H_z = 0.5 mm from rest onto the stand's internal grid (4 x 65536 Hz), the compiled
 solver after a warm-up call, solve_ivp (LSODA, rtol 1e-6) calling the same compiled
-right-hand side. Prints the medians and, last, one JSON line.
+right-hand side. The two are timed in alternation, five rounds of one LSODA run beside
+the median of five runs of ours, because this shared machine's speed drifts by tens of
+per cent over seconds: timed in two separate stretches, the ratio moved 80-120 from one
+invocation to the next. Prints the medians and, last, one JSON line.
 """
 
 from __future__ import annotations
@@ -36,13 +39,10 @@ def steady_metrics(y: np.ndarray, fs: float) -> tuple[float, float]:
     return float(z.max() - z.min()), float((t.size - 1) / (t[-1] - t[0]))
 
 
-def median_ms(fn) -> tuple[float, object]:
-    times, result = [], None
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times), result
+def timed(fn) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    result = fn()
+    return time.perf_counter() - t0, result
 
 
 def main() -> None:
@@ -54,10 +54,16 @@ def main() -> None:
     p = pack(device, op)
     y0 = initial_state(device, op.supply_pressure)
     solve(y0, p, table, DURATION, FS)  # warm-up: load the cached compilation
-    model_ms, ours = median_ms(lambda: solve(y0, p, table, DURATION, FS))
     f = rhs_py(device, op, table)
     f(0.0, y0)
-    ref_ms, ref = median_ms(lambda: solve_reference(f, y0, DURATION, FS, method="LSODA", rtol=1e-6))
+    model_rounds, ref_rounds = [], []
+    for _ in range(REPEATS):
+        model_rounds.append(statistics.median(timed(lambda: solve(y0, p, table, DURATION, FS))[0]
+                                              for _ in range(REPEATS)))
+        seconds, ref = timed(lambda: solve_reference(f, y0, DURATION, FS, method="LSODA", rtol=1e-6))
+        ref_rounds.append(seconds)
+    ours = solve(y0, p, table, DURATION, FS)
+    model_ms, ref_ms = 1e3 * statistics.median(model_rounds), 1e3 * statistics.median(ref_rounds)
     a, fa = steady_metrics(ours.y, FS)
     b, fb = steady_metrics(ref.y, FS)
     print(f"compiled DOPRI5: {model_ms:8.2f} ms  ({ours.steps} steps, {ours.rejected} rejected, "
