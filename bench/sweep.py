@@ -16,6 +16,8 @@ import itertools
 import json
 import math
 import os
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -235,6 +237,23 @@ def limit_blas_threads() -> None:
     threadpool_limits(limits=1, user_api="blas")
 
 
+def start_worker() -> None:
+    """Set up a local worker process: one BLAS thread, and an end when the sweep is gone.
+
+    A sweep killed outright (SIGKILL, an out-of-memory kill) cannot shut its pool down: its
+    workers would wait for work forever, so each watches its parent and leaves when it has gone.
+    """
+    limit_blas_threads()
+    parent = os.getppid()
+    threading.Thread(target=_leave_when_orphaned, args=(parent,), daemon=True, name="parent-watch").start()
+
+
+def _leave_when_orphaned(parent: int, period_s: float = 0.5) -> None:
+    while os.getppid() == parent:
+        time.sleep(period_s)
+    os._exit(1)  # no cleanup: the results of a half-done run are never reported
+
+
 @dataclass
 class Executor:
     """Where runs execute: ``inprocess``, ``processes`` (local workers) or ``dask``."""
@@ -249,7 +268,7 @@ class Executor:
             for t in tasks:
                 yield fn(t)
         elif self.kind == "processes":
-            with ProcessPoolExecutor(max_workers=self.workers, initializer=limit_blas_threads) as pool:
+            with ProcessPoolExecutor(max_workers=self.workers, initializer=start_worker) as pool:
                 futures = [pool.submit(fn, t) for t in tasks]
                 for fut in as_completed(futures):
                     yield fut.result()

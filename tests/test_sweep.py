@@ -90,6 +90,21 @@ def _sweep_cmd(out: Path) -> list[str]:
             "--no-progress", "--out", str(out)]
 
 
+def _children(pid: int) -> list[int]:
+    """Child process ids of ``pid`` (Linux /proc)."""
+    tasks = Path(f"/proc/{pid}/task")
+    return [int(c) for t in tasks.iterdir() for c in (t / "children").read_text().split()]
+
+
+def _alive(pid: int) -> bool:
+    """Running, not a zombie awaiting its parent."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
+    except (FileNotFoundError, IndexError):
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads child processes from Linux /proc")
 def test_a_sweep_killed_midway_finishes_the_rest_and_nothing_twice(tmp_path):
     out = tmp_path / "sweep"
     proc = subprocess.Popen(_sweep_cmd(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -101,8 +116,14 @@ def test_a_sweep_killed_midway_finishes_the_rest_and_nothing_twice(tmp_path):
         if proc.poll() is not None:
             pytest.fail(f"sweep ended before it could be killed: {proc.stderr.read().decode()}")
         time.sleep(0.05)
+    workers = _children(proc.pid)
+    assert workers  # a process pool
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    deadline = time.monotonic() + 10  # its workers notice and leave, not wait for work forever
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers)
     done_before = len(read_journal(out))
     assert 4 <= done_before < 20
     subprocess.run(_sweep_cmd(out), check=True, capture_output=True)
