@@ -335,6 +335,11 @@ class Acquisition:
         self.timings["model_s"] += time.perf_counter() - t0
 
     @property
+    def simulated_s(self) -> float:
+        """How far the model has been integrated [s]: a block's end plus the look-ahead."""
+        return self._integrator.position / self.fs_int
+
+    @property
     def table_rate(self) -> float:
         """Rate of the set-point table [Hz]."""
         return 1.0 / self.table_dt

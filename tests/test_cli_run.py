@@ -135,3 +135,15 @@ def test_ctrl_c_during_a_run_leaves_no_file(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert not out.exists() and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_ctrl_c_while_streaming_a_run_leaves_no_file_and_no_recording(tmp_path):
+    out, rrd = tmp_path / "long.h5", tmp_path / "long.rrd"
+    proc = subprocess.Popen(_bench("run", "--duration", "60", "--seed", "1", "--out", str(out), "--rrd", str(rrd)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # into the stream: 480 blocks, each simulated, sent and analysed in turn
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err and err.count("\n") == 1
+    assert not out.exists() and not rrd.exists() and not list(tmp_path.glob(".*.tmp"))

@@ -199,6 +199,17 @@ def test_blocks_from_the_running_stand_equal_blocks_from_its_file(simulated):
                                           b, "signals" if kind == "measured" else "truth") if s.name == name]))
 
 
+def test_the_stand_hands_each_block_on_before_it_simulates_the_next(simulated):
+    run, _ = simulated
+    acquisition = Acquisition(run.settings, block_size=2048)
+    period = 2048 / run.settings.sample_rate
+    ends = []
+    for block in live.blocks_from_acquisition(acquisition):
+        ends.append(acquisition.simulated_s)
+        assert block.end <= acquisition.simulated_s < block.end + 0.01  # a few ms of look-ahead only
+    assert len(ends) == 8 and ends[0] < 2 * period and ends[-1] == pytest.approx(run.settings.duration)
+
+
 def test_blocks_carry_the_analyser_block_and_the_slow_channel_between(simulated):
     run, path = simulated
     blocks = list(live.blocks_from_file(path, 4096))
