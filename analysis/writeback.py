@@ -24,7 +24,7 @@ PROGRAM = "vibrobench.analysis"
 
 
 def program_version() -> str:
-    """Package version plus the analysis-method version, e.g. ``"0.1.0 (analysis 1)"``."""
+    """Package version plus the analysis-method version, e.g. ``"0.2.0 (analysis 1)"``."""
     try:
         package = version("vibrobench")
     except PackageNotFoundError:  # a source tree that is not installed
