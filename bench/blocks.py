@@ -192,6 +192,7 @@ def blocks_from_acquisition(acquisition: Acquisition, *, truth: bool = False, na
     """
     channels = acquisition.channels()
     fs = float(acquisition.settings.sample_rate)
+    set_point = _truth_signal("regulator_set_point", "Pa", acquisition.table, acquisition.table_rate)
 
     def blocks() -> Iterator[Block]:
         for b in acquisition:
@@ -205,9 +206,8 @@ def blocks_from_acquisition(acquisition: Acquisition, *, truth: bool = False, na
             if truth:
                 states = tuple(replace(_truth_signal(n, u, b.truth[:, i], fs), first=b.truth_first)
                                for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
-                whole = _truth_signal("regulator_set_point", "Pa", acquisition.table, acquisition.table_rate)
                 last = b.index == acquisition.n_blocks - 1
-                states += (_piece(whole, -math.inf if b.index == 0 else b.start, math.inf if last else b.end),)
+                states += (_piece(set_point, -math.inf if b.index == 0 else b.start, math.inf if last else b.end),)
             yield Block(index=b.index, start=b.start, end=b.end, signals=tuple(signals), truth=states)
 
     info = RunInfo(name=name or "simulated run", mode="simulated", start_time=acquisition.start_time,

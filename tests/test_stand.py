@@ -106,3 +106,16 @@ def test_overrides_replace_profile_constants_and_are_validated():
         RunSettings(overrides=(("coefficients.restitutoin", 0.8),)).device()
     with pytest.raises(SettingsError, match="restitution=1.5"):
         RunSettings(overrides=(("coefficients.restitution", 1.5),)).device()
+
+
+@pytest.mark.parametrize("block_size", [777, 100_000])
+def test_the_run_does_not_depend_on_the_block_size(block_size):
+    # every stage carries its state across blocks: where they end leaves no trace, to the bit
+    settings = RunSettings(seed=9, duration=0.3)
+    a, b = simulate(settings), simulate(settings, block_size=block_size)
+    for ca, cb in zip(a.channels, b.channels, strict=True):
+        assert ca.name == cb.name and ca.data.size == cb.data.size > 0
+        np.testing.assert_array_equal(ca.data, cb.data)
+        assert (ca.overload_count, ca.input_range) == (cb.overload_count, cb.input_range)
+    np.testing.assert_array_equal(a.truth, b.truth)
+    assert a.solver_stats == b.solver_stats
