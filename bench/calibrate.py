@@ -32,7 +32,7 @@ from typing import Sequence
 
 import numpy as np
 
-from bench.fit_stats import MAX_CORRELATION, Covariance, covariance, identifiability
+from bench.fit_stats import MAX_CORRELATION, Covariance, covariance, identifiability, regime_changes
 from bench.free_constants import PHYSICAL_RANGES, CalibrationError, FreeConstant, PhysicalRange, parse_free
 from bench.sweep import Executor, Task, run_seed, run_task
 from bench.targets import Target
@@ -272,6 +272,21 @@ class Evaluator:
         values = [r for r, _ in self.batch(points)]
         return np.column_stack([(values[a] - values[b]) / h for a, b, h in steps])
 
+    def neighbour_regimes(self, u) -> list[list[tuple[str, ...]]]:
+        """Per constant, the targets' regimes at the points of its central difference (the
+        central Jacobian's points, so no further model runs after it)."""
+        u = np.asarray(u, dtype=float)
+        out = []
+        for i in range(u.size):
+            points = []
+            for step in (FD_STEP, -FD_STEP):
+                if 0.0 <= u[i] + step <= 1.0:
+                    v = u.copy()
+                    v[i] += step
+                    points.append(v)
+            out.append([tuple(p.oscillation for p in preds) for _, preds in self.batch(points)])
+        return out
+
 
 @dataclass(frozen=True, kw_only=True)
 class StartResult:
@@ -387,8 +402,10 @@ def fit(targets: Sequence[Target], free: Sequence[FreeConstant], *, setup: Setup
     res, preds = ev.batch([u])[0]
     cov = covariance(ev.jacobian(u, central=True), res)
     sigmas = tuple(float(s * c.slope(x)) for s, c, x in zip(cov.sigma, free, u))
+    jumps = regime_changes([p.oscillation for p in preds], ev.neighbour_regimes(u), [t.label for t in targets])
+    flags = tuple("; ".join(w for w in pair if w) or None for pair in zip(identifiability(free, u, cov), jumps))
     return Fit(free=tuple(free), values=tuple(c.from_unit(x) for c, x in zip(free, u)), sigmas=sigmas,
-               u=tuple(map(float, u)), covariance=cov, flags=identifiability(free, u, cov), terms=ev.terms,
+               u=tuple(map(float, u)), covariance=cov, flags=flags, terms=ev.terms,
                residuals=res, predictions=preds, targets=tuple(targets), starts=tuple(results), setup=setup,
                weights=weights, runs=ev.runs, failures=ev.failures, wall_s=time.perf_counter() - t0)
 

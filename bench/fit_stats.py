@@ -108,3 +108,33 @@ def identifiability(free: Sequence[FreeConstant], u: np.ndarray, cov: Covariance
                 why.append(f"correlation {r:+.3f} with {other.name}")
         reasons.append("; ".join(why) or None)
     return tuple(reasons)
+
+
+
+def regime_changes(base: Sequence[str], neighbours: Sequence[Sequence[Sequence[str]]],
+                   labels: Sequence[str]) -> tuple[str | None, ...]:
+    """Per constant, a target whose regime changes within its difference step (None: none).
+
+    Parameters
+    ----------
+    base : sequence of str
+        Each target's regime (``sustained``, ``decaying``, ``none``, ...) at the optimum.
+    neighbours : sequence (constant) of sequences (point) of sequences (target) of str
+        The regimes at the points the constant's differences used.
+    labels : sequence of str
+        Target names, for the message.
+
+    A run that stops lifting counts as r = -w: a difference across that boundary is a jump
+    of order 1/step, not a slope, and the linearised sigma built on it means nothing (it
+    made the old lab fit's spring rate look fixed to 0.6 %).
+    """
+    reasons: list[str | None] = []
+    for points in neighbours:
+        changed = [(k, regime) for point in points for k, regime in enumerate(point) if regime != base[k]]
+        if changed:
+            k, regime = changed[0]
+            reasons.append(f"{labels[k]} turns {regime} (from {base[k]}) within the difference step, "
+                           "so the sigma is not meaningful")
+        else:
+            reasons.append(None)
+    return tuple(reasons)

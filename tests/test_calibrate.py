@@ -15,6 +15,7 @@ from bench import profiles
 from bench.calibrate import (PHYSICAL_RANGES, CalibrationError, Prediction, Weights, covariance,
                              identifiability, parse_free, residual_terms, residuals)
 from bench.cli import cli
+from bench.fit_stats import regime_changes
 from bench.runfile import write_run
 from bench.stand import RunSettings, constant_names, simulate
 from bench.sweep import Task, run_task
@@ -317,3 +318,15 @@ def test_the_lab_profile_off_its_fit_has_an_onset_and_amplitude_rising_with_pres
     assert [r["oscillation"] for r in rows] == ["none"] + ["sustained"] * 4
     pp = [r["peak_to_peak_mm"] for r in rows[1:]]
     assert pp == sorted(pp) and pp[-1] > 2 * pp[0]
+
+
+def test_a_regime_change_within_the_difference_step_is_flagged():
+    # the old lab fit's spring rate: test 1 stopped lifting 2.5 % above the optimum, which the
+    # central difference read as a slope of -52 and the covariance as a 0.6 % sigma
+    labels = ["test 1", "test 3"]
+    base = ["sustained", "sustained"]
+    steady = [[("sustained", "sustained"), ("sustained", "sustained")]]
+    assert regime_changes(base, steady, labels) == (None,)
+    flipped = steady + [[("none", "sustained"), ("sustained", "sustained")]]
+    why = regime_changes(base, flipped, labels)
+    assert why[0] is None and why[1].startswith("test 1 turns none (from sustained)")
