@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 
 import numba
+from numba.core.cpu import CPUTargetOptions
 
 #: Every module whose functions are compiled into the solver.
 COMPILED_SOURCES = ("fitpoly.py", "gas.py", "model.py", "solver.py", "jit.py")
@@ -44,4 +45,12 @@ def njit(func=None, *, inline: bool = False, nrt: bool = True):
     """
     if func is None:
         return lambda f: njit(f, inline=inline, nrt=nrt)
-    return numba.njit(cache=True, error_model="numpy", inline="always" if inline else "never", _nrt=nrt)(func)
+    options = {"cache": True, "error_model": "numpy", "inline": "always" if inline else "never"}
+    if not nrt and _NRT_OPTION:
+        options["_nrt"] = False
+    return numba.njit(**options)(func)
+
+
+# ``_nrt`` is not public API: a numba without it compiles with the runtime (slower, same numbers)
+# rather than fail at the first call with "Unrecognized options".
+_NRT_OPTION = hasattr(CPUTargetOptions, "_nrt")
