@@ -78,8 +78,11 @@ def start_server(folder: Path):
     # its own config dir with analytics off: the user's rerun config is left alone
     env = dict(os.environ, XDG_CONFIG_HOME=str(folder / "config"), XDG_DATA_HOME=str(folder / "data"))
     subprocess.run([exe, "analytics", "disable"], env=env, capture_output=True, timeout=60, check=True)
+    # SIGINT back to its default in the server: started from a background job it would be
+    # ignored, and the server could not be stopped with Ctrl-C below
     proc = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--save", str(saved)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 30.0
     while True:
         try:

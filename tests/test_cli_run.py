@@ -15,6 +15,7 @@ from click.testing import CliRunner
 from analysis.pipeline import analyze_file
 from analysis.reader import read_run
 from bench.cli import cli
+from interrupt import default_sigint
 
 SHORT = ["--duration", "0.4", "--sample-rate", "8192"]
 
@@ -128,7 +129,7 @@ def test_a_bad_option_in_a_real_process_prints_one_line(tmp_path):
 def test_ctrl_c_during_a_run_leaves_no_file(tmp_path):
     out = tmp_path / "long.h5"
     proc = subprocess.Popen(_bench("run", "--duration", "60", "--seed", "1", "--out", str(out)),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     time.sleep(1.5)  # let it get into the simulation; a 60 s run takes several seconds
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -140,7 +141,7 @@ def test_ctrl_c_during_a_run_leaves_no_file(tmp_path):
 def test_ctrl_c_while_streaming_a_run_leaves_no_file_and_no_recording(tmp_path):
     out, rrd = tmp_path / "long.h5", tmp_path / "long.rrd"
     proc = subprocess.Popen(_bench("run", "--duration", "60", "--seed", "1", "--out", str(out), "--rrd", str(rrd)),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     time.sleep(3.0)  # into the stream: 480 blocks, each simulated, sent and analysed in turn
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)

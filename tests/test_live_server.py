@@ -14,6 +14,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from analysis.reader import read_run
+from interrupt import default_sigint
 from rrd_series import expected_times_ns, free_port, rerun_binary, run_bench, scalar_series, server_env, wait_until
 
 # a recording saved from a stream has no footer (chunk manifest); rerun says so, and reads it whole
@@ -27,7 +28,8 @@ def rerun_server(tmp_path):
     """A rerun gRPC server saving what it receives; yields (url, saved file), stopped after the test."""
     port, saved, log = free_port(), tmp_path / "received.rrd", (tmp_path / "server.log").open("w")
     proc = subprocess.Popen([str(rerun_binary()), "--bind", "127.0.0.1", "--port", str(port), "--save", str(saved)],
-                            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=server_env(tmp_path))
+                            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=server_env(tmp_path),
+                            preexec_fn=default_sigint)
 
     def listening():
         if proc.poll() is not None:
