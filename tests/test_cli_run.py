@@ -148,3 +148,25 @@ def test_ctrl_c_while_streaming_a_run_leaves_no_file_and_no_recording(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err and err.count("\n") == 1
     assert not out.exists() and not rrd.exists() and not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("stream", [False, True])
+def test_a_solver_failure_mid_run_is_one_line_and_writes_nothing(tmp_path, monkeypatch, stream):
+    from bench.solver import Integrator, SolverError
+
+    advance = Integrator.advance
+    calls = []
+
+    def failing(self, stop):
+        calls.append(stop)
+        if len(calls) == 3:  # a few blocks in, as a diverging run would
+            raise SolverError("integration failed at t = 0.3 s: the state became non-finite")
+        return advance(self, stop)
+
+    monkeypatch.setattr(Integrator, "advance", failing)
+    out, rrd = tmp_path / "x.h5", tmp_path / "x.rrd"
+    args = ["run", "--duration", "1", "--seed", "1", "--out", str(out)] + (["--rrd", str(rrd)] if stream else [])
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 1 and len(calls) == 3
+    assert "run failed, nothing written: integration failed at t = 0.3 s" in result.output
+    assert not out.exists() and not rrd.exists() and not list(tmp_path.glob(".*.tmp"))
