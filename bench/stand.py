@@ -24,7 +24,7 @@ from bench.solver import Integrator
 from bench.limits import DEFAULT_BLOCK_SIZE, LIMITS
 from bench.supply import AirSupply
 from sensors.analyser import SAMPLE_RATES, Analyser
-from sensors.manometer import PA_PER_BAR, Manometer
+from sensors.manometer import Manometer
 from sensors.probe import DisplacementProbe
 from sensors.tachometer import AngularVelocitySensor
 
@@ -306,6 +306,8 @@ class Acquisition:
         self.fs_int = analyser.sample_rate * analyser.oversampling
         self._integrator = Integrator(initial_state(self.device, self.table[0]), params, self.table,
                                       settings.duration, self.fs_int)
+        t1 = time.perf_counter()
+        self.timings["model_s"] += t1 - t0
         # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
         # from its own stream, so the file records the unit that made the channel.
         rngs = {name: _rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
@@ -328,11 +330,12 @@ class Acquisition:
         # length, the tachometer's hold-back, and one output period of rounding.
         self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
         self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
+        # the analyser channels as recorded [V], the manometer's readings in SI [Pa]
         self._pieces = {name: [] for name in (*self._adc, "supply_pressure")}
         self._truth_pieces: list[np.ndarray] = []
         self._stats: dict = {}
         self._started = False
-        self.timings["model_s"] += time.perf_counter() - t0
+        self.timings["instruments_s"] += time.perf_counter() - t1
 
     @property
     def simulated_s(self) -> float:
@@ -381,11 +384,14 @@ class Acquisition:
                 have = np.concatenate([pending[name], got]) if pending[name].size else got
                 keep = hi - delivered[name]
                 data[name], pending[name] = have[:keep], have[keep:]
-            data["supply_pressure"] = self._manometer.push(p1) / PA_PER_BAR
+            readings_pa = self._manometer.push(p1)
+            self._pieces["supply_pressure"].append(readings_pa)
+            data["supply_pressure"] = Manometer.to_record_units(readings_pa)
             first = dict(delivered)
             for name, values in data.items():
                 delivered[name] += values.size
-                self._pieces[name].append(values)
+                if name in self._adc:
+                    self._pieces[name].append(values)
             # the truth at the analyser's instants: internal samples that are multiples of d
             states = y[:, -j0 % d::d].T
             states = np.concatenate([pending_truth, states]) if pending_truth.size else states
@@ -409,7 +415,7 @@ class Acquisition:
         ins = self.instruments
         disp = self._adc["displacement"].channel(np.concatenate(self._pieces["displacement"]))
         rate = self._adc["angular_velocity"].channel(np.concatenate(self._pieces["angular_velocity"]))
-        reading = self._manometer.reading(np.concatenate(self._pieces["supply_pressure"]) * PA_PER_BAR)
+        reading = self._manometer.reading(np.concatenate(self._pieces["supply_pressure"]))
         channels = self.channels(disp, rate, reading)
         return Run(settings=self.settings, device=self.device, instruments=ins, channels=channels,
                    truth=np.concatenate(self._truth_pieces), truth_rate=self.settings.sample_rate,

@@ -114,7 +114,7 @@ class AcquisitionStream:
         x = np.asarray(signal_v, dtype=np.float64)
         if x.size == 0:
             return np.empty(0)
-        r, d = self.range_v, self.factor
+        d = self.factor
         x = self._saturate(x)
         first = self._n_in
         self._n_in += x.size
