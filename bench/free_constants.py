@@ -89,6 +89,20 @@ PHYSICAL_RANGES: dict[str, PhysicalRange] = {
                               "jet lever arm: between the chamber radius and the lid wall"),
     "geometry.gyration_radius": _r(5.0e-3, 15.5e-3, "m", "linear",
                                    "mass near the axis (5 mm) to a thin cup of radius R_1"),
+    "coefficients.spring_contact": _r(0.0, 3.0e-3, "m", "linear",
+                                      "compression where the coils begin to touch: from the free length (a conical "
+                                      "spring progressive from the start) to 3 mm, beyond the largest orbit's reach"),
+    "coefficients.spring_progression": _r(0.5e-3, 20.0e-3, "m", "log",
+                                          "compression beyond contact over which the rate grows by C: a conical or "
+                                          "variable-pitch spring whose rate doubles within its last 0.5 mm (coil "
+                                          "bind) to within 20 mm (hardly progressive)"),
+    "coefficients.guide_friction": _r(0.0, 0.05, "-", "linear",
+                                      "Coulomb friction per newton of spring force: a compression spring's side load "
+                                      "is 5-15 % of its force (squared and ground ends), times a guide's friction "
+                                      "coefficient 0.1-0.3"),
+    "geometry.land_relief_height": _r(10.0e-6, 1.0e-3, "m", "log",
+                                      "lift over which the land loses the seated film's pressure: from the seated "
+                                      "film's thickness to the lift where the curtain's area equals the skirt's"),
     "gas.polytropic_index": _r(1.0, 1.405, "-", "linear", "isothermal (1) to adiabatic (beta)"),
 }
 

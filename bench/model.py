@@ -43,7 +43,14 @@ N_STATE = 6
  P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
  P_PAPER_K, P_INV_HOLE_D, P_TAB_RATE, P_FLOW) = range(45)
 P_PORT = P_FLOW + N_FLOW
-N_PARAM = P_PORT + N_COEF
+# The mechanisms of docs/model.md §11, after the port polynomial so the layout above is
+# unchanged: a flag (1 if any is on, so the paper profile's arithmetic is untouched),
+# coil-contact compression s_b [m], C / (2 s_p) [N/m^2], guide friction per newton of
+# spring force [-], the land's area [m^2] and relief height [m].
+(P_MECH, P_SPRING_CONTACT, P_SPRING_PROG, P_GUIDE_MU, P_LAND_A, P_LAND_H) = range(P_PORT + N_COEF, P_PORT + N_COEF + 6)
+N_PARAM = P_PORT + N_COEF + 6
+#: Velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2)) [m/s].
+FRICTION_VELOCITY = 1.0e-3
 
 GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
 GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
@@ -136,6 +143,14 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_TAB_RATE] = 1.0 / table_dt
     p[P_FLOW:P_FLOW + N_FLOW] = flow_coefficients(b)
     p[P_PORT:P_PORT + N_COEF] = port_coefficients()
+    if c.spring_progression > 0.0:
+        p[P_SPRING_CONTACT] = c.spring_contact
+        p[P_SPRING_PROG] = c.spring_rate / (2.0 * c.spring_progression)
+    p[P_GUIDE_MU] = c.guide_friction
+    if g.land_relief_height > 0.0:
+        p[P_LAND_A] = device.land_area
+        p[P_LAND_H] = g.land_relief_height
+    p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0) else 0.0
     return p
 
 
@@ -261,6 +276,32 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     return w1, w2, w3, jet_thrust_fit(pk, patm, p, P_FLOW, p[P_SRT], w3, a3) * p[P_TORQUE_ARM]
 
 
+@njit(inline=True)
+def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
+    """Force on the lid [N, up] of the mechanisms that are off in the paper profile (docs/model.md §11).
+
+    - coil contact: beyond the compression s_b the rate rises as C (1 + (s - s_b) / s_p), i.e. an
+      extra force C (s - s_b)^2 / (2 s_p) downwards;
+    - guide friction: Coulomb friction mu_g times the spring force (the side load of a compressed
+      coil spring grows with its force), against the motion, regularised below FRICTION_VELOCITY;
+    - land relief: the land r_k..R_1 carries chamber pressure while seated and loses it as the
+      curtain opens, (P_K - Patm) A_land h / (h + h_r) less lift at lift h.
+    """
+    s = z + p[P_TIGHT]
+    spring = p[P_PRELOAD] - p[P_MASS] * GRAVITY + p[P_SPRING] * z
+    f = 0.0
+    e = s - p[P_SPRING_CONTACT]
+    if p[P_SPRING_PROG] > 0.0 and e > 0.0:
+        extra = p[P_SPRING_PROG] * e * e
+        spring += extra
+        f -= extra
+    if p[P_GUIDE_MU] > 0.0:
+        f -= p[P_GUIDE_MU] * abs(spring) * v / math.sqrt(v * v + FRICTION_VELOCITY * FRICTION_VELOCITY)
+    if p[P_LAND_A] > 0.0 and z > 0.0:
+        f -= (pk - p[P_PATM]) * p[P_LAND_A] * z / (z + p[P_LAND_H])
+    return f
+
+
 @njit(nrt=False)
 def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarray) -> None:
     """Time derivative of the state, written into ``dy`` (no allocation on the hot path).
@@ -293,6 +334,8 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
     else:
         damp = p[P_DAMP]
     force = p[P_AREA] * (pk - p[P_PATM]) - p[P_PRELOAD] - p[P_SPRING] * z - damp * v + fc
+    if p[P_MECH] != 0.0:
+        force += mechanism_force(z, v, pk, p)
 
     if int(p[P_DRAG_LAW]) == DRAG_QUADRATIC:
         drag = p[P_DRAG] * w * abs(w)

@@ -74,7 +74,12 @@ class Gas:
 
 @dataclass(frozen=True, kw_only=True)
 class Geometry:
-    """Dimensions of body, chamber, lid and holes [m]; ``hole_count`` is a number."""
+    """Dimensions of body, chamber, lid and holes [m]; ``hole_count`` is a number.
+
+    ``land_relief_height`` [m] is the lift over which the land r_k..R_1 loses the chamber
+    pressure it carries while seated (the force area falls as h / (h + land_relief_height));
+    0 keeps the whole lid area pressurised at any lift.
+    """
 
     chamber_radius: float = 10.0e-3
     chamber_height: float = 20.0e-3
@@ -90,9 +95,10 @@ class Geometry:
     hole_cover: float = 0.0
     moment_arm: float = 15.5e-3
     gyration_radius: float = 10.96e-3
+    land_relief_height: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, signed=("hole_cover",))
+        _check_positive(self, allow_zero=("land_relief_height",), signed=("hole_cover",))
         if int(self.hole_count) != self.hole_count:
             raise ValueError(f"{self.hole_count=} must be a whole number")
 
@@ -111,6 +117,12 @@ class Coefficients:
     restitution : float  Seat coefficient of restitution e [-].
     contact_stiffness : float  Penalty stiffness of the seat [N/m].
     drag : float  b, rotational drag [N m s^2] (quadratic) or [N m s] (linear).
+    spring_contact : float  Compression at which the spring's coils begin to touch and its
+        rate to rise [m] (``spring_progression`` > 0 only).
+    spring_progression : float  Length over which the rate grows by C beyond ``spring_contact``:
+        rate C (1 + (s - s_b) / s_p) for compression s > s_b [m]; 0 is a linear spring.
+    guide_friction : float  Coulomb friction of the guide per newton of spring force [-]
+        (the spring's side load grows with its compression); 0 is a frictionless guide.
     """
 
     mu_supply: float = 0.9
@@ -123,9 +135,13 @@ class Coefficients:
     restitution: float = 0.95
     contact_stiffness: float = 1.0e8
     drag: float = 2.6e-5
+    spring_contact: float = 0.0
+    spring_progression: float = 0.0
+    guide_friction: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, allow_zero=("damping", "residual_damping"))
+        _check_positive(self, allow_zero=("damping", "residual_damping", "spring_contact", "spring_progression",
+                                          "guide_friction"))
         for name in ("mu_supply", "mu_gap", "mu_holes", "mu_skirt"):
             value = getattr(self, name)
             if not 0.0 < value <= 1.0:
@@ -182,6 +198,15 @@ class Device:
         g = self.geometry
         r = g.lid_chamber_radius if self.closures.pressure_area == "lid" else g.chamber_radius
         return math.pi * r * r
+
+    @property
+    def land_area(self) -> float:
+        """Annulus between the chamber edge r_k and the lid's inner radius R_1 [m^2]: the part of the
+        pressure area that the seated film carries (0 with the ``chamber`` pressure area)."""
+        g = self.geometry
+        if self.closures.pressure_area != "lid":
+            return 0.0
+        return math.pi * (g.lid_chamber_radius**2 - g.chamber_radius**2)
 
     @property
     def squeeze_coefficient(self) -> float:
