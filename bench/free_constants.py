@@ -103,6 +103,9 @@ PHYSICAL_RANGES: dict[str, PhysicalRange] = {
     "geometry.land_relief_height": _r(10.0e-6, 1.0e-3, "m", "log",
                                       "lift over which the land loses the seated film's pressure: from the seated "
                                       "film's thickness to the lift where the curtain's area equals the skirt's"),
+    "geometry.film_floor": _r(0.5e-6, 10.0e-6, "m", "log",
+                              "thinnest film of a seat pressed in: the combined roughness of a lapped face on an "
+                              "elastomer (0.5 um) to turned faces (10 um)"),
     "gas.polytropic_index": _r(1.0, 1.405, "-", "linear", "isothermal (1) to adiabatic (beta)"),
 }
 

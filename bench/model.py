@@ -43,12 +43,13 @@ N_STATE = 6
  P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
  P_PAPER_K, P_INV_HOLE_D, P_TAB_RATE, P_FLOW) = range(45)
 P_PORT = P_FLOW + N_FLOW
-# The mechanisms of docs/model.md §11, after the port polynomial so the layout above is
+# The mechanisms of docs/model.md, Mechanisms, after the port polynomial so the layout above is
 # unchanged: a flag (1 if any is on, so the paper profile's arithmetic is untouched),
 # coil-contact compression s_b [m], C / (2 s_p) [N/m^2], guide friction per newton of
-# spring force [-], the land's area [m^2] and relief height [m].
-(P_MECH, P_SPRING_CONTACT, P_SPRING_PROG, P_GUIDE_MU, P_LAND_A, P_LAND_H) = range(P_PORT + N_COEF, P_PORT + N_COEF + 6)
-N_PARAM = P_PORT + N_COEF + 6
+# spring force [-], the land's area [m^2] and relief height [m], the closing seat film's floor [m].
+(P_MECH, P_SPRING_CONTACT, P_SPRING_PROG, P_GUIDE_MU, P_LAND_A, P_LAND_H,
+ P_FILM_FLOOR) = range(P_PORT + N_COEF, P_PORT + N_COEF + 7)
+N_PARAM = P_PORT + N_COEF + 7
 #: Velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2)) [m/s].
 FRICTION_VELOCITY = 1.0e-3
 
@@ -150,6 +151,7 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     if g.land_relief_height > 0.0:
         p[P_LAND_A] = device.land_area
         p[P_LAND_H] = g.land_relief_height
+    p[P_FILM_FLOOR] = g.film_floor
     p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0) else 0.0
     return p
 
@@ -239,6 +241,19 @@ def port_fraction_fit(opening: float, inv_diameter: float, c: np.ndarray, o: int
 
 
 @njit(inline=True)
+def film_height(z: float, p: np.ndarray) -> float:
+    """Height of the film between lid and seat [m]: the lift plus the seated film h_0.
+
+    With a film floor h_min > 0 (a compliant seat, docs/model.md "Mechanisms") the film closes as
+    the lid presses into the seat, h = max(h_0 + z, h_min) for z < 0: the seat seals under load
+    and the squeeze film holds the lid as it leaves. Without it the film stays h_0 below the seat.
+    """
+    if z < 0.0 and p[P_FILM_FLOOR] > 0.0:
+        return max(z + p[P_LEAK], p[P_FILM_FLOOR])
+    return max(z, 0.0) + p[P_LEAK]
+
+
+@njit(inline=True)
 def flows(y: np.ndarray, p: np.ndarray, p1: float):
     """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
     z = y[0]
@@ -247,7 +262,7 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
     w1 = p[P_A1] * mass_flux_fit(p1, pk, p, P_FLOW, p[P_INV_SRT])
     # gap and holes both discharge from the chamber to Patm: one flux serves both
     phi_out = mass_flux_fit(pk, patm, p, P_FLOW, p[P_INV_SRT])
-    h = max(z, 0.0) + p[P_LEAK]
+    h = film_height(z, p)
     law = int(p[P_GAP_LAW])
     if law == GAP_LITERAL:
         a2 = p[P_LITERAL_A]
@@ -278,7 +293,7 @@ def flows(y: np.ndarray, p: np.ndarray, p1: float):
 
 @njit(inline=True)
 def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
-    """Force on the lid [N, up] of the mechanisms that are off in the paper profile (docs/model.md §11).
+    """Force on the lid [N, up] of the mechanisms that are off in the paper profile (docs/model.md, Mechanisms).
 
     - coil contact: beyond the compression s_b the rate rises as C (1 + (s - s_b) / s_p), i.e. an
       extra force C (s - s_b)^2 / (2 s_p) downwards;
@@ -329,7 +344,7 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
         fc = max(0.0, -p[P_KC] * z - p[P_CC] * v)
     if int(p[P_DAMP_LAW]) == DAMP_SQUEEZE:
         # the air film on the land damps as 1/h^3: strong near the seat, nil in flight
-        h = max(z, 0.0) + p[P_LEAK]
+        h = film_height(z, p)
         damp = p[P_DAMP] + p[P_SQUEEZE] / (h * h * h)
     else:
         damp = p[P_DAMP]

@@ -78,7 +78,9 @@ class Geometry:
 
     ``land_relief_height`` [m] is the lift over which the land r_k..R_1 loses the chamber
     pressure it carries while seated (the force area falls as h / (h + land_relief_height));
-    0 keeps the whole lid area pressurised at any lift.
+    0 keeps the whole lid area pressurised at any lift. ``film_floor`` [m] > 0 lets the
+    seated film close as a compliant seat is pressed in (h = max(leak_height + z, film_floor)
+    for z < 0); 0 keeps it at ``leak_height`` below the seat.
     """
 
     chamber_radius: float = 10.0e-3
@@ -96,9 +98,10 @@ class Geometry:
     moment_arm: float = 15.5e-3
     gyration_radius: float = 10.96e-3
     land_relief_height: float = 0.0
+    film_floor: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, allow_zero=("land_relief_height",), signed=("hole_cover",))
+        _check_positive(self, allow_zero=("land_relief_height", "film_floor"), signed=("hole_cover",))
         if int(self.hole_count) != self.hole_count:
             raise ValueError(f"{self.hole_count=} must be a whole number")
 

@@ -1,5 +1,5 @@
-"""The mechanisms of docs/model.md §11 (coil contact, guide friction, land relief) and the
-paper's printed closures (§12): known answers, the limits where each reduces to the old
+"""The mechanisms of docs/model.md, Mechanisms (coil contact, guide friction, land relief) and the
+paper's printed closures ("The paper's regimes"): known answers, the limits where each reduces to the old
 model, and the paper profile untouched."""
 
 import math
@@ -166,7 +166,7 @@ def test_every_mechanism_on_runs_from_rest_and_stays_finite():
 
 def test_the_papers_printed_closures_cannot_build_pressure():
     # eq. 8's area mu2 pi r_k^2 is ~30x the supply's: the seated chamber stays within 0.1 % of Patm
-    # and nothing lifts at any Table 2 pressure (docs/model.md section 12)
+    # and nothing lifts at any Table 2 pressure (docs/model.md, "The paper's regimes")
     literal = profiles.load("paper-literal").device
     assert literal.closures.gap_flow == "literal" and literal.closures.hole_gating == "always"
     op = OperatingPoint(supply_pressure=2.5e5, tightening=1.5e-3)
@@ -174,3 +174,28 @@ def test_the_papers_printed_closures_cannot_build_pressure():
                  0.3, 8192.0)
     assert traj.y[:, 4].max() < 1.001e5
     assert traj.y[:, 0].max() <= 0.0
+
+
+def test_film_floor_closes_the_seated_film_as_the_seat_is_pressed():
+    from bench.model import film_height
+
+    dev = with_(PAPER, **{"geometry.film_floor": 2e-6})
+    p, p0 = pack(dev, OP), pack(PAPER, OP)
+    h0 = PAPER.geometry.leak_height
+    for z, expected in ((1e-4, 1e-4 + h0), (0.0, h0), (-5e-6, h0 - 5e-6), (-1e-4, 2e-6)):
+        assert film_height(z, p) == pytest.approx(expected, rel=1e-12)
+    # off: the film stays h_0 below the seat, as before
+    assert film_height(-1e-4, p0) == h0
+
+
+def test_film_floor_raises_the_squeeze_damping_and_seals_the_pressed_seat():
+    dev = with_(PAPER, **{"geometry.film_floor": 2e-6})
+    z = -10e-6
+    a_on, a_off = accel(dev, state(z, v=0.01)), accel(PAPER, state(z, v=0.01))
+    # the film is 5 um, not 15 um: 27x the squeeze film's resistance to the separation
+    c5, c15 = PAPER.squeeze_coefficient / (5e-6) ** 3, PAPER.squeeze_coefficient / (15e-6) ** 3
+    assert (a_off[1] - a_on[1]) * PAPER.mass == pytest.approx((c5 - c15) * 0.01, rel=1e-9)
+    # and less leaks: the chamber fills faster
+    assert a_on[4] > a_off[4]
+    # above the seat nothing changes, bit for bit
+    assert np.array_equal(accel(dev, state(0.2e-3, v=0.1)), accel(PAPER, state(0.2e-3, v=0.1)))
