@@ -17,10 +17,28 @@ Layers, each pointing only down:
   ``_hdf5`` (safe accessors), ``atomic`` (atomic file replacement, also used by the bench).
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from .errors import FileError, RunFileError, SourceFileError
-from .pipeline import analyze_file, analyze_run
-from .reader import read_run
-from .results import ChannelResult, RunAnalysis
+
+if TYPE_CHECKING:
+    from .pipeline import analyze_file, analyze_run
+    from .reader import read_run
+    from .results import ChannelResult, RunAnalysis
+
+#: Public names whose modules import the numerical libraries: loaded on first use, so that
+#: ``import analysis.cli`` (``bench analyze --help``) stays light.
+_LAZY = {"analyze_file": "pipeline", "analyze_run": "pipeline", "read_run": "reader",
+         "ChannelResult": "results", "RunAnalysis": "results"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "ChannelResult",

@@ -15,14 +15,18 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from .errors import FileError
-from .importers import FORMATS, import_file
-from .pipeline import analyze_file
-from .results import RunAnalysis
-from .writeback import write_back
+
+if TYPE_CHECKING:
+    from .results import RunAnalysis
+
+#: The importers' formats (:data:`analysis.importers.FORMATS`, tested equal), written out so that
+#: ``--help`` does not import the importers and the numerical libraries behind them.
+FORMAT_NAMES = ("csv", "pulse-mat", "uff")
 
 _COLUMNS = (  # header, JSON key, format
     ("oscillation", "oscillation", "{}"),
@@ -48,6 +52,9 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
     a one-line error on stderr and the others are still analysed; the exit status is 1 if
     any file failed.
     """
+    from .pipeline import analyze_file
+    from .writeback import write_back
+
     results: list[RunAnalysis] = []
     failed = False
     for path in files:
@@ -81,7 +88,7 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
               help="Run file to write (.h5).")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
-@click.option("--format", "fmt", type=click.Choice(sorted(FORMATS)),
+@click.option("--format", "fmt", type=click.Choice(FORMAT_NAMES),
               help="Source format (default: from the file extension).")
 @click.option("--supply-pressure-bar", type=click.FloatRange(min=0.0, min_open=True),
               help="Nominal absolute supply pressure [bar] (default: unknown, NaN).")
@@ -97,6 +104,8 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
     given as options, the others NaN (not known). OUTPUT is written atomically and never
     replaced without --force.
     """
+    from .importers import import_file
+
     given = {
         "supply_pressure": (supply_pressure_bar, 1e5),
         "tightening": (tightening_mm, 1e-3),

@@ -1,14 +1,28 @@
-"""vibrobench: the simulated stand and the vibroactuator model.
+"""vibrobench: the simulated stand and the vibroactuator model, in layers that point one way.
 
-``bench`` orchestrates: it owns the device physics (:mod:`bench.model`), the
-solver (:mod:`bench.solver`), the air supply (:mod:`bench.supply`), the stand
-that wires supply, device, instruments and analyser together
-(:mod:`bench.stand`) and the command line (:mod:`bench.cli`).
+- :mod:`bench.device`: the device's constants (:mod:`bench.device.params`, the profiles in
+  :mod:`bench.device.profiles`), gas dynamics, the model and its solver, the closed-form bounds;
+- :mod:`bench.stand`: the stand's settings and limits, the air supply, the acquisition
+  (:func:`bench.stand.acquisition.simulate`) and the run files;
+- :mod:`bench.studies`: many runs at once: sweeps, the paper's comparisons, regime maps and
+  :mod:`bench.studies.calibration`;
+- :mod:`bench.live`: a run as blocks, streamed to rerun;
+- :mod:`bench.cli`: the ``bench`` command line.
+
+Each layer imports only those below it (an import-linter contract in pyproject.toml, run by
+the tests); ``live`` and ``studies`` do not import each other.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-try:
-    __version__ = version("vibrobench")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+
+def __getattr__(name: str) -> str:
+    # the version is looked up on first use: the package metadata costs a command's --help ~0.1 s
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("vibrobench")
+        except PackageNotFoundError:  # running from a source tree that is not installed
+            return "0.0.0+unknown"
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

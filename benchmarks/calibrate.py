@@ -3,7 +3,7 @@
 Run: ``python benchmarks/calibrate.py``. It runs the command that regenerates the ``lab``
 profile (docs/model.md §10: spring rate, restitution and seat stiffness fitted to the lab
 columns of Table 2, tests 1-6, 8 starts) as a subprocess writing into a temporary folder,
-times it, and checks that the fitted values equal the committed bench/profiles/lab.toml
+times it, and checks that the fitted values equal the committed bench/device/profiles/lab.toml
 (the fit is deterministic: fixed seeds, results sorted by run index). Prints the command,
 the wall time and, last, one JSON line.
 """
@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench import profiles
+from bench.device import profiles
 
 ROOT = Path(__file__).resolve().parents[1]
 FREE = ("coefficients.spring_rate", "coefficients.restitution", "coefficients.contact_stiffness")
@@ -35,7 +35,7 @@ def _values(profile):
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "lab.toml"
-        args = ["bench/data/table2.csv", *[a for name in FREE for a in ("--free", name)], "--profile", "paper",
+        args = ["bench/studies/data/table2.csv", *[a for name in FREE for a in ("--free", name)], "--profile", "paper",
                 "--starts", "8", "--seed", "0", "--weights", "1,1,1", "--sample-rate", "8192", "--out", str(out),
                 "--force", "--executor", "processes", "--workers", "2", "--no-progress"]
         print("command: bench calibrate " + " ".join(shlex.quote(a) for a in args))
@@ -52,7 +52,7 @@ def main() -> None:
     runs = int(re.search(r"(\d+) runs in", proc.stdout).group(1))
     rms = float(re.search(r"rms relative residual ([\d.]+) %", proc.stdout).group(1))
     print(f"wall time {wall:.1f} s for {runs} model runs ({runs / wall:.1f} runs/s) on 2 workers; "
-          f"rms relative residual {rms:.2f} %; reproduces bench/profiles/lab.toml: {same}")
+          f"rms relative residual {rms:.2f} %; reproduces bench/device/profiles/lab.toml: {same}")
     print(json.dumps({"wall_s": round(wall, 2), "constants": len(FREE), "settings": 6, "starts": 8, "runs": runs,
                       "runs_per_s": round(runs / wall, 1), "rms_residual_pct": rms, "goal_s": 120.0,
                       "reproduces_lab_profile": same, "cpu_count": os.cpu_count()}))

@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/live.py``. A 2 s record of four 65536 Hz channels (a bouncing
 displacement, an angular velocity, a pressure and an acceleration, SI) is cut into blocks
-of 8192 samples and streamed by :func:`bench.live.stream`, with the derived values and
+of 8192 samples and streamed by :func:`bench.live.stream.stream`, with the derived values and
 the spectrum re-estimated after each block, as ``bench run --rrd/--connect`` does:
 
 1. ``file``: to an .rrd file, as fast as possible;
@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.synth import bouncing
-from bench import live
+from bench.live import stream as live
 
 FS = 65536.0
 DURATION_S = 2.0
@@ -118,7 +118,7 @@ def arrived(saved: Path, n: int) -> bool:
 
 def stand_blocks():
     """The stand's blocks as it simulates them, with the true state (a warm compile cache)."""
-    from bench.stand import Acquisition, RunSettings
+    from bench.stand.acquisition import Acquisition, RunSettings
 
     Acquisition(RunSettings(duration=0.2)).run()  # load the compiled model before timing
     return live.blocks_from_acquisition(Acquisition(RunSettings(duration=DURATION_S, seed=1), block_size=BLOCK),

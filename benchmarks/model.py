@@ -19,10 +19,10 @@ import time
 
 import numpy as np
 
-from bench import profiles
-from bench.model import initial_state, pack, rhs_py
-from bench.params import OperatingPoint
-from bench.solver import solve, solve_reference
+from bench.device import profiles
+from bench.device.model import initial_state, pack, rhs_py
+from bench.device.params import OperatingPoint
+from bench.device.solver import solve, solve_reference
 
 DURATION = 2.0
 FS = 4 * 65536.0
@@ -46,7 +46,7 @@ def timed(fn) -> tuple[float, object]:
 
 
 def main() -> None:
-    from bench.stand import RunSettings
+    from bench.stand.acquisition import RunSettings
 
     device = profiles.load(sys.argv[1] if len(sys.argv) > 1 else RunSettings().profile).device
     op = OperatingPoint(supply_pressure=1.8e5, tightening=0.5e-3)

@@ -24,9 +24,9 @@ import numpy, numba; t['import numpy+numba'] = time.perf_counter() - t0
 t1 = time.perf_counter(); import scipy.signal; t['import scipy.signal'] = time.perf_counter() - t1
 t1 = time.perf_counter(); import h5py; t['import h5py'] = time.perf_counter() - t1
 t1 = time.perf_counter()
-import bench.cli
-from bench.stand import RunSettings, simulate
-from bench.runfile import write_run
+import bench.cli.run
+from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.runfile import write_run
 from analysis.pipeline import analyze_file
 t['import bench (rest)'] = time.perf_counter() - t1
 t1 = time.perf_counter(); run = simulate(RunSettings(seed=7)); t2 = time.perf_counter()

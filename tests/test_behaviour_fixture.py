@@ -1,7 +1,7 @@
 """The same seed gives the same run as the code that wrote the committed fixture, bit for bit.
 
-``tests/data/fixture-paper-0.25s-4096hz-seed20261217.h5`` was written by ``bench.stand.simulate``
-and ``bench.runfile.write_run`` before bench/ was split into subpackages (commit 5947ade, version
+``tests/data/fixture-paper-0.25s-4096hz-seed20261217.h5`` was written by ``bench.stand.acquisition.simulate``
+and ``bench.stand.runfile.write_run`` before bench/ was split into subpackages (commit 5947ade, version
 0.2.0). The test runs the same settings through today's code and compares the arrays both files
 hold: every channel, every truth dataset, the settings and the instruments' parameters. It compares
 datasets, not the file's layout or attributes, so a writer that adds groups or attributes still
@@ -17,9 +17,9 @@ import h5py
 import numpy as np
 import pytest
 
-from bench.model import STATE_NAMES
-from bench.stand import RunSettings, simulate
-from bench.runfile import write_run
+from bench.device.model import STATE_NAMES
+from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.runfile import write_run
 
 FIXTURE = Path(__file__).parent / "data" / "fixture-paper-0.25s-4096hz-seed20261217.h5"
 SETTINGS = RunSettings(supply_pressure=1.8e5, tightening=0.5e-3, duration=0.25, sample_rate=4096.0,

@@ -11,18 +11,18 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench import profiles
-from bench.calibrate import (PHYSICAL_RANGES, CalibrationError, Prediction, Weights, covariance,
+from bench.device import profiles
+from bench.studies.calibration.calibrate import (PHYSICAL_RANGES, CalibrationError, Prediction, Weights, covariance,
                              identifiability, parse_free, residual_terms, residuals)
 from bench.cli import cli
-from bench.fit_stats import regime_changes
-from bench.runfile import write_run
-from bench.stand import RunSettings, constant_names, simulate
-from bench.sweep import Task, run_task
-from bench.targets import Target, TargetError, load_targets, targets_from_csv
+from bench.studies.calibration.fit_stats import regime_changes
+from bench.stand.runfile import write_run
+from bench.stand.acquisition import RunSettings, constant_names, simulate
+from bench.studies.sweep import Task, run_task
+from bench.studies.calibration.targets import Target, TargetError, load_targets, targets_from_csv
 
 NAMES = constant_names()
-TABLE2 = Path(__file__).resolve().parents[1] / "bench" / "data" / "table2.csv"
+TABLE2 = Path(__file__).resolve().parents[1] / "bench" / "studies" / "data" / "table2.csv"
 
 # --- pure parts -------------------------------------------------------------------------------
 
@@ -302,7 +302,7 @@ def test_an_existing_profile_is_not_replaced_unasked(tmp_path):
 def test_the_lab_profile_is_the_default_and_says_how_to_regenerate_it():
     lab = profiles.load("lab")
     assert RunSettings().profile == "lab"
-    assert "Regenerate: bench calibrate bench/data/table2.csv" in lab.description
+    assert "Regenerate: bench calibrate bench/studies/data/table2.csv" in lab.description
     for name in ("coefficients.spring_rate", "coefficients.restitution", "coefficients.contact_stiffness"):
         assert lab.sources[name].startswith("fitted by bench calibrate")
     # everything not fitted is the paper profile's

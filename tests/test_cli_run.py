@@ -152,7 +152,7 @@ def test_ctrl_c_while_streaming_a_run_leaves_no_file_and_no_recording(tmp_path):
 
 @pytest.mark.parametrize("stream", [False, True])
 def test_a_solver_failure_mid_run_is_one_line_and_writes_nothing(tmp_path, monkeypatch, stream):
-    from bench.solver import Integrator, SolverError
+    from bench.device.solver import Integrator, SolverError
 
     advance = Integrator.advance
     calls = []

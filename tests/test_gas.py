@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bench.gas import (LINEAR_DP, critical_ratio, flow_coefficients, jet_thrust, jet_thrust_fit, mass_flux,
+from bench.device.gas import (LINEAR_DP, critical_ratio, flow_coefficients, jet_thrust, jet_thrust_fit, mass_flux,
                        mass_flux_fit, psi, psi_fit)
 
 BETA = 1.405

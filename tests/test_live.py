@@ -18,10 +18,11 @@ import bench
 from analysis.pipeline import analyze_file
 from analysis.reader import read_run
 from analysis.runfile_writer import ChannelSpec, write_run as write_measured
-from bench import blueprint, live
+from bench.live import blueprint
+from bench.live import stream as live
 from bench.cli import cli
-from bench.runfile import write_run
-from bench.stand import Acquisition, RunSettings, simulate
+from bench.stand.runfile import write_run
+from bench.stand.acquisition import Acquisition, RunSettings, simulate
 from rrd_series import expected_times_ns, free_port, run_bench, scalar_series, static_components
 
 NO_DISPLAY = "error: cannot start the rerun viewer (no display); use --rrd PATH to save a recording\n"
@@ -354,7 +355,7 @@ def test_display_detection_and_grpc_urls():
 
 
 def test_only_the_live_edge_imports_rerun():
-    # bench.blocks stays free of rerun: a block-wise stand can produce blocks without it
+    # bench.live.blocks stays free of rerun: a block-wise stand can produce blocks without it
     root = Path(bench.__file__).parents[1]
     importers = set()
     for package in ("bench", "analysis", "sensors"):
@@ -364,4 +365,4 @@ def test_only_the_live_edge_imports_rerun():
                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else []
                 if any(n.split(".")[0] == "rerun" for n in names):
                     importers.add(path.relative_to(root).as_posix())
-    assert importers == {"bench/live.py", "bench/blueprint.py"}
+    assert importers == {"bench/live/stream.py", "bench/live/blueprint.py"}

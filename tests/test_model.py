@@ -6,14 +6,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bench import profiles
-from bench.bounds import free_flight_frequency, lift_off_pressure
-from bench.gas import critical_ratio, jet_thrust, mass_flux
-from bench.model import (GRAVITY, N_PARAM, N_STATE, P_TAB_RATE, _port_fraction_exact, ideal_supply_column,
+from bench.device import profiles
+from bench.device.bounds import free_flight_frequency, lift_off_pressure
+from bench.device.gas import critical_ratio, jet_thrust, mass_flux
+from bench.device.model import (GRAVITY, N_PARAM, N_STATE, P_TAB_RATE, _port_fraction_exact, ideal_supply_column,
                          initial_state, pack, port_coefficients, port_fraction, port_fraction_fit, rhs, table_value,
                          SupplyLine)
-from bench.params import CLOSURE_CHOICES, OperatingPoint
-from bench.solver import solve
+from bench.device.params import CLOSURE_CHOICES, OperatingPoint
+from bench.device.solver import solve
 from truth_metrics import steady, sustained
 
 PAPER = profiles.load("paper").device

@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from bench import profiles
-from bench.params import CLOSURE_CHOICES, Closures, Coefficients, Device, Geometry, OperatingPoint
+from bench.device import profiles
+from bench.device.params import CLOSURE_CHOICES, Closures, Coefficients, Device, Geometry, OperatingPoint
 
 
 def test_paper_profile_loads_with_a_source_for_every_constant():

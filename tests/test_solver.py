@@ -9,10 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bench import profiles
-from bench.model import initial_state, pack, rhs_py
-from bench.params import OperatingPoint
-from bench.solver import Integrator, SolverError, solve, solve_reference
+from bench.device import profiles
+from bench.device.model import initial_state, pack, rhs_py
+from bench.device.params import OperatingPoint
+from bench.device.solver import Integrator, SolverError, solve, solve_reference
 from truth_metrics import steady
 
 PAPER = profiles.load("paper").device
@@ -70,10 +70,10 @@ def test_bad_arguments(t_end, fs):
 def test_a_second_process_loads_the_compiled_solver_from_the_cache(tmp_path):
     code = (
         "import numpy as np\n"
-        "from bench import profiles\n"
-        "from bench.model import initial_state, pack\n"
-        "from bench.params import OperatingPoint\n"
-        "from bench.solver import _advance, solve\n"
+        "from bench.device import profiles\n"
+        "from bench.device.model import initial_state, pack\n"
+        "from bench.device.params import OperatingPoint\n"
+        "from bench.device.solver import _advance, solve\n"
         "d = profiles.load('paper').device\n"
         "solve(initial_state(d, 1.8e5), pack(d, OperatingPoint()), np.full(2, 1.8e5), 0.01, 1000.0)\n"
         "print(sum(_advance.stats.cache_hits.values()), sum(_advance.stats.cache_misses.values()))\n"

@@ -13,8 +13,8 @@ from click.testing import CliRunner
 
 from analysis.reader import read_run
 from bench.cli import cli
-from bench.stand import RunSettings
-from bench.sweep import (Executor, SweepError, grid, make_tasks, parse_values, read_journal, read_settings_csv,
+from bench.stand.acquisition import RunSettings
+from bench.studies.sweep import (Executor, SweepError, grid, make_tasks, parse_values, read_journal, read_settings_csv,
                          run_seed, run_sweep)
 
 FAST = RunSettings(duration=0.3, sample_rate=2048.0)

@@ -1,14 +1,14 @@
 """Table 2 through the whole bench: stand -> run file contents -> analysis pipeline (profile paper).
 
-Reference values: the paper's Table 2 (bench/data/table2.csv, from shared/reference).
+Reference values: the paper's Table 2 (bench/studies/data/table2.csv, from shared/reference).
 """
 
 import pytest
 
 from analysis.pipeline import analyze_run
-from bench.inmemory import analysis_run
-from bench.paper import table2
-from bench.stand import RunSettings, simulate
+from bench.stand.inmemory import analysis_run
+from bench.studies.paper import table2
+from bench.stand.acquisition import RunSettings, simulate
 
 ROWS = {int(r["test"]): r for r in table2()}
 

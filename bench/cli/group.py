@@ -1,0 +1,86 @@
+"""The ``bench`` group: every command is named here with its one-line help and imported only
+when it runs (or its own ``--help`` is asked for), so ``bench --help`` imports click alone.
+
+Each command lives in the module of its family (:mod:`bench.cli.run`, :mod:`bench.cli.studies`,
+:mod:`bench.cli.calibrate`, :mod:`analysis.cli`); ``tests/test_cli_group.py`` checks that the
+help written here is each command's own.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Any
+
+import click
+
+#: name -> (module:attribute, one-line help as the command's docstring gives it).
+COMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("bench.cli.run:run",
+            "Simulate one run on the stand and write its run file; optionally stream it to rerun."),
+    "view": ("bench.cli.run:view",
+             "Replay a run file (simulated, measured or imported) in rerun, block by block."),
+    "analyze": ("analysis.cli:analyze",
+                "Analyse run files: vibration regime, frequency, amplitude, spin, supply pressure."),
+    "import": ("analysis.cli:import_cmd",
+               "Convert a measured recording (UFF58, PULSE MATLAB, CSV) into a run file."),
+    "sweep": ("bench.cli.studies:sweep",
+              "Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."),
+    "paper": ("bench.cli.studies:paper",
+              "Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."),
+    "map": ("bench.cli.studies:regime_map",
+            "Regime map over two settings (default: pressure x tightening); results only; PNG and table."),
+    "calibrate": ("bench.cli.calibrate:calibrate",
+                  "Fit device constants to measured runs or a table; write the fitted profile and a fit report."),
+}
+
+
+def load(name: str) -> click.Command:
+    """The command ``name``, its module imported now."""
+    module, attr = COMMANDS[name][0].split(":")
+    command = getattr(importlib.import_module(module), attr)
+    assert isinstance(command, click.Command)
+    return command
+
+
+class BenchGroup(click.Group):
+    """A click group whose errors are one line on stderr (no usage block, no traceback), and
+    whose commands load on first use."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*super().list_commands(ctx), *COMMANDS})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name in COMMANDS and cmd_name not in self.commands:
+            self.add_command(load(cmd_name), name=cmd_name)
+        return super().get_command(ctx, cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The commands' list from :data:`COMMANDS`, without importing them."""
+        rows = [(name, COMMANDS[name][1]) for name in self.list_commands(ctx) if name in COMMANDS]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+    def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            # without standalone mode click returns a command's ctx.exit(code) instead of exiting
+            code = super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
+        except click.exceptions.Exit as exc:
+            sys.exit(exc.exit_code)
+        except click.ClickException as exc:
+            click.echo(f"error: {exc.format_message()}", err=True)
+            sys.exit(exc.exit_code)
+        except (click.Abort, KeyboardInterrupt):
+            click.echo("error: interrupted; no file written", err=True)
+            sys.exit(130)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+@click.group(cls=BenchGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="vibrobench", prog_name="vibrobench")
+def cli() -> None:
+    """vibrobench: a virtual test bench for a self-exciting pneumatic vibroactuator."""

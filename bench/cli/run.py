@@ -1,0 +1,239 @@
+"""The ``run`` and ``view`` commands: parse, convert to SI once, call the domain, report.
+
+Every failure a user can cause ends in one line on stderr and a non-zero exit
+(2 for bad input, 1 for a run that failed, 130 for Ctrl-C), never a traceback.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
+from datetime import datetime
+from pathlib import Path
+
+import click
+
+from bench.cli.options import ANALYSER_RATES, M_PER_MM, PA_PER_BAR, Interrupted, UserError, _range, check_target
+
+
+def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> str:
+    """A unique, sortable file name: time stamp first, then the main settings."""
+    stamp = datetime.now().strftime("%Y%m%dT%H%M%S.%f")[:-3]
+    return f"run-{stamp}-p{pressure_bar:.2f}bar-hz{tightening_mm:.2f}mm-seed{seed}.h5"
+
+
+def resolve_out(out: Path | None, name: str, force: bool) -> Path:
+    """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
+    folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
+    path = (out or Path("runs")) / name if folder_given else out
+    if out is None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    return check_target("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
+
+
+def live_options(command):
+    """The options shared by ``run`` and ``view`` that say where and how to stream."""
+    options = [
+        click.option("--rrd", type=click.Path(path_type=Path, dir_okay=False), default=None,
+                     help="Save the live stream as a rerun recording (.rrd file); needs no viewer (headless, CI)."),
+        click.option("--connect", metavar="URL", default=None,
+                     help="Stream to a rerun viewer or server already running, at its gRPC URL "
+                          "(e.g. rerun+http://127.0.0.1:9876/proxy)."),
+        click.option("--realtime", is_flag=True,
+                     help="Pace the stream to the wall clock, 1 s of run per 1 s [s/s], as an acquisition "
+                          "arrives  [default: as fast as possible]"),
+        click.option("--block-size", type=click.IntRange(256, 1 << 20), default=None,
+                     help="Samples per streamed block, at the fastest channel's rate [samples]  [default: 8192]"),
+        click.option("--truth", is_flag=True,
+                     help="Also show the model's true state beside the channels, labelled truth/ (simulated runs)."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+def rrd_target(rrd: Path | None, force: bool) -> Path | None:
+    """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
+    if rrd is None:
+        return None
+    return check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
+
+
+@contextmanager
+def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[object]:
+    """The open recording for the block (None when nothing is to be streamed).
+
+    Sinks are checked and the viewer spawned on entry, before any work; the recording is
+    flushed and closed on exit, and the .rrd file appears only if everything went well.
+    """
+    if not (view or connect or rrd):
+        yield None
+        return
+    from analysis.atomic import atomic_target
+    from bench.live.stream import LiveError, ViewerUnavailable, check_reachable, close_recording, open_recording
+
+    if connect:
+        try:
+            check_reachable(connect)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint="--connect") from None
+        except LiveError as exc:
+            raise UserError(f"--connect {connect}: {exc}") from None
+    with ExitStack() as stack:
+        tmp = stack.enter_context(atomic_target(rrd)) if rrd else None
+        try:
+            rec = open_recording(rrd=tmp, connect=connect, spawn=view)
+        except ViewerUnavailable as exc:
+            raise UserError(f"{exc}; use --rrd PATH to save a recording") from None
+        try:
+            yield rec
+        except LiveError as exc:  # a sink lost while streaming
+            rec.disconnect()
+            raise click.ClickException(f"live view: {exc}") from None
+        except BaseException:
+            rec.disconnect()
+            raise
+        try:
+            close_recording(rec)
+        except LiveError as exc:
+            raise click.ClickException(f"live view: {exc}") from None
+
+
+def live_report(stats, rrd: Path | None) -> str:
+    """One line on what was streamed."""
+    where = f" -> {rrd}" if rrd else ""
+    return (f"live: {stats.blocks} blocks, {stats.data_s:.2f} s of run in {stats.wall_s:.2f} s, "
+            f"block produced-to-sent max {stats.max_latency_s * 1e3:.0f} ms{where}")
+
+
+@click.command()
+@click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8, show_default=True,
+              help="Supply set-point [bar absolute] (= the paper's P1/Patm).")
+@click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
+              help="Initial spring tightening H_z [mm].")
+@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0, show_default=True,
+              help="Outlet hole angle gamma [deg].")
+@click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
+              help="Outlet hole radius r_h [mm]  [default: the profile's]")
+@click.option("--mass", "mass_kg", type=_range("mass", 1.0), default=None,
+              help="Lid mass M [kg]  [default: the profile's, 1.45]")
+@click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True, help="Run length [s].")
+@click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
+              show_default=True, help="Analyser sample rate [Hz].")
+@click.option("--profile", default="lab", show_default=True,
+              help="Model constant set: a name (lab: fitted to the lab's Table 2 data; paper) or a .toml path.")
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
+              help="Seed of all noise [int]  [default: a fresh one, recorded in the file]")
+@click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off.")
+@click.option("--out", type=click.Path(path_type=Path), default=None,
+              help="Run file, or a folder for it  [default: runs/ with a unique, sortable name]")
+@click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
+@click.option("--view", is_flag=True,
+              help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
+@live_options
+def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
+        profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
+    """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
+    from bench.device.profiles import ProfileError
+    from bench.stand.runfile import write_run
+    from bench.stand.acquisition import Acquisition, RunSettings, SettingsError, simulate
+    from bench.device.solver import SolverError
+
+    import secrets  # here, not at the top: --help needs none of it
+
+    seed = secrets.randbits(32) if seed is None else seed
+    try:
+        settings = RunSettings(
+            supply_pressure=pressure_bar * PA_PER_BAR, tightening=tightening_mm * M_PER_MM,
+            hole_angle=math.radians(hole_angle_deg),
+            hole_radius=None if hole_radius_mm is None else hole_radius_mm * M_PER_MM,
+            mass=mass_kg, duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile,
+            seed=seed, ideal=ideal)
+        settings.device()  # a bad profile fails here, before any work
+    except (SettingsError, ProfileError) as exc:
+        raise UserError(_edge_units(str(exc))) from None
+    path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
+    rrd = rrd_target(rrd, force)
+    streaming = bool(view or connect or rrd)
+    if not streaming and (realtime or truth or block_size):
+        raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
+    with live_session(view=view, connect=connect, rrd=rrd) as rec:
+        try:
+            if rec is None:
+                result = simulate(settings)
+            else:
+                from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_acquisition, stream
+
+                # each block goes to the viewer as the stand produces it; the file follows the last
+                acquisition = Acquisition(settings, block_size=block_size or DEFAULT_BLOCK_SIZE)
+                blocks = blocks_from_acquisition(acquisition, truth=truth, name=path.stem)
+                try:
+                    stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
+                except KeyboardInterrupt:
+                    raise Interrupted("interrupted while streaming the run; no file written") from None
+                result = acquisition.run()
+        except SolverError as exc:
+            raise click.ClickException(f"run failed, nothing written: {exc}") from None
+        try:
+            write_run(result, path, force=force)
+        except OSError as exc:
+            raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
+        click.echo(str(path))
+        click.echo(summary_line(path))
+    if streaming:
+        click.echo(live_report(stats, rrd))
+
+
+@click.command()
+@click.argument("file", type=click.Path(path_type=Path, dir_okay=False))
+@live_options
+@click.option("--force", is_flag=True, help="Replace an existing --rrd file.")
+def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
+    """Replay a run file (simulated, measured or imported) in rerun, block by block.
+
+    Spawns the rerun viewer unless --rrd or --connect says where the stream goes.
+    """
+    from analysis.errors import RunFileError
+    from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_file, stream
+
+    rrd = rrd_target(rrd, force)
+    try:
+        blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
+    except RunFileError as exc:
+        raise UserError(str(exc)) from None
+    with live_session(view=not (rrd or connect), connect=connect, rrd=rrd) as rec:
+        try:
+            stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
+        except KeyboardInterrupt:
+            raise Interrupted("interrupted while streaming; the recording is not complete") from None
+    click.echo(live_report(stats, rrd))
+
+
+def _edge_units(message: str) -> str:
+    """Say which CLI option and unit a settings error means."""
+    names = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
+             "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
+             "mass": "--mass", "duration": "--duration"}
+    for key, option in names.items():
+        if message.startswith(f"{key}="):
+            return f"{option}: {message}"
+    return message
+
+
+def summary_line(path: Path) -> str:
+    """One line of what the analysis pipeline reads from the file."""
+    from analysis.pipeline import analyze_file
+
+    r = analyze_file(path)
+    # the pipeline returns a RunAnalysis; its to_dict() is the contract's JSON object
+    r = r.to_dict() if hasattr(r, "to_dict") else r
+
+    def fmt(value, spec):
+        return "n/a" if value is None else format(value, spec)
+
+    return (f"{r['oscillation']}: amplitude {fmt(r['amplitude_mm'], '.3f')} mm "
+            f"(peak-to-peak {fmt(r['peak_to_peak_mm'], '.3f')} mm), frequency {fmt(r['frequency_hz'], '.2f')} Hz, "
+            f"angular velocity {fmt(r['angular_velocity_rpm'], '.1f')} rpm, "
+            f"supply {fmt(r['supply_pressure_bar'], '.3f')} bar")

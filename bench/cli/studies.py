@@ -1,0 +1,218 @@
+"""The ``sweep``, ``paper`` and ``map`` commands: parse, build tasks, run, report.
+
+A sweep's folder is named by a hash of what it computes, and its seed defaults to 0,
+so the same command after a kill lands in the same folder and finishes what is
+missing (bench.studies.sweep explains the journal).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import click
+
+from bench.cli.options import ANALYSER_RATES, UserError, _range
+from bench.studies.axes import AXES
+
+if TYPE_CHECKING:
+    from bench.stand.acquisition import RunSettings
+    from bench.studies.sweep import Executor
+
+MANIFEST = "sweep.json"
+
+
+def _axis_options(command):
+    for axis, (_, _, unit) in reversed(list(AXES.items())):
+        command = click.option(f"--{axis}", f"axis_{axis.replace('-', '_')}", metavar="SPEC",
+                               help=f"Values [{unit}]: start:stop:step (both ends included) or a,b,c.")(command)
+    return command
+
+
+def _common_options(command):
+    options = [
+        click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True,
+                     help="Length of each run [s]."),
+        click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
+                     show_default=True, help="Analyser sample rate [Hz]."),
+        click.option("--profile", default="lab", show_default=True, help="Model constant set: a name or a .toml path."),
+        click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True,
+                     help="Sweep seed [int]; each run's seed derives from it and the run's index."),
+        click.option("--executor", type=click.Choice(["auto", "inprocess", "processes", "dask"]), default="auto",
+                     show_default=True, help="Where runs execute; auto: in-process below 8 runs, else local processes."),
+        click.option("--workers", type=click.IntRange(1, 256), default=os.cpu_count() or 1, show_default=True,
+                     help="Worker processes (processes, or the embedded Dask LocalCluster)."),
+        click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                     help="A running Dask scheduler (implies --executor dask)."),
+        click.option("--no-progress", is_flag=True, help="No progress bar."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+def _executor(kind: str, workers: int, scheduler: str | None, n_tasks: int) -> Executor:
+    from bench.studies.sweep import Executor
+
+    if scheduler:
+        kind = "dask"
+    if kind == "auto":
+        kind = "inprocess" if n_tasks < 8 else "processes"
+    return Executor(kind=kind, workers=workers, scheduler=scheduler)
+
+
+def _progress(enabled: bool, label: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    def wrap(stream, total):
+        return tqdm(stream, total=total, desc=label, unit="run", file=sys.stderr, dynamic_ncols=True)
+
+    return wrap
+
+
+def _points(axes_text: dict[str, str | None], settings_csv: Path | None) -> list[dict[str, float]]:
+    from bench.studies.sweep import SweepError, grid, parse_values, read_settings_csv
+
+    given = {a: t for a, t in axes_text.items() if t is not None}
+    if settings_csv is not None:
+        if given:
+            raise SweepError("give either --settings CSV or axis options, not both")
+        return read_settings_csv(settings_csv)
+    if not given:
+        raise SweepError("nothing to sweep: give at least one of " + ", ".join(f"--{a}" for a in AXES)
+                         + " or --settings CSV")
+    return grid({a: parse_values(a, t) for a, t in given.items()})
+
+
+def _base(duration_s, sample_rate_hz, profile) -> RunSettings:
+    from bench.device.profiles import ProfileError, load
+    from bench.stand.acquisition import RunSettings
+
+    try:
+        load(profile)
+    except ProfileError as exc:
+        raise UserError(str(exc)) from None
+    return RunSettings(duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile)
+
+
+def _folder(out: Path | None, manifest: dict, prefix: str) -> Path:
+    digest = hashlib.sha256(json.dumps(manifest, sort_keys=True).encode()).hexdigest()[:10]
+    folder = out or Path("runs") / f"{prefix}-{digest}"
+    mpath = folder / MANIFEST
+    if mpath.exists():
+        if json.loads(mpath.read_text()) != manifest:
+            raise UserError(f"{folder} holds another sweep ({MANIFEST} differs); choose another --out")
+    else:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            mpath.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+        except OSError as exc:
+            raise UserError(f"--out {folder}: cannot write: {exc.strerror or exc}") from None
+    return folder
+
+
+@click.command()
+@_axis_options
+@click.option("--settings", "settings_csv", type=click.Path(path_type=Path, dir_okay=False, exists=True),
+              help="CSV of settings, one run per row; columns named like the axis options (units as theirs).")
+@_common_options
+@click.option("--results-only", is_flag=True, help="Keep the results table only, no run files (big maps).")
+@click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Sweep folder  [default: runs/sweep-<hash of the sweep>]")
+def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress,
+          results_only, out, **axes):
+    """Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."""
+    from bench.studies.sweep import SweepError, make_tasks, run_sweep
+
+    axes_text = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES}
+    try:
+        points = _points(axes_text, settings_csv)
+    except SweepError as exc:
+        raise UserError(str(exc)) from None
+    base = _base(duration_s, sample_rate_hz, profile)
+    manifest = {"points": points, "duration": duration_s, "sample_rate": float(sample_rate_hz), "profile": profile,
+                "seed": seed, "results_only": results_only}
+    folder = _folder(out, manifest, "sweep")
+    tasks = make_tasks(points, base, seed, None if results_only else folder)
+    ex = _executor(executor, workers, scheduler, len(tasks))
+    frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "sweep"))
+    counts = frame["oscillation"].value_counts().to_dict()
+    click.echo(str(folder / "results.csv"))
+    click.echo(f"{len(frame)} runs ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
+
+
+@click.command()
+@click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=Path("runs/paper"), show_default=True,
+              help="Folder for the report, tables, figures and their run files.")
+@click.option("--profile", "profiles_", multiple=True, default=None,
+              help="Model profile(s) to compare  [default: every shipped profile]")
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Seed [int].")
+@click.option("--executor", type=click.Choice(["auto", "inprocess", "processes", "dask"]), default="auto",
+              show_default=True, help="Where runs execute.")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+def paper(out, profiles_, seed, executor, no_progress):
+    """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."""
+    from bench.studies import paper as pp
+    from bench.device.profiles import available
+
+    profiles_ = tuple(profiles_) or available()
+    ex = _executor(executor, os.cpu_count() or 1, None, 20)
+    out.mkdir(parents=True, exist_ok=True)
+    progress = _progress(not no_progress, "paper")
+    t2 = pp.compare_table2(out, profiles_, ex, seed, progress)
+    t2.to_csv(out / "table2.csv", index=False)
+    first = profiles_[0]
+    curve_frame = pp.curves(out, first, ex, seed, progress)
+    curve_frame.to_csv(out / "curves.csv", index=False)
+    run3 = out / t2[(t2["test"] == 3) & (t2["profile"] == first)]["file"].iloc[0]
+    figures = {"run": out / "fig4_run.png", "amplitude": out / "fig6_amplitude.png", "w": out / "fig9_w.png"}
+    pp.plot_run(run3, figures["run"], f"Table 2 test 3 (P1 = 1.8, H_z = 0.5 mm), profile {first}")
+    pp.plot_curves(curve_frame, pp.table2(), figures["amplitude"], figures["w"])
+    report = pp.write_report(out, t2, curve_frame, figures)
+    click.echo(str(report))
+
+
+@click.command("map")
+@_axis_options
+@_common_options
+@click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Folder  [default: runs/map-<hash>]")
+def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress, out, **axes):
+    """Regime map over two settings (default: pressure x tightening); results only; PNG and table.
+
+    Give exactly two axes as ranges, e.g. --pressure 1.1:2.5:0.1 --tightening 0:2:0.25.
+    """
+    from bench.studies.regime_map import plot_map
+    from bench.studies.sweep import SweepError, grid, make_tasks, parse_values, run_sweep
+
+    given = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES if axes[f"axis_{a.replace('-', '_')}"]}
+    if not given:
+        given = {"pressure": "1.1:2.5:0.1", "tightening": "0:2:0.25"}
+    if len(given) != 2:
+        raise UserError(f"a map needs exactly two axes, got {len(given)}: {', '.join('--' + a for a in given)}")
+    try:
+        values = {a: parse_values(a, t) for a, t in given.items()}
+    except SweepError as exc:
+        raise UserError(str(exc)) from None
+    x_axis, y_axis = list(values)
+    points = grid({y_axis: values[y_axis], x_axis: values[x_axis]})
+    base = _base(duration_s, sample_rate_hz, profile)
+    manifest = {"map": [x_axis, y_axis], "points": points, "duration": duration_s,
+                "sample_rate": float(sample_rate_hz), "profile": profile, "seed": seed}
+    folder = _folder(out, manifest, "map")
+    tasks = make_tasks(points, base, seed, None)
+    ex = _executor(executor, workers, scheduler, len(tasks))
+    frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "map"))
+    png = folder / "map.png"
+    plot_map(frame, x_axis, y_axis, png, f"regime map, profile {profile}, {duration_s:g} s runs")
+    click.echo(str(png))
+    click.echo(str(folder / "results.csv"))
+
+
+COMMANDS = (sweep, paper, regime_map)

@@ -1,0 +1,1 @@
+"""The device: its constants, gas dynamics, model, solver, closed-form bounds and compile cache."""

@@ -1,0 +1,375 @@
+"""The vibroactuator's equations of motion (paper eqs. 1-9, closed as docs/model.md says).
+
+State ``y`` [6]: lift z above the seat [m], its rate v [m/s], rotation theta [rad],
+angular velocity w [rad/s], chamber pressure P_K [Pa], supply pressure at the
+device's inlet P_1 [Pa]. The first five are the paper's; P_1 is the end of the
+supply line, which the regulator feeds (an ideal supply pins it to the set-point).
+
+The right-hand side :func:`rhs` is a pure compiled function of time, state, a
+packed parameter vector (:func:`pack`) and the regulator's set-point table. Closure
+choices travel in the vector as integer codes, so one compiled function serves all.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from bench.device.jit import njit
+
+from bench.device.fitpoly import N_COEF, monomials, nodes, poly
+from bench.device.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
+from bench.device.params import CLOSURE_CHOICES, Device, OperatingPoint
+
+GRAVITY = 9.81  # m/s^2
+STATE_NAMES = ("lift", "velocity", "angle", "angular_velocity", "chamber_pressure", "supply_pressure")
+STATE_UNITS = ("m", "m/s", "rad", "rad/s", "Pa", "Pa")
+N_STATE = 6
+
+# Indices into the packed parameter vector. Module-level ints are compile-time
+# constants for numba. Layout: the model's parameters (SI), then constants derived
+# from them (so the right-hand side divides and takes roots less), then the gas's
+# flow block from P_FLOW (bench.device.gas.flow_coefficients, offsets F_*), then the port
+# fraction's polynomial from P_PORT (port_coefficients) to the end.
+(P_MASS, P_INERTIA, P_SPRING, P_TIGHT, P_DAMP, P_KC, P_CC, P_AREA, P_V0, P_RT, P_BETA,
+ P_PATM, P_POLY, P_A1, P_GAP_K, P_SKIRT_A, P_LEAK, P_GAP_LAW, P_LITERAL_A, P_HOLE_A,
+ P_HOLE_R, P_HOLE_COVER, P_GATING, P_HOLE_LAW, P_TORQUE_ARM, P_DRAG, P_DRAG_LAW,
+ P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE,
+ # derived: 1/M [1/kg], 1/I [1/(kg m^2)], M g + C H_z [N], sqrt(R T) [m/s], 1/sqrt(R T) [s/m],
+ # n R T [J/kg], n A [m^2], R T / V_line [J/(kg m^3)], eq. 9's printed flux factor / sqrt(R T) [s/m],
+ # 1 / (2 r_h) [1/m], set-point samples per second [1/s]
+ P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
+ P_PAPER_K, P_INV_HOLE_D, P_TAB_RATE, P_FLOW) = range(45)
+P_PORT = P_FLOW + N_FLOW
+N_PARAM = P_PORT + N_COEF
+
+GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
+GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
+HOLE_ORIFICE, HOLE_PAPER = 0, 1
+DRAG_QUADRATIC, DRAG_LINEAR = 0, 1
+DAMP_CONSTANT, DAMP_SQUEEZE = 0, 1
+
+
+def _code(name: str, value: str) -> int:
+    return CLOSURE_CHOICES[name].index(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SupplyLine:
+    """The regulator's output conductance and the line volume to the device.
+
+    Parameters
+    ----------
+    conductance : float  Regulator flow per pressure deficit [kg/(s Pa)]; its droop
+        at flow W is W / conductance. 0 means an ideal supply (no droop, no line).
+    volume : float  Hose and inlet volume between regulator and throttle [m^3].
+    """
+
+    conductance: float = 0.0
+    volume: float = 5.0e-5
+
+    def __post_init__(self) -> None:
+        if not (self.conductance >= 0 and math.isfinite(self.conductance)):
+            raise ValueError(f"{self.conductance=} must be >= 0 [kg/(s Pa)]")
+        if not (self.volume > 0 and math.isfinite(self.volume)):
+            raise ValueError(f"{self.volume=} must be > 0 [m^3]")
+
+
+def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), table_dt: float = 1e-3) -> np.ndarray:
+    """Flatten device, operating point and supply line into the vector :func:`rhs` reads.
+
+    Parameters
+    ----------
+    table_dt : float  Spacing of the set-point table handed to :func:`rhs` [s].
+    """
+    g, c, gas, cl = device.geometry, device.coefficients, device.gas, device.closures
+    p = np.zeros(N_PARAM)
+    p[P_MASS] = device.mass
+    p[P_INERTIA] = device.inertia
+    p[P_SPRING] = c.spring_rate
+    p[P_TIGHT] = op.tightening
+    p[P_DAMP] = c.residual_damping if cl.damping == "squeeze" else c.damping
+    p[P_KC] = c.contact_stiffness
+    # Kelvin-Voigt seat whose damping ratio gives restitution e for a free impact.
+    ln_e = math.log(c.restitution)
+    zeta = -ln_e / math.sqrt(math.pi**2 + ln_e**2)
+    p[P_CC] = 2.0 * zeta * math.sqrt(c.contact_stiffness * device.mass)
+    p[P_AREA] = device.pressure_area
+    p[P_V0] = device.dead_volume
+    p[P_RT] = gas.gas_constant * gas.temperature
+    p[P_BETA] = gas.heat_capacity_ratio
+    p[P_PATM] = gas.atmospheric_pressure
+    p[P_POLY] = gas.polytropic_index
+    p[P_A1] = c.mu_supply * math.pi * g.supply_radius**2
+    p[P_GAP_K] = c.mu_gap * 2.0 * math.pi * g.seat_radius
+    p[P_SKIRT_A] = c.mu_skirt * 2.0 * math.pi * g.body_radius * g.skirt_clearance
+    p[P_LEAK] = g.leak_height
+    p[P_GAP_LAW] = _code("gap_flow", cl.gap_flow)
+    p[P_LITERAL_A] = c.mu_gap * math.pi * g.chamber_radius**2
+    p[P_HOLE_A] = c.mu_holes * g.hole_count * math.pi * g.hole_radius**2
+    p[P_HOLE_R] = g.hole_radius
+    p[P_HOLE_COVER] = g.hole_cover
+    p[P_GATING] = _code("hole_gating", cl.hole_gating)
+    p[P_HOLE_LAW] = _code("hole_flow", cl.hole_flow)
+    p[P_TORQUE_ARM] = g.moment_arm * math.sin(op.hole_angle)
+    p[P_DRAG] = c.drag
+    p[P_DRAG_LAW] = _code("drag", cl.drag)
+    p[P_LINE_G] = line.conductance
+    p[P_LINE_V] = line.volume
+    p[P_TAB_DT] = table_dt
+    p[P_RC] = critical_ratio(gas.heat_capacity_ratio)
+    p[P_DAMP_LAW] = _code("damping", cl.damping)
+    p[P_SQUEEZE] = device.squeeze_coefficient
+    b = gas.heat_capacity_ratio
+    p[P_INV_MASS] = 1.0 / device.mass
+    p[P_INV_INERTIA] = 1.0 / device.inertia
+    p[P_PRELOAD] = device.mass * GRAVITY + c.spring_rate * op.tightening
+    p[P_SRT] = math.sqrt(p[P_RT])
+    p[P_INV_SRT] = 1.0 / p[P_SRT]
+    p[P_POLY_RT] = gas.polytropic_index * p[P_RT]
+    p[P_POLY_AREA] = gas.polytropic_index * p[P_AREA]
+    p[P_LINE_RT_V] = p[P_RT] / line.volume
+    p[P_PAPER_K] = b * math.sqrt((2.0 / (b + 1.0)) ** (1.0 / (b - 1.0))) / p[P_SRT]
+    p[P_INV_HOLE_D] = 0.5 / g.hole_radius
+    p[P_TAB_RATE] = 1.0 / table_dt
+    p[P_FLOW:P_FLOW + N_FLOW] = flow_coefficients(b)
+    p[P_PORT:P_PORT + N_COEF] = port_coefficients()
+    return p
+
+
+def initial_state(device: Device, supply_pressure: float) -> np.ndarray:
+    """Lid seated and still, chamber at Patm, the line charged to ``supply_pressure`` [Pa].
+
+    This is the instant the valve to the device opens: nothing moves yet.
+    """
+    y = np.zeros(N_STATE)
+    y[4] = device.gas.atmospheric_pressure
+    y[5] = supply_pressure
+    return y
+
+
+@njit(inline=True)
+def table_value(table: np.ndarray, rate: float, t: float) -> float:
+    """Linear interpolation in a table sampled at ``rate`` [1/s] from t = 0, held at its ends."""
+    x = t * rate
+    if x <= 0.0:
+        return table[0]
+    i = int(x)
+    if i >= table.shape[0] - 1:
+        return table[table.shape[0] - 1]
+    f = x - i
+    return table[i] * (1.0 - f) + table[i + 1] * f
+
+
+@njit
+def port_fraction(opening: float, radius: float) -> float:
+    """Uncovered fraction of a round port of given radius whose edge has moved by ``opening`` [m]."""
+    if opening <= 0.0:
+        return 0.0
+    if opening >= 2.0 * radius:
+        return 1.0
+    d = radius - opening
+    seg = radius * radius * math.acos(d / radius) - d * math.sqrt(2.0 * radius * opening - opening * opening)
+    return seg / (math.pi * radius * radius)
+
+
+def _port_fraction_exact(s: np.ndarray) -> np.ndarray:
+    """:func:`port_fraction` at s = opening / diameter in [0, 1], in extended precision.
+
+    With x = 4 asin(sqrt(s)) (twice the segment's angle) the fraction is (x - sin x) / (2 pi);
+    a series takes x - sin x for small x, where the difference cancels.
+    """
+    x = 4 * np.arcsin(np.sqrt(np.asarray(s, dtype=np.longdouble)))
+    series = np.zeros_like(x)
+    term = x**3 / 6
+    for k in range(3, 27, 2):
+        series += term
+        term = -term * x * x / ((k + 1) * (k + 2))
+    return np.where(x < 0.5, series, x - np.sin(x)) / (2 * np.pi)
+
+
+@functools.lru_cache(maxsize=1)
+def port_coefficients() -> np.ndarray:
+    """Polynomial F with :func:`port_fraction` = s^(3/2) F(4 s - 1) for s = opening / diameter <= 1/2.
+
+    The fraction grows as s^(3/2) from the port's edge; F is smooth on [0, 1/2] and the
+    polynomial (degree 16, :mod:`bench.device.fitpoly`) is within 1e-15 of it. The upper half
+    follows from the symmetry f(s) = 1 - f(1 - s). Read-only, (N_COEF,).
+    """
+    s = (nodes() + 1.0) / 4.0
+    c = monomials(_port_fraction_exact(s) / np.asarray(s, dtype=np.longdouble) ** 1.5)
+    c.setflags(write=False)
+    return c
+
+
+@njit(inline=True)
+def port_fraction_fit(opening: float, inv_diameter: float, c: np.ndarray, o: int) -> float:
+    """:func:`port_fraction` through the fit ``c[o:o + N_COEF]`` (:func:`port_coefficients`).
+
+    Parameters
+    ----------
+    opening : float  Travel of the port's edge [m].
+    inv_diameter : float  1 / (2 radius) [1/m].
+    """
+    s = opening * inv_diameter
+    if s <= 0.0:
+        return 0.0
+    if s >= 1.0:
+        return 1.0
+    q = min(s, 1.0 - s)
+    f = q * math.sqrt(q) * poly(4.0 * q - 1.0, c, o)
+    return f if s <= 0.5 else 1.0 - f
+
+
+@njit(inline=True)
+def flows(y: np.ndarray, p: np.ndarray, p1: float):
+    """Mass flows [kg/s]: supply W1, gap W2, holes W3; and the jets' torque [N m]."""
+    z = y[0]
+    pk = y[4]
+    patm = p[P_PATM]
+    w1 = p[P_A1] * mass_flux_fit(p1, pk, p, P_FLOW, p[P_INV_SRT])
+    # gap and holes both discharge from the chamber to Patm: one flux serves both
+    phi_out = mass_flux_fit(pk, patm, p, P_FLOW, p[P_INV_SRT])
+    h = max(z, 0.0) + p[P_LEAK]
+    law = int(p[P_GAP_LAW])
+    if law == GAP_LITERAL:
+        a2 = p[P_LITERAL_A]
+    else:
+        a2 = p[P_GAP_K] * h
+        if law == GAP_SERIES:
+            a_s = p[P_SKIRT_A]
+            a2 = a2 * a_s / math.sqrt(a2 * a2 + a_s * a_s)
+    w2 = a2 * phi_out
+    gating = int(p[P_GATING])
+    opening = h - p[P_HOLE_COVER]
+    if gating == GATE_PORT:
+        gate = port_fraction_fit(opening, p[P_INV_HOLE_D], p, P_PORT)
+    elif gating == GATE_RAMP:
+        gate = min(1.0, max(opening, 0.0) * p[P_INV_HOLE_D])
+    else:
+        gate = 1.0
+    a3 = p[P_HOLE_A] * gate
+    if int(p[P_HOLE_LAW]) == HOLE_PAPER:
+        # eq. 9 as printed: always choked, with the printed (too large) flux factor.
+        # the printed law jumps from 0 to its full value at P_K = Patm; a ramp over
+        # the orifice law's linear band keeps it continuous (the solver stalls otherwise)
+        w3 = a3 * pk * p[P_PAPER_K] * min(1.0, (pk - patm) * (1.0 / LINEAR_DP)) if pk > patm else 0.0
+    else:
+        w3 = a3 * phi_out
+    return w1, w2, w3, jet_thrust_fit(pk, patm, p, P_FLOW, p[P_SRT], w3, a3) * p[P_TORQUE_ARM]
+
+
+@njit(nrt=False)
+def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarray) -> None:
+    """Time derivative of the state, written into ``dy`` (no allocation on the hot path).
+
+    Parameters
+    ----------
+    t : float  Time [s].
+    y : ndarray (6,)  State (see module docstring), SI.
+    p : ndarray  Packed parameters from :func:`pack`.
+    table : ndarray  Regulator set-point [Pa] sampled every ``p[P_TAB_DT]`` s from t = 0.
+    dy : ndarray (6,)  Output.
+    """
+    z = y[0]
+    v = y[1]
+    w = y[3]
+    pk = y[4]
+    p_set = table_value(table, p[P_TAB_RATE], t)
+    g_line = p[P_LINE_G]
+    p1 = y[5] if g_line > 0.0 else p_set
+    w1, w2, w3, torque = flows(y, p, p1)
+
+    # Seat: one-sided Kelvin-Voigt contact that never pulls the lid down onto it.
+    fc = 0.0
+    if z < 0.0:
+        fc = max(0.0, -p[P_KC] * z - p[P_CC] * v)
+    if int(p[P_DAMP_LAW]) == DAMP_SQUEEZE:
+        # the air film on the land damps as 1/h^3: strong near the seat, nil in flight
+        h = max(z, 0.0) + p[P_LEAK]
+        damp = p[P_DAMP] + p[P_SQUEEZE] / (h * h * h)
+    else:
+        damp = p[P_DAMP]
+    force = p[P_AREA] * (pk - p[P_PATM]) - p[P_PRELOAD] - p[P_SPRING] * z - damp * v + fc
+
+    if int(p[P_DRAG_LAW]) == DRAG_QUADRATIC:
+        drag = p[P_DRAG] * w * abs(w)
+    else:
+        drag = p[P_DRAG] * w
+
+    inv_vol = 1.0 / (p[P_V0] + p[P_AREA] * z)
+    dy[0] = v
+    dy[1] = force * p[P_INV_MASS]
+    dy[2] = w
+    dy[3] = (torque - drag) * p[P_INV_INERTIA]
+    dy[4] = (p[P_POLY_RT] * (w1 - w2 - w3) - p[P_POLY_AREA] * pk * v) * inv_vol
+    if g_line > 0.0:
+        dy[5] = p[P_LINE_RT_V] * (g_line * (p_set - y[5]) - w1)
+    else:
+        # ideal supply: P_1 is the set-point itself (filled in by ideal_supply_column);
+        # integrating the table's kinks would only cost steps
+        dy[5] = 0.0
+
+
+def ideal_supply_column(first: int, n: int, fs: float, p: np.ndarray, table: np.ndarray) -> np.ndarray | None:
+    """P_1 [Pa] at the ``n`` grid instants k / fs from k = ``first`` when the supply is ideal
+    (the set-point), else None."""
+    if p[P_LINE_G] > 0.0:
+        return None
+    out = np.empty(n)
+    _fill_table(out, first, 1.0 / fs, table, p[P_TAB_RATE])
+    return out
+
+
+@njit
+def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, rate: float) -> None:
+    """:func:`table_value` at t = (first + k) dt_out for every k, bit for bit, one table interval at a time.
+
+    Within an interval the samples need no branch and no indexed load, so the loop
+    vectorises (with the rate instead of a division per sample: 0.64 -> 0.22 ms for
+    2 s at 262144 Hz); the interval's ends are found with the very expression
+    table_value evaluates.
+    """
+    n = out.shape[0]
+    last = table.shape[0] - 1
+    k = 0
+    while k < n and (first + k) * dt_out * rate <= 0.0:  # t = 0 reads the first entry
+        out[k] = table[0]
+        k += 1
+    if k >= n:
+        return
+    i = int((first + k) * dt_out * rate)
+    samples_per_interval = 1.0 / (dt_out * rate)
+    while i < last and k < n:
+        # k_end: the first sample with x = (first + k) dt_out rate >= i + 1 (a guess, then exact)
+        guess = (i + 1) * samples_per_interval - first
+        k_end = n if guess >= n else max(k, int(guess))
+        while k_end > k and (first + k_end - 1) * dt_out * rate >= i + 1:
+            k_end -= 1
+        while k_end < n and (first + k_end) * dt_out * rate < i + 1:
+            k_end += 1
+        a = table[i]
+        b = table[i + 1]
+        for kk in range(k, k_end):
+            f = (first + kk) * dt_out * rate - i
+            out[kk] = a * (1.0 - f) + b * f
+        k = k_end
+        i += 1
+    for kk in range(k, n):
+        out[kk] = table[last]
+
+
+def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLine = SupplyLine(),
+           table_dt: float = 1e-3):
+    """The same right-hand side as a ``f(t, y) -> dy`` callable, for scipy's solvers."""
+    p = pack(device, op, line, table_dt)
+
+    def f(t, y):
+        dy = np.empty(N_STATE)
+        rhs(float(t), np.ascontiguousarray(y, dtype=np.float64), p, table, dy)
+        return dy
+
+    f.params, f.table = p, table
+    return f

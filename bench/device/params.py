@@ -1,0 +1,226 @@
+"""Parameter sets of the vibroactuator: frozen, keyword-only, SI units, validated.
+
+A :class:`Device` is the physical object (gas, geometry, coefficients, closures,
+mass); an :class:`OperatingPoint` is what the user sets on the stand (supply
+pressure, tightening, hole angle). Change either with :func:`dataclasses.replace`.
+Named devices (profiles) are data files, see :mod:`bench.device.profiles`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+#: Choices for each closure the paper leaves open (docs/model.md explains each).
+CLOSURE_CHOICES: dict[str, tuple[str, ...]] = {
+    "pressure_area": ("lid", "chamber"),
+    "gap_flow": ("curtain", "curtain_series", "literal"),
+    "hole_gating": ("port", "ramp", "always"),
+    "hole_flow": ("orifice", "paper"),
+    "drag": ("quadratic", "linear"),
+    "damping": ("constant", "squeeze"),
+}
+
+
+def _check_positive(obj, *, allow_zero: tuple[str, ...] = (), signed: tuple[str, ...] = ()) -> None:
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if f.name in signed:
+            if not math.isfinite(value):
+                raise ValueError(f"{type(obj).__name__}.{f.name}={value!r} must be finite")
+            continue
+        if not math.isfinite(value):
+            raise ValueError(f"{type(obj).__name__}.{f.name}={value!r} must be finite")
+        if value < 0 or (value == 0 and f.name not in allow_zero):
+            raise ValueError(f"{type(obj).__name__}.{f.name}={value!r} must be positive")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Gas:
+    """Air in the chamber.
+
+    Parameters
+    ----------
+    gas_constant : float  Specific gas constant [J/(kg K)].
+    temperature : float  Chamber and supply temperature, isothermal [K].
+    heat_capacity_ratio : float  beta [-].
+    atmospheric_pressure : float  Patm [Pa].
+    polytropic_index : float  n of the chamber process, 1 isothermal (the paper) [-].
+    viscosity : float  Dynamic viscosity of air [Pa s] (squeeze-film damping).
+    """
+
+    gas_constant: float = 287.0
+    temperature: float = 293.0
+    heat_capacity_ratio: float = 1.405
+    atmospheric_pressure: float = 1.0e5
+    polytropic_index: float = 1.0
+    viscosity: float = 1.81e-5
+
+    def __post_init__(self) -> None:
+        _check_positive(self)
+        if not 1.0 < self.heat_capacity_ratio < 2.0:
+            raise ValueError(f"{self.heat_capacity_ratio=} must lie in (1, 2)")
+        if not 1.0 <= self.polytropic_index <= self.heat_capacity_ratio:
+            raise ValueError(f"{self.polytropic_index=} must lie in [1, heat_capacity_ratio]")
+
+    @property
+    def critical_ratio(self) -> float:
+        """Critical pressure ratio (2/(beta+1))^(beta/(beta-1)) [-] (0.527 for air)."""
+        b = self.heat_capacity_ratio
+        return (2.0 / (b + 1.0)) ** (b / (b - 1.0))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Geometry:
+    """Dimensions of body, chamber, lid and holes [m]; ``hole_count`` is a number."""
+
+    chamber_radius: float = 10.0e-3
+    chamber_height: float = 20.0e-3
+    lid_chamber_radius: float = 15.5e-3
+    lid_chamber_height: float = 11.0e-3
+    body_radius: float = 15.0e-3
+    supply_radius: float = 1.5e-3
+    hole_radius: float = 1.0e-3
+    hole_count: int = 8
+    seat_radius: float = 10.0e-3
+    skirt_clearance: float = 0.5e-3
+    leak_height: float = 15.0e-6
+    hole_cover: float = 0.0
+    moment_arm: float = 15.5e-3
+    gyration_radius: float = 10.96e-3
+
+    def __post_init__(self) -> None:
+        _check_positive(self, signed=("hole_cover",))
+        if int(self.hole_count) != self.hole_count:
+            raise ValueError(f"{self.hole_count=} must be a whole number")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Coefficients:
+    """Coefficients the paper states or leaves to be chosen.
+
+    Parameters
+    ----------
+    mu_supply, mu_gap, mu_holes, mu_skirt : float  Discharge coefficients [-], 0.6-0.9.
+    damping : float  K, the paper's constant viscous damping [kg/s] (``constant`` closure).
+    residual_damping : float  Gap-independent damping added to the squeeze film by the
+        ``squeeze`` closure (guide bearing, spring hysteresis) [kg/s].
+    spring_rate : float  C [N/m].
+    restitution : float  Seat coefficient of restitution e [-].
+    contact_stiffness : float  Penalty stiffness of the seat [N/m].
+    drag : float  b, rotational drag [N m s^2] (quadratic) or [N m s] (linear).
+    """
+
+    mu_supply: float = 0.9
+    mu_gap: float = 0.6
+    mu_holes: float = 0.9
+    mu_skirt: float = 0.7
+    damping: float = 38.2
+    residual_damping: float = 0.0
+    spring_rate: float = 14.7e3
+    restitution: float = 0.95
+    contact_stiffness: float = 1.0e8
+    drag: float = 2.6e-5
+
+    def __post_init__(self) -> None:
+        _check_positive(self, allow_zero=("damping", "residual_damping"))
+        for name in ("mu_supply", "mu_gap", "mu_holes", "mu_skirt"):
+            value = getattr(self, name)
+            if not 0.0 < value <= 1.0:
+                raise ValueError(f"{name}={value!r} must lie in (0, 1]")
+        if not 0.0 < self.restitution < 1.0:
+            raise ValueError(f"{self.restitution=} must lie in (0, 1)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Closures:
+    """Which law closes each gap in the paper's model (see ``CLOSURE_CHOICES``)."""
+
+    pressure_area: str = "lid"
+    gap_flow: str = "curtain"
+    hole_gating: str = "port"
+    hole_flow: str = "orifice"
+    drag: str = "quadratic"
+    damping: str = "squeeze"
+
+    def __post_init__(self) -> None:
+        for name, choices in CLOSURE_CHOICES.items():
+            value = getattr(self, name)
+            if value not in choices:
+                raise ValueError(f"closure {name}={value!r} is not one of {', '.join(choices)}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Device:
+    """One vibroactuator: everything the right-hand side needs but the operating point.
+
+    ``mass`` [kg] is the moving lid with its changeable mass; the moment of inertia
+    follows from it as ``mass * gyration_radius**2`` [kg m^2].
+    """
+
+    name: str = "custom"
+    mass: float = 1.45
+    gas: Gas = field(default_factory=Gas)
+    geometry: Geometry = field(default_factory=Geometry)
+    coefficients: Coefficients = field(default_factory=Coefficients)
+    closures: Closures = field(default_factory=Closures)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.mass) and self.mass > 0):
+            raise ValueError(f"{self.mass=} must be a positive mass [kg]")
+
+    @property
+    def inertia(self) -> float:
+        """Moment of inertia about the axis [kg m^2]."""
+        return self.mass * self.geometry.gyration_radius**2
+
+    @property
+    def pressure_area(self) -> float:
+        """Area the chamber pressure lifts the lid on [m^2]."""
+        g = self.geometry
+        r = g.lid_chamber_radius if self.closures.pressure_area == "lid" else g.chamber_radius
+        return math.pi * r * r
+
+    @property
+    def squeeze_coefficient(self) -> float:
+        """Squeeze-film damping of the annular land times h^3 [kg m^3/s].
+
+        Reynolds' equation for an annulus r_i..r_o (here chamber_radius..body_radius)
+        gives c(h) = 3 pi mu / (2 h^3) (r_o^4 - r_i^4 - (r_o^2 - r_i^2)^2 / ln(r_o/r_i)).
+        """
+        g = self.geometry
+        ri, ro = g.chamber_radius, g.body_radius
+        shape = ro**4 - ri**4 - (ro**2 - ri**2) ** 2 / math.log(ro / ri)
+        return 1.5 * math.pi * self.gas.viscosity * shape
+
+    @property
+    def dead_volume(self) -> float:
+        """Chamber volume with the lid seated, eq. 5 at z = 0 [m^3]."""
+        g = self.geometry
+        return math.pi * (g.chamber_radius**2 * g.chamber_height + g.lid_chamber_radius**2 * g.lid_chamber_height)
+
+
+@dataclass(frozen=True, kw_only=True)
+class OperatingPoint:
+    """What the operator sets on the stand.
+
+    Parameters
+    ----------
+    supply_pressure : float  Regulator set-point, absolute [Pa].
+    tightening : float  Initial spring compression H_z [m].
+    hole_angle : float  Jet angle gamma to the radial normal [rad].
+    """
+
+    supply_pressure: float = 1.8e5
+    tightening: float = 0.5e-3
+    hole_angle: float = math.radians(25.0)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.supply_pressure) and self.supply_pressure > 0):
+            raise ValueError(f"{self.supply_pressure=} must be a positive absolute pressure [Pa]")
+        if not (math.isfinite(self.tightening) and self.tightening >= 0):
+            raise ValueError(f"{self.tightening=} must be >= 0 [m]")
+        if not (math.isfinite(self.hole_angle) and 0 <= self.hole_angle < math.pi / 2):
+            raise ValueError(f"{self.hole_angle=} must lie in [0, pi/2) [rad]")

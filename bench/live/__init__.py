@@ -1,0 +1,1 @@
+"""The live view: a run as blocks, streamed to rerun with its blueprint."""

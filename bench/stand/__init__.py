@@ -1,0 +1,1 @@
+"""The stand: its settings and limits, the air supply, the acquisition and the run files."""

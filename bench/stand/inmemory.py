@@ -1,0 +1,42 @@
+"""A simulated run handed to the analysis pipeline without a file.
+
+The conversion to SI is the analysis reader's rule (:func:`si_samples`), so an
+in-memory analysis and the analysis of the written file see the same numbers, bit for bit.
+Used where files are not wanted (results-only sweeps, calibration).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from analysis.reader import Channel, Run as AnalysisRun
+from analysis.units import SI_UNIT_OF_MEASUREMENT, to_si
+from bench.stand.acquisition import Run
+
+
+def si_samples(data: np.ndarray, measurement: str, units: str, sensitivity: float | None) -> tuple[str, np.ndarray]:
+    """(SI unit, float64 samples) of a channel, by the analysis reader's rule.
+
+    Volts from a transducer are scaled by the inverse of ``sensitivity`` [V per SI unit],
+    a multiplication as in the reader (so the numbers are bit-identical); any other unit
+    by its factor to SI.
+    """
+    if units == "V" and measurement != "voltage":
+        si, scale = SI_UNIT_OF_MEASUREMENT[measurement], 1.0 / sensitivity
+    else:
+        si, scale = to_si(units)
+    return si, np.asarray(data, dtype=np.float64) * scale
+
+
+def analysis_run(run: Run, name: str = "<memory>") -> AnalysisRun:
+    """The channels and settings of ``run`` as the analysis reader would return them."""
+    channels = {}
+    for ch in run.channels:
+        units, data = si_samples(ch.data, ch.measurement, ch.units, ch.sensitivity)
+        data.setflags(write=False)
+        channels[ch.name] = Channel(name=ch.name, measurement=ch.measurement, units=units, stored_units=ch.units,
+                                    sample_rate=ch.sample_rate, start_offset=ch.start_offset, data=data,
+                                    overload=ch.overload, overload_count=ch.overload_count)
+    settings = {name: float(value) for name, value, units in run.settings.file_items(run.device)
+                if units is not None}
+    return AnalysisRun(path=name, mode="simulated", start_time=run.start_time, settings=settings, channels=channels)

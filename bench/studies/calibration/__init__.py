@@ -1,0 +1,1 @@
+"""Calibration: device constants fitted to measurements, with their statistics and report."""

@@ -1,0 +1,60 @@
+"""The ``bench`` group is lazy: it lists every command with its one-line help without importing
+it, and no command's ``--help`` imports a numerical library."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from analysis.cli import FORMAT_NAMES
+from bench.cli import cli
+from bench.cli.group import COMMANDS, load
+
+HEAVY = ("numpy", "scipy", "h5py", "numba", "pandas", "rerun", "matplotlib", "dask", "pyuff")
+PROBE = """
+import atexit, sys
+atexit.register(lambda: print("HEAVY=" + ",".join(m for m in {heavy!r} if m in sys.modules), file=sys.stderr))
+sys.argv = ["bench", *{args!r}]
+from bench.entry import main
+main()
+"""
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_the_group_knows_each_commands_own_one_line_help(name):
+    command = load(name)
+    first_paragraph = " ".join((command.help or "").split("\n\n")[0].split())
+    assert COMMANDS[name][1] == first_paragraph
+
+
+def test_the_group_lists_every_command_with_its_help():
+    result = CliRunner().invoke(cli, ["--help"])
+    assert result.exit_code == 0
+    for name, (_, short) in COMMANDS.items():
+        assert name in result.output
+        assert " ".join(result.output.split()).count(short) == 1
+
+
+@pytest.mark.parametrize("args", [["--help"], *([name, "--help"] for name in sorted(COMMANDS))])
+def test_help_imports_no_numerical_library(args):
+    proc = subprocess.run([sys.executable, "-c", PROBE.format(heavy=HEAVY, args=args)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "Usage: bench" in proc.stdout
+    assert "HEAVY=\n" in proc.stderr, proc.stderr
+
+
+def test_an_unknown_command_is_one_line_and_exit_2():
+    proc = subprocess.run([sys.executable, "-m", "bench", "no-such-command"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
+
+
+def test_the_import_formats_written_out_are_the_importers():
+    from analysis.importers import FORMATS
+
+    assert FORMAT_NAMES == tuple(sorted(FORMATS))
