@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -57,7 +58,7 @@ def attr(obj: h5py.HLObject, name: str, default: object = None) -> object:
 
 def number(obj: h5py.HLObject, name: str, path: Path, part: str, default=None) -> float:
     """A finite numeric attribute; ``default`` when absent (None: it is required)."""
-    value = attr(obj, name, default)
+    value: Any = attr(obj, name, default)
     if value is None:
         raise RunFileError(path, f"{part}/@{name}", "missing")
     try:

@@ -144,7 +144,7 @@ def _table(results: list[RunAnalysis]) -> str:
         d = r.to_dict()
         rows.append([str(d["file"]), *(_cell(d[key], fmt) for _, key, fmt in _COLUMNS)])
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows)
 
 
 def _cell(value, fmt: str) -> str:

@@ -7,6 +7,7 @@ the reporting edge, in keys that name their unit.
 from __future__ import annotations
 
 from os import PathLike
+from typing import Any
 
 from .errors import RunFileError
 from .oscillation import Oscillation, analyze_oscillation
@@ -38,9 +39,9 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
     disp = _displacement(run, channel)
     oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
     channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}
-    result = {"file": run.path, "mode": run.mode, "channels": channels}
-    if disp is not None and oscillations[disp.name] is not None:
-        osc = oscillations[disp.name]
+    result: dict[str, Any] = {"file": run.path, "mode": run.mode, "channels": channels}
+    osc = oscillations[disp.name] if disp is not None else None
+    if disp is not None and osc is not None:
         result.update(
             displacement_channel=disp.name,
             oscillation=osc.oscillation,
@@ -79,7 +80,8 @@ def _supply_pressure(run: Run) -> Channel | None:
     """The manometer: the channel called supply_pressure if several measure pressure."""
     found = run.by_measurement("pressure")
     named = [c for c in found if c.name == "supply_pressure"]
-    return (named or found or [None])[0]
+    candidates = named or found
+    return candidates[0] if candidates else None
 
 
 def _oscillation(c: Channel) -> Oscillation | None:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -200,7 +201,7 @@ def _read_channel(group: h5py.Group, name: str, path: Path) -> Channel:
         raise RunFileError(path, part, f"holds {bad} non-finite samples (NaN or inf)")
     data.flags.writeable = False
     overload = attr(ds, "overload")
-    count = attr(ds, "overload_count")
+    count: Any = attr(ds, "overload_count")
     return Channel(
         name=name,
         measurement=measurement,

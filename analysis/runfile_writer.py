@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
 
@@ -139,7 +139,7 @@ def write_run(
         raise ValueError(f"unknown settings {sorted(unknown)}; valid: {sorted(SETTINGS_SI_UNITS)}")
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists (use force to replace it)")
-    now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    now = datetime.now(UTC).isoformat(timespec="seconds")
     with atomic_target(path) as tmp, h5py.File(tmp, "w") as h5:
         h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
         entry = h5.create_group("entry")

@@ -87,7 +87,7 @@ def fit_sine(
     gram, rhs = moments.normal_equations(omega, 0.0, 0.0)
     lin = np.linalg.solve(gram[:4, :4], rhs[:4])  # a, b, c0, c1 at the FFT frequency
     converged, it = False, 0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 - the count is reported after the loop
         gram, rhs = moments.normal_equations(omega, lin[0], lin[1])
         step = np.linalg.solve(gram, rhs - gram[:, :4] @ lin)
         lin = lin + step[:4]

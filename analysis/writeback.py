@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import os
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from os import PathLike
 from pathlib import Path
@@ -66,7 +66,7 @@ def _write_group(group: h5py.Group, result: RunAnalysis) -> None:
     group.attrs["NX_class"] = "NXprocess"
     group["program"] = PROGRAM
     group["version"] = program_version()
-    group["date"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    group["date"] = datetime.now(UTC).isoformat(timespec="seconds")
     nan = float("nan")
     fft = result.fft
     scalars = {

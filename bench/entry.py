@@ -4,6 +4,7 @@ import sys
 
 
 def main() -> None:
+    """Run the ``bench`` command line."""
     try:
         from bench.cli import cli
     except KeyboardInterrupt:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numba
 import numpy as np
@@ -95,7 +96,7 @@ class AcquisitionStream:
     gives the same samples. Not a value object: it holds the channel's state.
     """
 
-    def __init__(self, analyser: "Analyser", range_v: float, rng: np.random.Generator) -> None:
+    def __init__(self, analyser: Analyser, range_v: float, rng: np.random.Generator) -> None:
         self.analyser, self.range_v, self.rng = analyser, range_v, rng
         self.factor = analyser.oversampling
         self.taps = np.ascontiguousarray(analyser.anti_alias_taps()) if analyser.anti_alias else None
@@ -145,6 +146,7 @@ class AcquisitionStream:
         return np.clip(x, -r, r)  # the input amplifier saturates before the filter sees the signal
 
     def _filter(self, final: bool) -> np.ndarray:
+        assert self.taps is not None  # filtering is asked for only with the anti-aliasing filter on
         d, span = self.factor, self.taps.size
         total = -(-self._n_in // d) if final else self._n_out + max(0, (self._padded.size - span) // d + 1)
         count = total - self._n_out
@@ -168,7 +170,7 @@ class AcquisitionStream:
         y *= self.lsb_v
         return y
 
-    def channel(self, samples: np.ndarray) -> "AcquiredChannel":
+    def channel(self, samples: np.ndarray) -> AcquiredChannel:
         """The finished channel from all the samples this stream delivered."""
         samples.flags.writeable = False
         return AcquiredChannel(samples=samples, sample_rate=float(self.analyser.sample_rate), range_v=self.range_v,
@@ -275,9 +277,9 @@ class Analyser:
             raise ValueError(f"stopband_attenuation_db={self.stopband_attenuation_db!r} must be in 40..160 dB")
 
     @classmethod
-    def ideal(cls, **overrides: object) -> Analyser:
+    def ideal(cls, **overrides: Any) -> Analyser:
         """Keep the 24-bit quantisation (and its +-range limits); no filter, no noise."""
-        off = dict(anti_alias=False, noise_floor_v_rms=0.0, noise_re_range_db=-math.inf)
+        off: dict[str, Any] = dict(anti_alias=False, noise_floor_v_rms=0.0, noise_re_range_db=-math.inf)
         return cls(**{**off, **overrides})
 
     @property

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 from collections.abc import Iterator
-from typing import ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -104,7 +104,7 @@ class Manometer:
         for name in ("zero_error_pa", "span_error_pa"):
             if getattr(self, name) is not None:
                 check_finite(name, getattr(self, name))
-        if None not in (self.zero_error_pa, self.span_error_pa):
+        if self.zero_error_pa is not None and self.span_error_pa is not None:
             if abs(self.zero_error_pa) + abs(self.span_error_pa) > self.class_band_pa * (1 + 1e-12):
                 raise ValueError(f"zero_error_pa={self.zero_error_pa!r} and span_error_pa={self.span_error_pa!r}"
                                  f" exceed the class band of {self.class_band_pa!r} Pa")
@@ -125,9 +125,9 @@ class Manometer:
         return np.asarray(values_pa) / PA_PER_BAR
 
     @classmethod
-    def ideal(cls, **overrides: object) -> Manometer:
+    def ideal(cls, **overrides: Any) -> Manometer:
         """Keep the interval averaging and the range; no calibration error, noise or rounding."""
-        off = dict(accuracy_class=0.0, resolution_pa=0.0, noise_pa_rms=0.0, zero_error_pa=0.0, span_error_pa=0.0)
+        off: dict[str, Any] = dict(accuracy_class=0.0, resolution_pa=0.0, noise_pa_rms=0.0, zero_error_pa=0.0, span_error_pa=0.0)
         return cls(**{**off, **overrides})
 
     def realize(self, rng: np.random.Generator) -> Manometer:
@@ -146,7 +146,7 @@ class Manometer:
 
     def error_pa(self, p_pa: np.ndarray) -> np.ndarray:
         """Calibration error of this (realised) unit at pressure ``p_pa`` [Pa]."""
-        if None in (self.zero_error_pa, self.span_error_pa):
+        if self.zero_error_pa is None or self.span_error_pa is None:
             raise ValueError("calibration error not drawn yet: call realize(rng) first")
         return self.zero_error_pa + self.span_error_pa * (np.asarray(p_pa) - self.range_pa[0]) / self.span_pa
 
@@ -181,16 +181,20 @@ class Manometer:
         return stream.reading(stream.push(p))
 
     def stream(self, fs_hz: float, rng: np.random.Generator) -> ManometerStream:
-        """The gauge fed chunk by chunk (see :class:`ManometerStream`); a calibration error left
-        None is drawn from ``rng`` first, as :meth:`read` draws it."""
+        """The gauge fed chunk by chunk (see :class:`ManometerStream`).
+
+        A calibration error left None is drawn from ``rng`` first, as :meth:`read` draws it.
+        """
         rng = as_generator(rng)
         check_positive("fs_hz", fs_hz)
         unit = self if None not in (self.zero_error_pa, self.span_error_pa) else self.realize(rng)
         return ManometerStream(unit, fs_hz, rng)
 
     def _display(self, mean_pa: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, int]:
-        """Readings [Pa] for interval means [Pa]: error, noise, over-range hold, rounding; and
-        how many were beyond the range."""
+        """Readings [Pa] for interval means [Pa], and how many were beyond the range.
+
+        Calibration error, noise, over-range hold and rounding, in that order.
+        """
         v = mean_pa + self.error_pa(mean_pa)
         if self.noise_pa_rms > 0:
             v = v + self.noise_pa_rms * rng.standard_normal(v.size)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from ._common import (
@@ -96,16 +98,16 @@ class DisplacementProbe:
                 check_finite(name, getattr(self, name))
 
     @classmethod
-    def ideal(cls, **overrides: object) -> DisplacementProbe:
+    def ideal(cls, **overrides: Any) -> DisplacementProbe:
         """Keep only the scale factor and gap offset: linear, noiseless, no runout, infinite bandwidth."""
-        off = dict(nonlinear=False, noise_v_rms=0.0, bandwidth_hz=math.inf, runout_m=0.0,
+        off: dict[str, Any] = dict(nonlinear=False, noise_v_rms=0.0, bandwidth_hz=math.inf, runout_m=0.0,
                    runout_2x_m=0.0, runout_phase_rad=0.0, runout_2x_phase_rad=0.0)
         return cls(**{**off, **overrides})
 
     def realize(self, rng: np.random.Generator) -> DisplacementProbe:
         """Fix this unit's runout phases: draw those left None, uniform in [0, 2 pi) [rad]."""
         rng = as_generator(rng)
-        phases = {}
+        phases: dict[str, Any] = {}
         for name in ("runout_phase_rad", "runout_2x_phase_rad"):
             drawn = float(rng.uniform(0.0, 2.0 * math.pi))  # always drawn: same stream either way
             phases[name] = drawn if getattr(self, name) is None else getattr(self, name)
@@ -135,8 +137,10 @@ class DisplacementProbe:
         g *= s
         if far is not None:
             head = self.saturation_v - s * hi
+            assert g_far is not None
             g[far] = s * hi + head * np.tanh(s * (g_far - hi) / head)
         if near is not None:
+            assert g_near is not None
             g[near] = 0.5 * s * (lo + g_near * g_near / lo)
         return g
 
@@ -164,8 +168,10 @@ class DisplacementProbe:
         return self.stream(fs_hz, rng).push(lift, theta_rad)
 
     def stream(self, fs_hz: float, rng: np.random.Generator) -> ProbeStream:
-        """The probe fed chunk by chunk (see :class:`ProbeStream`); runout phases left None are
-        drawn from ``rng`` first, as :meth:`output` draws them."""
+        """The probe fed chunk by chunk (see :class:`ProbeStream`).
+
+        Runout phases left None are drawn from ``rng`` first, as :meth:`output` draws them.
+        """
         rng = as_generator(rng)
         check_positive("fs_hz", fs_hz)
         unit = self if None not in (self.runout_phase_rad, self.runout_2x_phase_rad) else self.realize(rng)
@@ -218,8 +224,10 @@ class ProbeStream:
                                    order=probe.filter_order, rng=rng)
 
     def push(self, lift_m: np.ndarray, theta_rad: np.ndarray | float) -> np.ndarray:
-        """Probe voltage [V] for the next chunk of lift [m] and rotation angle [rad] (scalar:
-        a lid that does not turn)."""
+        """Probe voltage [V] for the next chunk of lift [m] and rotation angle [rad].
+
+        A scalar angle is a lid that does not turn.
+        """
         probe = self.probe
         lift = np.asarray(lift_m, dtype=np.float64)
         gap = lift + probe.gap_at_seat_m  # our own array from here on: the rest works in place

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -126,9 +127,9 @@ class AngularVelocitySensor:
         return 2.0 * math.pi / self.teeth
 
     @classmethod
-    def ideal(cls, **overrides: object) -> AngularVelocitySensor:
+    def ideal(cls, **overrides: Any) -> AngularVelocitySensor:
         """Continuous ``sensitivity * omega``: no wheel, jitter, ripple, gain error, noise or filter."""
-        off = dict(continuous=True, edge_jitter_s=0.0, pitch_error_rad=0.0, eccentricity=0.0,
+        off: dict[str, Any] = dict(continuous=True, edge_jitter_s=0.0, pitch_error_rad=0.0, eccentricity=0.0,
                    gain_tolerance=0.0, gain_error=0.0, noise_v_rms=0.0, output_filter_hz=math.inf,
                    clock_hz=math.inf)
         return cls(**{**off, **overrides})
@@ -489,8 +490,8 @@ class TachometerStream:
         values = np.concatenate(([self._held], self._ev_v[:due]))
         held = np.repeat(values, np.diff(starts, append=end))
         self._held = float(values[-1])
-        self._ev_t, self._ev_kind, self._ev_seq, self._ev_v, self._ev_idx = (
-            a[due:] for a in (self._ev_t, self._ev_kind, self._ev_seq, self._ev_v, self._ev_idx))
+        self._ev_t, self._ev_kind, self._ev_seq = self._ev_t[due:], self._ev_kind[due:], self._ev_seq[due:]
+        self._ev_v, self._ev_idx = self._ev_v[due:], self._ev_idx[due:]
         self._n_out = end
         return self._stage.push(held)
 

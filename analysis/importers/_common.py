@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from ..runfile_writer import ChannelSpec
@@ -98,9 +98,9 @@ def iso_time(text: str | None, formats: tuple[str, ...], fallback: Path) -> str:
             when = datetime.strptime((text or "").strip(), fmt)
         except ValueError:
             continue
-        return when.replace(tzinfo=timezone.utc).isoformat()
+        return when.replace(tzinfo=UTC).isoformat()
     mtime = fallback.stat().st_mtime if fallback.exists() else 0.0
-    return datetime.fromtimestamp(mtime, timezone.utc).isoformat(timespec="seconds")
+    return datetime.fromtimestamp(mtime, UTC).isoformat(timespec="seconds")
 
 
 def finite_rate(fs: float) -> bool:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -29,6 +30,13 @@ from ..units import measurement_of_unit, to_si
 from ._common import Recording, iso_time, snap_sample_rate, unique_names
 
 _LABEL = re.compile(r"^\s*(?P<name>.*?)\s*(?:[\[(]\s*(?P<unit>[^\])]*?)\s*[\])])?\s*$")
+
+
+def _label(cell: str) -> dict[str, Any]:
+    """A header cell's name and unit (``"x [mm]"``, ``"x (mm)"``, ``"x"``); every cell matches."""
+    match = _LABEL.match(cell)
+    assert match is not None  # the name group takes any text
+    return match.groupdict()
 
 
 def read(path: Path) -> Recording:
@@ -49,10 +57,10 @@ def read(path: Path) -> Recording:
         raise SourceFileError(path, "header", "missing (first line is empty)")
     sep = max([",", ";", "\t"], key=head[0].count)
     decimal = "," if sep == ";" else "."
-    labels = [_LABEL.match(c).groupdict() for c in head[0].rstrip("\r\n").split(sep)]
+    labels = [_label(c) for c in head[0].rstrip("\r\n").split(sep)]
     units_row = head[1].strip() and not _numeric_row(head[1], sep, decimal)
     if units_row:
-        for label, unit in zip(labels, head[1].rstrip("\r\n").split(sep)):
+        for label, unit in zip(labels, head[1].rstrip("\r\n").split(sep), strict=False):
             label["unit"] = label["unit"] or unit.strip()
     if len(labels) < 2:
         raise SourceFileError(path, "header", f"needs a time column and a channel (separator {sep!r})")

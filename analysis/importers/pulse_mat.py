@@ -58,7 +58,7 @@ def read(path: Path) -> Recording:
         raise SourceFileError(path, "file", "only a time axis, no signal channels")
     names = unique_names([str(h.get("SignalName", "")).strip() or f"Channel_{n}" for n, h, _ in signals])
     channels = []
-    for (n, header, data), name in zip(signals, names):
+    for (n, header, data), name in zip(signals, names, strict=False):
         fs = _rate(header, file_header, time_axes)
         if not finite_rate(fs):
             raise SourceFileError(path, f"Channel_{n}_Header", "no sampling rate in any header")

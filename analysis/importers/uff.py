@@ -66,7 +66,7 @@ def read(path: Path) -> Recording:
     if not sets:
         raise SourceFileError(path, "file", "no time-response dataset 58 (function type 1)")
     names = unique_names([_label(s) for _, s in sets])
-    channels = [_channel(path, i, s, name) for (i, s), name in zip(sets, names)]
+    channels = [_channel(path, i, s, name) for (i, s), name in zip(sets, names, strict=False)]
     return Recording(
         channels=channels,
         start_time=iso_time(str(sets[0][1].get("id3", "")), _TIME_FORMATS, path),

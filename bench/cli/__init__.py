@@ -1,5 +1,8 @@
-"""The ``bench`` command line: the lazy group (:mod:`bench.cli.group`), the options every
-command shares (:mod:`bench.cli.options`) and one module per command family."""
+"""The ``bench`` command line.
+
+The lazy group (:mod:`bench.cli.group`), the options every command shares
+(:mod:`bench.cli.options`) and one module per command family.
+"""
 
 from bench.cli.group import cli
 

@@ -69,8 +69,8 @@ def _check_loads(text: str, fit, base) -> None:
     from dataclasses import replace
 
     from bench.device import profiles
-    from bench.studies.calibration.fit_report import rounded
     from bench.stand.acquisition import apply_overrides
+    from bench.studies.calibration.fit_report import rounded
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "check.toml"
@@ -117,12 +117,19 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     settings and measured peak-to-peak amplitude, frequency and (optionally) angular
     velocity, e.g. bench/studies/data/table2.csv (its lab columns exp_A_mm, exp_f_hz).
     """
-    from bench.device import profiles
-    from bench.studies.calibration.calibrate import CalibrationError, Setup, check_targets, fit, parse_free, residual_terms
-    from bench.studies.calibration.fit_report import profile_toml, report_markdown, summary_lines
-    from bench.stand.acquisition import constant_names
-    from bench.studies.calibration.targets import TargetError, load_targets
     from analysis.atomic import atomic_target
+    from bench.device import profiles
+    from bench.stand.acquisition import constant_names
+    from bench.studies.calibration.calibrate import (
+        CalibrationError,
+        Setup,
+        check_targets,
+        fit,
+        parse_free,
+        residual_terms,
+    )
+    from bench.studies.calibration.fit_report import profile_toml, report_markdown, summary_lines
+    from bench.studies.calibration.targets import TargetError, load_targets
 
     try:
         base = profiles.load(profile)

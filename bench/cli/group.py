@@ -1,5 +1,7 @@
-"""The ``bench`` group: every command is named here with its one-line help and imported only
-when it runs (or its own ``--help`` is asked for), so ``bench --help`` imports click alone.
+"""The ``bench`` group, lazy: ``bench --help`` imports click alone.
+
+Every command is named here with its one-line help and imported only when it runs (or its
+own ``--help`` is asked for).
 
 Each command lives in the module of its family (:mod:`bench.cli.run`, :mod:`bench.cli.studies`,
 :mod:`bench.cli.calibrate`, :mod:`analysis.cli`); ``tests/test_cli_group.py`` checks that the
@@ -44,13 +46,17 @@ def load(name: str) -> click.Command:
 
 
 class BenchGroup(click.Group):
-    """A click group whose errors are one line on stderr (no usage block, no traceback), and
-    whose commands load on first use."""
+    """A click group whose commands load on first use.
+
+    Its errors are one line on stderr (no usage block, no traceback).
+    """
 
     def list_commands(self, ctx: click.Context) -> list[str]:
+        """Every command's name, sorted."""
         return sorted({*super().list_commands(ctx), *COMMANDS})
 
     def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        """The command ``cmd_name``, imported on first use."""
         if cmd_name in COMMANDS and cmd_name not in self.commands:
             self.add_command(load(cmd_name), name=cmd_name)
         return super().get_command(ctx, cmd_name)
@@ -64,6 +70,7 @@ class BenchGroup(click.Group):
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
+        """Run the group; in standalone mode every error is one line on stderr and an exit status."""
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         try:

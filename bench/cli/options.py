@@ -1,5 +1,7 @@
-"""What every ``bench`` command shares: the lab units at the edge, the stand's limits as click
-ranges, the analyser rates, the bad-input error and the check of a file to be written.
+"""What every ``bench`` command shares.
+
+The lab units at the edge, the stand's limits as click ranges, the analyser rates, the
+bad-input error and the check of a file to be written.
 
 Light on purpose (click and the stand's limits only): a command's ``--help`` imports this and
 nothing numerical.

@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -27,7 +28,7 @@ def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> st
 def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
     folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
-    path = (out or Path("runs")) / name if folder_given else out
+    path = (out or Path("runs")) / name if folder_given or out is None else out
     if out is None:
         path.parent.mkdir(parents=True, exist_ok=True)
     return check_target("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
@@ -62,7 +63,7 @@ def rrd_target(rrd: Path | None, force: bool) -> Path | None:
 
 
 @contextmanager
-def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[object]:
+def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[Any]:
     """The open recording for the block (None when nothing is to be streamed).
 
     Sinks are checked and the viewer spawned on entry, before any work; the recording is
@@ -136,12 +137,12 @@ def live_report(stats, rrd: Path | None) -> str:
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
         profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
-    from bench.device.profiles import ProfileError
-    from bench.stand.runfile import write_run
-    from bench.stand.acquisition import Acquisition, RunSettings, SettingsError, simulate
-    from bench.device.solver import SolverError
-
     import secrets  # here, not at the top: --help needs none of it
+
+    from bench.device.profiles import ProfileError
+    from bench.device.solver import SolverError
+    from bench.stand.acquisition import Acquisition, RunSettings, SettingsError, simulate
+    from bench.stand.runfile import write_run
 
     seed = secrets.randbits(32) if seed is None else seed
     try:
@@ -226,9 +227,7 @@ def summary_line(path: Path) -> str:
     """One line of what the analysis pipeline reads from the file."""
     from analysis.pipeline import analyze_file
 
-    r = analyze_file(path)
-    # the pipeline returns a RunAnalysis; its to_dict() is the contract's JSON object
-    r = r.to_dict() if hasattr(r, "to_dict") else r
+    r = analyze_file(path).to_dict()  # the contract's JSON object
 
     def fmt(value, spec):
         return "n/a" if value is None else format(value, spec)

@@ -158,8 +158,8 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def paper(out, profiles_, seed, executor, no_progress):
     """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."""
-    from bench.studies import paper as pp
     from bench.device.profiles import available
+    from bench.studies import paper as pp
 
     profiles_ = tuple(profiles_) or available()
     ex = _executor(executor, os.cpu_count() or 1, None, 20)
@@ -214,5 +214,3 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
     click.echo(str(png))
     click.echo(str(folder / "results.csv"))
 
-
-COMMANDS = (sweep, paper, regime_map)

@@ -42,7 +42,7 @@ def monomials(values: np.ndarray) -> np.ndarray:
 
 @intrinsic
 def _fma(typingctx, a, b, c):
-    """a * b + c rounded once (IEEE 754 fusedMultiplyAdd, ``llvm.fma``).
+    """A * b + c rounded once (IEEE 754 fusedMultiplyAdd, ``llvm.fma``).
 
     Defined to the bit, so deterministic on any machine (unlike fastmath, which lets
     the compiler contract wherever it likes); it halves the polynomial's operations.
@@ -59,11 +59,11 @@ def _fma(typingctx, a, b, c):
 
 @njit(inline=True)
 def poly(x: float, c, o: int) -> float:
-    """sum c[o + k] x^k, k = 0..16, by Estrin's scheme in fused multiply-adds (depth 5 against Horner's 16)."""
+    """Sum c[o + k] x^k, k = 0..16, by Estrin's scheme in fused multiply-adds (depth 5 against Horner's 16)."""
     x2 = x * x
     x4 = x2 * x2
     x8 = x4 * x4
-    a0 = _fma(c[o + 1], x, c[o])
+    a0 = _fma(c[o + 1], x, c[o])  # type: ignore[call-arg, var-annotated]  # numba's stubs: the typing context
     a1 = _fma(c[o + 3], x, c[o + 2])
     a2 = _fma(c[o + 5], x, c[o + 4])
     a3 = _fma(c[o + 7], x, c[o + 6])

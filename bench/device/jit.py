@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import os
 from pathlib import Path
+from typing import Any
 
 import numba
 from numba.core.cpu import CPUTargetOptions
@@ -30,7 +31,7 @@ def cache_dir() -> Path:
     return root / f"numba-{numba.__version__}-{digest.hexdigest()[:16]}"
 
 
-numba.config.CACHE_DIR = str(cache_dir())
+numba.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]  # set at run time
 
 
 def njit(func=None, *, inline: bool = False, nrt: bool = True):
@@ -45,7 +46,7 @@ def njit(func=None, *, inline: bool = False, nrt: bool = True):
     """
     if func is None:
         return lambda f: njit(f, inline=inline, nrt=nrt)
-    options = {"cache": True, "error_model": "numpy", "inline": "always" if inline else "never"}
+    options: dict[str, Any] = {"cache": True, "error_model": "numpy", "inline": "always" if inline else "never"}
     if not nrt and _NRT_OPTION:
         options["_nrt"] = False
     return numba.njit(**options)(func)

@@ -17,10 +17,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from bench.device.jit import njit
 
 from bench.device.fitpoly import N_COEF, monomials, nodes, poly
 from bench.device.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
+from bench.device.jit import njit
 from bench.device.params import CLOSURE_CHOICES, Device, OperatingPoint
 
 GRAVITY = 9.81  # m/s^2
@@ -314,8 +314,10 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
 
 
 def ideal_supply_column(first: int, n: int, fs: float, p: np.ndarray, table: np.ndarray) -> np.ndarray | None:
-    """P_1 [Pa] at the ``n`` grid instants k / fs from k = ``first`` when the supply is ideal
-    (the set-point), else None."""
+    """P_1 [Pa] at ``n`` grid instants when the supply is ideal (the set-point), else None.
+
+    The instants are k / fs from k = ``first``.
+    """
     if p[P_LINE_G] > 0.0:
         return None
     out = np.empty(n)
@@ -371,5 +373,5 @@ def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLi
         rhs(float(t), np.ascontiguousarray(y, dtype=np.float64), p, table, dy)
         return dy
 
-    f.params, f.table = p, table
+    f.params, f.table = p, table  # type: ignore[attr-defined]  # the packed inputs travel with the function
     return f

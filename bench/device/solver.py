@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from bench.device.jit import njit
 
+from bench.device.jit import njit
 from bench.device.model import N_STATE, ideal_supply_column, rhs
 
 # Dormand-Prince 5(4): the tableau is written out in _advance; this is its dense-output
@@ -62,6 +62,7 @@ class Trajectory:
 
     @property
     def t(self) -> np.ndarray:
+        """Time of each row [s]."""
         return np.arange(self.y.shape[0]) / self.fs
 
 

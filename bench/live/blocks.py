@@ -24,10 +24,9 @@ import h5py
 import numpy as np
 
 from analysis.reader import SETTINGS_SI_UNITS, read_run
-from analysis.units import SI_UNIT_OF_MEASUREMENT, to_si
+from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.stand.inmemory import si_samples
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
-from bench.device.model import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
     from bench.stand.acquisition import Acquisition
@@ -189,10 +188,10 @@ def blocks_from_acquisition(acquisition: Acquisition, *, truth: bool = False, na
                 signals.append(Signal(kind=MEASURED, name=ch.name, measurement=ch.measurement, units=units,
                                       sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
                                       data=data, first=b.first[ch.name]))
-            states = ()
+            states: tuple[Signal, ...] = ()
             if truth:
                 states = tuple(replace(_truth_signal(n, u, b.truth[:, i], fs), first=b.truth_first)
-                               for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
+                               for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)))
                 last = b.index == acquisition.n_blocks - 1
                 states += (_piece(set_point, -math.inf if b.index == 0 else b.start, math.inf if last else b.end),)
             yield Block(index=b.index, start=b.start, end=b.end, signals=tuple(signals), truth=states)

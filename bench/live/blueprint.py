@@ -44,12 +44,26 @@ _TRUTH_COLOUR = (255, 127, 14)
 
 
 class Series(Protocol):
-    """What the layout needs to know of a signal (``bench.live.blocks.Signal`` is one)."""
+    """What the layout needs to know of a signal (``bench.live.blocks.Signal`` is one).
 
-    kind: str  # "measured" or "truth"
-    name: str
-    measurement: str
-    units: str
+    Read-only attributes, so that a frozen dataclass satisfies it.
+    """
+
+    @property
+    def kind(self) -> str:
+        """"measured" or "truth"."""
+
+    @property
+    def name(self) -> str:
+        """Channel or state name."""
+
+    @property
+    def measurement(self) -> str:
+        """Measurement word ("displacement", ...)."""
+
+    @property
+    def units(self) -> str:
+        """SI unit of the samples."""
 
 
 def entity_path(kind: str, name: str) -> str:
@@ -63,6 +77,7 @@ def path_of(series: Series) -> str:
 
 
 def derived_path(key: str) -> str:
+    """The entity path of a derived value."""
     return f"{DERIVED}/{key}"
 
 

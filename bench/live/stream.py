@@ -20,11 +20,12 @@ import socket
 import sys
 import time
 import uuid
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from os import PathLike
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
@@ -34,8 +35,16 @@ from analysis.oscillation import analyze_oscillation
 from analysis.rotation import RAD_S_TO_RPM, steady_mean
 from analysis.spectrum import dominant_frequency
 from bench.live import blueprint
-from bench.live.blocks import (DEFAULT_BLOCK_SIZE, Block, Blocks, RunInfo, Signal, blocks_from_acquisition, blocks_from_file,
-                          cut_blocks)
+from bench.live.blocks import (
+    DEFAULT_BLOCK_SIZE,
+    Block,
+    Blocks,
+    RunInfo,
+    Signal,
+    blocks_from_acquisition,
+    blocks_from_file,
+    cut_blocks,
+)
 
 __all__ = ["DEFAULT_BLOCK_SIZE", "Block", "Blocks", "LiveError", "RunInfo", "Signal", "StreamStats", "ViewerUnavailable",
            "blocks_from_acquisition", "blocks_from_file", "check_reachable", "close_recording", "cut_blocks",
@@ -72,17 +81,18 @@ class StreamStats:
 
     @property
     def max_latency_s(self) -> float:
+        """The longest a block waited from produced to sent [s]."""
         return max(self.latency_s, default=0.0)
 
 
 # --- sinks -----------------------------------------------------------------------------
 
-def display_available(env: dict | None = None, platform: str = sys.platform) -> bool:
+def display_available(env: Mapping[str, str] | None = None, platform: str = sys.platform) -> bool:
     """True where a viewer window can open: macOS and Windows, or X11/Wayland set in ``env``."""
-    env = os.environ if env is None else env
+    environ = os.environ if env is None else env
     if platform.startswith(("darwin", "win")):
         return True
-    return any(env.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
+    return any(environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
 
 
 def viewer_executable() -> Path | None:
@@ -144,7 +154,7 @@ def open_recording(*, rrd: str | PathLike[str] | None = None, connect: str | Non
     if not (rrd or connect or spawn):
         raise ValueError("give at least one of rrd, connect, spawn")
     rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4(), send_properties=True)
-    sinks = []
+    sinks: list[Any] = []
     if spawn:
         if not display_available():
             raise ViewerUnavailable("cannot start the rerun viewer (no display)")
@@ -231,7 +241,10 @@ def stream(blocks: Iterable[Block], rec: rr.RecordingStream, *, info: RunInfo | 
     blueprint.log_styles(rec, first.signals, first.truth)
     rec.send_blueprint(blueprint.layout(first.signals, first.truth,
                                         spectrum=settling.spectrum_path if settling else None))
-    latency, spent, samples, t0, end = [], [], 0, None, 0.0
+    latency: list[float] = []
+    spent: list[float] = []
+    samples, end = 0, 0.0
+    t0: float | None = None
     for block in itertools.chain([first], blocks):
         ready = clock()
         if t0 is None:
@@ -253,6 +266,7 @@ def stream(blocks: Iterable[Block], rec: rr.RecordingStream, *, info: RunInfo | 
             _flush(rec, 0.0)
             spent.append(clock() - started)
         end = block.end
+    assert t0 is not None  # the first block started the clock
     return StreamStats(blocks=len(latency), samples=samples, data_s=end, wall_s=clock() - t0,
                        latency_s=tuple(latency), analysis_s=tuple(spent))
 
@@ -271,7 +285,7 @@ def _send_info(rec: rr.RecordingStream, info: RunInfo) -> None:
         rec.send_recording_start_time_nanos(int(start.timestamp() * 1e6) * 1000)
     except ValueError:
         pass  # a file's start_time was checked by the reader; an in-process one may be anything
-    values = {_key(n, u): v for n, v, u in info.settings}
+    values: dict[str, Any] = {_key(n, u): v for n, v, u in info.settings}
     rec.send_property("settings", rr.AnyValues(**values))
     rec.send_property("run", rr.AnyValues(mode=info.mode, start_time=info.start_time, source=info.source))
     rows = "\n".join(f"| {n} | {v:.6g} | {u or ''} |" if isinstance(v, float) else f"| {n} | {v} | {u or ''} |"
@@ -297,7 +311,8 @@ class _Settling:
         def first(measurement: str, prefer: str | None = None) -> Signal | None:
             found = [s for s in signals if s.measurement == measurement]
             named = [s for s in found if s.name == prefer]
-            return (named or found or [None])[0]
+            candidates = named or found
+            return candidates[0] if candidates else None
 
         self.roles = {"displacement": first("displacement"), "angular_velocity": first("angular_velocity"),
                       "pressure": first("pressure", "supply_pressure")}
@@ -317,7 +332,7 @@ class _Settling:
             if value is not None and math.isfinite(value):
                 rec.log(blueprint.derived_path(key), rr.Scalars(value))
         bars = self._spectrum()
-        if bars is not None:
+        if bars is not None and self.spectrum_path is not None:
             rec.log(self.spectrum_path, rr.BarChart(bars[1], abscissa=bars[0], widths=np.full(bars[0].size, bars[2])))
 
     def _values(self) -> dict[str, float | None]:

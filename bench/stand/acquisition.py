@@ -133,6 +133,7 @@ class RunSettings:
         return device
 
     def operating_point(self) -> OperatingPoint:
+        """Supply pressure, tightening and hole angle, as the model takes them."""
         return OperatingPoint(supply_pressure=self.supply_pressure, tightening=self.tightening,
                               hole_angle=self.hole_angle)
 
@@ -165,19 +166,21 @@ class Instruments:
     ideal_supply: bool = False
 
     @classmethod
-    def ideal(cls, sample_rate: float = 65536.0) -> "Instruments":
+    def ideal(cls, sample_rate: float = 65536.0) -> Instruments:
         """Every imperfection off: channels equal the truth to the analyser's quantisation."""
         return cls(probe=DisplacementProbe.ideal(), tachometer=AngularVelocitySensor.ideal(),
                    manometer=Manometer.ideal(), analyser=Analyser.ideal(sample_rate=sample_rate),
                    ideal_supply=True)
 
     @classmethod
-    def for_settings(cls, settings: RunSettings) -> "Instruments":
+    def for_settings(cls, settings: RunSettings) -> Instruments:
+        """The lab's instruments at the settings' rate, or ideal ones for ``settings.ideal``."""
         if settings.ideal:
             return cls.ideal(settings.sample_rate)
         return cls(analyser=Analyser(sample_rate=settings.sample_rate))
 
     def supply_for(self, settings: RunSettings) -> AirSupply:
+        """The air supply at the settings' set-point."""
         if self.supply is not None:
             return replace(self.supply, set_point=settings.supply_pressure)
         if self.ideal_supply:
@@ -331,7 +334,7 @@ class Acquisition:
         self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
         self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
         # the analyser channels as recorded [V], the manometer's readings in SI [Pa]
-        self._pieces = {name: [] for name in (*self._adc, "supply_pressure")}
+        self._pieces: dict[str, list[np.ndarray]] = {name: [] for name in (*self._adc, "supply_pressure")}
         self._truth_pieces: list[np.ndarray] = []
         self._stats: dict = {}
         self._started = False
@@ -405,7 +408,7 @@ class Acquisition:
             yield block
         self._stats = {**self._integrator.stats, "internal_rate_hz": self.fs_int}
 
-    def run(self) -> "Run":
+    def run(self) -> Run:
         """The finished run (acquiring the blocks not yet taken)."""
         if not self._started:
             for _ in self:

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.reader import Channel, Run as AnalysisRun
+from analysis.reader import Channel
+from analysis.reader import Run as AnalysisRun
 from analysis.units import SI_UNIT_OF_MEASUREMENT, to_si
 from bench.stand.acquisition import Run
 
@@ -22,6 +23,8 @@ def si_samples(data: np.ndarray, measurement: str, units: str, sensitivity: floa
     by its factor to SI.
     """
     if units == "V" and measurement != "voltage":
+        if sensitivity is None:
+            raise ValueError(f"a {measurement} channel in volts needs its sensitivity")
         si, scale = SI_UNIT_OF_MEASUREMENT[measurement], 1.0 / sensitivity
     else:
         si, scale = to_si(units)

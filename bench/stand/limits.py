@@ -1,5 +1,8 @@
-"""What the stand accepts, in SI, and how it hands a run on: a module of its own so that the
-command line and the live view can state them without importing the simulator."""
+"""What the stand accepts, in SI, and how it hands a run on.
+
+A module of its own so that the command line and the live view can state them without
+importing the simulator.
+"""
 
 import math
 

@@ -14,7 +14,7 @@ import dataclasses
 import json
 from datetime import datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
@@ -56,7 +56,7 @@ def _nx_group(parent: h5py.Group, name: str, nx_class: str, attrs: dict) -> h5py
     return g
 
 
-def _flatten(prefix: str, obj: object) -> dict[str, object]:
+def _flatten(prefix: str, obj: Any) -> dict[str, object]:
     out: dict[str, object] = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
@@ -67,7 +67,7 @@ def _flatten(prefix: str, obj: object) -> dict[str, object]:
     return out
 
 
-def write_run(run: "Run", path: Path, *, force: bool = False) -> Path:
+def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
     """Write ``run`` to ``path`` (.h5) atomically.
 
     Raises
@@ -121,7 +121,7 @@ def write_run(run: "Run", path: Path, *, force: bool = False) -> Path:
         truth.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
         truth["sample_rate"] = run.truth_rate
         truth["sample_rate"].attrs["units"] = "Hz"
-        for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS)):
+        for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)):
             _dataset(truth, name, run.truth[:, i], units)
         _dataset(truth, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
         model = truth.create_group("model")

@@ -65,7 +65,7 @@ class AirSupply:
             raise ValueError(f"{self.charge_fraction=} must lie in (0, 1)")
 
     @classmethod
-    def ideal(cls, set_point: float) -> "AirSupply":
+    def ideal(cls, set_point: float) -> AirSupply:
         """A supply that holds ``set_point`` exactly: no ripple, noise or droop."""
         return cls(set_point=set_point, supply_effect=0.0, noise_rms=0.0, droop=0.0)
 

@@ -1,5 +1,7 @@
-"""The settings a sweep or a map can vary, by their command-line names: a module of its own so
-that the command line can state them without importing the simulator."""
+"""The settings a sweep or a map can vary, by their command-line names.
+
+A module of its own so that the command line can state them without importing the simulator.
+"""
 
 from __future__ import annotations
 

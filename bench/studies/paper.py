@@ -44,7 +44,7 @@ def compare_table2(out: Path, profiles: tuple[str, ...], executor: Executor, see
         base = RunSettings(profile=profile)
         tasks = make_tasks(points, base, seed, out / "runs" / f"table2-{Path(profile).stem}")
         res = run_sweep(tasks, out / "runs" / f"table2-{Path(profile).stem}", executor, progress)
-        for r, (_, b) in zip(rows, res.iterrows()):
+        for r, (_, b) in zip(rows, res.iterrows(), strict=True):
             frames.append({
                 "test": int(r["test"]), "p1_over_patm": r["p1_over_patm"], "hz_mm": r["hz_mm"], "profile": profile,
                 "paper_A_mm": r["model_A_mm"], "paper_f_hz": r["model_f_hz"], "paper_w_rpm": r["model_w_rpm"],
@@ -118,7 +118,7 @@ def plot_curves(frame, lab: list[dict], png_amp: Path, png_w: Path) -> None:
             pts = [(r["p1_over_patm"], r[lab_col]) for r in lab if r["hz_mm"] == hz and r[lab_col] is not None]
             if pts:
                 name = "lab" if lab_col.startswith("exp") else "paper model"
-                ax.plot(*zip(*pts), ls="none", marker=marker, mfc="none", ms=8, color="k",
+                ax.plot(*zip(*pts, strict=True), ls="none", marker=marker, mfc="none", ms=8, color="k",
                         label=f"{name}, H_z = {hz} mm")
         ax.set(xlabel="P1 / Patm [-]", ylabel=ylabel)
         ax.grid(alpha=0.3)

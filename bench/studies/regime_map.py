@@ -46,7 +46,7 @@ def plot_map(frame, x_axis: str, y_axis: str, png: Path, title: str) -> None:
     panels = ((regime, ListedColormap(["#d9d9d9", "#fdae61", "#2c7bb6"]), "regime", (-0.5, 2.5)),
               (amp, "viridis", "peak-to-peak [mm] (sustained)", None),
               (freq, "magma", "frequency [Hz] (sustained)", None))
-    for ax, (data, cmap, label, lim) in zip(axes, panels):
+    for ax, (data, cmap, label, lim) in zip(axes, panels, strict=True):
         kw = {"vmin": lim[0], "vmax": lim[1]} if lim else {}
         mesh = ax.pcolormesh(edges(xs), edges(ys), data, cmap=cmap, shading="flat", **kw)
         cb = fig.colorbar(mesh, ax=ax)

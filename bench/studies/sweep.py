@@ -14,16 +14,19 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 import os
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import pandas
 
 from analysis.atomic import atomic_target
 from bench.stand.acquisition import LIMITS, RunSettings
@@ -105,7 +108,7 @@ def read_settings_csv(path: Path) -> list[dict[str, float]]:
 def grid(axes: Mapping[str, Sequence[float]]) -> list[dict[str, float]]:
     """The cartesian product of the axes, the last axis varying fastest."""
     names = list(axes)
-    return [dict(zip(names, combo)) for combo in itertools.product(*(axes[n] for n in names))]
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
 def run_seed(sweep_seed: int, index: int) -> int:
@@ -124,6 +127,7 @@ class Task:
 
     @property
     def key(self) -> str:
+        """The task's index as a four-digit file-name prefix."""
         return f"{self.index:04d}"
 
 
@@ -132,7 +136,7 @@ def make_tasks(points: Sequence[Mapping[str, float]], base: RunSettings, sweep_s
     """Tasks for each point: ``base`` with the point's values (SI) and a derived seed."""
     tasks = []
     for i, point in enumerate(points):
-        values = {AXES[a][0]: v * AXES[a][1] for a, v in point.items()}
+        values: dict[str, Any] = {AXES[a][0]: v * AXES[a][1] for a, v in point.items()}
         settings = replace(base, seed=run_seed(sweep_seed, i), **values)
         label = "-".join(f"{a.replace('-', '')}{v:g}{AXES[a][2]}" for a, v in point.items())
         path = None if folder is None else folder / f"{i:04d}-{label}.h5"
@@ -146,9 +150,9 @@ def run_task(task: Task) -> dict:
     Top-level so that worker processes and Dask workers can unpickle it.
     """
     from analysis.pipeline import analyze_file, analyze_run
+    from bench.stand.acquisition import simulate
     from bench.stand.inmemory import analysis_run
     from bench.stand.runfile import write_run
-    from bench.stand.acquisition import simulate
 
     run = simulate(task.settings)
     if task.path is None:
@@ -161,6 +165,7 @@ def recover_task(task: Task) -> dict:
     """The row of a task whose file was written before a kill could journal it: analyse, don't rerun."""
     from analysis.pipeline import analyze_file
 
+    assert task.path is not None  # only tasks that write files land before their journal line
     return result_row(task, analyze_file(task.path))
 
 
@@ -272,7 +277,8 @@ class Executor:
 
 
 def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
-    from distributed import Client, LocalCluster, as_completed as dask_completed
+    from distributed import Client, LocalCluster
+    from distributed import as_completed as dask_completed
 
     cluster = None
     if scheduler is None:
@@ -290,7 +296,7 @@ def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
 
 
 def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
-              progress: Callable[[Iterable, int], Iterable] | None = None) -> "pandas.DataFrame":
+              progress: Callable[[Iterable, int], Iterable] | None = None) -> pandas.DataFrame:
     """Finish the tasks not yet done, journal each as it ends, write the results table.
 
     Returns the table of all tasks (done before and now), sorted by index.
@@ -304,7 +310,7 @@ def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
     landed = [t for t in pending if t.path is not None and t.path.is_file() and _readable(t.path)]
     landed_ids = {t.index for t in landed}
     todo = [t for t in pending if t.index not in landed_ids]
-    stream = executor.map(run_task, todo)
+    stream: Iterable[dict] = executor.map(run_task, todo)
     if progress is not None:
         stream = progress(stream, len(todo))
     with open(folder / JOURNAL, "a") as log:
@@ -320,8 +326,3 @@ def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
     with atomic_target(folder / "results.parquet") as tmp:
         frame.to_parquet(tmp, index=False)
     return frame
-
-
-def settings_dict(settings: RunSettings) -> dict:
-    """A RunSettings as plain values (for reports)."""
-    return asdict(settings)

@@ -10,10 +10,10 @@ travels with it.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from types import MappingProxyType
-from typing import Mapping
 
 from bench.device.params import Closures, Coefficients, Device, Gas, Geometry
 

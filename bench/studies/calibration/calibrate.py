@@ -27,15 +27,21 @@ means the same for all of them.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Sequence
 
 import numpy as np
 
 from bench.studies.calibration.fit_stats import MAX_CORRELATION, Covariance, covariance, identifiability, regime_changes
-from bench.studies.calibration.free_constants import PHYSICAL_RANGES, CalibrationError, FreeConstant, PhysicalRange, parse_free
-from bench.studies.sweep import Executor, Task, run_seed, run_task
+from bench.studies.calibration.free_constants import (
+    PHYSICAL_RANGES,
+    CalibrationError,
+    FreeConstant,
+    PhysicalRange,
+    parse_free,
+)
 from bench.studies.calibration.targets import Target
+from bench.studies.sweep import Executor, Task, run_seed, run_task
 
 # the pieces of a calibration live in their own modules; this is the one place to import them from
 __all__ = ["MAX_CORRELATION", "PHYSICAL_RANGES", "CalibrationError", "Covariance", "FreeConstant", "PhysicalRange",
@@ -227,7 +233,7 @@ class Evaluator:
         self.failures = 0
 
     def overrides(self, u) -> tuple[tuple[str, float], ...]:
-        return tuple((c.name, c.from_unit(float(x))) for c, x in zip(self.free, u))
+        return tuple((c.name, c.from_unit(float(x))) for c, x in zip(self.free, u, strict=True))
 
     def batch(self, points: Sequence[np.ndarray]) -> list[tuple[np.ndarray, tuple[Prediction, ...]]]:
         keys = [tuple(np.round(np.asarray(u, dtype=float), 12)) for u in points]
@@ -253,7 +259,7 @@ class Evaluator:
         return self.batch([u])[0][0]
 
     def jacobian(self, u, *, central: bool = False) -> np.ndarray:
-        """d r / d u by finite differences of :data:`FD_STEP`, stepping inwards at a bound."""
+        """D r / d u by finite differences of :data:`FD_STEP`, stepping inwards at a bound."""
         u = np.asarray(u, dtype=float)
         points, steps = [u], []
         for i in range(u.size):
@@ -273,8 +279,10 @@ class Evaluator:
         return np.column_stack([(values[a] - values[b]) / h for a, b, h in steps])
 
     def neighbour_regimes(self, u) -> list[list[tuple[str, ...]]]:
-        """Per constant, the targets' regimes at the points of its central difference (the
-        central Jacobian's points, so no further model runs after it)."""
+        """Per constant, the targets' regimes at the points of its central difference.
+
+        These are the central Jacobian's points, so no further model runs are made.
+        """
         u = np.asarray(u, dtype=float)
         out = []
         for i in range(u.size):
@@ -335,7 +343,8 @@ class Fit:
                    for s in self.starts)
 
     def overrides(self) -> tuple[tuple[str, float], ...]:
-        return tuple((c.name, v) for c, v in zip(self.free, self.values))
+        """The fitted values as (dotted name, value [SI]) overrides of the base device."""
+        return tuple((c.name, v) for c, v in zip(self.free, self.values, strict=True))
 
 
 def start_points(free: Sequence[FreeConstant], base_values: Sequence[float], starts: int,
@@ -343,7 +352,7 @@ def start_points(free: Sequence[FreeConstant], base_values: Sequence[float], sta
     """The base profile's values (clipped into the bounds), then a Latin hypercube in [0.05, 0.95]."""
     from scipy.stats import qmc
 
-    first = np.clip([c.to_unit(min(max(v, c.lo), c.hi)) for c, v in zip(free, base_values)], 0.0, 1.0)
+    first = np.clip([c.to_unit(min(max(v, c.lo), c.hi)) for c, v in zip(free, base_values, strict=True)], 0.0, 1.0)
     points = [first]
     if starts > 1:
         lhs = qmc.LatinHypercube(d=len(free), seed=seed).random(starts - 1)
@@ -401,10 +410,10 @@ def fit(targets: Sequence[Target], free: Sequence[FreeConstant], *, setup: Setup
     u = np.asarray(best.u)
     res, preds = ev.batch([u])[0]
     cov = covariance(ev.jacobian(u, central=True), res)
-    sigmas = tuple(float(s * c.slope(x)) for s, c, x in zip(cov.sigma, free, u))
+    sigmas = tuple(float(s * c.slope(x)) for s, c, x in zip(cov.sigma, free, u, strict=True))
     jumps = regime_changes([p.oscillation for p in preds], ev.neighbour_regimes(u), [t.label for t in targets])
-    flags = tuple("; ".join(w for w in pair if w) or None for pair in zip(identifiability(free, u, cov), jumps))
-    return Fit(free=tuple(free), values=tuple(c.from_unit(x) for c, x in zip(free, u)), sigmas=sigmas,
+    flags = tuple("; ".join(w for w in pair if w) or None for pair in zip(identifiability(free, u, cov), jumps, strict=True))
+    return Fit(free=tuple(free), values=tuple(c.from_unit(x) for c, x in zip(free, u, strict=True)), sigmas=sigmas,
                u=tuple(map(float, u)), covariance=cov, flags=flags, terms=ev.terms,
                residuals=res, predictions=preds, targets=tuple(targets), starts=tuple(results), setup=setup,
                weights=weights, runs=ev.runs, failures=ev.failures, wall_s=time.perf_counter() - t0)

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import fields
 
-from bench.studies.calibration.calibrate import FD_STEP, MAX_CORRELATION, Fit
 from bench.device.profiles import Profile
+from bench.studies.calibration.calibrate import FD_STEP, MAX_CORRELATION, Fit
 
 _GROUPS = ("gas", "geometry", "coefficients")
 _UNITS = {"peak_to_peak": ("mm", 1e3), "frequency": ("Hz", 1.0), "angular_velocity": ("rpm", 30.0 / math.pi)}
@@ -43,6 +44,7 @@ def rounded(value: float) -> float:
 
 
 def fitted_source(fit: Fit, i: int, command: str) -> str:
+    """The ``source`` text of the ``i``-th fitted constant in the written profile."""
     c, v, s = fit.free[i], fit.values[i], fit.sigmas[i]
     flag = fit.flags[i]
     note = f"NOT IDENTIFIED: {flag}" if flag else "identified"
@@ -87,7 +89,7 @@ def profile_toml(fit: Fit, base: Profile, *, name: str, command: str) -> str:
 
 def _description(fit: Fit, base: Profile, command: str) -> str:
     values = ", ".join(f"{c.name} = {v:.4g}" + (f" {c.unit}" if c.unit != "-" else "")
-                       for c, v in zip(fit.free, fit.values))
+                       for c, v in zip(fit.free, fit.values, strict=True))
     return (f"{base.device.name} profile with {values} fitted by bench calibrate to {len(fit.targets)} measured "
             f"operating points (rms relative residual {100 * _rms(fit):.1f} %). Regenerate: {command}")
 
@@ -99,7 +101,7 @@ def _rms(fit: Fit) -> float:
 def residual_table(fit: Fit) -> list[dict]:
     """Per target: settings, measured and model values, relative residuals [%]."""
     rows = []
-    for i, (t, p) in enumerate(zip(fit.targets, fit.predictions)):
+    for i, (t, p) in enumerate(zip(fit.targets, fit.predictions, strict=True)):
         row = {"target": t.label, "P1 [bar]": t.supply_pressure / 1e5, "H_z [mm]": t.tightening * 1e3,
                "regime": p.oscillation}
         for q, (unit, scale) in _UNITS.items():
@@ -130,7 +132,7 @@ def _md(rows: list[dict]) -> list[str]:
     return lines
 
 
-def report_markdown(fit: Fit, *, command: str, skipped: list[str] = ()) -> str:
+def report_markdown(fit: Fit, *, command: str, skipped: Sequence[str] = ()) -> str:
     """The fit report: residuals, values with 1 sigma, correlations, convergence."""
     cov = fit.covariance
     text = ["# Calibration report", "", "```", command, "```", "",

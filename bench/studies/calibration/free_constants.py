@@ -8,8 +8,8 @@ quantities that may be zero, so one finite-difference step means the same for al
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 
 class CalibrationError(ValueError):
@@ -116,7 +116,7 @@ class FreeConstant:
         return self.lo + u * (self.hi - self.lo)
 
     def slope(self, u: float) -> float:
-        """d value / d u at ``u`` [SI]: converts an uncertainty in u to one in the value."""
+        """D value / d u at ``u`` [SI]: converts an uncertainty in u to one in the value."""
         if self.scale == "log":
             return self.from_unit(u) * (math.log(self.hi) - math.log(self.lo))
         return self.hi - self.lo

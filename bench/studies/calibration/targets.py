@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 RPM = math.pi / 30.0  # rad/s per rpm
 #: The paper's and the lab's run length (Table 2: theta reached over the 2 s run) [s].
@@ -179,8 +179,8 @@ def targets_from_csv(path: Path) -> tuple[list[Target], list[str]]:
             columns[quantity] = col
     label_col = next((c for c in LABEL_COLUMNS if c in header), None)
     targets, skipped = [], []
-    for (lineno, _), cells in zip(numbered[1:], reader[1:]):
-        record = dict(zip(header, (c.strip() for c in cells)))
+    for (lineno, _), cells in zip(numbered[1:], reader[1:], strict=False):
+        record = dict(zip(header, (c.strip() for c in cells), strict=False))
         label = f"{path.name} {label_col} {record[label_col]}" if label_col else f"{path.name} line {lineno}"
         values = {}
         for quantity, (name, scale) in columns.items():
