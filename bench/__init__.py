@@ -17,7 +17,7 @@ from __future__ import annotations
 
 
 def __getattr__(name: str) -> str:
-    # the version is looked up on first use: the package metadata costs a command's --help ~0.1 s
+    # looked up on first use: reading the package metadata would slow every command's --help
     if name == "__version__":
         from importlib.metadata import PackageNotFoundError, version
 

@@ -1,7 +1,7 @@
 """Polynomial stand-ins for the powers and the arc cosine on the right-hand side's hot path.
 
-A library ``pow`` or ``acos`` costs 10-25 ns; a degree-16 polynomial by Estrin's
-scheme in fused multiply-adds ~3 ns. Each stand-in fits a smooth factor of its function (the
+A library ``pow`` or ``acos`` costs several times a degree-16 polynomial by Estrin's
+scheme in fused multiply-adds (docs/model.md §9 has the figures). Each stand-in fits a smooth factor of its function (the
 square-root-type singularities are split off analytically by the caller), sampled
 in extended precision at Chebyshev points: interpolation there is within a small
 factor of the best (minimax) polynomial.

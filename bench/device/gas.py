@@ -54,10 +54,14 @@ def mass_flux(p_up: float, p_down: float, beta: float, rc: float, sqrt_rt: float
 
     Parameters
     ----------
-    p_up, p_down : float  Pressures either side [Pa]; flow reverses when p_down > p_up.
-    beta : float  Ratio of specific heats [-].
-    rc : float  Critical pressure ratio [-] (:func:`critical_ratio`).
-    sqrt_rt : float  sqrt(R T) [m/s].
+    p_up, p_down : float
+        Pressures either side [Pa]; flow reverses when p_down > p_up.
+    beta : float
+        Ratio of specific heats [-].
+    rc : float
+        Critical pressure ratio [-] (:func:`critical_ratio`).
+    sqrt_rt : float
+        sqrt(R T) [m/s].
     """
     sign = 1.0
     if p_down > p_up:
@@ -79,8 +83,10 @@ def jet_thrust(p_k: float, p_atm: float, beta: float, rc: float, rt: float, flow
 
     Parameters
     ----------
-    flow : float  Mass flow through the jet [kg/s] (>= 0).
-    area : float  Effective exit area [m^2].
+    flow : float
+        Mass flow through the jet [kg/s] (>= 0).
+    area : float
+        Effective exit area [m^2].
     """
     if flow <= 0.0 or p_k <= p_atm:
         return 0.0
@@ -140,7 +146,8 @@ def flow_coefficients(beta: float) -> np.ndarray:
 
     Parameters
     ----------
-    beta : float  Ratio of specific heats, 1 < beta < 2 [-].
+    beta : float
+        Ratio of specific heats, 1 < beta < 2 [-].
 
     Returns
     -------
@@ -157,7 +164,8 @@ def psi_fit(u: float, c, o: int) -> float:
 
     Parameters
     ----------
-    u : float  1 - Pd/Pu = (Pu - Pd)/Pu, >= 0 [-].
+    u : float
+        1 - Pd/Pu = (Pu - Pd)/Pu, >= 0 [-].
     """
     if u >= c[o + F_U_CRIT]:
         return c[o + F_PSI_CRIT]
@@ -170,7 +178,8 @@ def mass_flux_fit(p_up: float, p_down: float, c, o: int, inv_sqrt_rt: float) -> 
 
     Parameters
     ----------
-    inv_sqrt_rt : float  1 / sqrt(R T) [s/m].
+    inv_sqrt_rt : float
+        1 / sqrt(R T) [s/m].
     """
     sign = 1.0
     if p_down > p_up:
@@ -189,9 +198,12 @@ def jet_thrust_fit(p_k: float, p_atm: float, c, o: int, sqrt_rt: float, flow: fl
 
     Parameters
     ----------
-    sqrt_rt : float  sqrt(R T) [m/s].
-    flow : float  Mass flow through the jet [kg/s] (>= 0).
-    area : float  Effective exit area [m^2].
+    sqrt_rt : float
+        sqrt(R T) [m/s].
+    flow : float
+        Mass flow through the jet [kg/s] (>= 0).
+    area : float
+        Effective exit area [m^2].
     """
     if flow <= 0.0 or p_k <= p_atm:
         return 0.0

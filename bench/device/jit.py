@@ -4,7 +4,7 @@ numba's own cache keys a function on its own file only: a compiled solver that
 inlined the right-hand side of another module keeps the old right-hand side after
 that module changes. Here the cache folder is named by a hash of every compiled
 source, so any edit starts a fresh cache, and a second process with unchanged
-sources loads the compiled code instead of compiling again (~5 s).
+sources loads the compiled code instead of compiling again.
 """
 
 from __future__ import annotations
@@ -38,9 +38,8 @@ def njit(func=None, *, inline: bool = False, nrt: bool = True):
     """``numba.njit`` with the disk cache and numpy's error model (no zero-division checks).
 
     A call that passes arrays costs an atomic reference count up and down per array
-    (~2-5 ns each, more behind pending stores) besides the call itself; on the
-    right-hand side these were ~30 of its 75 ns. ``inline=True`` inlines the function into its compiled callers
-    (numba's ``inline="always"``), where the counts cancel; ``nrt=False`` compiles
+    besides the call itself (docs/model.md §9 has the figures). ``inline=True`` inlines the
+    function into its compiled callers (numba's ``inline="always"``), where the counts cancel; ``nrt=False`` compiles
     without numba's runtime (its ``_nrt`` option), for a function that allocates
     nothing (it does not compile if it does), so its array arguments are not counted.
     """

@@ -62,9 +62,11 @@ class SupplyLine:
 
     Parameters
     ----------
-    conductance : float  Regulator flow per pressure deficit [kg/(s Pa)]; its droop
+    conductance : float
+        Regulator flow per pressure deficit [kg/(s Pa)]; its droop
         at flow W is W / conductance. 0 means an ideal supply (no droop, no line).
-    volume : float  Hose and inlet volume between regulator and throttle [m^3].
+    volume : float
+        Hose and inlet volume between regulator and throttle [m^3].
     """
 
     conductance: float = 0.0
@@ -82,7 +84,8 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
 
     Parameters
     ----------
-    table_dt : float  Spacing of the set-point table handed to :func:`rhs` [s].
+    table_dt : float
+        Spacing of the set-point table handed to :func:`rhs` [s].
     """
     g, c, gas, cl = device.geometry, device.coefficients, device.gas, device.closures
     p = np.zeros(N_PARAM)
@@ -210,8 +213,10 @@ def port_fraction_fit(opening: float, inv_diameter: float, c: np.ndarray, o: int
 
     Parameters
     ----------
-    opening : float  Travel of the port's edge [m].
-    inv_diameter : float  1 / (2 radius) [1/m].
+    opening : float
+        Travel of the port's edge [m].
+    inv_diameter : float
+        1 / (2 radius) [1/m].
     """
     s = opening * inv_diameter
     if s <= 0.0:
@@ -267,11 +272,16 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
 
     Parameters
     ----------
-    t : float  Time [s].
-    y : ndarray (6,)  State (see module docstring), SI.
-    p : ndarray  Packed parameters from :func:`pack`.
-    table : ndarray  Regulator set-point [Pa] sampled every ``p[P_TAB_DT]`` s from t = 0.
-    dy : ndarray (6,)  Output.
+    t : float
+        Time [s].
+    y : ndarray (6,)
+        State (see module docstring), SI.
+    p : ndarray
+        Packed parameters from :func:`pack`.
+    table : ndarray
+        Regulator set-point [Pa] sampled every ``p[P_TAB_DT]`` s from t = 0.
+    dy : ndarray (6,)
+        Output.
     """
     z = y[0]
     v = y[1]
@@ -330,9 +340,8 @@ def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, r
     """:func:`table_value` at t = (first + k) dt_out for every k, bit for bit, one table interval at a time.
 
     Within an interval the samples need no branch and no indexed load, so the loop
-    vectorises (with the rate instead of a division per sample: 0.64 -> 0.22 ms for
-    2 s at 262144 Hz); the interval's ends are found with the very expression
-    table_value evaluates.
+    vectorises (with the rate instead of a division per sample; docs/model.md §9 has the
+    figures); the interval's ends are found with the very expression table_value evaluates.
     """
     n = out.shape[0]
     last = table.shape[0] - 1

@@ -43,12 +43,18 @@ class Gas:
 
     Parameters
     ----------
-    gas_constant : float  Specific gas constant [J/(kg K)].
-    temperature : float  Chamber and supply temperature, isothermal [K].
-    heat_capacity_ratio : float  beta [-].
-    atmospheric_pressure : float  Patm [Pa].
-    polytropic_index : float  n of the chamber process, 1 isothermal (the paper) [-].
-    viscosity : float  Dynamic viscosity of air [Pa s] (squeeze-film damping).
+    gas_constant : float
+        Specific gas constant [J/(kg K)].
+    temperature : float
+        Chamber and supply temperature, isothermal [K].
+    heat_capacity_ratio : float
+        beta [-].
+    atmospheric_pressure : float
+        Patm [Pa].
+    polytropic_index : float
+        n of the chamber process, 1 isothermal (the paper) [-].
+    viscosity : float
+        Dynamic viscosity of air [Pa s] (squeeze-film damping).
     """
 
     gas_constant: float = 287.0
@@ -103,14 +109,21 @@ class Coefficients:
 
     Parameters
     ----------
-    mu_supply, mu_gap, mu_holes, mu_skirt : float  Discharge coefficients [-], 0.6-0.9.
-    damping : float  K, the paper's constant viscous damping [kg/s] (``constant`` closure).
-    residual_damping : float  Gap-independent damping added to the squeeze film by the
+    mu_supply, mu_gap, mu_holes, mu_skirt : float
+        Discharge coefficients [-], 0.6-0.9.
+    damping : float
+        K, the paper's constant viscous damping [kg/s] (``constant`` closure).
+    residual_damping : float
+        Gap-independent damping added to the squeeze film by the
         ``squeeze`` closure (guide bearing, spring hysteresis) [kg/s].
-    spring_rate : float  C [N/m].
-    restitution : float  Seat coefficient of restitution e [-].
-    contact_stiffness : float  Penalty stiffness of the seat [N/m].
-    drag : float  b, rotational drag [N m s^2] (quadratic) or [N m s] (linear).
+    spring_rate : float
+        C [N/m].
+    restitution : float
+        Seat coefficient of restitution e [-].
+    contact_stiffness : float
+        Penalty stiffness of the seat [N/m].
+    drag : float
+        b, rotational drag [N m s^2] (quadratic) or [N m s] (linear).
     """
 
     mu_supply: float = 0.9
@@ -208,9 +221,12 @@ class OperatingPoint:
 
     Parameters
     ----------
-    supply_pressure : float  Regulator set-point, absolute [Pa].
-    tightening : float  Initial spring compression H_z [m].
-    hole_angle : float  Jet angle gamma to the radial normal [rad].
+    supply_pressure : float
+        Regulator set-point, absolute [Pa].
+    tightening : float
+        Initial spring compression H_z [m].
+    hole_angle : float
+        Jet angle gamma to the radial normal [rad].
     """
 
     supply_pressure: float = 1.8e5

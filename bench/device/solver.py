@@ -49,9 +49,12 @@ class Trajectory:
 
     Attributes
     ----------
-    fs : float  Output rate [Hz]; sample k is at t = k / fs [s].
-    y : ndarray (n, 6)  State, SI (see :data:`bench.device.model.STATE_NAMES`).
-    steps, rejected, evaluations : int  Solver statistics.
+    fs : float
+        Output rate [Hz]; sample k is at t = k / fs [s].
+    y : ndarray (n, 6)
+        State, SI (see :data:`bench.device.model.STATE_NAMES`).
+    steps, rejected, evaluations : int
+        Solver statistics.
     """
 
     fs: float
@@ -258,12 +261,24 @@ class Integrator:
 
     Parameters
     ----------
-    y0 : ndarray (6,)  Initial state, SI.
-    p : ndarray  Packed parameters (:func:`bench.device.model.pack`).
-    table : ndarray  Regulator set-point samples [Pa].
-    t_end : float  Duration [s].  fs : float  Output rate [Hz]; sample k is at k / fs.
-    rtol : float  Relative tolerance [-]. atol : ndarray (6,)  Absolute tolerances, SI.
-    h_max : float  Largest step [s].  max_steps : int  Step budget for the whole run.
+    y0 : ndarray (6,)
+        Initial state, SI.
+    p : ndarray
+        Packed parameters (:func:`bench.device.model.pack`).
+    table : ndarray
+        Regulator set-point samples [Pa].
+    t_end : float
+        Duration [s].
+    fs : float
+        Output rate [Hz]; sample k is at k / fs.
+    rtol : float
+        Relative tolerance [-].
+    atol : ndarray (6,)
+        Absolute tolerances, SI.
+    h_max : float
+        Largest step [s].
+    max_steps : int
+        Step budget for the whole run.
     """
 
     def __init__(self, y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: float, *,
@@ -336,11 +351,18 @@ def solve(y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: fl
 
     Parameters
     ----------
-    y0 : ndarray (6,)  Initial state, SI.
-    p : ndarray  Packed parameters (:func:`bench.device.model.pack`).
-    table : ndarray  Regulator set-point samples [Pa].
-    rtol : float  Relative tolerance [-]. atol : ndarray (6,)  Absolute tolerances, SI.
-    h_max : float  Largest step [s].
+    y0 : ndarray (6,)
+        Initial state, SI.
+    p : ndarray
+        Packed parameters (:func:`bench.device.model.pack`).
+    table : ndarray
+        Regulator set-point samples [Pa].
+    rtol : float
+        Relative tolerance [-].
+    atol : ndarray (6,)
+        Absolute tolerances, SI.
+    h_max : float
+        Largest step [s].
 
     Raises
     ------

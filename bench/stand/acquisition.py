@@ -87,13 +87,28 @@ class RunSettings:
 
     Parameters
     ----------
-    supply_pressure : float  Regulator set-point, absolute [Pa].
-    tightening : float  H_z [m].  hole_angle : float  gamma [rad].
-    hole_radius, mass : float or None  r_h [m] and M [kg]; None takes the profile's.
-    duration : float  [s].  sample_rate : float  Analyser rate [Hz].
-    profile : str  Profile name or .toml path.  seed : int  Root of all random streams.
-    ideal : bool  All instrument and supply imperfections off.
-    overrides : tuple of (str, float)  Device constants replacing the profile's, by dotted
+    supply_pressure : float
+        Regulator set-point, absolute [Pa].
+    tightening : float
+        Initial spring tightening H_z [m].
+    hole_angle : float
+        Outlet hole angle gamma [rad].
+    hole_radius : float or None
+        Outlet hole radius r_h [m]; None takes the profile's.
+    mass : float or None
+        Lid mass M [kg]; None takes the profile's.
+    duration : float
+        Run length [s].
+    sample_rate : float
+        Analyser rate [Hz].
+    profile : str
+        Profile name or .toml path.
+    seed : int
+        Root of all random streams.
+    ideal : bool
+        All instrument and supply imperfections off.
+    overrides : tuple of (str, float)
+        Device constants replacing the profile's, by dotted
         name (``"coefficients.restitution"``, ``"geometry.leak_height"``, ``"mass"``), SI;
         what a calibration varies.
     """

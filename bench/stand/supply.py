@@ -25,15 +25,24 @@ class AirSupply:
 
     Parameters
     ----------
-    set_point : float  Regulator set-point, absolute [Pa].
-    receiver_low, receiver_high : float  Compressor cut-in and cut-out, absolute [Pa].
-    cycle_period : float  One compressor cycle (drain and recharge) [s].
-    charge_fraction : float  Part of the cycle spent recharging [-].
-    supply_effect : float  Output change per inlet change of the regulator [-].
-    noise_rms : float  Fast output noise [Pa rms], band-limited to ``noise_bandwidth`` [Hz].
-    droop : float  Output droop at ``rated_flow`` [Pa]; 0 with ``rated_flow`` gives no droop.
-    rated_flow : float  Flow at which ``droop`` is stated [kg/s].
-    line_volume : float  Hose and fittings from regulator to device [m^3].
+    set_point : float
+        Regulator set-point, absolute [Pa].
+    receiver_low, receiver_high : float
+        Compressor cut-in and cut-out, absolute [Pa].
+    cycle_period : float
+        One compressor cycle (drain and recharge) [s].
+    charge_fraction : float
+        Part of the cycle spent recharging [-].
+    supply_effect : float
+        Output change per inlet change of the regulator [-].
+    noise_rms : float
+        Fast output noise [Pa rms], band-limited to ``noise_bandwidth`` [Hz].
+    droop : float
+        Output droop at ``rated_flow`` [Pa]; 0 with ``rated_flow`` gives no droop.
+    rated_flow : float
+        Flow at which ``droop`` is stated [kg/s].
+    line_volume : float
+        Hose and fittings from regulator to device [m^3].
     """
 
     set_point: float = 1.8e5

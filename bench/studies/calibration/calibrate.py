@@ -103,9 +103,14 @@ class Prediction:
 
     Parameters
     ----------
-    oscillation : str  The analysis's regime, or ``"failed"`` (solver error).
-    peak_to_peak : float  [m] (NaN if failed).  frequency : float  [Hz].
-    angular_velocity : float  Steady mean [rad/s].
+    oscillation : str
+        The analysis's regime, or ``"failed"`` (solver error).
+    peak_to_peak : float
+        [m] (NaN if failed).
+    frequency : float
+        [Hz].
+    angular_velocity : float
+        Steady mean [rad/s].
     """
 
     oscillation: str
@@ -367,12 +372,18 @@ def fit(targets: Sequence[Target], free: Sequence[FreeConstant], *, setup: Setup
 
     Parameters
     ----------
-    targets : sequence of Target  Measured operating points (:mod:`bench.studies.calibration.targets`).
-    free : sequence of FreeConstant  Constants to fit and their bounds [SI].
-    setup : Setup  Base profile, model-run rate [Hz] and length [s], seed.
-    executor : bench.studies.sweep.Executor  Where model runs execute (default: local processes).
-    weights : Weights  Of the relative residuals [-].
-    starts : int  Number of starts; the first is the base profile's values.
+    targets : sequence of Target
+        Measured operating points (:mod:`bench.studies.calibration.targets`).
+    free : sequence of FreeConstant
+        Constants to fit and their bounds [SI].
+    setup : Setup
+        Base profile, model-run rate [Hz] and length [s], seed.
+    executor : bench.studies.sweep.Executor
+        Where model runs execute (default: local processes).
+    weights : Weights
+        Of the relative residuals [-].
+    starts : int
+        Number of starts; the first is the base profile's values.
     progress : object with ``update(n)`` and ``set_postfix_str(s)``, optional (a tqdm bar).
 
     Raises

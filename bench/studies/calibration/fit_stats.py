@@ -27,13 +27,20 @@ class Covariance:
 
     Attributes
     ----------
-    cov : ndarray  s^2 (J^T J)^+ in unit coordinates [-]; pseudo-inverse if rank-deficient.
-    s2 : float  Residual variance sum(r^2) / dof [-].
-    dof : int  Residuals minus constants.
-    singular_values : ndarray  Of J, descending [-].
-    rank : int  Numerical rank of J.
-    unbounded : ndarray of bool  Constants the data leave undetermined (a null direction of J).
-    correlation : ndarray  Correlation matrix [-] (from the unscaled (J^T J)^+).
+    cov : ndarray
+        s^2 (J^T J)^+ in unit coordinates [-]; pseudo-inverse if rank-deficient.
+    s2 : float
+        Residual variance sum(r^2) / dof [-].
+    dof : int
+        Residuals minus constants.
+    singular_values : ndarray
+        Of J, descending [-].
+    rank : int
+        Numerical rank of J.
+    unbounded : ndarray of bool
+        Constants the data leave undetermined (a null direction of J).
+    correlation : ndarray
+        Correlation matrix [-] (from the unscaled (J^T J)^+).
     """
 
     cov: np.ndarray
@@ -56,8 +63,10 @@ def covariance(jac: np.ndarray, res: np.ndarray) -> Covariance:
 
     Parameters
     ----------
-    jac : ndarray, shape (m, n)  d r / d u at the optimum [-].
-    res : ndarray, shape (m,)  Residuals at the optimum [-].
+    jac : ndarray, shape (m, n)
+        d r / d u at the optimum [-].
+    res : ndarray, shape (m,)
+        Residuals at the optimum [-].
 
     Raises
     ------

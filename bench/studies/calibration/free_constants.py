@@ -22,10 +22,14 @@ class PhysicalRange:
 
     Parameters
     ----------
-    lo, hi : float  Bounds [unit].
-    unit : str  SI unit of the constant.
-    scale : {"log", "linear"}  How the fit spaces it.
-    reason : str  Why these bounds.
+    lo, hi : float
+        Bounds [unit].
+    unit : str
+        SI unit of the constant.
+    scale : {"log", "linear"}
+        How the fit spaces it.
+    reason : str
+        Why these bounds.
     """
 
     lo: float

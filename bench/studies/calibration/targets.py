@@ -53,14 +53,28 @@ class Target:
 
     Parameters
     ----------
-    label : str  Which point, for reports (``table2.csv test 3``).
-    source : str  The file it was read from.
-    supply_pressure : float  Set-point, absolute [Pa].  tightening : float  H_z [m].
-    hole_angle : float  gamma [rad].
-    hole_radius, mass : float or None  [m], [kg]; None: the profile's.
-    duration : float  Record length [s]; the model run is as long unless told otherwise.
-    peak_to_peak : float or None  Measured lift, crest minus trough [m].
-    frequency : float or None  [Hz].  angular_velocity : float or None  [rad/s].
+    label : str
+        Which point, for reports (``table2.csv test 3``).
+    source : str
+        The file it was read from.
+    supply_pressure : float
+        Set-point, absolute [Pa].
+    tightening : float
+        Initial spring tightening H_z [m].
+    hole_angle : float
+        Outlet hole angle gamma [rad].
+    hole_radius : float or None
+        Outlet hole radius r_h [m]; None: the profile's.
+    mass : float or None
+        Lid mass M [kg]; None: the profile's.
+    duration : float
+        Record length [s]; the model run is as long unless told otherwise.
+    peak_to_peak : float or None
+        Measured lift, crest minus trough [m].
+    frequency : float or None
+        Measured vibration frequency [Hz].
+    angular_velocity : float or None
+        Measured steady angular velocity [rad/s].
     """
 
     label: str
