@@ -162,6 +162,13 @@ class BenchGroup(click.Group):
             self.add_command(getattr(importlib.import_module(module), attr), name=name)
         return super().get_command(ctx, name)
 
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            # else click prints an empty line before re-raising it as Abort: two lines, not one
+            raise Interrupted("interrupted; no file written") from None
+
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)

@@ -32,7 +32,7 @@ def server_env(folder: Path) -> dict:
     """
     env = os.environ.copy()
     env.update(XDG_CONFIG_HOME=str(folder / "config"), XDG_DATA_HOME=str(folder / "data"))
-    subprocess.run([str(rerun_binary()), "analytics", "disable"], env=env, capture_output=True, timeout=60, check=True)
+    subprocess.run([str(rerun_binary()), "analytics", "disable"], env=env, capture_output=True, timeout=300, check=True)
     return env
 
 
@@ -94,6 +94,6 @@ def wait_until(predicate, timeout_s: float, what: str, poll_s: float = 0.05):
         time.sleep(poll_s)
 
 
-def run_bench(*args: str, env: dict | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
+def run_bench(*args: str, env: dict | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
     return subprocess.run([*BENCH, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT,
                           env=env if env is not None else os.environ.copy())

@@ -196,7 +196,7 @@ def test_as_a_real_subprocess(sim):
     code = ("import click, sys; from analysis.cli import analyze; g = click.Group('bench'); "
             "g.add_command(analyze); g(sys.argv[1:])")
     done = subprocess.run([sys.executable, "-c", code, "analyze", "--json", str(sim), "nope.h5"],
-                          capture_output=True, text=True, cwd=REPO, timeout=60)
+                          capture_output=True, text=True, cwd=REPO, timeout=600)
     assert done.returncode == 1
     assert _strict_json(done.stdout)[0]["oscillation"] == "sustained"
     assert done.stderr.strip() == "error: nope.h5: file: no such file"

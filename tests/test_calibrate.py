@@ -169,10 +169,10 @@ SETTINGS = [(p, hz) for hz in (0.5, 1.0) for p in (1.5, 1.8, 2.1)]
 FAST = dict(duration=1.0, sample_rate=4096.0)  # 1 s runs: the cycle settles within 0.3 s
 
 
-def _truth_profile(path: Path) -> Path:
-    """paper.toml with the TRUTH values (the device the 'measurements' come from)."""
+def _truth_profile(path: Path, values: dict[str, float] = TRUTH) -> Path:
+    """paper.toml with ``values`` (by default TRUTH: the device the 'measurements' come from)."""
     text = (profiles.PROFILE_DIR / "paper.toml").read_text()
-    for name, value in TRUTH.items():
+    for name, value in values.items():
         key = name.split(".")[-1]
         text, n = re.subn(rf"^{key} = {{ value = [^,]+", f"{key} = {{ value = {value!r}", text, flags=re.M)
         assert n == 1
@@ -224,18 +224,48 @@ def test_three_constants_are_recovered_from_simulated_run_files(measured, tmp_pa
     RunSettings(profile=str(out)).device()
 
 
+#: The valley test's device: the curtain's mu_gap * seat_radius placed inside both ranges, and
+#: the fit's start beside it (off the valley and off every bound).
+VALLEY_TRUTH = {**TRUTH, "coefficients.mu_gap": 0.75, "geometry.seat_radius": 12.75e-3}
+VALLEY_START = {**TRUTH, "coefficients.mu_gap": 0.66, "geometry.seat_radius": 14.0e-3}
+
+
+@pytest.fixture(scope="module")
+def valley(tmp_path_factory):
+    """Three run files of the VALLEY_TRUTH device, and the base profile the fit starts from."""
+    folder = tmp_path_factory.mktemp("valley")
+    truth = _truth_profile(folder / "truth.toml", VALLEY_TRUTH)
+    files = []
+    for i, (p, hz) in enumerate(SETTINGS[::2]):
+        run = simulate(RunSettings(supply_pressure=p * 1e5, tightening=hz * 1e-3, profile=str(truth),
+                                   seed=1000 + i, **FAST))
+        write_run(run, path := folder / f"p{p}-hz{hz}.h5")
+        files.append(path)
+    return _truth_profile(folder / "start.toml", VALLEY_START), files
+
+
 @pytest.mark.slow
-def test_a_combination_the_data_cannot_split_is_reported_as_such(measured, tmp_path):
-    # the curtain's flow is mu_gap * 2 pi seat_radius * h: only the product is seen
-    truth, files = measured
+def test_a_combination_the_data_cannot_split_is_reported_as_such(valley, tmp_path):
+    # the curtain's flow is mu_gap * 2 pi seat_radius * h: only the product is seen, so the two
+    # finite-difference columns are parallel up to the analysis's jitter (~0.2 % of an
+    # amplitude between neighbouring settings). With the optimum inside both ranges (central
+    # differences for both) their correlation came out -0.982 to -0.995 over the fit seeds
+    # 0-3; with seat_radius's true value on its bound (one-sided there) it fell to -0.967,
+    # and on other machines below the 0.95 threshold.
+    start, files = valley
     out = tmp_path / "valley.toml"
-    result = _calibrate(files[::2], ["coefficients.mu_gap", "geometry.seat_radius"], out, "--profile", str(truth))
+    result = _calibrate(files, ["coefficients.mu_gap", "geometry.seat_radius"], out, "--profile", str(start))
     assert result.exit_code == 0, result.stderr
     assert result.stdout.count("NOT IDENTIFIED") == 2
     report = (tmp_path / "valley.fit.md").read_text()
     corr = re.search(r"\| coefficients\.mu_gap \| \+1\.000 \| ([+-]\d\.\d+) \*\*!\*\*", report)
     assert corr and abs(float(corr.group(1))) > 0.95
     assert "NOT IDENTIFIED" in profiles.load(out).sources["coefficients.mu_gap"]
+    fitted = profiles.load(out).device
+    # the product is what the data fix: within 5 % of the truth's, wherever on the valley the fit stopped
+    product = fitted.coefficients.mu_gap * fitted.geometry.seat_radius
+    assert product == pytest.approx(VALLEY_TRUTH["coefficients.mu_gap"] * VALLEY_TRUTH["geometry.seat_radius"],
+                                    rel=0.05)
 
 
 # --- bad input on the command line --------------------------------------------------------------

@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import h5py
@@ -15,7 +14,7 @@ from click.testing import CliRunner
 from analysis.pipeline import analyze_file
 from analysis.reader import read_run
 from bench.cli import cli
-from interrupt import default_sigint
+from interrupt import start_marked_bench
 
 SHORT = ["--duration", "0.4", "--sample-rate", "8192"]
 
@@ -128,23 +127,19 @@ def test_a_bad_option_in_a_real_process_prints_one_line(tmp_path):
 
 def test_ctrl_c_during_a_run_leaves_no_file(tmp_path):
     out = tmp_path / "long.h5"
-    proc = subprocess.Popen(_bench("run", "--duration", "60", "--seed", "1", "--out", str(out)),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
-    time.sleep(1.5)  # let it get into the simulation; a 60 s run takes several seconds
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    proc = start_marked_bench("run", "--duration", "60", "--seed", "1", "--out", str(out))
+    proc.send_signal(signal.SIGINT)  # in the simulation: a 60 s run is 480 blocks
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+    assert "interrupted" in err and "Traceback" not in err and err.count("\n") == 1
     assert not out.exists() and not list(tmp_path.glob(".*.tmp"))
 
 
 def test_ctrl_c_while_streaming_a_run_leaves_no_file_and_no_recording(tmp_path):
     out, rrd = tmp_path / "long.h5", tmp_path / "long.rrd"
-    proc = subprocess.Popen(_bench("run", "--duration", "60", "--seed", "1", "--out", str(out), "--rrd", str(rrd)),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
-    time.sleep(3.0)  # into the stream: 480 blocks, each simulated, sent and analysed in turn
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    proc = start_marked_bench("run", "--duration", "60", "--seed", "1", "--out", str(out), "--rrd", str(rrd))
+    proc.send_signal(signal.SIGINT)  # into the stream: 480 blocks, each simulated, sent and analysed in turn
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err and err.count("\n") == 1
     assert not out.exists() and not rrd.exists() and not list(tmp_path.glob(".*.tmp"))

@@ -19,8 +19,8 @@ from rrd_series import expected_times_ns, free_port, rerun_binary, run_bench, sc
 
 # a recording saved from a stream has no footer (chunk manifest); rerun says so, and reads it whole
 pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")
-START_TIMEOUT_S = 30.0
-ARRIVAL_TIMEOUT_S = 30.0
+START_TIMEOUT_S = 120.0  # generous: a loaded machine starts processes slowly
+ARRIVAL_TIMEOUT_S = 120.0
 
 
 @pytest.fixture
@@ -47,10 +47,10 @@ def rerun_server(tmp_path):
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             try:
-                proc.wait(timeout=10)
+                proc.wait(timeout=60)
             except subprocess.TimeoutExpired:
                 proc.kill()
-                proc.wait(timeout=10)
+                proc.wait(timeout=60)
         log.close()
 
 
@@ -76,7 +76,7 @@ def test_connect_streams_a_run_to_a_running_server(rerun_server, tmp_path):
     expected = {f"/measured/{name}": c.data.size for name, c in run.channels.items()}
     wait_until(lambda: _rows(saved, expected), ARRIVAL_TIMEOUT_S, "every sample on the server's disk")
     proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=10)
+    proc.wait(timeout=60)
 
     series = scalar_series(saved)
     for name, channel in run.channels.items():

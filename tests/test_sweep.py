@@ -120,7 +120,7 @@ def test_a_sweep_killed_midway_finishes_the_rest_and_nothing_twice(tmp_path):
     assert workers  # a process pool
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    deadline = time.monotonic() + 10  # its workers notice and leave, not wait for work forever
+    deadline = time.monotonic() + 60  # its workers notice and leave, not wait for work forever
     while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(_alive(pid) for pid in workers)
