@@ -23,7 +23,7 @@ def default_sigint() -> None:
 MARKER = "vibrobench-test: blocks under way"
 _MARKED_BENCH = f"""
 import sys
-from bench.solver import Integrator
+from bench.device.solver import Integrator
 
 _advance, _calls = Integrator.advance, [0]
 
