@@ -68,6 +68,15 @@ class BenchGroup(click.Group):
             with formatter.section("Commands"):
                 formatter.write_dl(rows)
 
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            # else click prints an empty line before re-raising it as Abort: two lines, not one
+            from bench.cli.options import Interrupted
+
+            raise Interrupted("interrupted; no file written") from None
+
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
         """Run the group; in standalone mode every error is one line on stderr and an exit status."""
