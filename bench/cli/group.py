@@ -69,6 +69,7 @@ class BenchGroup(click.Group):
                 formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context) -> Any:
+        """Run the command; Ctrl-C in it is one line and exit status 130."""
         try:
             return super().invoke(ctx)
         except KeyboardInterrupt:
