@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from bench import profiles
-from bench.calibrate import PHYSICAL_RANGES
-from bench.model import (FRICTION_VELOCITY, GRAVITY, N_STATE, P_MECH, P_PORT, initial_state, pack, rhs)
-from bench.params import OperatingPoint
-from bench.solver import solve
-from bench.stand import apply_overrides
+from bench.device import profiles
+from bench.studies.calibration.free_constants import PHYSICAL_RANGES
+from bench.device.model import (FRICTION_VELOCITY, GRAVITY, N_STATE, P_MECH, P_PORT, initial_state, pack, rhs)
+from bench.device.params import OperatingPoint
+from bench.device.solver import solve
+from bench.stand.acquisition import apply_overrides
 
 PAPER = profiles.load("paper").device
 OP = OperatingPoint(supply_pressure=1.9e5, tightening=1.0e-3)
@@ -151,7 +151,7 @@ def test_every_mechanism_has_a_physical_range(name):
                                          ("coefficients.guide_friction", -0.01),
                                          ("geometry.land_relief_height", -1e-4)])
 def test_negative_mechanism_constants_are_refused(name, value):
-    from bench.stand import SettingsError
+    from bench.stand.acquisition import SettingsError
 
     with pytest.raises(SettingsError):
         with_(PAPER, **{name: value})
@@ -177,7 +177,7 @@ def test_the_papers_printed_closures_cannot_build_pressure():
 
 
 def test_film_floor_closes_the_seated_film_as_the_seat_is_pressed():
-    from bench.model import film_height
+    from bench.device.model import film_height
 
     dev = with_(PAPER, **{"geometry.film_floor": 2e-6})
     p, p0 = pack(dev, OP), pack(PAPER, OP)
