@@ -7,14 +7,15 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bench.device import profiles
-from bench.studies.calibration.free_constants import PHYSICAL_RANGES
-from bench.device.model import (FRICTION_VELOCITY, GRAVITY, N_STATE, P_MECH, P_PORT, initial_state, pack, rhs)
+from bench.device.model import FRICTION_VELOCITY, GRAVITY, N_STATE, P_MECH, P_PORT, initial_state, pack, rhs
 from bench.device.params import OperatingPoint
 from bench.device.solver import solve
 from bench.stand.acquisition import apply_overrides
+from bench.studies.calibration.free_constants import PHYSICAL_RANGES
 
 PAPER = profiles.load("paper").device
 OP = OperatingPoint(supply_pressure=1.9e5, tightening=1.0e-3)

@@ -220,8 +220,11 @@ class Device:
 
     @property
     def land_area(self) -> float:
-        """Annulus between the chamber edge r_k and the lid's inner radius R_1 [m^2]: the part of the
-        pressure area that the seated film carries (0 with the ``chamber`` pressure area)."""
+        """Annulus between the chamber edge r_k and the lid's inner radius R_1 [m^2].
+
+        The part of the pressure area that the seated film carries (0 with the ``chamber``
+        pressure area).
+        """
         g = self.geometry
         if self.closures.pressure_area != "lid":
             return 0.0
