@@ -33,7 +33,8 @@ def test_every_physical_range_names_a_constant_and_holds_the_paper_value():
         assert name in NAMES
         group, _, key = name.rpartition(".")
         value = paper.mass if name == "mass" else getattr(getattr(paper, group), key)
-        assert rng.lo <= value <= rng.hi, name
+        # a mechanism off in the paper profile sits at its off value, outside its physical range
+        assert rng.lo <= value <= rng.hi or value == rng.off, name
         assert rng.reason
 
 

@@ -30,6 +30,10 @@ class PhysicalRange:
         How the fit spaces it.
     reason : str
         Why these bounds.
+    off : float or None
+        The value that switches a mechanism off (docs/model.md §11), outside the range: the
+        paper profile's value, from which a fit starts at the nearest bound. None for a
+        constant that is always on.
     """
 
     lo: float
@@ -37,6 +41,7 @@ class PhysicalRange:
     unit: str
     scale: str
     reason: str
+    off: float | None = None
 
     def __post_init__(self) -> None:
         if not self.lo < self.hi:
@@ -45,8 +50,8 @@ class PhysicalRange:
             raise ValueError(f"{self.scale=} must be 'linear' or 'log' with positive bounds")
 
 
-def _r(lo, hi, unit, scale, reason) -> PhysicalRange:
-    return PhysicalRange(lo=lo, hi=hi, unit=unit, scale=scale, reason=reason)
+def _r(lo, hi, unit, scale, reason, off=None) -> PhysicalRange:
+    return PhysicalRange(lo=lo, hi=hi, unit=unit, scale=scale, reason=reason, off=off)
 
 
 #: Every constant ``bench calibrate`` may free, with its physical range. Bounds given on
@@ -99,17 +104,18 @@ PHYSICAL_RANGES: dict[str, PhysicalRange] = {
     "coefficients.spring_progression": _r(0.5e-3, 20.0e-3, "m", "log",
                                           "compression beyond contact over which the rate grows by C: a conical or "
                                           "variable-pitch spring whose rate doubles within its last 0.5 mm (coil "
-                                          "bind) to within 20 mm (hardly progressive)"),
+                                          "bind) to within 20 mm (hardly progressive)", off=0.0),
     "coefficients.guide_friction": _r(0.0, 0.05, "-", "linear",
                                       "Coulomb friction per newton of spring force: a compression spring's side load "
                                       "is 5-15 % of its force (squared and ground ends), times a guide's friction "
                                       "coefficient 0.1-0.3"),
     "geometry.land_relief_height": _r(10.0e-6, 1.0e-3, "m", "log",
                                       "lift over which the land loses the seated film's pressure: from the seated "
-                                      "film's thickness to the lift where the curtain's area equals the skirt's"),
+                                      "film's thickness to the lift where the curtain's area equals the skirt's",
+                                      off=0.0),
     "geometry.film_floor": _r(0.5e-6, 10.0e-6, "m", "log",
                               "thinnest film of a seat pressed in: the combined roughness of a lapped face on an "
-                              "elastomer (0.5 um) to turned faces (10 um)"),
+                              "elastomer (0.5 um) to turned faces (10 um)", off=0.0),
     "gas.polytropic_index": _r(1.0, 1.405, "-", "linear", "isothermal (1) to adiabatic (beta)"),
 }
 
