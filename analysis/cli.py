@@ -27,7 +27,9 @@ from .writeback import write_back
 _COLUMNS = (  # header, JSON key, format
     ("oscillation", "oscillation", "{}"),
     ("f [Hz]", "frequency_hz", "{:.4f}"),
+    ("f 1-sigma [Hz]", "frequency_sigma_hz", "{:.2g}"),
     ("p-p [mm]", "peak_to_peak_mm", "{:.4f}"),
+    ("p-p 1-sigma [mm]", "peak_to_peak_sigma_mm", "{:.2g}"),
     ("A [mm]", "amplitude_mm", "{:.4f}"),
     ("spin [rpm]", "angular_velocity_rpm", "{:.2f}"),
     ("supply [bar]", "supply_pressure_bar", "{:.4f}"),
@@ -133,7 +135,13 @@ def _table(results: list[RunAnalysis]) -> str:
     rows = [["file", *(h for h, _, _ in _COLUMNS)]]
     for r in results:
         d = r.to_dict()
-        rows.append([str(d["file"]), *(_cell(d[key], fmt) for _, key, fmt in _COLUMNS)])
+        cells = [_cell(d[key], fmt) for _, key, fmt in _COLUMNS]
+        status = d.get("angular_velocity_status")
+        if status and status != "settled" and d["angular_velocity_rpm"] is not None:
+            # a spin that has not settled is never shown as final
+            spin = [key for _, key, _ in _COLUMNS].index("angular_velocity_rpm")
+            cells[spin] += f", {status}"
+        rows.append([str(d["file"]), *cells])
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)
 

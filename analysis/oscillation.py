@@ -53,6 +53,11 @@ class Oscillation:
         The FFT of the analysed window.
     n_cycles : int
         Cycles found in the whole record.
+    frequency_sigma_hz : float
+        1-sigma of :attr:`frequency_hz` [Hz] (Cramer-Rao bound at the measured SNR).
+    peak_to_peak_sigma : float
+        1-sigma of :attr:`peak_to_peak` (standard error over the cycles), channel units;
+        NaN when fewer than two cycles were measured.
     """
 
     oscillation: str
@@ -63,6 +68,8 @@ class Oscillation:
     window_start_s: float
     fft: FftSetup
     n_cycles: int
+    frequency_sigma_hz: float = float("nan")
+    peak_to_peak_sigma: float = float("nan")
 
 
 def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
@@ -93,7 +100,8 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
     if regime.oscillation == "sustained":
         if start > 0:
             line, props = dominant_frequency(x[start:], fs)
-        pp = from_extrema(extrema, regime.steady_start_s).peak_to_peak
+        steady = from_extrema(extrema, regime.steady_start_s)
+        pp, pp_sigma = steady.peak_to_peak, steady.sigma
     else:
         # the last part of the record, on its own: its line (the record's when an
         # oscillation has died out into noise) and every cycle above the noise in it
@@ -101,9 +109,10 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
         line, props = dominant_frequency(x[start:], fs)
         if regime.oscillation == "decaying" and not line.is_significant:
             line = record_line
-        pp = float("nan")
+        pp = pp_sigma = float("nan")
         if line.is_significant:
-            pp = from_extrema(_extrema(x[start:], fs, line, props, share=0.0)).peak_to_peak
+            tail = from_extrema(_extrema(x[start:], fs, line, props, share=0.0))
+            pp, pp_sigma = tail.peak_to_peak, tail.sigma
         if not np.isfinite(pp):
             # no cycle stands above the noise: report the noise by the peak-to-peak of a
             # sine of the same RMS (zero for a flat record), not by extremes of nothing
@@ -117,6 +126,8 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
         window_start_s=start / fs,
         fft=line.setup,
         n_cycles=regime.n_cycles,
+        frequency_sigma_hz=line.frequency_sigma_hz if line.is_significant else float("nan"),
+        peak_to_peak_sigma=pp_sigma,
     )
 
 

@@ -49,12 +49,16 @@ class PeakToPeak:
         Half of :attr:`peak_to_peak`.
     n_crests, n_troughs : int
         Extremes averaged.
+    sigma : float
+        1-sigma of :attr:`peak_to_peak`: the standard error of mean crest minus mean trough
+        from their scatter (NaN with fewer than two of either).
     """
 
     peak_to_peak: float
     amplitude: float
     n_crests: int
     n_troughs: int
+    sigma: float = float("nan")
 
 
 def find_extrema(
@@ -171,7 +175,11 @@ def from_extrema(props: dict, t_start: float = 0.0) -> PeakToPeak:
         pp = float("nan")
     else:
         pp = float(crests.mean() - troughs.mean())
-    return PeakToPeak(peak_to_peak=pp, amplitude=pp / 2.0, n_crests=crests.size, n_troughs=troughs.size)
+    sigma = float("nan")
+    if crests.size > 1 and troughs.size > 1:
+        sigma = float(np.sqrt(crests.var(ddof=1) / crests.size + troughs.var(ddof=1) / troughs.size))
+    return PeakToPeak(peak_to_peak=pp, amplitude=pp / 2.0, n_crests=crests.size, n_troughs=troughs.size,
+                      sigma=sigma)
 
 
 @functools.lru_cache(maxsize=256)

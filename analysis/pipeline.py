@@ -49,6 +49,8 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
             amplitude_m=osc.amplitude,
             steady_start_s=disp.start_offset + osc.window_start_s,
             fft=osc.fft,
+            frequency_sigma_hz=osc.frequency_sigma_hz,
+            peak_to_peak_sigma_m=osc.peak_to_peak_sigma,
         )
     pressure = _supply_pressure(run)
     if pressure is not None:
@@ -56,7 +58,8 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
     spins = run.by_measurement("angular_velocity")
     if spins:
         spin, _ = steady_mean(spins[0].data, spins[0].sample_rate)
-        result.update(angular_velocity_rad_s=spin.mean, angular_velocity_settled=spin.settled)
+        result.update(angular_velocity_rad_s=spin.mean, angular_velocity_settled=spin.settled,
+                      angular_velocity_status=spin.status)
     return RunAnalysis(**result)
 
 

@@ -89,6 +89,13 @@ class RunAnalysis:
     angular_velocity_settled : bool or None
         Whether the angular velocity reached a steady value within the record.
     channels : dict[str, ChannelResult]
+    frequency_sigma_hz : float or None
+        1-sigma of :attr:`frequency_hz` [Hz]: the Cramer-Rao bound for the SNR measured
+        around the line (a lower bound: drift and non-stationarity are not in it).
+    peak_to_peak_sigma_m : float or None
+        1-sigma of :attr:`peak_to_peak_m` [m]: standard error over the measured cycles.
+    angular_velocity_status : str or None
+        ``"settled"``, ``"still rising"`` or ``"still falling"``.
     """
 
     file: str
@@ -104,6 +111,9 @@ class RunAnalysis:
     angular_velocity_rad_s: float | None = None
     angular_velocity_settled: bool | None = None
     channels: dict[str, ChannelResult] = field(default_factory=dict)
+    frequency_sigma_hz: float | None = None
+    peak_to_peak_sigma_m: float | None = None
+    angular_velocity_status: str | None = None
 
     def to_dict(self) -> dict:
         """The contract's JSON object (mm, rpm, bar at this edge), plus extra keys."""
@@ -130,6 +140,10 @@ class RunAnalysis:
                 "sample_rate_hz": self.fft.sample_rate_hz,
                 "n_samples": self.fft.n_samples,
             },
+            "frequency_sigma_hz": _num(self.frequency_sigma_hz),
+            "peak_to_peak_sigma_mm": _num(self.peak_to_peak_sigma_m, 1e3),
+            "amplitude_sigma_mm": _num(self.peak_to_peak_sigma_m, 0.5e3),
+            "angular_velocity_status": self.angular_velocity_status,
             "analysis_version": ANALYSIS_VERSION,
         }
 

@@ -35,11 +35,20 @@ class SteadyMean:
     settled : bool
         False when the signal was still changing in the final part of the record: the mean
         is then that of the final part.
+    trend : str
+        Where an unsettled signal was heading over the final part: ``"rising"`` or
+        ``"falling"`` (``""`` when settled).
     """
 
     mean: float
     steady_start_s: float
     settled: bool = True
+    trend: str = ""
+
+    @property
+    def status(self) -> str:
+        """``"settled"``, ``"still rising"`` or ``"still falling"``."""
+        return "settled" if self.settled else f"still {self.trend or 'changing'}"
 
     @property
     def rpm(self) -> float:
@@ -90,5 +99,10 @@ def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:
     first = 0 if bad.size == 0 else int(bad[-1]) + 1
     settled = first <= latest
     start = min(first, latest) * size
-    result = SteadyMean(mean=float(x[start:].mean()), steady_start_s=start / fs, settled=settled)
+    trend = ""
+    if not settled:
+        slope = np.polyfit(times[latest:], final, 1)[0] if final.size > 1 else 0.0
+        trend = "rising" if slope > 0 else "falling"
+    result = SteadyMean(mean=float(x[start:].mean()), steady_start_s=start / fs, settled=settled,
+                        trend=trend)
     return result, {"block_times": times, "block_means": means}

@@ -308,9 +308,11 @@ def summary_line(path: Path) -> str:
     def fmt(value, spec):
         return "n/a" if value is None else format(value, spec)
 
+    status = r.get("angular_velocity_status")
+    still = f", {status}" if status and status != "settled" else ""  # an unsettled spin is never final
     return (f"{r['oscillation']}: amplitude {fmt(r['amplitude_mm'], '.3f')} mm "
             f"(peak-to-peak {fmt(r['peak_to_peak_mm'], '.3f')} mm), frequency {fmt(r['frequency_hz'], '.2f')} Hz, "
-            f"angular velocity {fmt(r['angular_velocity_rpm'], '.1f')} rpm, "
+            f"angular velocity {fmt(r['angular_velocity_rpm'], '.1f')} rpm{still}, "
             f"supply {fmt(r['supply_pressure_bar'], '.3f')} bar")
 
 
@@ -328,4 +330,8 @@ LAZY_COMMANDS = {
     "paper": "bench.sweep_cli:paper",
     "map": "bench.sweep_cli:regime_map",
     "calibrate": "bench.calibrate_cli:calibrate",
+    "spectrum": "analysis.cli_spectrum:spectrum",
+    "export": "analysis.cli_export:export",
+    "plot": "analysis.cli_plot:plot",
+    "runup": "analysis.cli_runup:runup",
 }

@@ -177,7 +177,8 @@ def result_row(task: Task, result) -> dict:
     row = {"index": task.index, **{f"{a}_{AXES[a][2]}": v for a, v in task.point.items()},
            "seed": task.settings.seed, "file": None if task.path is None else task.path.name}
     for key in ("oscillation", "amplitude_mm", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm",
-                "angular_velocity_rad_s", "supply_pressure_bar"):
+                "angular_velocity_rad_s", "supply_pressure_bar", "frequency_sigma_hz", "peak_to_peak_sigma_mm",
+                "angular_velocity_settled", "angular_velocity_status"):
         row[key] = d.get(key)
     return row
 

@@ -11,6 +11,8 @@ The export holds a ``File_Header`` struct and, per channel N, ``Channel_N_Header
   (``Delta``, ``DeltaX``, ``XDelta``, ``SampleInterval``, ``dt``), else ``File_Header.
   SampleFrequency``, else the steps of a time channel; snapped to a standard rate;
 - a channel whose unit is ``s`` and whose samples increase is the time axis, not a signal;
+- ``StartOffset`` [s] (vibrobench's own exports) is the channel's ``start_offset``;
+  a header with ``Domain = "Frequency"`` or ``XUnit = "Hz"`` holds a spectrum and is refused;
 - start_time: ``File_Header.Date`` (+ ``Time``), local time taken as UTC.
 """
 
@@ -59,6 +61,9 @@ def read(path: Path) -> Recording:
     names = unique_names([str(h.get("SignalName", "")).strip() or f"Channel_{n}" for n, h, _ in signals])
     channels = []
     for (n, header, data), name in zip(signals, names):
+        if str(header.get("Domain", "")).strip().lower() == "frequency" or \
+                str(header.get("XUnit", "")).strip() == "Hz":
+            raise SourceFileError(path, f"Channel_{n}_Header", "holds a spectrum, not time data")
         fs = _rate(header, file_header, time_axes)
         if not finite_rate(fs):
             raise SourceFileError(path, f"Channel_{n}_Header", "no sampling rate in any header")
@@ -76,6 +81,7 @@ def read(path: Path) -> Recording:
             raise SourceFileError(path, f"Channel_{n}_Header/Unit", f"cannot tell what {unit!r} measures")
         channels.append(ChannelSpec(
             name=name, data=data * factor, measurement=measurement, units=si_unit, sample_rate=fs,
+            start_offset=_number(header.get("StartOffset")) or 0.0,
             sensor={"model": str(header.get("SignalName", name))},
             attrs={"original_units": unit, "source": f"{path.name} Channel_{n}"},
         ))

@@ -1,0 +1,59 @@
+"""What the analysis commands share: one-line bad-input errors, run loading, output targets.
+
+Bad input (a channel that does not exist, a span above fs/2.56, an output that exists)
+is :class:`BadInput`, exit status 2; a file that cannot be read is exit 1 (as for
+``bench analyze``). Both print one line and nothing is written.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import click
+
+from .errors import FileError
+from .reader import Channel, Run, read_run
+
+
+class BadInput(click.ClickException):
+    """Bad input found after parsing: one line on stderr, exit status 2."""
+
+    exit_code = 2
+
+
+class FailedFile(click.ClickException):
+    """A file that cannot be read or analysed: one line on stderr, exit status 1."""
+
+    exit_code = 1
+
+
+def load(path: Path) -> Run:
+    """Read a run file, or fail with its one-line error (exit 1)."""
+    try:
+        return read_run(path)
+    except FileError as exc:
+        raise FailedFile(str(exc)) from None
+
+
+def pick(run: Run, names: tuple[str, ...] | list[str]) -> list[Channel]:
+    """The named channels, or a BadInput naming the file, the channel and the ones there are."""
+    missing = [n for n in names if n not in run.channels]
+    if missing:
+        raise BadInput(f"{run.path}: channel {missing[0]!r} does not exist "
+                       f"(channels: {', '.join(run.channels)})")
+    return [run.channels[n] for n in names]
+
+
+def target(option: str, path: Path, suffixes: tuple[str, ...], force: bool) -> Path:
+    """Check an output file before any work: its suffix, a writable folder, no unasked replacing."""
+    if path.suffix.lower() not in suffixes:
+        raise BadInput(f"{option} {path}: must end in {' or '.join(suffixes)}")
+    parent = path.parent
+    if not parent.is_dir():
+        raise BadInput(f"{option} {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise BadInput(f"{option} {path}: folder {parent} is not writable")
+    if path.exists() and not force:
+        raise BadInput(f"{option} {path}: file exists; use --force to replace it")
+    return path

@@ -1,0 +1,67 @@
+"""``bench export``: a run file as UFF58 (ASCII or binary), PULSE MATLAB or CSV; or its spectra.
+
+Registered in the ``bench`` group's command table as ``"export": "analysis.cli_export:export"``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .cli_common import BadInput, load, pick, target
+from .cli_spectrum import (
+    compute_spectra,
+    parse_trigger,
+    settings_from,
+    spectrum_options,
+)
+from .exporters import FORMATS, export_run
+
+
+@click.command("export")
+@click.argument("file", type=click.Path(path_type=Path, dir_okay=False))
+@click.option("--to", "fmt", type=click.Choice(["uff58", "mat", "csv"]), required=True,
+              help="uff58: Universal File Format 58 (ME'scope, PULSE Reflex); mat: PULSE MATLAB layout; csv.")
+@click.option("--binary", is_flag=True, help="UFF58 in its binary form (default ASCII).")
+@click.option("--spectra", is_flag=True,
+              help="Export averaged spectra (and with --reference FRF H1 and coherence) instead of time records.")
+@click.option("--psd", "density", is_flag=True, help="With --spectra: PSD [EU^2/Hz] instead of autospectra.")
+@spectrum_options
+@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="File to write (.uff/.unv, .mat, .csv).")
+@click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
+def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, channels: tuple[str, ...],
+           lines: str | None, span_hz: float | None, window: str, overlap_pct: float, averages: str,
+           reference: str | None, trigger_spec: str | None, pretrigger: str, hysteresis: float,
+           trigger_average: str, out: Path, force: bool) -> None:
+    """Export a run file's channels (SI units) for ME'scope, PULSE, MATLAB or a spreadsheet.
+
+    Time records by default; with --spectra the spectra as PULSE computes them (UFF58
+    function types 12 autospectrum, 4 FRF, 6 coherence). `bench import` reads the time
+    exports back. OUTPUT is written atomically and never replaced without --force.
+    """
+    key = "uff58b" if fmt == "uff58" and binary else fmt
+    if binary and fmt != "uff58":
+        raise BadInput("--binary applies to --to uff58 only")
+    target("-o", out, FORMATS[key][2], force)
+    run = load(file)
+    chosen = pick(run, channels) if channels else None
+    computed = None
+    if spectra:
+        settings = settings_from(lines, span_hz, window, overlap_pct, averages)
+        trigger = parse_trigger(trigger_spec, pretrigger, hysteresis)
+        computed, notes = compute_spectra(run, channels, settings, density=density, reference=reference,
+                                          trigger=trigger, trigger_average=trigger_average)
+        for note in notes:
+            click.echo(note, err=True)
+    try:
+        written, notes = export_run(run, out, key, channels=chosen, spectra=computed, force=force)
+    except ValueError as exc:
+        raise BadInput(f"-o {out}: {exc}") from None
+    except OSError as exc:
+        raise BadInput(f"-o {out}: cannot write: {exc.strerror or exc}") from None
+    for note in notes:
+        click.echo(f"note: {note}", err=True)
+    what = f"{len(computed)} spectra" if computed else f"{len(chosen or run.channels)} channels"
+    click.echo(f"{file} -> {written} ({what}, {fmt}{' binary' if binary else ''})")

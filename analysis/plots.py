@@ -1,0 +1,268 @@
+"""Quick-look figures of run files, spectra and run-ups (matplotlib, Agg: files, no display).
+
+Everything plotted is what the reader gives (the measured channels, never ``/entry/truth``)
+and what the analysis reports; units are in every title and axis label, lab units (mm,
+rpm, bar) at this edge only. Long records are drawn as their min/max envelope per pixel
+column, which looks the same as every sample and draws in a fraction of the time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from .fft_analyser import (
+    CrossSpectra,
+    Spectrum,
+    autospectrum,
+    averaging_text,
+    db_reference,
+)
+from .peaks import find_extrema
+from .reader import Channel, Run
+from .results import RunAnalysis
+from .rotation import RAD_S_TO_RPM
+
+#: Points per drawn line of a long record (min and max of each of ~1000 columns).
+_ENVELOPE_COLUMNS = 1000
+_ZOOM_CYCLES = 5
+#: Lab units at the plotting edge: SI unit -> (unit, factor).
+_LAB = {"m": ("mm", 1e3), "rad/s": ("rpm", RAD_S_TO_RPM), "Pa": ("bar", 1e-5)}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def lab_units(units: str) -> tuple[str, float]:
+    """The unit a plot shows for an SI unit, and the factor to it."""
+    return _LAB.get(units, (units, 1.0))
+
+
+def omega_label(analysis: RunAnalysis) -> str:
+    """``"20.3 rpm"``, ``"20.3 rpm, still rising"``: a spin that has not settled is never final."""
+    w = analysis.angular_velocity_rad_s
+    if w is None or not math.isfinite(w):
+        return "no angular velocity"
+    text = f"{w * RAD_S_TO_RPM:.1f} rpm"
+    return text if analysis.angular_velocity_settled is not False else f"{text}, {analysis.angular_velocity_status}"
+
+
+def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Min/max per column, interleaved, for records much longer than the figure is wide."""
+    if y.size <= 4 * _ENVELOPE_COLUMNS:
+        return t, y
+    size = y.size // _ENVELOPE_COLUMNS
+    n = size * _ENVELOPE_COLUMNS
+    blocks = y[:n].reshape(_ENVELOPE_COLUMNS, size)
+    tt = t[:n].reshape(_ENVELOPE_COLUMNS, size)[:, [0, -1]].ravel()
+    yy = np.stack([blocks.min(axis=1), blocks.max(axis=1)], axis=1).ravel()
+    return tt, yy
+
+
+def _settings_text(run: Run) -> str:
+    s = run.settings
+    parts = []
+    for key, label, scale, unit, fmt in (("supply_pressure", "P1", 1e-5, "bar", ".2f"),
+                                         ("tightening", "H_z", 1e3, "mm", ".2f"),
+                                         ("hole_angle", "gamma", 180 / math.pi, "deg", ".0f")):
+        value = s.get(key, math.nan)
+        if math.isfinite(value):
+            parts.append(f"{label} {value * scale:{fmt}} {unit}")
+    return ", ".join(parts) or "settings not known"
+
+
+def plot_runs(
+    items: Sequence[tuple[Run, RunAnalysis]],
+    png: str | PathLike[str],
+    *,
+    channel: str | None = None,
+    labels: Sequence[str] | None = None,
+    title: str | None = None,
+) -> Path:
+    """Quick look at one or several runs overlaid: lift, its last cycles, its spectrum, the spin.
+
+    Parameters
+    ----------
+    items : sequence of (Run, RunAnalysis)
+        Runs and their analyses (:func:`analysis.pipeline.analyze_run`).
+    png : str or path-like
+        Figure to write (PNG).
+    channel : str, optional
+        Displacement channel (default: the analysed one).
+    labels : sequence of str, optional
+        Legend label per run (default: file name and mode); e.g. with the profile.
+    title : str, optional
+        Figure title (default: the first run's settings).
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(2, 2, figsize=(12, 7.5))
+    (a_full, a_zoom), (a_spec, a_spin) = ax
+    for i, (run, result) in enumerate(items):
+        color = f"C{i}"
+        label = labels[i] if labels else f"{Path(run.path).name} ({run.mode})"
+        disp = _displacement(run, result, channel)
+        if disp is not None:
+            _plot_displacement(a_full, a_zoom, a_spec, disp, result, label, color)
+        spins = run.by_measurement("angular_velocity")
+        if spins:
+            w = spins[0]
+            t = w.start_offset + np.arange(w.data.size) / w.sample_rate
+            a_spin.plot(*_envelope(t, w.data * RAD_S_TO_RPM), lw=0.8, color=color,
+                        label=f"{label}: {omega_label(result)}")
+    a_full.set(xlabel="t [s]", ylabel="z [mm]", title="lift z(t) [mm], measured probe channel")
+    a_zoom.set(xlabel="t [s]", ylabel="z [mm]", title=f"last {_ZOOM_CYCLES} cycles [mm], crests and troughs marked")
+    a_spec.set(xlabel="f [Hz]", ylabel="z [mm rms]", yscale="log",
+               title="autospectrum of z [mm rms per line], Hanning, dominant line marked")
+    a_spin.set(xlabel="t [s]", ylabel="omega [rpm]", title="angular velocity omega(t) [rpm]")
+    for a in ax.ravel():
+        a.grid(alpha=0.3)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=7, loc="best")
+    first = items[0][0] if items else None
+    fig.suptitle(title or (_settings_text(first) if first else ""), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=90, format="png")
+    plt.close(fig)
+    return Path(png)
+
+
+def _displacement(run: Run, result: RunAnalysis, channel: str | None) -> Channel | None:
+    name = channel or result.displacement_channel
+    if name and name in run.channels:
+        return run.channels[name]
+    found = run.by_measurement("displacement")
+    return found[0] if found else None
+
+
+def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, label: str, color: str) -> None:
+    unit, scale = lab_units(c.units)
+    fs = c.sample_rate
+    t = c.start_offset + np.arange(c.data.size) / fs
+    f0 = result.frequency_hz if c.name == result.displacement_channel else None
+    text = label
+    if f0 and result.oscillation != "none":
+        sigma = result.frequency_sigma_hz
+        pm = f" +- {sigma:.2g}" if sigma is not None and math.isfinite(sigma) else ""
+        text += f": {result.oscillation}, f = {f0:.3f}{pm} Hz"
+        if result.peak_to_peak_m is not None:
+            text += f", p-p {result.peak_to_peak_m * 1e3:.3f} mm"
+    a_full.plot(*_envelope(t, c.data * scale), lw=0.6, color=color, label=text)
+    if f0 and result.oscillation != "none" and f0 > 0:
+        span = min(_ZOOM_CYCLES / f0, c.duration)
+        tail = slice(max(0, c.data.size - int(round(span * fs))), None)
+        a_zoom.plot(t[tail], c.data[tail] * scale, lw=0.8, color=color, label=text)
+        amplitude = result.amplitude_m if result.amplitude_m else float(np.ptp(c.data[tail])) / 2
+        ext = find_extrema(c.data[tail], fs, f0, prominence=0.25 * amplitude)
+        t0 = t[tail][0]
+        a_zoom.plot(t0 + ext["crest_times"], ext["crest_values"] * scale, "v", ms=5, color=color)
+        a_zoom.plot(t0 + ext["trough_times"], ext["trough_values"] * scale, "^", ms=5, color=color)
+    if c.data.size >= 256:
+        s = autospectrum(c.data, fs, window="hann")
+        keep = s.frequency_hz <= (min(20 * f0, s.setup.span_hz) if f0 else s.setup.span_hz)
+        a_spec.plot(s.frequency_hz[keep], np.sqrt(s.values[keep]) * scale, lw=0.7, color=color, label=label)
+        if f0:
+            a_spec.axvline(f0, color=color, ls=":", lw=0.8)
+            a_spec.annotate(f"{f0:.2f} Hz", (f0, 1.0), xycoords=("data", "axes fraction"),
+                            fontsize=7, color=color, ha="left", va="top")
+
+
+def plot_spectra(
+    spectra: Sequence[Spectrum | CrossSpectra],
+    png: str | PathLike[str],
+    *,
+    measurements: Mapping[str, str] | None = None,
+    db: bool = False,
+    title: str = "",
+) -> Path:
+    """Autospectra (or PSDs) in one panel; for cross spectra, |H1|, its phase and the coherence."""
+    plt = _pyplot()
+    autos = [s for s in spectra if isinstance(s, Spectrum)]
+    cross = [s for s in spectra if isinstance(s, CrossSpectra)]
+    rows = (1 if autos else 0) + (3 if cross else 0)
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.8 * rows + 0.6), squeeze=False)
+    ax = list(axes[:, 0])
+    if autos:
+        a = ax.pop(0)
+        for s in autos:
+            ref = db_reference((measurements or {}).get(s.channel, ""))
+            y = s.db(ref) if db else s.values
+            a.plot(s.frequency_hz, y, lw=0.7, label=f"{s.channel} [{s.units}]")
+        st = autos[0].setup
+        unit = "dB re ISO 1683 reference" if db else "EU^2 (per line)" if autos[0].kind == "autospectrum" else "EU^2/Hz"
+        a.set(xlabel="f [Hz]", ylabel=f"{autos[0].kind} [{unit}]", yscale="linear" if db else "log",
+              title=f"{autos[0].kind} [{unit}]: {st.window_info().pulse_name}, {st.lines} lines, "
+                    f"{averaging_text(st, autos[0].n_averages)}")
+    if cross:
+        a_mag, a_phase, a_coh = ax
+        for s in cross:
+            name = f"{s.output}/{s.input}"
+            a_mag.plot(s.frequency_hz, np.abs(s.h1), lw=0.7, label=f"H1 {name} [{s.frf_units}]")
+            a_mag.plot(s.frequency_hz, np.abs(s.h2), lw=0.7, ls="--", label=f"H2 {name} [{s.frf_units}]")
+            a_phase.plot(s.frequency_hz, np.degrees(np.angle(s.h1)), lw=0.7, label=f"H1 {name}")
+            a_coh.plot(s.frequency_hz, s.coherence, lw=0.7, label=name)
+        a_mag.set(xlabel="f [Hz]", ylabel="|H| [output/input units]", yscale="log", title="FRF magnitude |H1|, |H2| [EU_out/EU_in]")
+        a_phase.set(xlabel="f [Hz]", ylabel="phase [deg]", title="FRF phase of H1 [deg]", ylim=(-180, 180))
+        a_coh.set(xlabel="f [Hz]", ylabel="coherence [1]", title="coherence [1]", ylim=(0, 1.05))
+    for a in axes[:, 0]:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=90, format="png")
+    plt.close(fig)
+    return Path(png)
+
+
+def plot_runup(gram, png: str | PathLike[str], *, spin: np.ndarray | None = None, title: str = "") -> Path:
+    """Spectrogram (dB) with the dominant line, then peak-to-peak and spin per slice.
+
+    Parameters
+    ----------
+    gram : analysis.runup.Spectrogram
+    png : str or path-like
+    spin : numpy.ndarray, optional
+        Angular velocity per slice [rad/s] (:meth:`Spectrogram.slice_means`).
+    title : str
+    """
+    plt = _pyplot()
+    unit, scale = lab_units(gram.units)
+    fig, (a_img, a_pp) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    with np.errstate(divide="ignore"):
+        level = 10 * np.log10(gram.values * scale**2)
+    finite = level[np.isfinite(level)]
+    top = float(finite.max()) if finite.size else 0.0
+    dt = gram.setup.step / gram.setup.analysed_rate_hz
+    extent = (gram.time_s[0] - dt / 2, gram.time_s[-1] + dt / 2, 0.0, gram.frequency_hz[-1])
+    image = a_img.imshow(level.T, origin="lower", aspect="auto", extent=extent, vmin=top - 80, vmax=top,
+                         cmap="viridis", interpolation="nearest")
+    a_img.plot(gram.time_s, gram.dominant_hz, "w.", ms=3, label="dominant line")
+    top_f = np.nanmax(gram.dominant_hz) if np.isfinite(gram.dominant_hz).any() else gram.frequency_hz[-1]
+    a_img.set(ylim=(0, min(gram.frequency_hz[-1], 10 * top_f)), ylabel="f [Hz]",
+              title=f"spectrogram of {gram.channel} [dB re 1 {unit}^2], {gram.setup.lines} lines, "
+                    f"{100 * gram.setup.overlap:g} % overlap")
+    fig.colorbar(image, ax=a_img, label=f"dB re 1 {unit}^2")
+    a_img.legend(fontsize=7, loc="upper right")
+    a_pp.plot(gram.time_s, gram.peak_to_peak * scale, "o-", ms=3, label=f"peak-to-peak [{unit}]")
+    a_pp.set(xlabel="t [s]", ylabel=f"peak-to-peak [{unit}]", title=f"build-up: peak-to-peak [{unit}] and spin [rpm] per slice")
+    a_pp.grid(alpha=0.3)
+    if spin is not None:
+        a_w = a_pp.twinx()
+        a_w.plot(gram.time_s, spin * RAD_S_TO_RPM, "s-", ms=3, color="C1", label="angular velocity [rpm]")
+        a_w.set_ylabel("omega [rpm]")
+        a_w.legend(fontsize=7, loc="lower right")
+    a_pp.legend(fontsize=7, loc="upper left")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=90, format="png")
+    plt.close(fig)
+    return Path(png)
