@@ -13,7 +13,7 @@ spectra are averaged:
 
 DC and Nyquist lines are not doubled. Only the alias-free lines 0 ... ``lines`` are kept
 (the analyser's display), unless ``full=True``. A span below fs/2.56 (a "zoom" by 2^k) is
-obtained by decimating first, with a zero-phase FIR low-pass (``scipy.signal.decimate``).
+obtained by decimating first, in steps of 2 with a zero-phase 127-tap FIR low-pass.
 
 Averaging (PULSE words): ``linear`` over N records (all that fit when N is not given),
 ``exponential`` with time constant N records (new spectrum weighted 1/N; the first N
@@ -499,10 +499,16 @@ def _freqs(setup: AnalyserSetup, size: int) -> np.ndarray:
     return np.arange(size) * setup.resolution_hz
 
 
+#: The decimate-by-2 low-pass: 127-tap Kaiser (beta 8) FIR, -6 dB at the new Nyquist, flat
+#: to < 0.001 dB up to the new span (0.39 of the new rate) and > 75 dB down where aliases
+#: would land in it. scipy.signal.decimate's default (40 taps) ripples 0.04 dB in the span.
+_HALFBAND = scipy.signal.dlti(scipy.signal.firwin(127, 0.5, window=("kaiser", 8.0)), 1.0)
+
+
 def _decimate(x: np.ndarray, factor: int) -> np.ndarray:
-    """Decimate by 2^k in steps of 2 (zero-phase FIR; scipy.signal.decimate)."""
+    """Decimate by 2^k in steps of 2 (zero-phase: the FIR run forwards and backwards)."""
     while factor > 1:
-        x = scipy.signal.decimate(x, 2, ftype="fir", zero_phase=True)
+        x = scipy.signal.decimate(x, 2, ftype=_HALFBAND, zero_phase=True)
         factor //= 2
     return x
 

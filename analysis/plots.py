@@ -152,7 +152,7 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
     text = label
     if f0 and result.oscillation != "none":
         sigma = result.frequency_sigma_hz
-        pm = f" +- {sigma:.2g}" if sigma is not None and math.isfinite(sigma) else ""
+        pm = f" \u00b1 {sigma:.2g}" if sigma is not None and math.isfinite(sigma) else ""
         text += f": {result.oscillation}, f = {f0:.3f}{pm} Hz"
         if result.peak_to_peak_m is not None:
             text += f", p-p {result.peak_to_peak_m * 1e3:.3f} mm"
@@ -163,9 +163,12 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
         a_zoom.plot(t[tail], c.data[tail] * scale, lw=0.8, color=color, label=text)
         amplitude = result.amplitude_m if result.amplitude_m else float(np.ptp(c.data[tail])) / 2
         ext = find_extrema(c.data[tail], fs, f0, prominence=0.25 * amplitude)
-        t0 = t[tail][0]
-        a_zoom.plot(t0 + ext["crest_times"], ext["crest_values"] * scale, "v", ms=5, color=color)
-        a_zoom.plot(t0 + ext["trough_times"], ext["trough_values"] * scale, "^", ms=5, color=color)
+        # the extremes are found on the conditioned signal (its running mean removed): mark
+        # them on the record itself, at their times
+        t_tail, y_tail = t[tail], c.data[tail] * scale
+        for times, marker in ((ext["crest_times"], "v"), (ext["trough_times"], "^")):
+            at = t_tail[0] + times
+            a_zoom.plot(at, np.interp(at, t_tail, y_tail), marker, ms=5, color=color, ls="none")
     if c.data.size >= 256:
         s = autospectrum(c.data, fs, window="hann")
         keep = s.frequency_hz <= (min(20 * f0, s.setup.span_hz) if f0 else s.setup.span_hz)

@@ -75,7 +75,11 @@ def fit_sine(
     -------
     fit : SineFit
     properties : dict
-        ``residual_rms``: weighted RMS of the residual, signal units.
+        ``residual_rms``: weighted RMS of the residual, signal units;
+        ``frequency_sigma_per_noise``: standard deviation of the fitted frequency [Hz] per
+        unit standard deviation of white noise on ``x`` (the linearised covariance of the
+        weighted fit, G^-1 (J^T W^2 J) G^-1 with G = J^T W J): times the noise's sigma, the
+        fit's 1-sigma (2.2 times the Cramer-Rao bound for the Hann weights).
     """
     x = np.asarray(x, dtype=np.float64)
     n = x.size
@@ -109,7 +113,16 @@ def fit_sine(
         n_iter=it,
         converged=converged,
     )
-    return fit, {"residual_rms": float(np.sqrt(max(wss, 0.0) / moments.m[0]))}
+    gram, _ = moments.normal_equations(omega, lin[0], lin[1])
+    gram_w2, _ = _Moments(x, w * w, tau, fs).normal_equations(omega, lin[0], lin[1])
+    try:
+        inv = np.linalg.inv(gram)
+        var = float((inv @ gram_w2 @ inv)[4, 4])
+    except np.linalg.LinAlgError:
+        var = float("nan")
+    per_noise = float(np.sqrt(var) / (2.0 * np.pi)) if var >= 0 else float("nan")
+    return fit, {"residual_rms": float(np.sqrt(max(wss, 0.0) / moments.m[0])),
+                 "frequency_sigma_per_noise": per_noise}
 
 
 class _Moments:

@@ -75,8 +75,9 @@ class SpectralLine:
         The sine fit converged and its frequency is used.
     setup : FftSetup
     frequency_sigma_hz : float
-        1-sigma of the frequency [Hz]: the Cramer-Rao bound for a tone of this amplitude
-        in white noise at the level measured around the line (:func:`frequency_crb`).
+        1-sigma of the frequency [Hz] for white noise at the level measured around the line
+        (the median of the neighbouring bins): the sine fit's linearised standard deviation
+        when :attr:`refined`, else the Cramer-Rao bound (:func:`frequency_crb`), a lower bound.
     """
 
     frequency_hz: float
@@ -182,20 +183,23 @@ def dominant_frequency(
     line_to_noise = power[k] / floor if floor > 0 else np.inf
     f_fft = (k + delta) * fs / n
     frequency, refined = f_fft, False
+    # the local floor as the variance of an equivalent white noise: E|X_k|^2 = sigma^2 sum w^2
+    # (3N/8 for Hann), and the median of an exponential variable is ln 2 times its mean
+    noise_var = floor / np.log(2.0) / (3.0 * n / 8.0)
+    sigma_f = frequency_crb(amplitude, noise_var, n, fs)
     if refine and line_to_noise >= LINE_TO_NOISE_MIN:
         # the fit needs the line, not the full band: fit block means (same record length,
         # so the same frequency resolution, at a fraction of the cost)
         factor = decimation_factor(fs, f_fft, n)
-        fit, _ = fit_sine(block_mean(x, factor), fs / factor, f_fft, max_step_hz=fs / n)
+        fit, fit_props = fit_sine(block_mean(x, factor), fs / factor, f_fft, max_step_hz=fs / n)
         if fit.converged:
             frequency, refined = fit.frequency_hz, True
+            # white noise of variance s^2 leaves block means of variance s^2 / factor
+            sigma_f = fit_props["frequency_sigma_per_noise"] * np.sqrt(noise_var / factor)
             amplitude = fit.amplitude / boxcar_gain(frequency, fs, factor)
-    # the local floor as the variance of an equivalent white noise: E|X_k|^2 = sigma^2 sum w^2
-    # (3N/8 for Hann), and the median of an exponential variable is ln 2 times its mean
-    noise_var = floor / np.log(2.0) / (3.0 * n / 8.0)
     line = SpectralLine(
         frequency_hz=float(frequency),
-        frequency_sigma_hz=frequency_crb(amplitude, noise_var, n, fs),
+        frequency_sigma_hz=float(sigma_f),
         fft_frequency_hz=float(f_fft),
         amplitude=float(amplitude),
         line_to_noise=float(line_to_noise),
