@@ -1,8 +1,8 @@
 """The paper's comparisons regenerated: Table 2 side by side, Figs. 4, 6 and 9, a report.
 
 Every number comes from run files made and analysed by the sweep machinery, the same
-code as ``bench run`` and ``bench analyze``; the figures of one test plot the model's
-true state from its run file (as the paper plots its model), labelled as such.
+code as ``bench run`` and ``bench analyze``; the figure of one test plots its measured
+channels (the probe, with a zoom on the last cycles, and the tacho), as the lab would see them.
 """
 
 from __future__ import annotations
@@ -68,61 +68,59 @@ def curves(out: Path, profile: str, executor: Executor, seed: int, progress=None
     return run_sweep(make_tasks(points, RunSettings(profile=profile), seed, folder), folder, executor, progress)
 
 
-def _truth(path: Path):
-    import h5py
+def plot_run(path: Path, png: Path, title: str, profile: str | None = None) -> None:
+    """Fig. 4: one run as the lab sees it: the measured probe channel with a zoom on its last
+    cycles, its spectrum, the tacho's angular velocity (``analysis.plots.plot_runs``)."""
+    from analysis.pipeline import analyze_run
+    from analysis.plots import plot_runs
+    from analysis.reader import read_run
 
-    with h5py.File(path, "r") as h5:
-        t = h5["entry/truth"]
-        fs = float(t["sample_rate"][()])
-        return fs, {k: t[k][()] for k in ("lift", "velocity", "angle", "angular_velocity")}
+    run = read_run(path)
+    label = f"bench, profile {profile}" if profile else f"bench, {Path(path).name}"
+    plot_runs([(run, analyze_run(run))], png, labels=[label], title=f"{title}: measured channels")
 
 
-def plot_run(path: Path, png: Path, title: str) -> None:
-    """Fig. 4: z(t), theta(t), w(t) and the phase portrait of one run (the model's true state)."""
+def plot_curves(frame, lab: list[dict], png_amp: Path, png_w: Path, profile: str | None = None) -> None:
+    """Figs. 6 and 9: peak-to-peak amplitude and angular velocity against P1.
+
+    A line joins only neighbouring settings that both oscillate (a setting that does not is
+    drawn as an x on the axis, never bridged); a spin that had not settled by the end of the
+    run is drawn hollow and labelled "still rising".
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fs, s = _truth(path)
-    t = np.arange(s["lift"].size) / fs
-    fig, ax = plt.subplots(2, 2, figsize=(10, 6.5))
-    ax[0, 0].plot(t, s["lift"] * 1e3, lw=0.6)
-    ax[0, 0].set(xlabel="t [s]", ylabel="z [mm]", title="lift z(t)")
-    ax[0, 1].plot(t, np.degrees(s["angle"]), lw=0.8)
-    ax[0, 1].set(xlabel="t [s]", ylabel="theta [deg]", title="rotation theta(t)")
-    ax[1, 0].plot(t, s["angular_velocity"] * RPM_PER_RAD_S, lw=0.8)
-    ax[1, 0].set(xlabel="t [s]", ylabel="w [rpm]", title="angular velocity w(t)")
-    tail = t > t[-1] - 0.5
-    ax[1, 1].plot(s["lift"][tail] * 1e3, s["velocity"][tail], lw=0.6)
-    ax[1, 1].set(xlabel="z [mm]", ylabel="z' [m/s]", title="phase portrait (last 0.5 s)")
-    fig.suptitle(f"{title} (model's true state)")
-    fig.tight_layout()
-    fig.savefig(png, dpi=90)
-    plt.close(fig)
-
-
-def plot_curves(frame, lab: list[dict], png_amp: Path, png_w: Path) -> None:
-    """Figs. 6 and 9: peak-to-peak amplitude and angular velocity against P1."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    for png, col, ylabel, lab_col in ((png_amp, "peak_to_peak_mm", "peak-to-peak amplitude [mm]", "exp_A_mm"),
-                                      (png_w, "angular_velocity_rpm", "angular velocity [rpm]", "model_w_rpm")):
+    who = f"bench (profile {profile})" if profile else "bench"
+    figures = ((png_amp, "peak_to_peak_mm", "peak-to-peak amplitude [mm]", "exp_A_mm",
+                "Fig. 6: peak-to-peak amplitude [mm] against P1/Patm [-]"),
+               (png_w, "angular_velocity_rpm", "angular velocity [rpm]", "model_w_rpm",
+                "Fig. 9: angular velocity [rpm] against P1/Patm [-]"))
+    for png, col, ylabel, lab_col, title in figures:
         fig, ax = plt.subplots(figsize=(6.5, 4.2))
-        for hz, marker in ((0.5, "o"), (1.0, "s")):
-            sel = frame[frame["tightening_mm"] == hz]
-            ax.plot(sel["pressure_bar"], sel[col], marker=marker, ms=4, label=f"bench, H_z = {hz} mm")
+        for i, (hz, marker) in enumerate(((0.5, "o"), (1.0, "s"))):
+            sel = frame[frame["tightening_mm"] == hz].sort_values("pressure_bar")
+            color = f"C{i}"
+            oscillates = (sel["oscillation"] == "sustained").to_numpy()
+            y = np.where(oscillates, sel[col].to_numpy(dtype=float), np.nan)  # NaN breaks the line
+            ax.plot(sel["pressure_bar"], y, marker=marker, ms=4, color=color, label=f"{who}, H_z = {hz} mm")
+            if (~oscillates).any():
+                ax.plot(sel["pressure_bar"][~oscillates], np.zeros((~oscillates).sum()), "x", ms=7, color=color,
+                        label=f"{who}, H_z = {hz} mm: no sustained oscillation")
+            if col == "angular_velocity_rpm" and "angular_velocity_status" in sel:
+                rising = oscillates & (sel["angular_velocity_status"].fillna("settled") != "settled").to_numpy()
+                if rising.any():
+                    ax.plot(sel["pressure_bar"][rising], y[rising], marker=marker, ms=9, mfc="white", ls="none",
+                            color=color, label=f"{who}, H_z = {hz} mm: still rising at the end")
             pts = [(r["p1_over_patm"], r[lab_col]) for r in lab if r["hz_mm"] == hz and r[lab_col] is not None]
             if pts:
                 name = "lab" if lab_col.startswith("exp") else "paper model"
                 ax.plot(*zip(*pts), ls="none", marker=marker, mfc="none", ms=8, color="k",
                         label=f"{name}, H_z = {hz} mm")
-        ax.set(xlabel="P1 / Patm [-]", ylabel=ylabel)
+        ax.set(xlabel="P1 / Patm [-]", ylabel=ylabel, title=title)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(png, dpi=90)
         plt.close(fig)

@@ -161,8 +161,8 @@ def paper(out, profiles_, seed, executor, no_progress):
     curve_frame.to_csv(out / "curves.csv", index=False)
     run3 = out / t2[(t2["test"] == 3) & (t2["profile"] == first)]["file"].iloc[0]
     figures = {"run": out / "fig4_run.png", "amplitude": out / "fig6_amplitude.png", "w": out / "fig9_w.png"}
-    pp.plot_run(run3, figures["run"], f"Table 2 test 3 (P1 = 1.8, H_z = 0.5 mm), profile {first}")
-    pp.plot_curves(curve_frame, pp.table2(), figures["amplitude"], figures["w"])
+    pp.plot_run(run3, figures["run"], f"Table 2 test 3 (P1 = 1.8, H_z = 0.5 mm), profile {first}", profile=first)
+    pp.plot_curves(curve_frame, pp.table2(), figures["amplitude"], figures["w"], profile=first)
     report = pp.write_report(out, t2, curve_frame, figures)
     click.echo(str(report))
 
