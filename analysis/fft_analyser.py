@@ -464,8 +464,8 @@ def _lines_of(n: int) -> int:
 
 def _power(spectra: np.ndarray, setup: AnalyserSetup) -> np.ndarray:
     """2 |X|^2 (N/sum w)^2 / N^2: rms^2 per line, DC and Nyquist not doubled."""
-    pairs = spectra.view(np.float64).reshape(*spectra.shape, 2)
-    p = np.einsum("...j,...j->...", pairs, pairs)  # |X|^2 without a complex temporary
+    p = np.square(spectra.real)  # |X|^2 without a complex temporary (the lines are a strided slice)
+    p += np.square(spectra.imag)
     p *= 2.0 * (setup.window_info().amplitude_correction / setup.n_fft) ** 2
     _edges(p, setup)
     return p

@@ -127,10 +127,11 @@ def plot_runs(
     for a in ax.ravel():
         a.grid(alpha=0.3)
         if a.get_legend_handles_labels()[0]:
-            a.legend(fontsize=7, loc="best")
+            a.legend(fontsize=7, loc="upper right")  # "best" searches every drawn point: slow
     first = items[0][0] if items else None
     fig.suptitle(title or (_settings_text(first) if first else ""), fontsize=10)
-    fig.tight_layout()
+    # fixed margins: tight_layout draws the whole figure once more just to measure it
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.92, wspace=0.2, hspace=0.32)
     fig.savefig(png, dpi=90, format="png")
     plt.close(fig)
     return Path(png)
@@ -218,7 +219,7 @@ def plot_spectra(
         a_coh.set(xlabel="f [Hz]", ylabel="coherence [1]", title="coherence [1]", ylim=(0, 1.05))
     for a in axes[:, 0]:
         a.grid(alpha=0.3)
-        a.legend(fontsize=7)
+        a.legend(fontsize=7, loc="upper right")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(png, dpi=90, format="png")

@@ -119,8 +119,9 @@ def window(name: str, n: int) -> np.ndarray:
     return w
 
 
+@functools.lru_cache(maxsize=32)
 def window_info(name: str, n: int) -> WindowInfo:
-    """Corrections of window ``name`` at length ``n`` (see the module docstring)."""
+    """Corrections of window ``name`` at length ``n`` (see the module docstring), cached."""
     key = canonical(name)
     w = window(key, n)
     s1, s2 = float(w.sum()), float(np.dot(w, w))
