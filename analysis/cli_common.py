@@ -9,11 +9,20 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from .errors import FileError
-from .reader import Channel, Run, read_run
+
+if TYPE_CHECKING:  # the reader imports h5py and numpy: not for --help
+    from .reader import Channel, Run
+
+#: PULSE's line counts (:data:`analysis.fft_analyser.LINES`) and the windows
+#: (:data:`analysis.windows.COEFFICIENTS`), written out (tested equal) so that ``--help``
+#: imports no numerical library.
+LINE_CHOICES = tuple(str(100 * 2**k) for k in range(10))
+WINDOW_CHOICES = ("flattop", "hann", "kaiser-bessel", "uniform")
 
 
 class BadInput(click.ClickException):
@@ -30,6 +39,8 @@ class FailedFile(click.ClickException):
 
 def load(path: Path) -> Run:
     """Read a run file, or fail with its one-line error (exit 1)."""
+    from .reader import read_run
+
     try:
         return read_run(path)
     except FileError as exc:

@@ -16,7 +16,10 @@ from .cli_spectrum import (
     settings_from,
     spectrum_options,
 )
-from .exporters import FORMATS, export_run
+
+#: Suffixes per format (:data:`analysis.exporters.FORMATS`, tested equal): --help stays light.
+SUFFIXES = {"uff58": (".uff", ".unv", ".uf"), "uff58b": (".uff", ".unv", ".uf"), "mat": (".mat",),
+            "csv": (".csv", ".txt")}
 
 
 @click.command("export")
@@ -44,7 +47,9 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
     key = "uff58b" if fmt == "uff58" and binary else fmt
     if binary and fmt != "uff58":
         raise BadInput("--binary applies to --to uff58 only")
-    target("-o", out, FORMATS[key][2], force)
+    from .exporters import export_run
+
+    target("-o", out, SUFFIXES[key], force)
     run = load(file)
     chosen = pick(run, channels) if channels else None
     computed = None

@@ -11,7 +11,6 @@ import click
 
 from .atomic import atomic_target
 from .cli_common import BadInput, load, target
-from .pipeline import analyze_run
 
 
 @click.command("plot")
@@ -28,6 +27,7 @@ def plot(files: tuple[Path, ...], out: Path, channel: str | None, title: str | N
     labelled with its name, mode, regime, frequency (1-sigma), peak-to-peak and spin (marked
     "still rising" when it has not settled).
     """
+    from .pipeline import analyze_run
     from .plots import plot_runs
 
     target("-o", out, (".png",), force)

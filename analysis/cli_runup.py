@@ -10,18 +10,15 @@ from pathlib import Path
 import click
 
 from .atomic import atomic_target
-from .cli_common import BadInput, load, pick, target
-from .fft_analyser import LINES
-from .runup import spectrogram
-from .windows import COEFFICIENTS
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target
 
 
 @click.command("runup")
 @click.argument("file", type=click.Path(path_type=Path, dir_okay=False))
 @click.option("--channel", metavar="NAME", default=None, help="Channel (default: the first displacement channel).")
-@click.option("--lines", type=click.Choice([str(n) for n in LINES]), default="400", show_default=True,
+@click.option("--lines", type=click.Choice(LINE_CHOICES), default="400", show_default=True,
               help="Lines per time slice (slice = 2.56 x lines samples).")
-@click.option("--window", type=click.Choice(sorted(COEFFICIENTS)), default="hann", show_default=True)
+@click.option("--window", type=click.Choice(WINDOW_CHOICES), default="hann", show_default=True)
 @click.option("--overlap", "overlap_pct", type=click.FloatRange(0.0, 75.0), default=75.0, show_default=True,
               help="Slice overlap [%].")
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
@@ -29,7 +26,9 @@ from .windows import COEFFICIENTS
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
 def runup(file: Path, channel: str | None, lines: str, window: str, overlap_pct: float, out: Path,
           force: bool) -> None:
-    """Spectrogram (STFT) of the run from rest; dominant frequency, peak-to-peak and spin per slice."""
+    """Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."""
+    from .runup import spectrogram
+
     target("-o", out, (".csv", ".png"), force)
     run = load(file)
     if channel is None:

@@ -10,26 +10,20 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import numpy as np
 
-from .cli_common import BadInput, load, pick, target
-from .fft_analyser import (
-    LINES,
-    CrossSpectra,
-    Spectrum,
-    analyser_setup,
-    autospectrum,
-    averaging_text,
-    cross_spectra,
-    db_reference,
-    psd,
-)
-from .reader import Channel, Run
-from .trigger import SLOPES, Trigger, triggered_records
-from .windows import COEFFICIENTS
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target
 
+if TYPE_CHECKING:  # numpy and scipy behind these: imported when the command runs, not for --help
+    import numpy as np
+
+    from .fft_analyser import CrossSpectra, Spectrum
+    from .reader import Channel, Run
+    from .trigger import Trigger
+
+SLOPES = ("rising", "falling")  # analysis.trigger.SLOPES, tested equal
 OUT_SUFFIXES = (".csv", ".uff", ".unv", ".png")
 
 
@@ -38,11 +32,11 @@ def spectrum_options(command: Callable) -> Callable:
     options = [
         click.option("--channel", "channels", multiple=True, metavar="NAME",
                      help="Channel to analyse (repeat for several)  [default: every channel the set-up fits]"),
-        click.option("--lines", type=click.Choice([str(n) for n in LINES]), default=None,
+        click.option("--lines", type=click.Choice(LINE_CHOICES), default=None,
                      help="FFT lines (record = 2.56 x lines samples)  [default: 6400, or the most that fit]"),
         click.option("--span", "span_hz", type=float, default=None,
                      help="Frequency span [Hz]: fs/2.56 or that over 2^k (decimation)  [default: fs/2.56]"),
-        click.option("--window", type=click.Choice(sorted(COEFFICIENTS)), default="hann", show_default=True,
+        click.option("--window", type=click.Choice(WINDOW_CHOICES), default="hann", show_default=True,
                      help="Time window (amplitude and noise-bandwidth corrected)."),
         click.option("--overlap", "overlap_pct", type=click.FloatRange(0.0, 75.0), default=50.0, show_default=True,
                      help="Record overlap [%]."),
@@ -88,6 +82,8 @@ def parse_averages(text: str) -> tuple[str, int | None]:
 
 def parse_trigger(spec: str | None, pretrigger: str, hysteresis: float) -> tuple[str, Trigger] | None:
     """``CH:LEVEL[:slope]`` and ``--pretrigger`` -> (channel, Trigger)."""
+    from .trigger import Trigger
+
     if spec is None:
         return None
     parts = spec.split(":")
@@ -136,6 +132,8 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
         A channel that does not exist, a setting out of range for a channel, a reference or
         trigger channel at another sample rate: the message names file, channel and limit.
     """
+    from .fft_analyser import analyser_setup, autospectrum, cross_spectra, psd
+
     notes: list[str] = []
     ref = pick(run, [reference])[0] if reference else None
     trig_channel = pick(run, [trigger[0]])[0] if trigger else None
@@ -187,6 +185,9 @@ def _without_lines(settings: dict, records) -> dict:
 def _records(c: Channel, trig_channel: Channel | None, trigger, settings: dict,
              trigger_average: str) -> np.ndarray | None:
     """Triggered records of channel ``c`` (time-averaged into one when asked), or None."""
+    from .fft_analyser import analyser_setup
+    from .trigger import triggered_records
+
     if trigger is None or trig_channel is None:
         return None
     if settings.get("span_hz") not in (None, c.sample_rate / 2.56):
@@ -200,6 +201,10 @@ def _records(c: Channel, trig_channel: Channel | None, trigger, settings: dict,
 
 def summary(spectra: list[Spectrum | CrossSpectra], measurements: dict[str, str], db: bool) -> list[str]:
     """One line for the set-up and one per spectrum: its largest line (above 1 Hz)."""
+    import numpy as np
+
+    from .fft_analyser import Spectrum, averaging_text, db_reference
+
     if not spectra:
         return []
     s0 = spectra[0]

@@ -198,3 +198,16 @@ def test_plot_overlays_files_and_runup_writes_csv_and_png(bench, sim, tmp_path):
     lines = csv.read_text().splitlines()
     assert lines[0] == "time [s],dominant frequency [Hz],peak-to-peak [m],angular velocity [rad/s]"
     assert _invoke(bench, "runup", sim, "-o", tmp_path / "runup.png").exit_code == 0
+
+
+def test_the_choices_written_out_for_help_are_the_analysers():
+    from analysis import cli_common, cli_export, cli_spectrum
+    from analysis.exporters import FORMATS
+    from analysis.fft_analyser import LINES
+    from analysis.trigger import SLOPES
+    from analysis.windows import COEFFICIENTS
+
+    assert cli_common.LINE_CHOICES == tuple(map(str, LINES))
+    assert cli_common.WINDOW_CHOICES == tuple(sorted(COEFFICIENTS))
+    assert cli_spectrum.SLOPES == SLOPES
+    assert cli_export.SUFFIXES == {k: v[2] for k, v in FORMATS.items()}

@@ -39,7 +39,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plot": ("analysis.cli_plot:plot",
              "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
     "runup": ("analysis.cli_runup:runup",
-              "Spectrogram (STFT) of the run from rest; dominant frequency, peak-to-peak and spin per slice."),
+              "Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."),
 }
 
 
