@@ -8,7 +8,9 @@ Run from the repository root::
 Times, median of ``--runs`` after a warm-up: :func:`analysis.reader.read_run`; the averaged
 autospectra of the three channels at the default set-up (Hanning, 6400 lines, 50 % overlap,
 linear over the 15 records that fit) given the channels already read; ``bench plot`` of the
-file (in-process, warm: imports done, figure written). Baseline in the same process:
+file (in-process, warm: imports done, figure written). Baselines in the same process:
+a bare 2 x 2 matplotlib figure of four 2000-point lines written to PNG (what any figure
+costs on this machine), and
 ``scipy.signal.welch`` of the three channels with the same window, record and overlap, so the
 ratios say what the analyser costs whatever the machine. The last line is a JSON object.
 """
@@ -81,13 +83,29 @@ def main(argv: list[str] | None = None) -> dict:
             assert result.exit_code == 0, result.output
 
         plot_ms = _median_ms(plot_once, max(3, runs // 5))
+
+        def bare_figure():  # what any 2 x 2 matplotlib PNG costs on this machine
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            fig, ax = plt.subplots(2, 2, figsize=(12, 7.5))
+            for a in ax.ravel():
+                a.plot(np.arange(2000.0))
+            fig.savefig(Path(folder) / "bare.png", dpi=90)
+            plt.close(fig)
+
+        bare_ms = _median_ms(bare_figure, max(3, runs // 5))
         n_avg = autospectrum(*data[0]).n_averages
     print(f"read_run, 2 s x 65536 Hz x 3 channels: median {read_ms:.1f} ms")
     print(f"averaged autospectra (Hanning, 6400 lines, 50 %, {n_avg} averages) of 3 channels: "
           f"median {spectra_ms:.1f} ms; goal {SPECTRUM_GOAL_MS:.0f} ms: "
           f"{'met' if spectra_ms <= SPECTRUM_GOAL_MS else 'NOT met'}")
     print(f"baseline scipy.signal.welch, same set-up: median {welch_ms:.1f} ms; ratio {spectra_ms / welch_ms:.2f}")
-    print(f"bench plot, warm: median {plot_ms / 1e3:.2f} s; ratio to welch {plot_ms / welch_ms:.0f}; goal "
+    print(f"baseline bare 2 x 2 matplotlib figure (2000-point lines) to PNG: median {bare_ms / 1e3:.2f} s")
+    print(f"bench plot, warm: median {plot_ms / 1e3:.2f} s; ratio to welch {plot_ms / welch_ms:.0f}, "
+          f"to the bare figure {plot_ms / bare_ms:.2f}; goal "
           f"{PLOT_GOAL_S} s: {'met' if plot_ms / 1e3 <= PLOT_GOAL_S else 'NOT met'}")
     summary = {
         "benchmark": "analysis.fft_analyser + bench plot",
@@ -99,6 +117,8 @@ def main(argv: list[str] | None = None) -> dict:
         "spectra_goal_ms": SPECTRUM_GOAL_MS, "spectra_goal_met": spectra_ms <= SPECTRUM_GOAL_MS,
         "plot_s_median": round(plot_ms / 1e3, 3),
         "plot_over_welch": round(plot_ms / welch_ms, 1),
+        "bare_figure_s_median": round(bare_ms / 1e3, 3),
+        "plot_over_bare_figure": round(plot_ms / bare_ms, 2),
         "plot_goal_s": PLOT_GOAL_S, "plot_goal_met": plot_ms / 1e3 <= PLOT_GOAL_S,
     }
     print(json.dumps(summary))
