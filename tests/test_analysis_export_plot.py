@@ -211,3 +211,18 @@ def test_the_choices_written_out_for_help_are_the_analysers():
     assert cli_common.WINDOW_CHOICES == tuple(sorted(COEFFICIENTS))
     assert cli_spectrum.SLOPES == SLOPES
     assert cli_export.SUFFIXES == {k: v[2] for k, v in FORMATS.items()}
+
+
+def test_a_real_recording_through_spectrum_frf_and_export(bench, real_dir, tmp_path):
+    """An imported measured file (pyuff's 4-channel accelerometer set) goes the same way."""
+    run_file = tmp_path / "real.h5"
+    assert _invoke(bench, "import", real_dir / "MPSTD_Set001_2024_10_08_10_27_07.uff", "-o", run_file).exit_code == 0
+    names = list(read_run(run_file).channels)
+    result = _invoke(bench, "spectrum", run_file, "--lines", "800", "--reference", names[0], "--channel", names[1])
+    assert result.exit_code == 0, result.output
+    assert result.stdout.startswith("Hanning, 800 lines, span 1250 Hz")
+    out = tmp_path / "real.uff"
+    assert _invoke(bench, "export", run_file, "--to", "uff58", "--binary", "-o", out).exit_code == 0
+    uff = pyuff.UFF(str(out))
+    for i, c in enumerate(read_run(run_file).channels.values()):
+        np.testing.assert_array_equal(uff.read_sets(i)["data"], c.data)
