@@ -166,8 +166,11 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
             spectra.append(function(c.data, c.sample_rate, units=c.units, channel=c.name,
                                     records=records, **_without_lines(settings, records)))
             if ref is not None and ref.name != c.name:
-                pair = None if records is None else (
-                    _records(ref, trig_channel, trigger, settings, trigger_average), records)
+                pair = None
+                if records is not None:
+                    ref_records = _records(ref, trig_channel, trigger, settings, trigger_average)
+                    assert ref_records is not None  # a trigger gave records for c: it gives them for ref
+                    pair = (ref_records, records)
                 spectra.append(cross_spectra(ref.data, c.data, c.sample_rate, units_x=ref.units,
                                              units_y=c.units, input=ref.name, output=c.name,
                                              records=pair, **_without_lines(settings, records)))

@@ -208,12 +208,12 @@ def plot_spectra(
                     f"{averaging_text(st, autos[0].n_averages)}")
     if cross:
         a_mag, a_phase, a_coh = ax
-        for s in cross:
-            name = f"{s.output}/{s.input}"
-            a_mag.plot(s.frequency_hz, np.abs(s.h1), lw=0.7, label=f"H1 {name} [{s.frf_units}]")
-            a_mag.plot(s.frequency_hz, np.abs(s.h2), lw=0.7, ls="--", label=f"H2 {name} [{s.frf_units}]")
-            a_phase.plot(s.frequency_hz, np.degrees(np.angle(s.h1)), lw=0.7, label=f"H1 {name}")
-            a_coh.plot(s.frequency_hz, s.coherence, lw=0.7, label=name)
+        for c in cross:
+            name = f"{c.output}/{c.input}"
+            a_mag.plot(c.frequency_hz, np.abs(c.h1), lw=0.7, label=f"H1 {name} [{c.frf_units}]")
+            a_mag.plot(c.frequency_hz, np.abs(c.h2), lw=0.7, ls="--", label=f"H2 {name} [{c.frf_units}]")
+            a_phase.plot(c.frequency_hz, np.degrees(np.angle(c.h1)), lw=0.7, label=f"H1 {name}")
+            a_coh.plot(c.frequency_hz, c.coherence, lw=0.7, label=name)
         a_mag.set(xlabel="f [Hz]", ylabel="|H| [output/input units]", yscale="log", title="FRF magnitude |H1|, |H2| [EU_out/EU_in]")
         a_phase.set(xlabel="f [Hz]", ylabel="phase [deg]", title="FRF phase of H1 [deg]", ylim=(-180, 180))
         a_coh.set(xlabel="f [Hz]", ylabel="coherence [1]", title="coherence [1]", ylim=(0, 1.05))

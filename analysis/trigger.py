@@ -128,9 +128,9 @@ def trigger_points(x: np.ndarray, fs: float, trigger: Trigger) -> tuple[np.ndarr
     crossings = np.flatnonzero((s[:-1] < level) & (s[1:] >= level)) + 1
     if trigger.hysteresis > 0 and crossings.size:
         armed = np.flatnonzero(s < level - trigger.hysteresis)
-        keep = []
+        keep: list[int] = []
         last = -1
-        for c in crossings:
+        for c in crossings.tolist():
             # an arming sample after the last accepted crossing and before this one
             j = np.searchsorted(armed, last, side="right")
             if j < armed.size and armed[j] < c:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyuff
@@ -68,7 +69,7 @@ def write_spectra(path: Path, run: Run, spectra: list, *, binary: bool = False) 
         abscissa = (HERTZ, "Frequency", "Hz", 0.0, setup.resolution_hz)
         describe = (f"{setup.window_info().pulse_name}, {setup.lines} lines, span "
                     f"{setup.span_hz:g} Hz, {averaging_text(setup, s.n_averages)}")
-        common = dict(binary=binary, id3=_when(run), id4=f"vibrobench {run.mode} run {Path(run.path).name}",
+        common: dict[str, Any] = dict(binary=binary, id3=_when(run), id4=f"vibrobench {run.mode} run {Path(run.path).name}",
                       id5=describe, abscissa=abscissa)
         if isinstance(s, Spectrum):
             measurement = _measurement(run, s.channel)
