@@ -224,7 +224,8 @@ def summary(spectra: list[Spectrum | CrossSpectra], measurements: dict[str, str]
                 else f"{s.values[k]:.4g} {s.units}"
             if db:
                 ref = db_reference(measurements.get(s.channel, ""))
-                value += f" ({float(s.db(ref)[k]):.1f} dB re {ref:g} {s.signal_units})"
+                per = "" if s.kind == "autospectrum" else " per Hz"  # a PSD's dB are re ref^2/Hz
+                value += f" ({float(s.db(ref)[k]):.1f} dB re {ref:g} {s.signal_units}{per})"
             lines.append(f"{s.channel}: {s.kind}, largest line {f[k]:.3f} Hz: {value}")
         else:
             k = int(np.flatnonzero(band)[np.argmax(s.gyy[band])])
