@@ -16,8 +16,8 @@ from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, targ
 @click.command("runup")
 @click.argument("file", type=click.Path(path_type=Path, dir_okay=False))
 @click.option("--channel", metavar="NAME", default=None, help="Channel (default: the first displacement channel).")
-@click.option("--lines", type=click.Choice(LINE_CHOICES), default="400", show_default=True,
-              help="Lines per time slice (slice = 2.56 x lines samples).")
+@click.option("--lines", type=click.Choice(LINE_CHOICES), default=None,
+              help="Lines per time slice (slice = 2.56 x lines samples)  [default: slices of at most 1/16 of the record]")
 @click.option("--window", type=click.Choice(WINDOW_CHOICES), default="hann", show_default=True)
 @click.option("--overlap", "overlap_pct", type=click.FloatRange(0.0, 75.0), default=75.0, show_default=True,
               help="Slice overlap [%].")
@@ -40,7 +40,8 @@ def runup(file: Path, channel: str | None, lines: str, window: str, overlap_pct:
     else:
         c = pick(run, [channel])[0]
     try:
-        gram = spectrogram(c.data, c.sample_rate, units=c.units, channel=c.name, lines=int(lines),
+        gram = spectrogram(c.data, c.sample_rate, units=c.units, channel=c.name,
+                           lines=None if lines is None else int(lines),
                            window=window, overlap=overlap_pct / 100.0)
     except ValueError as exc:
         raise BadInput(f"{file}: channel {c.name!r}: {exc}") from None

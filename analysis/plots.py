@@ -112,7 +112,7 @@ def plot_runs(
         label = labels[i] if labels else f"{Path(run.path).name} ({run.mode})"
         disp = _displacement(run, result, channel)
         if disp is not None:
-            _plot_displacement(a_full, a_zoom, a_spec, disp, result, label, color)
+            _plot_displacement(a_full, a_zoom, a_spec, disp, result, label, color, row=i)
         spins = run.by_measurement("angular_velocity")
         if spins:
             w = spins[0]
@@ -124,9 +124,10 @@ def plot_runs(
     a_spec.set(xlabel="f [Hz]", ylabel="z [mm rms]", yscale="log",
                title="autospectrum of z [mm rms per line], Hanning, dominant line marked")
     a_spin.set(xlabel="t [s]", ylabel="omega [rpm]", title="angular velocity omega(t) [rpm]")
+    a_zoom.margins(y=0.12)
     for a in ax.ravel():
         a.grid(alpha=0.3)
-        if a.get_legend_handles_labels()[0]:
+        if a is not a_zoom and a.get_legend_handles_labels()[0]:  # the zoom's labels are the panel above's
             a.legend(fontsize=7, loc="upper right")  # "best" searches every drawn point: slow
     first = items[0][0] if items else None
     fig.suptitle(title or (_settings_text(first) if first else ""), fontsize=10)
@@ -145,7 +146,8 @@ def _displacement(run: Run, result: RunAnalysis, channel: str | None) -> Channel
     return found[0] if found else None
 
 
-def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, label: str, color: str) -> None:
+def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, label: str, color: str,
+                       row: int = 0) -> None:
     unit, scale = lab_units(c.units)
     fs = c.sample_rate
     t = c.start_offset + np.arange(c.data.size) / fs
@@ -176,7 +178,7 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
         a_spec.plot(s.frequency_hz[keep], np.sqrt(s.values[keep]) * scale, lw=0.7, color=color, label=label)
         if f0:
             a_spec.axvline(f0, color=color, ls=":", lw=0.8)
-            a_spec.annotate(f"{f0:.2f} Hz", (f0, 1.0), xycoords=("data", "axes fraction"),
+            a_spec.annotate(f"{f0:.2f} Hz", (f0, 1.0 - 0.05 * row), xycoords=("data", "axes fraction"),
                             fontsize=7, color=color, ha="left", va="top")
 
 

@@ -14,8 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fft_analyser import AnalyserSetup, _power, _spectra
+from .fft_analyser import LINES, AnalyserSetup, _power, _spectra
 from .spectrum import LINE_TO_NOISE_MIN, MIN_FREQUENCY_HZ
+
+#: The default slice is at most this fraction of the record (time against frequency resolution).
+SLICES_PER_RECORD = 16
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,7 +73,7 @@ class Spectrogram:
 
 
 def spectrogram(
-    x: np.ndarray, fs: float, *, units: str = "", channel: str = "", lines: int = 400,
+    x: np.ndarray, fs: float, *, units: str = "", channel: str = "", lines: int | None = None,
     window: str = "hann", overlap: float = 0.75, span_hz: float | None = None,
 ) -> Spectrogram:
     """Spectrogram of ``x`` and its dominant frequency and peak-to-peak per slice.
@@ -83,8 +86,10 @@ def spectrogram(
         Sample rate [Hz].
     units, channel : str
         Labels.
-    lines : int
-        Lines per slice (100 x 2^k); the slice is 2.56 x lines samples long.
+    lines : int, optional
+        Lines per slice (100 x 2^k); the slice is 2.56 x lines samples long. Default: the
+        most whose slice is at most 1/16 of the record (at least 100): a 2 s record at
+        65536 Hz gets 3200 lines (8 Hz, 0.125 s slices, several cycles of the lift each).
     window : str
         Window name (:mod:`analysis.windows`).
     overlap : float
@@ -98,6 +103,9 @@ def spectrogram(
         Settings out of range or a record shorter than one slice.
     """
     x = np.asarray(x, dtype=np.float64)
+    if lines is None:
+        fitting = [n for n in LINES if round(2.56 * n) <= x.size // SLICES_PER_RECORD]
+        lines = fitting[-1] if fitting else LINES[0]
     setup, spectra = _spectra(x, fs, None, False,
                               dict(lines=lines, window=window, overlap=overlap, span_hz=span_hz))
     power = _power(spectra, setup)
