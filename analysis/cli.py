@@ -152,7 +152,7 @@ def _table(results: list[RunAnalysis]) -> str:
             cells[spin] += f", {status}"
         rows.append([str(d["file"]), *cells])
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows)
 
 
 def _cell(value, fmt: str) -> str:

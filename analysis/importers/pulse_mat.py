@@ -60,7 +60,7 @@ def read(path: Path) -> Recording:
         raise SourceFileError(path, "file", "only a time axis, no signal channels")
     names = unique_names([str(h.get("SignalName", "")).strip() or f"Channel_{n}" for n, h, _ in signals])
     channels = []
-    for (n, header, data), name in zip(signals, names):
+    for (n, header, data), name in zip(signals, names, strict=False):
         if str(header.get("Domain", "")).strip().lower() == "frequency" or \
                 str(header.get("XUnit", "")).strip() == "Hz":
             raise SourceFileError(path, f"Channel_{n}_Header", "holds a spectrum, not time data")
