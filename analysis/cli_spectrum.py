@@ -120,6 +120,23 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
                     trigger_average: str = "frequency") -> tuple[list[Spectrum | CrossSpectra], list[str]]:
     """Autospectra (or PSDs) of the channels, and cross spectra from ``reference`` to each.
 
+    Parameters
+    ----------
+    run : Run
+        As read by :func:`analysis.reader.read_run`.
+    names : tuple of str
+        Channels to analyse; empty: every channel the set-up fits.
+    settings : dict
+        :func:`analysis.fft_analyser.analyser_setup` keywords (:func:`settings_from`).
+    density : bool
+        PSD [EU^2/Hz] instead of autospectra [EU^2].
+    reference : str, optional
+        Input channel of the cross spectra.
+    trigger : (str, Trigger), optional
+        Trigger channel and trigger; records then start at its triggers.
+    trigger_average : {"frequency", "time"}
+        Average the triggered records' spectra, or the records.
+
     Returns
     -------
     spectra : list

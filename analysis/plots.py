@@ -190,7 +190,21 @@ def plot_spectra(
     db: bool = False,
     title: str = "",
 ) -> Path:
-    """Autospectra (or PSDs) in one panel; for cross spectra, |H1|, its phase and the coherence."""
+    """Autospectra (or PSDs) in one panel; for cross spectra, |H1|, its phase and the coherence.
+
+    Parameters
+    ----------
+    spectra : sequence of Spectrum or CrossSpectra
+        As :mod:`analysis.fft_analyser` returns them.
+    png : str or path-like
+        Figure to write (PNG).
+    measurements : Mapping[str, str], optional
+        Measurement word per channel, for the dB references.
+    db : bool
+        Autospectra in dB re the ISO 1683 reference of each measurement.
+    title : str
+        Figure title.
+    """
     plt = _pyplot()
     autos = [s for s in spectra if isinstance(s, Spectrum)]
     cross = [s for s in spectra if isinstance(s, CrossSpectra)]

@@ -10,7 +10,7 @@ acoustic habit reads a bare Pa as a microphone (:mod:`analysis.importers.pulse_m
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +65,7 @@ def write_spectra(path: Path, run: Run, spectra: list) -> list[str]:
 
 def _file_header(run: Run, n: int) -> dict:
     try:
-        when = datetime.fromisoformat(run.start_time.replace("Z", "+00:00")).astimezone(timezone.utc)
+        when = datetime.fromisoformat(run.start_time.replace("Z", "+00:00")).astimezone(UTC)
         date, time = when.strftime("%d-%b-%Y"), when.strftime("%H:%M:%S")
     except ValueError:
         date, time = "", ""

@@ -19,7 +19,7 @@ What a PULSE or ME'scope user looks for in each dataset:
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -152,4 +152,4 @@ def _when(run: Run) -> str:
         stamp = datetime.fromisoformat(run.start_time.replace("Z", "+00:00"))
     except ValueError:
         return run.start_time[:80]
-    return stamp.astimezone(timezone.utc).strftime("%d-%b-%y %H:%M:%S")
+    return stamp.astimezone(UTC).strftime("%d-%b-%y %H:%M:%S")

@@ -69,8 +69,22 @@ def curves(out: Path, profile: str, executor: Executor, seed: int, progress=None
 
 
 def plot_run(path: Path, png: Path, title: str, profile: str | None = None) -> None:
-    """Fig. 4: one run as the lab sees it: the measured probe channel with a zoom on its last
-    cycles, its spectrum, the tacho's angular velocity (``analysis.plots.plot_runs``)."""
+    """Fig. 4: one run as the lab sees it, from its measured channels (not the model's true state).
+
+    The probe channel with a zoom on its last cycles, its spectrum and the tacho's angular
+    velocity, drawn by :func:`analysis.plots.plot_runs`.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The run file.
+    png : pathlib.Path
+        Figure to write.
+    title : str
+        Figure title (the test and its settings, with units).
+    profile : str, optional
+        Model profile, named in the legend.
+    """
     from analysis.pipeline import analyze_run
     from analysis.plots import plot_runs
     from analysis.reader import read_run
@@ -86,6 +100,18 @@ def plot_curves(frame, lab: list[dict], png_amp: Path, png_w: Path, profile: str
     A line joins only neighbouring settings that both oscillate (a setting that does not is
     drawn as an x on the axis, never bridged); a spin that had not settled by the end of the
     run is drawn hollow and labelled "still rising".
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The curves' sweep results (``pressure_bar``, ``tightening_mm``, ``oscillation``,
+        ``peak_to_peak_mm``, ``angular_velocity_rpm``, ``angular_velocity_status``).
+    lab : list of dict
+        :func:`table2` rows: the lab's amplitudes and the paper model's spins.
+    png_amp, png_w : pathlib.Path
+        Figures to write (Fig. 6 amplitude [mm], Fig. 9 angular velocity [rpm]).
+    profile : str, optional
+        Model profile, named in the legends.
     """
     import matplotlib
 
