@@ -20,7 +20,7 @@ import numpy as np
 
 from ._hdf5 import attr, child, number, text
 from .errors import RunFileError
-from .units import SI_UNIT_OF_MEASUREMENT, to_si
+from .units import UnitError, si_scale, to_si
 
 #: The contract's nominal settings and the SI unit each must convert to.
 SETTINGS_SI_UNITS: dict[str, str] = {
@@ -218,22 +218,10 @@ def _read_channel(group: h5py.Group, name: str, path: Path) -> Channel:
 def _si_scale(
     ds: h5py.Dataset, measurement: str, unit: str, path: Path, part: str
 ) -> tuple[str, float]:
-    """SI unit and the factor turning stored numbers into it."""
-    expected = SI_UNIT_OF_MEASUREMENT.get(measurement)
-    if unit == "V" and measurement != "voltage":
-        # a transducer's output voltage: @sensitivity is volts per SI unit of the measurand
-        sensitivity = number(ds, "sensitivity", path, part)
-        if sensitivity == 0:
-            raise RunFileError(path, f"{part}/@sensitivity", "is zero")
-        if expected is None:
-            raise RunFileError(
-                path, f"{part}/@measurement", f"SI unit of {measurement!r} unknown for volts"
-            )
-        return expected, 1.0 / sensitivity
+    """SI unit and the factor turning stored numbers into it (:func:`analysis.units.si_scale`)."""
+    volts = unit == "V" and measurement != "voltage"
+    sensitivity = number(ds, "sensitivity", path, part) if volts else None
     try:
-        si_unit, factor = to_si(unit)
-    except KeyError as exc:
-        raise RunFileError(path, f"{part}/@units", exc.args[0]) from None
-    if expected is not None and si_unit != expected:
-        raise RunFileError(path, f"{part}/@units", f"{unit!r} is not a unit of {measurement}")
-    return si_unit, factor
+        return si_scale(measurement, unit, sensitivity)
+    except UnitError as exc:
+        raise RunFileError(path, f"{part}/@{exc.attribute}", str(exc)) from None

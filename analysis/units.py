@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 #: SI unit of each ``@measurement`` word the analysis knows. ``sound_pressure`` is kept apart
 #: from ``pressure`` so that a microphone is never mistaken for the supply manometer.
 SI_UNIT_OF_MEASUREMENT: dict[str, str] = {
@@ -119,3 +121,90 @@ def measurement_of_unit(unit: str) -> str | None:
         "V": "voltage",
         "kg": "mass",
     }.get(si_unit)
+
+
+class UnitError(ValueError):
+    """A channel's unit that cannot be turned into SI; :attr:`attribute` names the culprit.
+
+    Parameters
+    ----------
+    attribute : str
+        The channel attribute at fault: ``"units"``, ``"measurement"`` or ``"sensitivity"``.
+    message : str
+        What is wrong with it.
+    """
+
+    def __init__(self, attribute: str, message: str) -> None:
+        super().__init__(message)
+        self.attribute = attribute
+
+
+def si_scale(measurement: str, unit: str, sensitivity: float | None = None) -> tuple[str, float]:
+    """SI unit of a channel and the factor that turns its stored numbers into it.
+
+    The one rule for every reader of channels (the file reader, the in-memory analysis, the
+    live view), so that they see the same numbers bit for bit.
+
+    Parameters
+    ----------
+    measurement : str
+        The channel's measurement word (``"displacement"``).
+    unit : str
+        The unit of the stored numbers (``"V"``, ``"mm"``).
+    sensitivity : float or None
+        Volts per SI unit of the measurement [V/SI]; needed when a transducer's output is
+        stored in volts (``unit == "V"`` and the measurement is not ``"voltage"``).
+
+    Returns
+    -------
+    si_unit : str
+        The SI unit of the measurement.
+    factor : float
+        Multiply stored numbers by this to get SI numbers: ``1 / sensitivity`` for volts from
+        a transducer, else the unit's factor to SI.
+
+    Raises
+    ------
+    UnitError
+        No or a zero sensitivity for volts, a measurement whose SI unit is unknown for volts,
+        an unknown unit, or a unit that is not one of the measurement's.
+    """
+    expected = SI_UNIT_OF_MEASUREMENT.get(measurement)
+    if unit == "V" and measurement != "voltage":
+        # a transducer's output voltage: sensitivity is volts per SI unit of the measurand
+        if sensitivity is None:
+            raise UnitError("sensitivity", "missing")
+        if sensitivity == 0:
+            raise UnitError("sensitivity", "is zero")
+        if expected is None:
+            raise UnitError("measurement", f"SI unit of {measurement!r} unknown for volts")
+        return expected, 1.0 / sensitivity
+    try:
+        si_unit, factor = to_si(unit)
+    except KeyError as exc:
+        raise UnitError("units", exc.args[0]) from None
+    if expected is not None and si_unit != expected:
+        raise UnitError("units", f"{unit!r} is not a unit of {measurement}")
+    return si_unit, factor
+
+
+def si_samples(data: np.ndarray, measurement: str, unit: str,
+               sensitivity: float | None = None) -> tuple[str, np.ndarray]:
+    """SI unit and float64 samples of a channel, by :func:`si_scale` (a new array).
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        Stored samples, in ``unit``.
+    measurement, unit, sensitivity
+        As for :func:`si_scale`.
+
+    Returns
+    -------
+    si_unit : str
+        The SI unit of the measurement.
+    samples : numpy.ndarray
+        The samples in SI, float64.
+    """
+    si_unit, factor = si_scale(measurement, unit, sensitivity)
+    return si_unit, np.asarray(data, dtype=np.float64) * factor

@@ -24,8 +24,8 @@ import h5py
 import numpy as np
 
 from analysis.reader import SETTINGS_SI_UNITS, read_run
+from analysis.units import si_samples
 from bench.device.model import STATE_NAMES, STATE_UNITS
-from bench.stand.inmemory import si_samples
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
 if TYPE_CHECKING:

@@ -1,34 +1,16 @@
 """A simulated run handed to the analysis pipeline without a file.
 
-The conversion to SI is the analysis reader's rule (:func:`si_samples`), so an
+The conversion to SI is the analysis reader's rule (:func:`analysis.units.si_samples`), so an
 in-memory analysis and the analysis of the written file see the same numbers, bit for bit.
 Used where files are not wanted (results-only sweeps, calibration).
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from analysis.reader import Channel
 from analysis.reader import Run as AnalysisRun
-from analysis.units import SI_UNIT_OF_MEASUREMENT, to_si
+from analysis.units import si_samples
 from bench.stand.acquisition import Run
-
-
-def si_samples(data: np.ndarray, measurement: str, units: str, sensitivity: float | None) -> tuple[str, np.ndarray]:
-    """(SI unit, float64 samples) of a channel, by the analysis reader's rule.
-
-    Volts from a transducer are scaled by the inverse of ``sensitivity`` [V per SI unit],
-    a multiplication as in the reader (so the numbers are bit-identical); any other unit
-    by its factor to SI.
-    """
-    if units == "V" and measurement != "voltage":
-        if sensitivity is None:
-            raise ValueError(f"a {measurement} channel in volts needs its sensitivity")
-        si, scale = SI_UNIT_OF_MEASUREMENT[measurement], 1.0 / sensitivity
-    else:
-        si, scale = to_si(units)
-    return si, np.asarray(data, dtype=np.float64) * scale
 
 
 def analysis_run(run: Run, name: str = "<memory>") -> AnalysisRun:

@@ -1,0 +1,46 @@
+"""One SI rule for every reader of channels: analysis.units.si_scale / si_samples."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from analysis.reader import read_run
+from analysis.units import UnitError, si_samples, si_scale
+from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.inmemory import analysis_run
+from bench.stand.runfile import write_run
+
+
+def test_known_answers():
+    assert si_scale("displacement", "V", 8.0e3) == ("m", 1.0 / 8.0e3)  # 8 V/mm
+    assert si_scale("displacement", "mm") == ("m", 1e-3)
+    assert si_scale("pressure", "bar") == ("Pa", 1e5)
+    assert si_scale("voltage", "V") == ("V", 1.0)
+
+
+@pytest.mark.parametrize(("args", "attribute"), [
+    (("displacement", "V", None), "sensitivity"),
+    (("displacement", "V", 0.0), "sensitivity"),
+    (("colour", "V", 1.0), "measurement"),
+    (("displacement", "furlong"), "units"),
+    (("displacement", "Pa"), "units"),
+])
+def test_what_cannot_be_converted_names_its_attribute(args, attribute):
+    with pytest.raises(UnitError) as info:
+        si_scale(*args)
+    assert info.value.attribute == attribute
+
+
+def test_the_reader_and_the_in_memory_run_see_the_same_numbers(tmp_path):
+    run = simulate(RunSettings(duration=0.25, sample_rate=4096.0, profile="paper", seed=3))
+    from_file = read_run(write_run(run, tmp_path / "r.h5"))
+    in_memory = analysis_run(run)
+    for name, ch in from_file.channels.items():
+        assert np.array_equal(ch.data, in_memory.channels[name].data), name
+        assert ch.units == in_memory.channels[name].units
+    with h5py.File(tmp_path / "r.h5") as h5:
+        ds = h5["entry/channels/displacement"]
+        _, samples = si_samples(ds[()], ds.attrs["measurement"], ds.attrs["units"], ds.attrs["sensitivity"])
+    assert np.array_equal(samples, from_file.channels["displacement"].data)
