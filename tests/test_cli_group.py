@@ -58,3 +58,30 @@ def test_the_import_formats_written_out_are_the_importers():
     from analysis.importers import FORMATS
 
     assert FORMAT_NAMES == tuple(sorted(FORMATS))
+
+
+def test_a_bench_error_no_command_caught_is_one_line_with_its_exit_status(monkeypatch):
+    from bench.cli.group import BenchGroup
+    from bench.errors import BadInput, BenchError
+
+    for error, status in ((BadInput("bad input", setting="mass"), 2), (BenchError("work failed"), 1)):
+        group = BenchGroup("bench")
+
+        @group.command("fail")
+        def fail(error=error):
+            raise error
+
+        with pytest.raises(SystemExit) as exited:
+            group.main(["fail"], prog_name="bench")
+        assert exited.value.code == status
+
+
+def test_a_settings_error_names_its_setting():
+    from bench.stand.acquisition import RunSettings, SettingsError
+
+    with pytest.raises(SettingsError) as info:
+        RunSettings(supply_pressure=50e5)
+    assert info.value.setting == "supply_pressure" and info.value.exit_code == 2
+    with pytest.raises(SettingsError) as info:
+        RunSettings(sample_rate=1000.0)
+    assert info.value.setting == "sample_rate"

@@ -69,9 +69,19 @@ class BenchGroup(click.Group):
                 formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context) -> Any:
-        """Run the command; Ctrl-C in it is one line and exit status 130."""
+        """Run the command; Ctrl-C in it is one line and exit status 130.
+
+        A :class:`bench.errors.BenchError` that no command turned into its own message is one
+        line too, with the error's exit status (2 bad input, 1 failed work).
+        """
+        from bench.errors import BenchError
+
         try:
             return super().invoke(ctx)
+        except BenchError as exc:
+            from bench.cli.options import UserError
+
+            raise (UserError if exc.exit_code == UserError.exit_code else click.ClickException)(str(exc)) from None
         except KeyboardInterrupt:
             # else click prints an empty line before re-raising it as Abort: two lines, not one
             from bench.cli.options import Interrupted

@@ -17,6 +17,7 @@ from typing import Any
 import click
 
 from bench.cli.options import ANALYSER_RATES, M_PER_MM, PA_PER_BAR, Interrupted, UserError, _range, check_target
+from bench.errors import BenchError
 
 
 def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> str:
@@ -154,7 +155,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             seed=seed, ideal=ideal)
         settings.device()  # a bad profile fails here, before any work
     except (SettingsError, ProfileError) as exc:
-        raise UserError(_edge_units(str(exc))) from None
+        raise UserError(_edge_units(exc)) from None
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
     rrd = rrd_target(rrd, force)
     streaming = bool(view or connect or rrd)
@@ -212,15 +213,16 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     click.echo(live_report(stats, rrd))
 
 
-def _edge_units(message: str) -> str:
-    """Say which CLI option and unit a settings error means."""
-    names = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
-             "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
-             "mass": "--mass", "duration": "--duration"}
-    for key, option in names.items():
-        if message.startswith(f"{key}="):
-            return f"{option}: {message}"
-    return message
+#: The option and unit of each setting the stand may refuse: its error names the setting.
+OPTION_OF_SETTING = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
+                     "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
+                     "mass": "--mass", "duration": "--duration"}
+
+
+def _edge_units(exc: BenchError) -> str:
+    """The error's message, prefixed with the CLI option and unit of the setting at fault."""
+    option = OPTION_OF_SETTING.get(exc.setting or "")
+    return f"{option}: {exc}" if option else str(exc)
 
 
 def summary_line(path: Path) -> str:

@@ -15,6 +15,7 @@ import numpy as np
 
 from bench.device.jit import njit
 from bench.device.model import N_STATE, ideal_supply_column, rhs
+from bench.errors import BenchError
 
 # Dormand-Prince 5(4): the tableau is written out in _advance; this is its dense-output
 # matrix (Hairer, Norsett and Wanner; as in scipy.integrate.RK45).
@@ -39,7 +40,7 @@ _MESSAGES = {
 }
 
 
-class SolverError(RuntimeError):
+class SolverError(BenchError, RuntimeError):
     """The integration failed; nothing downstream may use its output."""
 
 

@@ -34,6 +34,7 @@ import rerun as rr
 from analysis.oscillation import analyze_oscillation
 from analysis.rotation import RAD_S_TO_RPM, steady_mean
 from analysis.spectrum import dominant_frequency
+from bench.errors import BenchError
 from bench.live import blueprint
 from bench.live.blocks import (
     DEFAULT_BLOCK_SIZE,
@@ -60,7 +61,7 @@ FLUSH_TIMEOUT_S = 30.0
 _GRPC_SCHEMES = {"rerun": 443, "rerun+http": 80, "rerun+https": 443}
 
 
-class LiveError(RuntimeError):
+class LiveError(BenchError, RuntimeError):
     """The live view cannot go on; the message is one line for the user."""
 
 

@@ -21,6 +21,7 @@ from bench.device import profiles
 from bench.device.model import N_STATE, initial_state, pack
 from bench.device.params import Device, OperatingPoint
 from bench.device.solver import Integrator
+from bench.errors import BadInput
 from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
 from bench.stand.supply import AirSupply
 from sensors.analyser import SAMPLE_RATES, Analyser
@@ -39,7 +40,7 @@ _SET_POINT_DT = 2.5e-4  # s: resolves the regulator noise band (200 Hz) with mar
 MIN_INTERNAL_RATE = 65536.0
 
 
-class SettingsError(ValueError):
+class SettingsError(BadInput, ValueError):
     """A setting outside what the stand can do."""
 
 
@@ -65,7 +66,7 @@ def apply_overrides(device: Device, overrides) -> Device:
     valid = constant_names(device)
     for name, value in overrides:
         if name not in valid:
-            raise SettingsError(f"unknown constant {name!r}; valid: {', '.join(valid)}")
+            raise SettingsError(f"unknown constant {name!r}; valid: {', '.join(valid)}", setting=name)
         try:
             if name == "mass":
                 device = replace(device, mass=float(value))
@@ -73,7 +74,7 @@ def apply_overrides(device: Device, overrides) -> Device:
                 group, key = name.split(".")
                 device = replace(device, **{group: replace(getattr(device, group), **{key: value})})
         except ValueError as exc:
-            raise SettingsError(f"{name}={value!r}: {exc}") from None
+            raise SettingsError(f"{name}={value!r}: {exc}", setting=name) from None
     return device
 
 
@@ -131,12 +132,13 @@ class RunSettings:
             if value is None:
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-                raise SettingsError(f"{name}={value!r} is outside the stand's range [{lo:g}, {hi:g}] (SI units)")
+                raise SettingsError(f"{name}={value!r} is outside the stand's range [{lo:g}, {hi:g}] (SI units)",
+                                    setting=name)
         if self.sample_rate not in SAMPLE_RATES:
             raise SettingsError(f"sample_rate={self.sample_rate!r} Hz is not an analyser rate; "
-                                f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}")
+                                f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}", setting="sample_rate")
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
-            raise SettingsError(f"seed={self.seed!r} must be a non-negative integer")
+            raise SettingsError(f"seed={self.seed!r} must be a non-negative integer", setting="seed")
 
     def device(self) -> Device:
         """The profile's device with this run's overrides, hole radius and mass."""

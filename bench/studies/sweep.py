@@ -29,13 +29,14 @@ if TYPE_CHECKING:
     import pandas
 
 from analysis.atomic import atomic_target
+from bench.errors import BadInput
 from bench.stand.acquisition import LIMITS, RunSettings
 from bench.studies.axes import AXES
 
 JOURNAL = "journal.jsonl"
 
 
-class SweepError(ValueError):
+class SweepError(BadInput, ValueError):
     """A sweep specification that cannot be run (the message says which part)."""
 
 

@@ -16,12 +16,13 @@ from pathlib import Path
 from types import MappingProxyType
 
 from bench.device.params import Closures, Coefficients, Device, Gas, Geometry
+from bench.errors import BadInput
 
 PROFILE_DIR = Path(__file__).resolve().parent
 _GROUPS = {"gas": Gas, "geometry": Geometry, "coefficients": Coefficients, "closures": Closures}
 
 
-class ProfileError(ValueError):
+class ProfileError(BadInput, ValueError):
     """A profile name that does not exist, or a profile file that is malformed."""
 
 

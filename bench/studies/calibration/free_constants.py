@@ -11,8 +11,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from bench.errors import BadInput
 
-class CalibrationError(ValueError):
+
+class CalibrationError(BadInput, ValueError):
     """A calibration that cannot be set up (bad constant name, bounds, targets)."""
 
 

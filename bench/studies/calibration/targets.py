@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from bench.errors import BadInput
+
 RPM = math.pi / 30.0  # rad/s per rpm
 #: The paper's and the lab's run length (Table 2: theta reached over the 2 s run) [s].
 TABLE_DURATION = 2.0
@@ -43,7 +45,7 @@ LABEL_COLUMNS = ("test", "label")
 RUN_FILE_SUFFIXES = (".h5", ".hdf5", ".nxs")
 
 
-class TargetError(ValueError):
+class TargetError(BadInput, ValueError):
     """Measurements that cannot be used (the message names the file and the part)."""
 
 
