@@ -8,9 +8,7 @@ line and exit status 2, with nothing written.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import shlex
 import sys
 import tempfile
@@ -18,7 +16,7 @@ from pathlib import Path
 
 import click
 
-from bench.cli.options import ANALYSER_RATES, UserError, _range, check_target
+from bench.cli.options import ANALYSER_RATES, UserError, _range, check_target, executor_options
 
 DEFAULT_RATE = "8192"  # Hz: peak-to-peak within 0.2 %, frequency within 0.1 % of 65536 Hz (docs/model.md §10)
 
@@ -45,23 +43,6 @@ def _command(targets, free, profile, starts, seed, weights, duration_s, sample_r
         parts += ["--duration", f"{duration_s:g}"]
     parts += ["--out", str(out), "--force"]
     return " ".join(shlex.quote(p) for p in parts)
-
-
-@contextlib.contextmanager
-def _executor(kind: str, workers: int, scheduler: str | None):
-    """The sweep machinery's executor; one embedded Dask cluster for the whole fit, not one per batch."""
-    from bench.studies.sweep import Executor
-
-    if scheduler:
-        kind = "dask"
-    if kind != "dask" or scheduler:
-        yield Executor(kind=kind, workers=workers, scheduler=scheduler)
-        return
-    from distributed import LocalCluster
-
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                      host="127.0.0.1") as cluster:
-        yield Executor(kind="dask", workers=workers, scheduler=cluster.scheduler_address)
 
 
 def _check_loads(text: str, fit, base) -> None:
@@ -102,12 +83,7 @@ def _check_loads(text: str, fit, base) -> None:
               help="Length of each model run [s]  [default: each target's record length; 2 s for table rows]")
 @click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default=DEFAULT_RATE,
               show_default=True, help="Analyser rate of the model runs [Hz].")
-@click.option("--executor", type=click.Choice(["inprocess", "processes", "dask"]), default="processes",
-              show_default=True, help="Where the model runs execute.")
-@click.option("--workers", type=click.IntRange(1, 256), default=os.cpu_count() or 1, show_default=True,
-              help="Worker processes (processes, or the embedded Dask LocalCluster).")
-@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
-              help="A running Dask scheduler (implies --executor dask).")
+@executor_options(default="processes")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, duration_s, sample_rate_hz, executor,
               workers, scheduler, no_progress) -> None:
@@ -130,6 +106,7 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     )
     from bench.studies.calibration.fit_report import profile_toml, report_markdown, summary_lines
     from bench.studies.calibration.targets import TargetError, load_targets
+    from bench.studies.sweep import make_executor
 
     try:
         base = profiles.load(profile)
@@ -163,7 +140,7 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
 
         bar = tqdm(desc="calibrate", unit="run", file=sys.stderr, dynamic_ncols=True)
     try:
-        with _executor(executor, workers, scheduler) as ex:
+        with make_executor(executor, workers, scheduler, n_tasks=len(found) * (2 * len(free) + 1)) as ex:
             result = fit(found, free, setup=setup, executor=ex, weights=wts, starts=starts, progress=bar)
     except CalibrationError as exc:
         raise UserError(str(exc)) from None

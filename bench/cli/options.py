@@ -10,7 +10,9 @@ nothing numerical.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import click
 
@@ -19,6 +21,29 @@ from bench.stand.limits import LIMITS
 PA_PER_BAR = 1.0e5  # the paper's P1/Patm with Patm = 1.0e5 Pa: bar absolute
 M_PER_MM = 1.0e-3
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
+#: As bench.studies.sweep.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
+EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def executor_options(default: str = "auto") -> Callable[[F], F]:
+    """``--executor``, ``--workers`` and ``--scheduler``, the same for every study command."""
+
+    def decorate(command: F) -> F:
+        options = [
+            click.option("--executor", type=click.Choice(EXECUTOR_KINDS), default=default, show_default=True,
+                         help="Where runs execute; auto: in-process below 8 runs, else local processes."),
+            click.option("--workers", type=click.IntRange(1, 256), default=os.cpu_count() or 1, show_default=True,
+                         help="Worker processes (processes, or the embedded Dask LocalCluster)."),
+            click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                         help="A running Dask scheduler (implies --executor dask)."),
+        ]
+        for option in reversed(options):
+            command = option(command)
+        return command
+
+    return decorate
 
 
 def _range(name: str, per_unit: float) -> click.FloatRange:

@@ -9,19 +9,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import click
 
-from bench.cli.options import ANALYSER_RATES, UserError, _range
+from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_options
 from bench.studies.axes import AXES
 
 if TYPE_CHECKING:
     from bench.stand.acquisition import RunSettings
-    from bench.studies.sweep import Executor
 
 MANIFEST = "sweep.json"
 
@@ -42,27 +40,12 @@ def _common_options(command):
         click.option("--profile", default="lab", show_default=True, help="Model constant set: a name or a .toml path."),
         click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True,
                      help="Sweep seed [int]; each run's seed derives from it and the run's index."),
-        click.option("--executor", type=click.Choice(["auto", "inprocess", "processes", "dask"]), default="auto",
-                     show_default=True, help="Where runs execute; auto: in-process below 8 runs, else local processes."),
-        click.option("--workers", type=click.IntRange(1, 256), default=os.cpu_count() or 1, show_default=True,
-                     help="Worker processes (processes, or the embedded Dask LocalCluster)."),
-        click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                     help="A running Dask scheduler (implies --executor dask)."),
-        click.option("--no-progress", is_flag=True, help="No progress bar."),
     ]
+    command = click.option("--no-progress", is_flag=True, help="No progress bar.")(command)
+    command = executor_options()(command)
     for option in reversed(options):
         command = option(command)
     return command
-
-
-def _executor(kind: str, workers: int, scheduler: str | None, n_tasks: int) -> Executor:
-    from bench.studies.sweep import Executor
-
-    if scheduler:
-        kind = "dask"
-    if kind == "auto":
-        kind = "inprocess" if n_tasks < 8 else "processes"
-    return Executor(kind=kind, workers=workers, scheduler=scheduler)
 
 
 def _progress(enabled: bool, label: str):
@@ -128,7 +111,7 @@ def _folder(out: Path | None, manifest: dict, prefix: str) -> Path:
 def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress,
           results_only, out, **axes):
     """Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."""
-    from bench.studies.sweep import SweepError, make_tasks, run_sweep
+    from bench.studies.sweep import SweepError, make_executor, make_tasks, run_sweep
 
     axes_text = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES}
     try:
@@ -140,8 +123,8 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
                 "seed": seed, "results_only": results_only}
     folder = _folder(out, manifest, "sweep")
     tasks = make_tasks(points, base, seed, None if results_only else folder)
-    ex = _executor(executor, workers, scheduler, len(tasks))
-    frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "sweep"))
+    with make_executor(executor, workers, scheduler, n_tasks=len(tasks)) as ex:
+        frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "sweep"))
     counts = frame["oscillation"].value_counts().to_dict()
     click.echo(str(folder / "results.csv"))
     click.echo(f"{len(frame)} runs ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
@@ -153,22 +136,22 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
 @click.option("--profile", "profiles_", multiple=True, default=None,
               help="Model profile(s) to compare  [default: every shipped profile]")
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Seed [int].")
-@click.option("--executor", type=click.Choice(["auto", "inprocess", "processes", "dask"]), default="auto",
-              show_default=True, help="Where runs execute.")
+@executor_options()
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def paper(out, profiles_, seed, executor, no_progress):
+def paper(out, profiles_, seed, executor, workers, scheduler, no_progress):
     """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."""
     from bench.device.profiles import available
     from bench.studies import paper as pp
+    from bench.studies.sweep import make_executor
 
     profiles_ = tuple(profiles_) or available()
-    ex = _executor(executor, os.cpu_count() or 1, None, 20)
     out.mkdir(parents=True, exist_ok=True)
     progress = _progress(not no_progress, "paper")
-    t2 = pp.compare_table2(out, profiles_, ex, seed, progress)
-    t2.to_csv(out / "table2.csv", index=False)
     first = profiles_[0]
-    curve_frame = pp.curves(out, first, ex, seed, progress)
+    with make_executor(executor, workers, scheduler, n_tasks=20) as ex:
+        t2 = pp.compare_table2(out, profiles_, ex, seed, progress)
+        t2.to_csv(out / "table2.csv", index=False)
+        curve_frame = pp.curves(out, first, ex, seed, progress)
     curve_frame.to_csv(out / "curves.csv", index=False)
     run3 = out / t2[(t2["test"] == 3) & (t2["profile"] == first)]["file"].iloc[0]
     figures = {"run": out / "fig4_run.png", "amplitude": out / "fig6_amplitude.png", "w": out / "fig9_w.png"}
@@ -189,7 +172,7 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
     Give exactly two axes as ranges, e.g. --pressure 1.1:2.5:0.1 --tightening 0:2:0.25.
     """
     from bench.studies.regime_map import plot_map
-    from bench.studies.sweep import SweepError, grid, make_tasks, parse_values, run_sweep
+    from bench.studies.sweep import SweepError, grid, make_executor, make_tasks, parse_values, run_sweep
 
     given = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES if axes[f"axis_{a.replace('-', '_')}"]}
     if not given:
@@ -207,8 +190,8 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
                 "sample_rate": float(sample_rate_hz), "profile": profile, "seed": seed}
     folder = _folder(out, manifest, "map")
     tasks = make_tasks(points, base, seed, None)
-    ex = _executor(executor, workers, scheduler, len(tasks))
-    frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "map"))
+    with make_executor(executor, workers, scheduler, n_tasks=len(tasks)) as ex:
+        frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "map"))
     png = folder / "map.png"
     plot_map(frame, x_axis, y_axis, png, f"regime map, profile {profile}, {duration_s:g} s runs")
     click.echo(str(png))

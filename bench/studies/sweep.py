@@ -19,6 +19,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -294,6 +295,51 @@ def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
     finally:
         if cluster is not None:
             cluster.close()
+
+
+#: Where a study's runs may execute; ``auto`` is in-process below :data:`AUTO_INPROCESS_BELOW`
+#: runs (a pool costs more than it saves), else local processes.
+EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
+AUTO_INPROCESS_BELOW = 8
+
+
+@contextmanager
+def make_executor(kind: str = "auto", workers: int | None = None, scheduler: str | None = None, *,
+                  n_tasks: int = AUTO_INPROCESS_BELOW) -> Iterator[Executor]:
+    """The executor of a study (sweep, map, paper, calibration), for the length of a ``with``.
+
+    Parameters
+    ----------
+    kind : {"auto", "inprocess", "processes", "dask"}
+        Where runs execute; a ``scheduler`` implies ``"dask"``.
+    workers : int or None
+        Worker processes (local processes, or the embedded Dask cluster's); None: one per CPU.
+    scheduler : str or None
+        Address of a running Dask scheduler (``tcp://HOST:PORT``).
+    n_tasks : int
+        Runs per batch, which ``auto`` decides by.
+
+    Yields
+    ------
+    Executor
+        For ``dask`` without a scheduler, one embedded ``LocalCluster`` serves every batch
+        and is closed on leaving.
+    """
+    if kind not in EXECUTOR_KINDS:
+        raise SweepError(f"executor {kind!r} is not one of {', '.join(EXECUTOR_KINDS)}", setting="executor")
+    workers = workers or os.cpu_count() or 1
+    if scheduler:
+        kind = "dask"
+    if kind == "auto":
+        kind = "inprocess" if n_tasks < AUTO_INPROCESS_BELOW else "processes"
+    if kind != "dask" or scheduler:
+        yield Executor(kind=kind, workers=workers, scheduler=scheduler)
+        return
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                      host="127.0.0.1") as cluster:
+        yield Executor(kind="dask", workers=workers, scheduler=cluster.scheduler_address)
 
 
 def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
