@@ -13,13 +13,13 @@ The commands only parse, validate and delegate; every bad file is reported as on
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import click
 
 from .errors import FileError
+from .units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
 if TYPE_CHECKING:
     from .results import RunAnalysis
@@ -107,10 +107,10 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
     from .importers import import_file
 
     given = {
-        "supply_pressure": (supply_pressure_bar, 1e5),
-        "tightening": (tightening_mm, 1e-3),
-        "hole_angle": (hole_angle_deg, math.pi / 180.0),
-        "hole_radius": (hole_radius_mm, 1e-3),
+        "supply_pressure": (supply_pressure_bar, PA_PER_BAR),
+        "tightening": (tightening_mm, M_PER_MM),
+        "hole_angle": (hole_angle_deg, RAD_PER_DEG),
+        "hole_radius": (hole_radius_mm, M_PER_MM),
         "mass": (mass_kg, 1.0),
     }
     settings = {k: v * scale for k, (v, scale) in given.items() if v is not None}

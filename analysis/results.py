@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .rotation import RAD_S_TO_RPM
 from .spectrum import FftSetup
+from .units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 
 ANALYSIS_VERSION = "1"
 
@@ -111,12 +111,12 @@ class RunAnalysis:
         return {
             "file": self.file,
             "mode": self.mode,
-            "supply_pressure_bar": _num(self.supply_pressure_pa, 1e-5),
+            "supply_pressure_bar": _num(self.supply_pressure_pa, BAR_PER_PA),
             "oscillation": self.oscillation,
-            "amplitude_mm": _num(self.amplitude_m, 1e3),
-            "peak_to_peak_mm": _num(self.peak_to_peak_m, 1e3),
+            "amplitude_mm": _num(self.amplitude_m, MM_PER_M),
+            "peak_to_peak_mm": _num(self.peak_to_peak_m, MM_PER_M),
             "frequency_hz": _num(self.frequency_hz),
-            "angular_velocity_rpm": _num(w, RAD_S_TO_RPM),
+            "angular_velocity_rpm": _num(w, RPM_PER_RAD_S),
             "angular_velocity_rad_s": _num(w),
             "channels": {name: c.to_dict() for name, c in self.channels.items()},
             "angular_velocity_settled": self.angular_velocity_settled,

@@ -7,11 +7,12 @@ first block from which every block mean stays within tolerance of the final rate
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.ndimage
+
+from .units import RPM_PER_RAD_S
 
 #: Blocks the record is cut into (fewer for very short channels: one sample per block).
 N_BLOCKS = 64
@@ -19,7 +20,6 @@ N_BLOCKS = 64
 #: robust standard deviations of the final blocks when the ripple is larger).
 RATE_TOL = 0.002
 FINAL_FRACTION = 0.25
-RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,7 +44,7 @@ class SteadyMean:
     @property
     def rpm(self) -> float:
         """:attr:`mean` of an angular velocity in rad/s, as revolutions per minute [rpm]."""
-        return self.mean * RAD_S_TO_RPM
+        return self.mean * RPM_PER_RAD_S
 
 
 def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:

@@ -8,8 +8,21 @@ offsets, so no degC), which keeps the table honest and small.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
+
+#: Unit factors, the one place they are written. The paper's pressures are P1/Patm with
+#: Patm = 1e5 Pa: bar absolute. A factor and its inverse are both here because ``x * 1e-5``
+#: and ``x / 1e5`` differ in the last bit for half of all x: each use keeps its operation.
+PA_PER_BAR = 1.0e5
+BAR_PER_PA = 1.0e-5
+M_PER_MM = 1.0e-3
+MM_PER_M = 1.0e3
+RAD_PER_DEG = math.pi / 180.0
+RAD_S_PER_RPM = 2.0 * math.pi / 60.0
+RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
 #: SI unit of each ``@measurement`` word the analysis knows. ``sound_pressure`` is kept apart
 #: from ``pressure`` so that a microphone is never mistaken for the supply manometer.
@@ -45,15 +58,15 @@ UNIT_TO_SI: dict[str, tuple[str, float]] = {
     "m/s²": ("m/s2", 1.0),
     "g": ("m/s2", 9.80665),
     "rad/s": ("rad/s", 1.0),
-    "rpm": ("rad/s", 2.0 * math.pi / 60.0),
-    "RPM": ("rad/s", 2.0 * math.pi / 60.0),
-    "1/min": ("rad/s", 2.0 * math.pi / 60.0),
+    "rpm": ("rad/s", RAD_S_PER_RPM),
+    "RPM": ("rad/s", RAD_S_PER_RPM),
+    "1/min": ("rad/s", RAD_S_PER_RPM),
     "rad": ("rad", 1.0),
-    "deg": ("rad", math.pi / 180.0),
+    "deg": ("rad", RAD_PER_DEG),
     "Pa": ("Pa", 1.0),
     "kPa": ("Pa", 1e3),
     "MPa": ("Pa", 1e6),
-    "bar": ("Pa", 1e5),
+    "bar": ("Pa", PA_PER_BAR),
     "mbar": ("Pa", 1e2),
     "N": ("N", 1.0),
     "V": ("V", 1.0),
@@ -206,5 +219,7 @@ def si_samples(data: np.ndarray, measurement: str, unit: str,
     samples : numpy.ndarray
         The samples in SI, float64.
     """
+    import numpy as np  # here: the unit tables above are read by --help, which imports nothing numerical
+
     si_unit, factor = si_scale(measurement, unit, sensitivity)
     return si_unit, np.asarray(data, dtype=np.float64) * factor

@@ -16,10 +16,12 @@ from typing import Any, TypeVar
 
 import click
 
+from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 from bench.stand.limits import LIMITS
 
-PA_PER_BAR = 1.0e5  # the paper's P1/Patm with Patm = 1.0e5 Pa: bar absolute
-M_PER_MM = 1.0e-3
+__all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_KINDS", "UserError", "Interrupted",
+           "check_target", "executor_options"]
+
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
 #: As bench.studies.sweep.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
 EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")

@@ -16,7 +16,16 @@ from typing import Any
 
 import click
 
-from bench.cli.options import ANALYSER_RATES, M_PER_MM, PA_PER_BAR, Interrupted, UserError, _range, check_target
+from bench.cli.options import (
+    ANALYSER_RATES,
+    M_PER_MM,
+    PA_PER_BAR,
+    RAD_PER_DEG,
+    Interrupted,
+    UserError,
+    _range,
+    check_target,
+)
 from bench.errors import BenchError
 
 
@@ -115,7 +124,7 @@ def live_report(stats, rrd: Path | None) -> str:
               help="Supply set-point [bar absolute] (= the paper's P1/Patm).")
 @click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
               help="Initial spring tightening H_z [mm].")
-@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0, show_default=True,
+@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", RAD_PER_DEG), default=25.0, show_default=True,
               help="Outlet hole angle gamma [deg].")
 @click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
               help="Outlet hole radius r_h [mm]  [default: the profile's]")

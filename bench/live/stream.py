@@ -32,8 +32,9 @@ import numpy as np
 import rerun as rr
 
 from analysis.oscillation import analyze_oscillation
-from analysis.rotation import RAD_S_TO_RPM, steady_mean
+from analysis.rotation import steady_mean
 from analysis.spectrum import dominant_frequency
+from analysis.units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 from bench.errors import BenchError
 from bench.live import blueprint
 from bench.live.blocks import (
@@ -342,12 +343,12 @@ class _Settling:
         if disp is not None:
             osc = _quietly(analyze_oscillation, self.records["displacement"], disp.sample_rate)
             if osc is not None:
-                values.update(amplitude_mm=osc.amplitude * 1e3, frequency_hz=osc.frequency_hz)
+                values.update(amplitude_mm=osc.amplitude * MM_PER_M, frequency_hz=osc.frequency_hz)
         if spin is not None and self.records["angular_velocity"].size:
             found = _quietly(steady_mean, self.records["angular_velocity"], spin.sample_rate)
-            values["angular_velocity_rpm"] = None if found is None else found[0].mean * RAD_S_TO_RPM
+            values["angular_velocity_rpm"] = None if found is None else found[0].mean * RPM_PER_RAD_S
         if pressure is not None and self.records["pressure"].size:
-            values["supply_pressure_bar"] = float(self.records["pressure"].mean()) * 1e-5
+            values["supply_pressure_bar"] = float(self.records["pressure"].mean()) * BAR_PER_PA
         return values
 
     def _spectrum(self) -> tuple[np.ndarray, np.ndarray, float] | None:

@@ -5,13 +5,13 @@ A module of its own so that the command line can state them without importing th
 
 from __future__ import annotations
 
-import math
+from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
 #: Sweepable settings: CLI name -> (RunSettings field, SI per CLI unit, CLI unit).
 AXES: dict[str, tuple[str, float, str]] = {
-    "pressure": ("supply_pressure", 1e5, "bar"),
-    "tightening": ("tightening", 1e-3, "mm"),
-    "hole-angle": ("hole_angle", math.pi / 180, "deg"),
-    "hole-radius": ("hole_radius", 1e-3, "mm"),
+    "pressure": ("supply_pressure", PA_PER_BAR, "bar"),
+    "tightening": ("tightening", M_PER_MM, "mm"),
+    "hole-angle": ("hole_angle", RAD_PER_DEG, "deg"),
+    "hole-radius": ("hole_radius", M_PER_MM, "mm"),
     "mass": ("mass", 1.0, "kg"),
 }

@@ -14,10 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.units import MM_PER_M, RPM_PER_RAD_S
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, make_tasks, run_sweep
-
-RPM_PER_RAD_S = 30.0 / math.pi
 
 
 def table2() -> list[dict]:
@@ -87,14 +86,14 @@ def plot_run(path: Path, png: Path, title: str) -> None:
     fs, s = _truth(path)
     t = np.arange(s["lift"].size) / fs
     fig, ax = plt.subplots(2, 2, figsize=(10, 6.5))
-    ax[0, 0].plot(t, s["lift"] * 1e3, lw=0.6)
+    ax[0, 0].plot(t, s["lift"] * MM_PER_M, lw=0.6)
     ax[0, 0].set(xlabel="t [s]", ylabel="z [mm]", title="lift z(t)")
     ax[0, 1].plot(t, np.degrees(s["angle"]), lw=0.8)
     ax[0, 1].set(xlabel="t [s]", ylabel="theta [deg]", title="rotation theta(t)")
     ax[1, 0].plot(t, s["angular_velocity"] * RPM_PER_RAD_S, lw=0.8)
     ax[1, 0].set(xlabel="t [s]", ylabel="w [rpm]", title="angular velocity w(t)")
     tail = t > t[-1] - 0.5
-    ax[1, 1].plot(s["lift"][tail] * 1e3, s["velocity"][tail], lw=0.6)
+    ax[1, 1].plot(s["lift"][tail] * MM_PER_M, s["velocity"][tail], lw=0.6)
     ax[1, 1].set(xlabel="z [mm]", ylabel="z' [m/s]", title="phase portrait (last 0.5 s)")
     fig.suptitle(f"{title} (model's true state)")
     fig.tight_layout()

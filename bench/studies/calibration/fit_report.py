@@ -14,11 +14,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import fields
 
+from analysis.units import MM_PER_M, PA_PER_BAR, RPM_PER_RAD_S
 from bench.device.profiles import Profile
 from bench.studies.calibration.calibrate import FD_STEP, MAX_CORRELATION, Fit
 
 _GROUPS = ("gas", "geometry", "coefficients")
-_UNITS = {"peak_to_peak": ("mm", 1e3), "frequency": ("Hz", 1.0), "angular_velocity": ("rpm", 30.0 / math.pi)}
+_UNITS = {"peak_to_peak": ("mm", MM_PER_M), "frequency": ("Hz", 1.0), "angular_velocity": ("rpm", RPM_PER_RAD_S)}
 _SHORT = {"peak_to_peak": "A_pp", "frequency": "f", "angular_velocity": "w"}
 
 
@@ -102,7 +103,7 @@ def residual_table(fit: Fit) -> list[dict]:
     """Per target: settings, measured and model values, relative residuals [%]."""
     rows = []
     for i, (t, p) in enumerate(zip(fit.targets, fit.predictions, strict=True)):
-        row = {"target": t.label, "P1 [bar]": t.supply_pressure / 1e5, "H_z [mm]": t.tightening * 1e3,
+        row = {"target": t.label, "P1 [bar]": t.supply_pressure / PA_PER_BAR, "H_z [mm]": t.tightening * MM_PER_M,
                "regime": p.oscillation}
         for q, (unit, scale) in _UNITS.items():
             term = next((k for k, term in enumerate(fit.terms) if term.target == i and term.quantity == q), None)

@@ -19,26 +19,26 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG, RAD_S_PER_RPM
 from bench.errors import BadInput
 
-RPM = math.pi / 30.0  # rad/s per rpm
 #: The paper's and the lab's run length (Table 2: theta reached over the 2 s run) [s].
 TABLE_DURATION = 2.0
 
 #: Accepted CSV columns: quantity -> ((column, SI per column unit), ...), first match wins
 #: only if it is the sole one present. Settings first, then measurements.
 SETTING_COLUMNS: dict[str, tuple[tuple[str, float], ...]] = {
-    "supply_pressure": (("p1_over_patm", 1.0e5), ("pressure_bar", 1.0e5)),  # P1/Patm with Patm = 1e5 Pa
-    "tightening": (("hz_mm", 1.0e-3), ("tightening_mm", 1.0e-3)),
-    "hole_angle": (("gamma_deg", math.pi / 180), ("hole_angle_deg", math.pi / 180)),
-    "hole_radius": (("hole_radius_mm", 1.0e-3),),
+    "supply_pressure": (("p1_over_patm", PA_PER_BAR), ("pressure_bar", PA_PER_BAR)),  # P1/Patm with Patm = 1e5 Pa
+    "tightening": (("hz_mm", M_PER_MM), ("tightening_mm", M_PER_MM)),
+    "hole_angle": (("gamma_deg", RAD_PER_DEG), ("hole_angle_deg", RAD_PER_DEG)),
+    "hole_radius": (("hole_radius_mm", M_PER_MM),),
     "mass": (("mass_kg", 1.0),),
     "duration": (("duration_s", 1.0),),
 }
 MEASURED_COLUMNS: dict[str, tuple[tuple[str, float], ...]] = {
-    "peak_to_peak": (("exp_A_mm", 1.0e-3), ("peak_to_peak_mm", 1.0e-3), ("amplitude_mm", 2.0e-3)),
+    "peak_to_peak": (("exp_A_mm", M_PER_MM), ("peak_to_peak_mm", M_PER_MM), ("amplitude_mm", 2.0e-3)),
     "frequency": (("exp_f_hz", 1.0), ("frequency_hz", 1.0)),
-    "angular_velocity": (("exp_w_rpm", RPM), ("angular_velocity_rpm", RPM)),
+    "angular_velocity": (("exp_w_rpm", RAD_S_PER_RPM), ("angular_velocity_rpm", RAD_S_PER_RPM)),
 }
 REQUIRED = ("supply_pressure", "tightening", "peak_to_peak", "frequency")
 LABEL_COLUMNS = ("test", "label")
