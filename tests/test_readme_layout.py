@@ -1,0 +1,51 @@
+"""The README's layout section names every room of bench/ and every module in it, and nothing else."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "bench"
+
+
+def _layout() -> str:
+    text = (ROOT / "README.md").read_text()
+    return text.split("## Layout", 1)[1].split("\n## ", 1)[0]
+
+
+def _bullets() -> dict[str, str]:
+    """``bench/<room>/`` -> its bullet's text."""
+    found = {}
+    for bullet in re.split(r"\n- ", _layout())[1:]:
+        m = re.match(r"`bench/(\w+)/`", bullet)
+        if m:
+            found[m.group(1)] = bullet.split("\n\n")[0]
+    return found
+
+
+def _rooms() -> dict[str, set[str]]:
+    """Each subpackage of bench/ and the names of its modules and sub-packages (data folders too)."""
+    rooms = {}
+    for room in sorted(p for p in BENCH.iterdir() if (p / "__init__.py").is_file()):
+        names = {p.stem for p in room.glob("*.py") if p.stem != "__init__"}
+        names |= {p.name for p in room.iterdir() if p.is_dir() and p.name != "__pycache__"}
+        rooms[room.name] = names
+    return rooms
+
+
+def test_every_room_has_a_bullet_and_every_bullet_a_room():
+    assert set(_bullets()) == set(_rooms())
+
+
+def test_each_bullet_names_exactly_its_rooms_modules():
+    rooms, bullets = _rooms(), _bullets()
+    for room, names in rooms.items():
+        named = set(re.findall(r"`([\w]+)/?`", bullets[room])) - {room}
+        # a sub-package's own modules may be listed in its parentheses
+        nested = set()
+        for sub in (BENCH / room).iterdir():
+            if (sub / "__init__.py").is_file():
+                nested |= {p.stem for p in sub.glob("*.py") if p.stem != "__init__"}
+        assert names <= named, f"bench/{room}/: README leaves out {sorted(names - named)}"
+        assert named <= names | nested, f"bench/{room}/: README names {sorted(named - names - nested)}, not in the tree"
