@@ -16,7 +16,7 @@ from pathlib import Path
 
 import click
 
-from bench.cli.options import ANALYSER_RATES, UserError, _range, check_target, executor_options
+from bench.cli.options import ANALYSER_RATES, UserError, _range, check_output, executor_options
 
 DEFAULT_RATE = "8192"  # Hz: peak-to-peak within 0.2 %, frequency within 0.1 % of 65536 Hz (docs/model.md §10)
 
@@ -116,8 +116,8 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
         free = [parse_free(spec, constant_names(base.device)) for spec in free_specs]
     except CalibrationError as exc:
         raise UserError(str(exc)) from None
-    out = check_target("--out", out, (".toml",), "a profile", force)
-    report_path = check_target("--out", out.with_name(f"{out.stem}.fit.md"), (".md",), "a report", force)
+    out = check_output("--out", out, (".toml",), "a profile", force)
+    report_path = check_output("--out", out.with_name(f"{out.stem}.fit.md"), (".md",), "a report", force)
     wts = _weights(weights)
     try:
         found, skipped = load_targets(targets)

@@ -20,7 +20,7 @@ from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 from bench.stand.limits import LIMITS
 
 __all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_KINDS", "UserError", "Interrupted",
-           "check_target", "executor_options"]
+           "check_output", "executor_options"]
 
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
 #: As bench.studies.sweep.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
@@ -60,7 +60,7 @@ class UserError(click.ClickException):
     exit_code = 2
 
 
-def check_target(option: str, path: Path, suffixes: tuple[str, ...], what: str, force: bool) -> Path:
+def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, force: bool) -> Path:
     """Check a file to be written before any work: its suffix, a writable folder, no unasked replacing."""
     if path.suffix not in suffixes:
         raise UserError(f"{option} {path}: {what} ends in {suffixes[0]}")

@@ -24,7 +24,7 @@ from bench.cli.options import (
     Interrupted,
     UserError,
     _range,
-    check_target,
+    check_output,
 )
 from bench.errors import BenchError
 
@@ -41,7 +41,7 @@ def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     path = (out or Path("runs")) / name if folder_given or out is None else out
     if out is None:
         path.parent.mkdir(parents=True, exist_ok=True)
-    return check_target("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
+    return check_output("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
 
 
 def live_options(command):
@@ -65,11 +65,11 @@ def live_options(command):
     return command
 
 
-def rrd_target(rrd: Path | None, force: bool) -> Path | None:
+def rrd_output(rrd: Path | None, force: bool) -> Path | None:
     """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
     if rrd is None:
         return None
-    return check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
+    return check_output("--rrd", rrd, (".rrd",), "a rerun recording", force)
 
 
 @contextmanager
@@ -166,7 +166,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     except (SettingsError, ProfileError) as exc:
         raise UserError(_edge_units(exc)) from None
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
-    rrd = rrd_target(rrd, force)
+    rrd = rrd_output(rrd, force)
     streaming = bool(view or connect or rrd)
     if not streaming and (realtime or truth or block_size):
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
@@ -209,7 +209,7 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     from analysis.errors import RunFileError
     from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_file, stream
 
-    rrd = rrd_target(rrd, force)
+    rrd = rrd_output(rrd, force)
     try:
         blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
     except RunFileError as exc:

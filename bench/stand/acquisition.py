@@ -434,16 +434,19 @@ class Acquisition:
             raise RuntimeError("the acquisition was not iterated to its end")
         ins = self.instruments
         disp = self._adc["displacement"].channel(np.concatenate(self._pieces["displacement"]))
-        rate = self._adc["angular_velocity"].channel(np.concatenate(self._pieces["angular_velocity"]))
+        spin = self._adc["angular_velocity"].channel(np.concatenate(self._pieces["angular_velocity"]))
         reading = self._manometer.reading(np.concatenate(self._pieces["supply_pressure"]))
-        channels = self.channels(disp, rate, reading)
+        channels = self.channels(disp, spin, reading)
         return Run(settings=self.settings, device=self.device, instruments=ins, channels=channels,
                    truth=np.concatenate(self._truth_pieces), truth_rate=self.settings.sample_rate,
                    set_point_table=self.table, table_dt=_SET_POINT_DT, start_time=self.start_time,
                    solver_stats=self._stats, timings=dict(self.timings))
 
-    def channels(self, disp=None, rate=None, reading=None) -> tuple[Channel, ...]:
-        """The run's channels: recorded data when given, else empty (the layout before a run)."""
+    def channels(self, disp=None, spin=None, reading=None) -> tuple[Channel, ...]:
+        """The run's channels: recorded data when given, else empty (the layout before a run).
+
+        ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.
+        """
         ins = self.instruments
         empty = np.empty(0)
         fs = float(self.settings.sample_rate)
@@ -454,7 +457,7 @@ class Acquisition:
                     sensor_attributes=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
                     input_range=adc_d.range_v, overload=adc_d.overload_count > 0,
                     overload_count=adc_d.overload_count),
-            Channel(name="angular_velocity", data=empty if rate is None else rate.samples,
+            Channel(name="angular_velocity", data=empty if spin is None else spin.samples,
                     measurement="angular_velocity", units="V", sample_rate=fs, sensor="angular_velocity_sensor",
                     sensor_attributes=ins.tachometer.nx_attributes(),
                     sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
