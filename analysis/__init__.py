@@ -25,13 +25,15 @@ from typing import TYPE_CHECKING, Any
 from .errors import FileError, RunFileError, SourceFileError
 
 if TYPE_CHECKING:
-    from .pipeline import analyze_file, analyze_run
+    from .frames import channel_series, channels_frame
+    from .pipeline import analyze, analyze_file, analyze_run
     from .reader import read_run
     from .results import ChannelResult, RunAnalysis
 
 #: Public names whose modules import the numerical libraries: loaded on first use, so that
 #: ``import analysis.cli`` (``bench analyze --help``) stays light.
-_LAZY = {"analyze_file": "pipeline", "analyze_run": "pipeline", "read_run": "reader",
+_LAZY = {"analyze": "pipeline", "channel_series": "frames", "channels_frame": "frames",
+         "analyze_file": "pipeline", "analyze_run": "pipeline", "read_run": "reader",
          "ChannelResult": "results", "RunAnalysis": "results"}
 
 
@@ -46,7 +48,10 @@ __all__ = [
     "RunAnalysis",
     "RunFileError",
     "SourceFileError",
+    "analyze",
     "analyze_file",
     "analyze_run",
+    "channel_series",
+    "channels_frame",
     "read_run",
 ]

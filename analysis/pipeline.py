@@ -15,6 +15,30 @@ from .results import ChannelResult, RunAnalysis
 from .rotation import steady_mean
 
 
+def analyze(source: Run | str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
+    """Analyse a run: a run file's path, or a :class:`analysis.reader.Run` already in memory.
+
+    The one entry point of the Python API: :func:`analyze_file` for a path,
+    :func:`analyze_run` for a run (from :func:`analysis.read_run` or ``bench.to_analysis``);
+    both give the numbers ``bench analyze`` prints.
+
+    Parameters
+    ----------
+    source : analysis.reader.Run, str or path-like
+        What to analyse.
+    channel : str, optional
+        Name of the displacement channel to use when there are several; default the first.
+
+    Raises
+    ------
+    RunFileError
+        The file breaks the contract, or ``channel`` is not one of its displacement channels.
+    """
+    if isinstance(source, Run):
+        return analyze_run(source, channel=channel)
+    return analyze_file(source, channel=channel)
+
+
 def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
     """Read and analyse a run file.
 

@@ -9,14 +9,38 @@
 - :mod:`bench.live`: a run as blocks, streamed to rerun;
 - :mod:`bench.cli`: the ``bench`` command line.
 
+The Python API (docs/api.md) is re-exported here: :func:`simulate` a :class:`RunSettings`
+(SI), :func:`channels_frame` and :func:`truth_frame` as pandas tables, :func:`to_analysis`
+for :func:`analysis.analyze` in memory, :func:`write_run`, :func:`sweep_frame`.
+
 Each layer imports only those below it (an import-linter contract in pyproject.toml, run by
 the tests); ``live`` and ``studies`` do not import each other.
 """
 
 from __future__ import annotations
 
+from typing import Any
 
-def __getattr__(name: str) -> str:
+#: The Python API (docs/api.md): public name -> module, imported on first use so that
+#: ``import bench`` (and every command's ``--help``) stays light.
+_API = {
+    "RunSettings": "bench.stand.acquisition",
+    "simulate": "bench.stand.acquisition",
+    "to_analysis": "bench.stand.inmemory",
+    "channels_frame": "bench.stand.frames",
+    "truth_frame": "bench.stand.frames",
+    "write_run": "bench.stand.runfile",
+    "sweep_frame": "bench.studies.frame",
+}
+__all__ = ["RunSettings", "channels_frame", "simulate", "sweep_frame", "to_analysis", "truth_frame", "write_run"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        import importlib
+
+        module = importlib.import_module(_API[name])
+        return getattr(module, "analysis_run" if name == "to_analysis" else name)
     # the version is looked up on first use: the package metadata costs a command's --help ~0.1 s
     if name == "__version__":
         from importlib.metadata import PackageNotFoundError, version

@@ -452,6 +452,21 @@ def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
              block_size: int = DEFAULT_BLOCK_SIZE) -> Run:
     """Run the stand once, to the end (:class:`Acquisition` gives the blocks as they come).
 
+    Parameters
+    ----------
+    settings : RunSettings
+        The run's settings [SI]; the same settings and seed give bit-identical channels.
+    instruments : Instruments, optional
+        Default: the lab's (the ideal ones for ``settings.ideal``).
+    block_size : int
+        Analyser samples per block [samples]; the run does not depend on it.
+
+    Returns
+    -------
+    Run
+        Channels as recorded (analyser channels in V with their sensitivities, the
+        manometer in bar), the true state, the device and instruments as simulated.
+
     Raises
     ------
     SettingsError, bench.device.profiles.ProfileError, bench.device.solver.SolverError
