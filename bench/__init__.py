@@ -41,7 +41,7 @@ def __getattr__(name: str) -> Any:
 
         module = importlib.import_module(_API[name])
         return getattr(module, "analysis_run" if name == "to_analysis" else name)
-    # the version is looked up on first use: the package metadata costs a command's --help ~0.1 s
+    # looked up on first use: reading the package metadata would slow every command's --help
     if name == "__version__":
         from importlib.metadata import PackageNotFoundError, version
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from bench.device.jit import njit
 
+from bench.device.jit import njit
 from bench.device.model import N_STATE, ideal_supply_column, rhs
+from bench.errors import BenchError
 
 # Dormand-Prince 5(4): the tableau is written out in _advance; this is its dense-output
 # matrix (Hairer, Norsett and Wanner; as in scipy.integrate.RK45).
@@ -39,7 +40,7 @@ _MESSAGES = {
 }
 
 
-class SolverError(RuntimeError):
+class SolverError(BenchError, RuntimeError):
     """The integration failed; nothing downstream may use its output."""
 
 
@@ -49,9 +50,12 @@ class Trajectory:
 
     Attributes
     ----------
-    fs : float  Output rate [Hz]; sample k is at t = k / fs [s].
-    y : ndarray (n, 6)  State, SI (see :data:`bench.device.model.STATE_NAMES`).
-    steps, rejected, evaluations : int  Solver statistics.
+    fs : float
+        Output rate [Hz]; sample k is at t = k / fs [s].
+    y : ndarray (n, 6)
+        State, SI (see :data:`bench.device.model.STATE_NAMES`).
+    steps, rejected, evaluations : int
+        Solver statistics.
     """
 
     fs: float
@@ -62,6 +66,7 @@ class Trajectory:
 
     @property
     def t(self) -> np.ndarray:
+        """Time of each row [s]."""
         return np.arange(self.y.shape[0]) / self.fs
 
 
@@ -257,12 +262,24 @@ class Integrator:
 
     Parameters
     ----------
-    y0 : ndarray (6,)  Initial state, SI.
-    p : ndarray  Packed parameters (:func:`bench.device.model.pack`).
-    table : ndarray  Regulator set-point samples [Pa].
-    t_end : float  Duration [s].  fs : float  Output rate [Hz]; sample k is at k / fs.
-    rtol : float  Relative tolerance [-]. atol : ndarray (6,)  Absolute tolerances, SI.
-    h_max : float  Largest step [s].  max_steps : int  Step budget for the whole run.
+    y0 : ndarray (6,)
+        Initial state, SI.
+    p : ndarray
+        Packed parameters (:func:`bench.device.model.pack`).
+    table : ndarray
+        Regulator set-point samples [Pa].
+    t_end : float
+        Duration [s].
+    fs : float
+        Output rate [Hz]; sample k is at k / fs.
+    rtol : float
+        Relative tolerance [-].
+    atol : ndarray (6,)
+        Absolute tolerances, SI.
+    h_max : float
+        Largest step [s].
+    max_steps : int
+        Step budget for the whole run.
     """
 
     def __init__(self, y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: float, *,
@@ -335,11 +352,18 @@ def solve(y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: fl
 
     Parameters
     ----------
-    y0 : ndarray (6,)  Initial state, SI.
-    p : ndarray  Packed parameters (:func:`bench.device.model.pack`).
-    table : ndarray  Regulator set-point samples [Pa].
-    rtol : float  Relative tolerance [-]. atol : ndarray (6,)  Absolute tolerances, SI.
-    h_max : float  Largest step [s].
+    y0 : ndarray (6,)
+        Initial state, SI.
+    p : ndarray
+        Packed parameters (:func:`bench.device.model.pack`).
+    table : ndarray
+        Regulator set-point samples [Pa].
+    rtol : float
+        Relative tolerance [-].
+    atol : ndarray (6,)
+        Absolute tolerances, SI.
+    h_max : float
+        Largest step [s].
 
     Raises
     ------

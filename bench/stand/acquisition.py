@@ -21,6 +21,7 @@ from bench.device import profiles
 from bench.device.model import N_STATE, initial_state, pack
 from bench.device.params import Device, OperatingPoint
 from bench.device.solver import Integrator
+from bench.errors import BadInput
 from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
 from bench.stand.supply import AirSupply
 from sensors.analyser import SAMPLE_RATES, Analyser
@@ -39,7 +40,7 @@ _SET_POINT_DT = 2.5e-4  # s: resolves the regulator noise band (200 Hz) with mar
 MIN_INTERNAL_RATE = 65536.0
 
 
-class SettingsError(ValueError):
+class SettingsError(BadInput, ValueError):
     """A setting outside what the stand can do."""
 
 
@@ -65,7 +66,7 @@ def apply_overrides(device: Device, overrides) -> Device:
     valid = constant_names(device)
     for name, value in overrides:
         if name not in valid:
-            raise SettingsError(f"unknown constant {name!r}; valid: {', '.join(valid)}")
+            raise SettingsError(f"unknown constant {name!r}; valid: {', '.join(valid)}", setting=name)
         try:
             if name == "mass":
                 device = replace(device, mass=float(value))
@@ -73,7 +74,7 @@ def apply_overrides(device: Device, overrides) -> Device:
                 group, key = name.split(".")
                 device = replace(device, **{group: replace(getattr(device, group), **{key: value})})
         except ValueError as exc:
-            raise SettingsError(f"{name}={value!r}: {exc}") from None
+            raise SettingsError(f"{name}={value!r}: {exc}", setting=name) from None
     return device
 
 
@@ -87,13 +88,28 @@ class RunSettings:
 
     Parameters
     ----------
-    supply_pressure : float  Regulator set-point, absolute [Pa].
-    tightening : float  H_z [m].  hole_angle : float  gamma [rad].
-    hole_radius, mass : float or None  r_h [m] and M [kg]; None takes the profile's.
-    duration : float  [s].  sample_rate : float  Analyser rate [Hz].
-    profile : str  Profile name or .toml path.  seed : int  Root of all random streams.
-    ideal : bool  All instrument and supply imperfections off.
-    overrides : tuple of (str, float)  Device constants replacing the profile's, by dotted
+    supply_pressure : float
+        Regulator set-point, absolute [Pa].
+    tightening : float
+        Initial spring tightening H_z [m].
+    hole_angle : float
+        Outlet hole angle gamma [rad].
+    hole_radius : float or None
+        Outlet hole radius r_h [m]; None takes the profile's.
+    mass : float or None
+        Lid mass M [kg]; None takes the profile's.
+    duration : float
+        Run length [s].
+    sample_rate : float
+        Analyser rate [Hz].
+    profile : str
+        Profile name or .toml path.
+    seed : int
+        Root of all random streams.
+    ideal : bool
+        All instrument and supply imperfections off.
+    overrides : tuple of (str, float)
+        Device constants replacing the profile's, by dotted
         name (``"coefficients.restitution"``, ``"geometry.leak_height"``, ``"mass"``), SI;
         what a calibration varies.
     """
@@ -116,12 +132,13 @@ class RunSettings:
             if value is None:
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-                raise SettingsError(f"{name}={value!r} is outside the stand's range [{lo:g}, {hi:g}] (SI units)")
+                raise SettingsError(f"{name}={value!r} is outside the stand's range [{lo:g}, {hi:g}] (SI units)",
+                                    setting=name)
         if self.sample_rate not in SAMPLE_RATES:
             raise SettingsError(f"sample_rate={self.sample_rate!r} Hz is not an analyser rate; "
-                                f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}")
+                                f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}", setting="sample_rate")
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
-            raise SettingsError(f"seed={self.seed!r} must be a non-negative integer")
+            raise SettingsError(f"seed={self.seed!r} must be a non-negative integer", setting="seed")
 
     def device(self) -> Device:
         """The profile's device with this run's overrides, hole radius and mass."""
@@ -133,6 +150,7 @@ class RunSettings:
         return device
 
     def operating_point(self) -> OperatingPoint:
+        """Supply pressure, tightening and hole angle, as the model takes them."""
         return OperatingPoint(supply_pressure=self.supply_pressure, tightening=self.tightening,
                               hole_angle=self.hole_angle)
 
@@ -165,19 +183,21 @@ class Instruments:
     ideal_supply: bool = False
 
     @classmethod
-    def ideal(cls, sample_rate: float = 65536.0) -> "Instruments":
+    def ideal(cls, sample_rate: float = 65536.0) -> Instruments:
         """Every imperfection off: channels equal the truth to the analyser's quantisation."""
         return cls(probe=DisplacementProbe.ideal(), tachometer=AngularVelocitySensor.ideal(),
                    manometer=Manometer.ideal(), analyser=Analyser.ideal(sample_rate=sample_rate),
                    ideal_supply=True)
 
     @classmethod
-    def for_settings(cls, settings: RunSettings) -> "Instruments":
+    def for_settings(cls, settings: RunSettings) -> Instruments:
+        """The lab's instruments at the settings' rate, or ideal ones for ``settings.ideal``."""
         if settings.ideal:
             return cls.ideal(settings.sample_rate)
         return cls(analyser=Analyser(sample_rate=settings.sample_rate))
 
     def supply_for(self, settings: RunSettings) -> AirSupply:
+        """The air supply at the settings' set-point."""
         if self.supply is not None:
             return replace(self.supply, set_point=settings.supply_pressure)
         if self.ideal_supply:
@@ -331,7 +351,7 @@ class Acquisition:
         self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
         self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
         # the analyser channels as recorded [V], the manometer's readings in SI [Pa]
-        self._pieces = {name: [] for name in (*self._adc, "supply_pressure")}
+        self._pieces: dict[str, list[np.ndarray]] = {name: [] for name in (*self._adc, "supply_pressure")}
         self._truth_pieces: list[np.ndarray] = []
         self._stats: dict = {}
         self._started = False
@@ -405,7 +425,7 @@ class Acquisition:
             yield block
         self._stats = {**self._integrator.stats, "internal_rate_hz": self.fs_int}
 
-    def run(self) -> "Run":
+    def run(self) -> Run:
         """The finished run (acquiring the blocks not yet taken)."""
         if not self._started:
             for _ in self:

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+
+from bench.errors import BadInput
 
 RPM = math.pi / 30.0  # rad/s per rpm
 #: The paper's and the lab's run length (Table 2: theta reached over the 2 s run) [s].
@@ -43,7 +45,7 @@ LABEL_COLUMNS = ("test", "label")
 RUN_FILE_SUFFIXES = (".h5", ".hdf5", ".nxs")
 
 
-class TargetError(ValueError):
+class TargetError(BadInput, ValueError):
     """Measurements that cannot be used (the message names the file and the part)."""
 
 
@@ -53,14 +55,28 @@ class Target:
 
     Parameters
     ----------
-    label : str  Which point, for reports (``table2.csv test 3``).
-    source : str  The file it was read from.
-    supply_pressure : float  Set-point, absolute [Pa].  tightening : float  H_z [m].
-    hole_angle : float  gamma [rad].
-    hole_radius, mass : float or None  [m], [kg]; None: the profile's.
-    duration : float  Record length [s]; the model run is as long unless told otherwise.
-    peak_to_peak : float or None  Measured lift, crest minus trough [m].
-    frequency : float or None  [Hz].  angular_velocity : float or None  [rad/s].
+    label : str
+        Which point, for reports (``table2.csv test 3``).
+    source : str
+        The file it was read from.
+    supply_pressure : float
+        Set-point, absolute [Pa].
+    tightening : float
+        Initial spring tightening H_z [m].
+    hole_angle : float
+        Outlet hole angle gamma [rad].
+    hole_radius : float or None
+        Outlet hole radius r_h [m]; None: the profile's.
+    mass : float or None
+        Lid mass M [kg]; None: the profile's.
+    duration : float
+        Record length [s]; the model run is as long unless told otherwise.
+    peak_to_peak : float or None
+        Measured lift, crest minus trough [m].
+    frequency : float or None
+        Measured vibration frequency [Hz].
+    angular_velocity : float or None
+        Measured steady angular velocity [rad/s].
     """
 
     label: str
@@ -179,8 +195,8 @@ def targets_from_csv(path: Path) -> tuple[list[Target], list[str]]:
             columns[quantity] = col
     label_col = next((c for c in LABEL_COLUMNS if c in header), None)
     targets, skipped = [], []
-    for (lineno, _), cells in zip(numbered[1:], reader[1:]):
-        record = dict(zip(header, (c.strip() for c in cells)))
+    for (lineno, _), cells in zip(numbered[1:], reader[1:], strict=False):
+        record = dict(zip(header, (c.strip() for c in cells), strict=False))
         label = f"{path.name} {label_col} {record[label_col]}" if label_col else f"{path.name} line {lineno}"
         values = {}
         for quantity, (name, scale) in columns.items():
