@@ -25,13 +25,13 @@ from .fft_analyser import (
 from .peaks import find_extrema
 from .reader import Channel, Run
 from .results import RunAnalysis
-from .rotation import RAD_S_TO_RPM
+from .units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 
 #: Points per drawn line of a long record (min and max of each of ~1000 columns).
 _ENVELOPE_COLUMNS = 1000
 _ZOOM_CYCLES = 5
 #: Lab units at the plotting edge: SI unit -> (unit, factor).
-_LAB = {"m": ("mm", 1e3), "rad/s": ("rpm", RAD_S_TO_RPM), "Pa": ("bar", 1e-5)}
+_LAB = {"m": ("mm", MM_PER_M), "rad/s": ("rpm", RPM_PER_RAD_S), "Pa": ("bar", BAR_PER_PA)}
 
 
 def _pyplot():
@@ -53,7 +53,7 @@ def omega_label(analysis: RunAnalysis) -> str:
     w = analysis.angular_velocity_rad_s
     if w is None or not math.isfinite(w):
         return "no angular velocity"
-    text = f"{w * RAD_S_TO_RPM:.1f} rpm"
+    text = f"{w * RPM_PER_RAD_S:.1f} rpm"
     return text if analysis.angular_velocity_settled is not False else f"{text}, {analysis.angular_velocity_status}"
 
 
@@ -72,8 +72,8 @@ def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _settings_text(run: Run) -> str:
     s = run.settings
     parts = []
-    for key, label, scale, unit, fmt in (("supply_pressure", "P1", 1e-5, "bar", ".2f"),
-                                         ("tightening", "H_z", 1e3, "mm", ".2f"),
+    for key, label, scale, unit, fmt in (("supply_pressure", "P1", BAR_PER_PA, "bar", ".2f"),
+                                         ("tightening", "H_z", MM_PER_M, "mm", ".2f"),
                                          ("hole_angle", "gamma", 180 / math.pi, "deg", ".0f")):
         value = s.get(key, math.nan)
         if math.isfinite(value):
@@ -117,7 +117,7 @@ def plot_runs(
         if spins:
             w = spins[0]
             t = w.start_offset + np.arange(w.data.size) / w.sample_rate
-            a_spin.plot(*_envelope(t, w.data * RAD_S_TO_RPM), lw=0.8, color=color,
+            a_spin.plot(*_envelope(t, w.data * RPM_PER_RAD_S), lw=0.8, color=color,
                         label=f"{label}: {omega_label(result)}")
     a_full.set(xlabel="t [s]", ylabel="z [mm]", title="lift z(t) [mm], measured probe channel")
     a_zoom.set(xlabel="t [s]", ylabel="z [mm]", title=f"last {_ZOOM_CYCLES} cycles [mm], crests and troughs marked")
@@ -158,7 +158,7 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
         pm = f" \u00b1 {sigma:.2g}" if sigma is not None and math.isfinite(sigma) else ""
         text += f": {result.oscillation}, f = {f0:.3f}{pm} Hz"
         if result.peak_to_peak_m is not None:
-            text += f", p-p {result.peak_to_peak_m * 1e3:.3f} mm"
+            text += f", p-p {result.peak_to_peak_m * MM_PER_M:.3f} mm"
     a_full.plot(*_envelope(t, c.data * scale), lw=0.6, color=color, label=text)
     if f0 and result.oscillation != "none" and f0 > 0:
         span = min(_ZOOM_CYCLES / f0, c.duration)
@@ -277,7 +277,7 @@ def plot_runup(gram, png: str | PathLike[str], *, spin: np.ndarray | None = None
     a_pp.grid(alpha=0.3)
     if spin is not None:
         a_w = a_pp.twinx()
-        a_w.plot(gram.time_s, spin * RAD_S_TO_RPM, "s-", ms=3, color="C1", label="angular velocity [rpm]")
+        a_w.plot(gram.time_s, spin * RPM_PER_RAD_S, "s-", ms=3, color="C1", label="angular velocity [rpm]")
         a_w.set_ylabel("omega [rpm]")
         a_w.legend(fontsize=7, loc="lower right")
     a_pp.legend(fontsize=7, loc="upper left")

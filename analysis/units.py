@@ -8,6 +8,21 @@ offsets, so no degC), which keeps the table honest and small.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+
+#: Unit factors, the one place they are written. The paper's pressures are P1/Patm with
+#: Patm = 1e5 Pa: bar absolute. A factor and its inverse are both here because ``x * 1e-5``
+#: and ``x / 1e5`` differ in the last bit for half of all x: each use keeps its operation.
+PA_PER_BAR = 1.0e5
+BAR_PER_PA = 1.0e-5
+M_PER_MM = 1.0e-3
+MM_PER_M = 1.0e3
+RAD_PER_DEG = math.pi / 180.0
+RAD_S_PER_RPM = 2.0 * math.pi / 60.0
+RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
 #: SI unit of each ``@measurement`` word the analysis knows. ``sound_pressure`` is kept apart
 #: from ``pressure`` so that a microphone is never mistaken for the supply manometer.
@@ -43,15 +58,15 @@ UNIT_TO_SI: dict[str, tuple[str, float]] = {
     "m/s²": ("m/s2", 1.0),
     "g": ("m/s2", 9.80665),
     "rad/s": ("rad/s", 1.0),
-    "rpm": ("rad/s", 2.0 * math.pi / 60.0),
-    "RPM": ("rad/s", 2.0 * math.pi / 60.0),
-    "1/min": ("rad/s", 2.0 * math.pi / 60.0),
+    "rpm": ("rad/s", RAD_S_PER_RPM),
+    "RPM": ("rad/s", RAD_S_PER_RPM),
+    "1/min": ("rad/s", RAD_S_PER_RPM),
     "rad": ("rad", 1.0),
-    "deg": ("rad", math.pi / 180.0),
+    "deg": ("rad", RAD_PER_DEG),
     "Pa": ("Pa", 1.0),
     "kPa": ("Pa", 1e3),
     "MPa": ("Pa", 1e6),
-    "bar": ("Pa", 1e5),
+    "bar": ("Pa", PA_PER_BAR),
     "mbar": ("Pa", 1e2),
     "N": ("N", 1.0),
     "V": ("V", 1.0),
@@ -119,3 +134,92 @@ def measurement_of_unit(unit: str) -> str | None:
         "V": "voltage",
         "kg": "mass",
     }.get(si_unit)
+
+
+class UnitError(ValueError):
+    """A channel's unit that cannot be turned into SI; :attr:`attribute` names the culprit.
+
+    Parameters
+    ----------
+    attribute : str
+        The channel attribute at fault: ``"units"``, ``"measurement"`` or ``"sensitivity"``.
+    message : str
+        What is wrong with it.
+    """
+
+    def __init__(self, attribute: str, message: str) -> None:
+        super().__init__(message)
+        self.attribute = attribute
+
+
+def si_scale(measurement: str, unit: str, sensitivity: float | None = None) -> tuple[str, float]:
+    """SI unit of a channel and the factor that turns its stored numbers into it.
+
+    The one rule for every reader of channels (the file reader, the in-memory analysis, the
+    live view), so that they see the same numbers bit for bit.
+
+    Parameters
+    ----------
+    measurement : str
+        The channel's measurement word (``"displacement"``).
+    unit : str
+        The unit of the stored numbers (``"V"``, ``"mm"``).
+    sensitivity : float or None
+        Volts per SI unit of the measurement [V/SI]; needed when a transducer's output is
+        stored in volts (``unit == "V"`` and the measurement is not ``"voltage"``).
+
+    Returns
+    -------
+    si_unit : str
+        The SI unit of the measurement.
+    factor : float
+        Multiply stored numbers by this to get SI numbers: ``1 / sensitivity`` for volts from
+        a transducer, else the unit's factor to SI.
+
+    Raises
+    ------
+    UnitError
+        No or a zero sensitivity for volts, a measurement whose SI unit is unknown for volts,
+        an unknown unit, or a unit that is not one of the measurement's.
+    """
+    expected = SI_UNIT_OF_MEASUREMENT.get(measurement)
+    if unit == "V" and measurement != "voltage":
+        # a transducer's output voltage: sensitivity is volts per SI unit of the measurand
+        if sensitivity is None:
+            raise UnitError("sensitivity", "missing")
+        if sensitivity == 0:
+            raise UnitError("sensitivity", "is zero")
+        if expected is None:
+            raise UnitError("measurement", f"SI unit of {measurement!r} unknown for volts")
+        return expected, 1.0 / sensitivity
+    try:
+        si_unit, factor = to_si(unit)
+    except KeyError as exc:
+        raise UnitError("units", exc.args[0]) from None
+    if expected is not None and si_unit != expected:
+        raise UnitError("units", f"{unit!r} is not a unit of {measurement}")
+    return si_unit, factor
+
+
+def si_samples(data: np.ndarray, measurement: str, unit: str,
+               sensitivity: float | None = None) -> tuple[str, np.ndarray]:
+    """SI unit and float64 samples of a channel, by :func:`si_scale` (a new array).
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        Stored samples, in ``unit``.
+    measurement, unit, sensitivity
+        As for :func:`si_scale`.
+
+    Returns
+    -------
+    si_unit : str
+        The SI unit of the measurement.
+    samples : numpy.ndarray
+        The samples in SI, float64.
+    """
+    import numpy as np  # here: the unit tables above are read by --help, which imports nothing numerical
+
+    si_unit, factor = si_scale(measurement, unit, sensitivity)
+    return si_unit, np.asarray(data, dtype=np.float64) * factor

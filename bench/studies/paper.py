@@ -17,8 +17,6 @@ import numpy as np
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, make_tasks, run_sweep
 
-RPM_PER_RAD_S = 30.0 / math.pi
-
 
 def table2() -> list[dict]:
     """The paper's Table 2 (package data ``bench/studies/data/table2.csv``), numbers as floats or None."""
