@@ -16,6 +16,30 @@ from .results import ChannelResult, RunAnalysis
 from .rotation import steady_mean
 
 
+def analyze(source: Run | str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
+    """Analyse a run: a run file's path, or a :class:`analysis.reader.Run` already in memory.
+
+    The one entry point of the Python API: :func:`analyze_file` for a path,
+    :func:`analyze_run` for a run (from :func:`analysis.read_run` or ``bench.to_analysis``);
+    both give the numbers ``bench analyze`` prints.
+
+    Parameters
+    ----------
+    source : analysis.reader.Run, str or path-like
+        What to analyse.
+    channel : str, optional
+        Name of the displacement channel to use when there are several; default the first.
+
+    Raises
+    ------
+    RunFileError
+        The file breaks the contract, or ``channel`` is not one of its displacement channels.
+    """
+    if isinstance(source, Run):
+        return analyze_run(source, channel=channel)
+    return analyze_file(source, channel=channel)
+
+
 def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
     """Read and analyse a run file.
 
@@ -50,6 +74,8 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
             amplitude_m=osc.amplitude,
             steady_start_s=disp.start_offset + osc.window_start_s,
             fft=osc.fft,
+            frequency_sigma_hz=osc.frequency_sigma_hz,
+            peak_to_peak_sigma_m=osc.peak_to_peak_sigma,
         )
     pressure = _supply_pressure(run)
     if pressure is not None:
@@ -57,7 +83,8 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
     spins = run.by_measurement("angular_velocity")
     if spins:
         spin, _ = steady_mean(spins[0].data, spins[0].sample_rate)
-        result.update(angular_velocity_rad_s=spin.mean, angular_velocity_settled=spin.settled)
+        result.update(angular_velocity_rad_s=spin.mean, angular_velocity_settled=spin.settled,
+                      angular_velocity_status=spin.status)
     return RunAnalysis(**result)
 
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .rotation import RAD_S_TO_RPM
 from .spectrum import FftSetup
+from .units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 
 ANALYSIS_VERSION = "1"
 
@@ -89,6 +89,13 @@ class RunAnalysis:
     angular_velocity_settled : bool or None
         Whether the angular velocity reached a steady value within the record.
     channels : dict[str, ChannelResult]
+    frequency_sigma_hz : float or None
+        1-sigma of :attr:`frequency_hz` [Hz]: the Cramer-Rao bound for the SNR measured
+        around the line (a lower bound: drift and non-stationarity are not in it).
+    peak_to_peak_sigma_m : float or None
+        1-sigma of :attr:`peak_to_peak_m` [m]: standard error over the measured cycles.
+    angular_velocity_status : str or None
+        ``"settled"``, ``"still rising"`` or ``"still falling"``.
     """
 
     file: str
@@ -104,6 +111,9 @@ class RunAnalysis:
     angular_velocity_rad_s: float | None = None
     angular_velocity_settled: bool | None = None
     channels: dict[str, ChannelResult] = field(default_factory=dict)
+    frequency_sigma_hz: float | None = None
+    peak_to_peak_sigma_m: float | None = None
+    angular_velocity_status: str | None = None
 
     def to_dict(self) -> dict:
         """The contract's JSON object (mm, rpm, bar at this edge), plus extra keys."""
@@ -111,12 +121,12 @@ class RunAnalysis:
         return {
             "file": self.file,
             "mode": self.mode,
-            "supply_pressure_bar": _num(self.supply_pressure_pa, 1e-5),
+            "supply_pressure_bar": _num(self.supply_pressure_pa, BAR_PER_PA),
             "oscillation": self.oscillation,
-            "amplitude_mm": _num(self.amplitude_m, 1e3),
-            "peak_to_peak_mm": _num(self.peak_to_peak_m, 1e3),
+            "amplitude_mm": _num(self.amplitude_m, MM_PER_M),
+            "peak_to_peak_mm": _num(self.peak_to_peak_m, MM_PER_M),
             "frequency_hz": _num(self.frequency_hz),
-            "angular_velocity_rpm": _num(w, RAD_S_TO_RPM),
+            "angular_velocity_rpm": _num(w, RPM_PER_RAD_S),
             "angular_velocity_rad_s": _num(w),
             "channels": {name: c.to_dict() for name, c in self.channels.items()},
             "angular_velocity_settled": self.angular_velocity_settled,
@@ -130,6 +140,10 @@ class RunAnalysis:
                 "sample_rate_hz": self.fft.sample_rate_hz,
                 "n_samples": self.fft.n_samples,
             },
+            "frequency_sigma_hz": _num(self.frequency_sigma_hz),
+            "peak_to_peak_sigma_mm": _num(self.peak_to_peak_sigma_m, MM_PER_M),
+            "amplitude_sigma_mm": _num(self.peak_to_peak_sigma_m, MM_PER_M / 2.0),
+            "angular_velocity_status": self.angular_velocity_status,
             "analysis_version": ANALYSIS_VERSION,
         }
 

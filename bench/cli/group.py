@@ -34,6 +34,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
             "Regime map over two settings (default: pressure x tightening); results only; PNG and table."),
     "calibrate": ("bench.cli.calibrate:calibrate",
                   "Fit device constants to measured runs or a table; write the fitted profile and a fit report."),
+    "spectrum": ("analysis.cli_spectrum:spectrum",
+                 "Averaged autospectrum or PSD of a run file's channels; FRF and coherence with --reference."),
+    "export": ("analysis.cli_export:export",
+               "Export a run file's channels (SI units) for ME'scope, PULSE, MATLAB or a spreadsheet."),
+    "plot": ("analysis.cli_plot:plot",
+             "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
+    "runup": ("analysis.cli_runup:runup",
+              "Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."),
 }
 
 
@@ -69,9 +77,19 @@ class BenchGroup(click.Group):
                 formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context) -> Any:
-        """Run the command; Ctrl-C in it is one line and exit status 130."""
+        """Run the command; Ctrl-C in it is one line and exit status 130.
+
+        A :class:`bench.errors.BenchError` that no command turned into its own message is one
+        line too, with the error's exit status (2 bad input, 1 failed work).
+        """
+        from bench.errors import BenchError
+
         try:
             return super().invoke(ctx)
+        except BenchError as exc:
+            from bench.cli.options import UserError
+
+            raise (UserError if exc.exit_code == UserError.exit_code else click.ClickException)(str(exc)) from None
         except KeyboardInterrupt:
             # else click prints an empty line before re-raising it as Abort: two lines, not one
             from bench.cli.options import Interrupted
