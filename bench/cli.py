@@ -328,4 +328,5 @@ LAZY_COMMANDS = {
     "paper": "bench.sweep_cli:paper",
     "map": "bench.sweep_cli:regime_map",
     "calibrate": "bench.calibrate_cli:calibrate",
+    "stability": "bench.stability_cli:stability",
 }
