@@ -418,7 +418,9 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
             continue
         new_tangent = _tangent(jac, tangent, 1.0)
         if new_tangent[n] * tangent[n] < 0:
-            folds.append(float(0.5 * (lam + X[n] * pscale)))
+            # the turning point lies between the last two points: the farther one is the closer
+            lam_prev = X[n] * pscale
+            folds.append(float(max(lam, lam_prev) if tangent[n] > 0 else min(lam, lam_prev)))
         tangent = new_tangent
         X = np.concatenate([orbit.x / scale[:n], [lam / pscale]])
         orbits.append(orbit)
@@ -520,13 +522,18 @@ def diagram(s: Setting, name: str, lo: float, hi: float, step: float) -> Diagram
             g0, g1 = growth(lo_f), growth(v_float)
             if g0 * g1 < 0:
                 hopf.append(_refine(growth, min(lo_f, v_float), max(lo_f, v_float)))
+    # the float's window of stability just above lift-off is narrower than a grid step: resolve it
+    extra = [v0 + f * step for v0 in lift_off for f in np.linspace(-0.2, 1.0, 25)]
+    extra += [v0 + f * step for v0 in hopf for f in np.linspace(-0.1, 0.1, 5)]
+    extra = [v for v in extra if lo <= v <= hi]
+    floats = tuple(sorted(floats + tuple(_float_point(s, name, float(v)) for v in extra), key=lambda fp: fp.value))
     branches: list[Branch] = []
     covered: list[tuple[float, float]] = []
-    for fp in floats:
-        v = fp.value
-        if fp.seated_holds or any(a <= v <= b for a, b in covered):
+    for v in grid:
+        fp = _float_point(s, name, float(v))
+        if fp.seated_holds or any(a - step <= v <= b + step for a, b in covered):
             continue
-        st = with_param(s, name, v)
+        st = with_param(s, name, float(v))
         x0 = settle(st)
         if x0 is None:
             continue
@@ -570,15 +577,8 @@ def write_csv(d: Diagram, path: Path, per_unit: float, unit: str) -> None:
                 w.writerow(["fold", f"{v / per_unit:.6g}", "", "", "", "", "", 1.0, "", i])
 
 
-def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str) -> None:
-    """Peak-to-peak against the parameter: stable solid, unstable dashed; Hopf, fold, lift-off marked;
-    below it the float mode's growth rate."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+def _draw(ax, d: Diagram, per_unit: float, legend: bool) -> None:
+    """The diagram's branches and points into one axis."""
     xs = np.array([fp.value for fp in d.floats]) / per_unit
     stable_f = np.array([fp.stable for fp in d.floats])
     seated = np.array([fp.seated_holds for fp in d.floats])
@@ -586,34 +586,61 @@ def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str)
     ax.plot(np.where(seated, xs, np.nan), zero, color="0.3", lw=3, label="seated (stable)")
     ax.plot(np.where(~seated & stable_f, xs, np.nan), zero, color="tab:green", lw=3, label="float, stable")
     ax.plot(np.where(~seated & ~stable_f, xs, np.nan), zero, color="tab:red", lw=1.5, ls="--", label="float, unstable")
-    first_s = first_u = True
+    labels: dict[object, str] = {True: "cycle, stable", False: "cycle, unstable", "fold": "fold (cycles)",
+                                 "hopf": "Hopf", "lift": "lift-off"}
     for br in d.branches:
         vals = br.values / per_unit
         pp = np.array([o.peak_to_peak for o in br.orbits]) * 1e3
         st = np.array([o.stable for o in br.orbits])
-        order = np.arange(vals.size)
-        for k in order[:-1]:
-            seg = slice(k, k + 2)
-            stab = st[k] and st[k + 1]
-            ax.plot(vals[seg], pp[seg], color="tab:blue" if stab else "tab:orange", ls="-" if stab else "--",
-                    lw=2 if stab else 1.3,
-                    label=("cycle, stable" if first_s else None) if stab else ("cycle, unstable" if first_u else None))
-            first_s = first_s and not stab
-            first_u = first_u and stab
+        for k in range(vals.size - 1):
+            stab = bool(st[k] and st[k + 1])
+            ax.plot(vals[k:k + 2], pp[k:k + 2], color="tab:blue" if stab else "tab:orange", ls="-" if stab else "--",
+                    lw=2 if stab else 1.3, label=labels.pop(stab, None))
         for v in br.folds:
-            ax.axvline(v / per_unit, color="tab:purple", ls=":", lw=1)
+            k = int(np.argmin(np.abs(br.values - v)))
+            ax.plot(v / per_unit, pp[k], "D", color="tab:purple", ms=6, label=labels.pop("fold", "_"))
     for v in d.hopf:
-        ax.plot(v / per_unit, 0, "o", color="tab:red", ms=8, mfc="white", label="Hopf")
+        ax.plot(v / per_unit, 0, "o", color="tab:red", ms=8, mfc="white", label=labels.pop("hopf", "_"))
     for v in d.lift_off:
-        ax.plot(v / per_unit, 0, "s", color="k", ms=6, label="lift-off")
-    if any(br.folds for br in d.branches):
-        ax.plot([], [], color="tab:purple", ls=":", label="fold")
-    ax.set(ylabel="peak-to-peak [mm]", title=title)
-    ax.legend(fontsize=8, loc="upper left")
+        ax.plot(v / per_unit, 0, "s", color="k", ms=6, label=labels.pop("lift", "_"))
     ax.grid(alpha=0.3)
+    if legend:
+        ax.legend(fontsize=8, loc="upper left")
+
+
+def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str) -> None:
+    """Peak-to-peak against the parameter: stable solid, unstable dashed; Hopf, fold, lift-off marked
+    (with a zoom on them when they crowd together); below it the float mode's growth rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+    _draw(ax, d, per_unit, legend=True)
+    ax.set(ylabel="peak-to-peak [mm]", title=title)
+    xs = np.array([fp.value for fp in d.floats]) / per_unit
+    marks = [*d.hopf, *d.lift_off, *(v for br in d.branches for v in br.folds)]
+    if marks:
+        lo_m, hi_m = min(marks) / per_unit, max(marks) / per_unit
+        span = xs.max() - xs.min()
+        pad = max(0.25 * (hi_m - lo_m), 0.004 * span)
+        if hi_m - lo_m + 2 * pad < 0.15 * span:
+            inset = ax.inset_axes((0.56, 0.08, 0.42, 0.42))
+            _draw(inset, d, per_unit, legend=False)
+            top = [o.peak_to_peak * 1e3 for br in d.branches for o in br.orbits
+                   if lo_m - pad <= o.setting.op.supply_pressure / per_unit <= hi_m + pad] if d.parameter == "supply_pressure" \
+                else [o.peak_to_peak * 1e3 for br in d.branches for o in br.orbits
+                      if lo_m - pad <= _param(o.setting, d.parameter) / per_unit <= hi_m + pad]
+            inset.set_xlim(lo_m - pad, hi_m + pad)
+            inset.set_ylim(-0.03 * (max(top) if top else 1), 1.1 * (max(top) if top else 1))
+            inset.tick_params(labelsize=7)
+            ax.indicate_inset_zoom(inset, edgecolor="0.5")
     g = np.array([fp.growth_rate for fp in d.floats])
-    ax2.plot(xs, g, color="tab:red")
+    ax2.plot(xs, g, color="tab:red", marker=".", ms=3)
     ax2.axhline(0, color="k", lw=0.8)
+    for v in d.hopf:
+        ax2.plot(v / per_unit, 0, "o", color="tab:red", ms=7, mfc="white")
     ax2.set(xlabel=label, ylabel="float growth rate [1/s]")
     ax2.grid(alpha=0.3)
     fig.tight_layout()
