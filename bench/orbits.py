@@ -29,7 +29,7 @@ import numpy as np
 
 from bench.model import N_STATE, initial_state, rhs
 from bench.solver import Integrator, SolverError
-from bench.stability import Setting, analyse
+from bench.stability import Setting, analyse, boundaries
 
 #: Output spacing of the shooting integrations [s]: the crossing is interpolated within it.
 SECTION_DT = 2.0e-6
@@ -489,12 +489,6 @@ def _float_point(s: Setting, name: str, value: float) -> FloatPoint:
                       growth_rate=f.mode.growth_rate, frequency_hz=f.mode.frequency_hz)
 
 
-def _refine(fn, a: float, b: float) -> float:
-    from scipy.optimize import brentq
-
-    return float(brentq(fn, a, b, xtol=1e-9 * max(abs(a), 1e-12)))
-
-
 def diagram(s: Setting, name: str, lo: float, hi: float, step: float) -> Diagram:
     """Floats, Hopf and lift-off points on a grid, and the cycle branches continued from the runs
     from rest (each started where a run from rest settles on a cycle no branch has reached)."""
@@ -502,26 +496,7 @@ def diagram(s: Setting, name: str, lo: float, hi: float, step: float) -> Diagram
     grid = grid[grid <= hi * (1 + 1e-12)]
     floats = tuple(_float_point(s, name, float(v)) for v in grid)
 
-    def margin(v: float) -> float:
-        return analyse(with_param(s, name, v)).equilibria.seated.margin
-
-    def growth(v: float) -> float:
-        fp = _float_point(s, name, v)
-        return fp.growth_rate if math.isfinite(fp.growth_rate) else -1e3
-
-    lift_off, hopf = [], []
-    for a, b in zip(floats[:-1], floats[1:]):
-        if a.seated_holds != b.seated_holds:
-            lift_off.append(_refine(margin, a.value, b.value))
-        if math.isfinite(a.growth_rate) and math.isfinite(b.growth_rate) and a.growth_rate * b.growth_rate < 0:
-            hopf.append(_refine(growth, a.value, b.value))
-        elif a.seated_holds != b.seated_holds:
-            # the float is born at lift-off; its mode may change sign just above it, between grid points
-            v_float = b.value if a.seated_holds else a.value
-            lo_f = lift_off[-1] * (1 + 1e-9) if a.seated_holds else lift_off[-1] * (1 - 1e-9)
-            g0, g1 = growth(lo_f), growth(v_float)
-            if g0 * g1 < 0:
-                hopf.append(_refine(growth, min(lo_f, v_float), max(lo_f, v_float)))
+    lift_off, hopf = boundaries(lambda v: with_param(s, name, v), grid)
     # the float's window of stability just above lift-off is narrower than a grid step: resolve it
     extra = [v0 + f * step for v0 in lift_off for f in np.linspace(-0.2, 1.0, 25)]
     extra += [v0 + f * step for v0 in hopf for f in np.linspace(-0.1, 0.1, 5)]

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -525,6 +526,63 @@ def analyse(setting_: Setting) -> StabilityAnalysis:
                              floats=tuple(linearise(setting_, f) for f in eq.floats))
 
 
+def lowest_float_growth(s: Setting) -> float:
+    """Growth rate of the lowest float's mode [1/s]; NaN where the seat holds or nothing floats."""
+    a = analyse(s)
+    if a.equilibria.seated_holds or not a.floats:
+        return math.nan
+    return a.floats[0].mode.growth_rate
+
+
+def boundaries(at: Callable[[float], Setting], grid: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Lift-off and Hopf points along one parameter [its unit], refined by Brent's method.
+
+    Parameters
+    ----------
+    at : callable  Parameter value -> Setting.
+    grid : ndarray  Increasing parameter values to scan.
+
+    Returns
+    -------
+    lift_off : where the seated margin changes sign.
+    hopf : where the lowest float's growth rate changes sign. The float is born at lift-off with the
+        squeeze film's damping, and its stable window above lift-off can be far narrower than the
+        grid, so the stretch from each lift-off to the next grid value is searched as well.
+    """
+    def margin(v: float) -> float:
+        return analyse(at(v)).equilibria.seated.margin
+
+    def growth(v: float) -> float:
+        return lowest_float_growth(at(v))
+
+    grid = np.asarray(grid, float)
+    margins = [margin(float(v)) for v in grid]
+    sig = [growth(float(v)) for v in grid]
+    lift_off: list[float] = []
+    hopf: list[float] = []
+    span = float(grid[-1] - grid[0]) if grid.size > 1 else 1.0
+    for k in range(grid.size - 1):
+        a, b = float(grid[k]), float(grid[k + 1])
+        ga, gb = sig[k], sig[k + 1]
+        if margins[k] * margins[k + 1] < 0:
+            v0 = float(brentq(margin, a, b, xtol=1e-12 * span))
+            lift_off.append(v0)
+            # just on the floating side of lift-off (where the margin is negative)
+            for rel in (1e-7, 1e-6, 1e-5, 1e-4):  # the first float the lift scan resolves (z >= 1 nm)
+                edge = v0 + rel * span if margins[k + 1] < 0 else v0 - rel * span
+                g_edge = growth(edge)
+                if math.isfinite(g_edge):
+                    break
+            other = b if margins[k + 1] < 0 else a
+            g_other = gb if margins[k + 1] < 0 else ga
+            if math.isfinite(g_edge) and math.isfinite(g_other) and g_edge * g_other < 0:
+                lo_, hi_ = min(edge, other), max(edge, other)
+                hopf.append(float(brentq(growth, lo_, hi_, xtol=1e-12 * span)))
+        elif math.isfinite(ga) and math.isfinite(gb) and ga * gb < 0:
+            hopf.append(float(brentq(growth, a, b, xtol=1e-12 * span)))
+    return tuple(lift_off), tuple(hopf)
+
+
 def _c(z: complex) -> list[float]:
     return [float(z.real), float(z.imag)]
 
@@ -565,4 +623,4 @@ def to_dict(analysis: StabilityAnalysis) -> dict:
 
 __all__ = ["Setting", "setting", "Equilibrium", "Equilibria", "equilibria", "jacobian", "difference_steps",
            "Mode", "ReducedTerms", "reduced_terms", "Linearisation", "linearise", "StabilityAnalysis", "analyse",
-           "to_dict", "damping_at", "LIFT_STATES"]
+           "to_dict", "damping_at", "LIFT_STATES", "boundaries", "lowest_float_growth"]

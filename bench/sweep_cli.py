@@ -172,7 +172,11 @@ def paper(out, profiles_, seed, executor, no_progress):
 @_common_options
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="Folder  [default: runs/map-<hash>]")
-def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress, out, **axes):
+@click.option("--stability", "with_stability", is_flag=True,
+              help="Also draw the lift-off and Hopf boundaries over the map and mark the cells where the runs from "
+                   "rest disagree with the linear prediction (map-stability.png, stability.csv).")
+def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress, out,
+               with_stability, **axes):
     """Regime map over two settings (default: pressure x tightening); results only; PNG and table.
 
     Give exactly two axes as ranges, e.g. --pressure 1.1:2.5:0.1 --tightening 0:2:0.25.
@@ -201,6 +205,12 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
     plot_map(frame, x_axis, y_axis, png, f"regime map, profile {profile}, {duration_s:g} s runs")
     click.echo(str(png))
     click.echo(str(folder / "results.csv"))
+    if with_stability:
+        from bench.stability_map import write_overlay
+
+        spng, scsv, n_bad = write_overlay(frame, x_axis, y_axis, profile, folder,
+                                          f"regime map and linear stability, profile {profile}")
+        click.echo(f"{spng}\n{scsv}\n{n_bad} of {len(frame)} cells disagree with the linear prediction")
 
 
 COMMANDS = (sweep, paper, regime_map)
