@@ -291,7 +291,7 @@ def difference_steps(y: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 def jacobian(p: np.ndarray, table: np.ndarray, y: np.ndarray, states: tuple[int, ...] = tuple(range(N_STATE)),
-             steps: np.ndarray | None = None, t: float = 0.0) -> np.ndarray:
+             steps: np.ndarray | None = None, t: float = 0.0, fn: Callable = rhs) -> np.ndarray:
     """d(rhs)/dy by central differences of :func:`bench.model.rhs`, rows and columns ``states``.
 
     Parameters
@@ -301,6 +301,7 @@ def jacobian(p: np.ndarray, table: np.ndarray, y: np.ndarray, states: tuple[int,
     states : tuple of int  The state indices kept (rows and columns).
     steps : ndarray (6,) or None  Steps per state [SI]; None: :func:`difference_steps`.
     t : float  Time [s] (the set-point table's).
+    fn : callable  A right-hand side with :func:`bench.model.rhs`'s signature (tests pass a known one).
     """
     h = difference_steps(y, p) if steps is None else steps
     n = len(states)
@@ -311,10 +312,10 @@ def jacobian(p: np.ndarray, table: np.ndarray, y: np.ndarray, states: tuple[int,
     rows = list(states)
     for k, j in enumerate(states):
         yp[j] = y[j] + h[j]
-        rhs(t, yp, p, table, fp)
+        fn(t, yp, p, table, fp)
         step_up = yp[j] - y[j]  # the step as represented in floating point
         yp[j] = y[j] - h[j]
-        rhs(t, yp, p, table, fm)
+        fn(t, yp, p, table, fm)
         step_down = y[j] - yp[j]
         yp[j] = y[j]
         jac[:, k] = (fp[rows] - fm[rows]) / (step_up + step_down)
