@@ -405,7 +405,13 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
             continue
         lam = xs[n] * pscale
         if not lo <= lam <= hi:
-            end = "left the range"
+            # close the branch at the range's end with a cycle at the bound itself
+            bound = hi if lam > hi else lo
+            try:
+                orbits.append(shoot(with_param(s, name, bound), xs[:n] * scale[:n], max_iter=6))
+            except ShootingError:
+                pass
+            end = "reached the range's end"
             break
         st = with_param(s, name, lam)
         try:
