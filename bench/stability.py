@@ -246,7 +246,8 @@ def equilibria(setting_: Setting, n_scan: int = 160) -> Equilibria:
     Parameters
     ----------
     setting_ : Setting
-    n_scan : int  Points of the lift scan that brackets the floats (geometric, 1 nm to the top).
+    n_scan : int  Points of the lift scan that brackets the floats (geometric, 1 nm to the top);
+        0 skips the floats (only the seated balance is wanted).
     """
     p, table = setting_.packed()
     p_set = float(table[0])
@@ -264,7 +265,7 @@ def equilibria(setting_: Setting, n_scan: int = 160) -> Equilibria:
     # floats: P_K(z) must stay below the set-point for the supply to deliver anything
     z_top = (p[P_AREA] * (p_set - patm) - p[P_PRELOAD]) / p[P_SPRING]
     floats: tuple[Equilibrium, ...] = ()
-    if z_top > 2e-9:
+    if z_top > 2e-9 and n_scan > 1:
         roots = [brentq(_float_residual, za, zb, args=(p, p_set), xtol=1e-300, rtol=_RTOL)
                  for za, zb in _float_brackets(p, p_set, z_top, n_scan)]
         floats = tuple(_state("floating", float(z), _float_pressure(float(z), p), p, table, setting_) for z in roots)
@@ -551,14 +552,15 @@ def boundaries(at: Callable[[float], Setting], grid: np.ndarray) -> tuple[tuple[
         grid, so the stretch from each lift-off to the next grid value is searched as well.
     """
     def margin(v: float) -> float:
-        return analyse(at(v)).equilibria.seated.margin
+        return equilibria(at(v), n_scan=0).seated.margin
 
     def growth(v: float) -> float:
         return lowest_float_growth(at(v))
 
     grid = np.asarray(grid, float)
-    margins = [margin(float(v)) for v in grid]
-    sig = [growth(float(v)) for v in grid]
+    scans = [analyse(at(float(v))) for v in grid]
+    margins = [a.equilibria.seated.margin for a in scans]
+    sig = [math.nan if a.equilibria.seated_holds or not a.floats else a.floats[0].mode.growth_rate for a in scans]
     lift_off: list[float] = []
     hopf: list[float] = []
     span = float(grid[-1] - grid[0]) if grid.size > 1 else 1.0
@@ -566,7 +568,7 @@ def boundaries(at: Callable[[float], Setting], grid: np.ndarray) -> tuple[tuple[
         a, b = float(grid[k]), float(grid[k + 1])
         ga, gb = sig[k], sig[k + 1]
         if margins[k] * margins[k + 1] < 0:
-            v0 = float(brentq(margin, a, b, xtol=1e-12 * span))
+            v0 = float(brentq(margin, a, b, xtol=1e-10 * span))
             lift_off.append(v0)
             # just on the floating side of lift-off (where the margin is negative)
             for rel in (1e-7, 1e-6, 1e-5, 1e-4):  # the first float the lift scan resolves (z >= 1 nm)
@@ -578,9 +580,9 @@ def boundaries(at: Callable[[float], Setting], grid: np.ndarray) -> tuple[tuple[
             g_other = gb if margins[k + 1] < 0 else ga
             if math.isfinite(g_edge) and math.isfinite(g_other) and g_edge * g_other < 0:
                 lo_, hi_ = min(edge, other), max(edge, other)
-                hopf.append(float(brentq(growth, lo_, hi_, xtol=1e-12 * span)))
+                hopf.append(float(brentq(growth, lo_, hi_, xtol=1e-8 * span)))
         elif math.isfinite(ga) and math.isfinite(gb) and ga * gb < 0:
-            hopf.append(float(brentq(growth, a, b, xtol=1e-12 * span)))
+            hopf.append(float(brentq(growth, a, b, xtol=1e-8 * span)))
     return tuple(lift_off), tuple(hopf)
 
 
