@@ -367,10 +367,12 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
         level = section_level(st)
         f = (first_return(st, x, level, p=p, table=table).x - x) / scale[:n]
         jx = _map_jacobian(st, x, level, p, table) * (scale[None, :n] / scale[:n, None]) - np.eye(n)
-        h = MAP_STEP
-        fp = first_return(with_param(s, name, lam + h * pscale), x, level).x
-        fm = first_return(with_param(s, name, lam - h * pscale), x, level).x
-        jl = ((fp - fm) / (2 * h * pscale)) * pscale / scale[:n]
+        h = MAP_STEP * pscale
+        # central where the range allows, one-sided at its ends (a tightening cannot go below 0)
+        up, down = min(lam + h, max(hi, lam)), max(lam - h, min(lo, lam))
+        fp = first_return(with_param(s, name, up), x, level).x
+        fm = first_return(with_param(s, name, down), x, level).x if down < lam else f * scale[:n] + x
+        jl = ((fp - fm) / (up - down)) * pscale / scale[:n]
         return f, np.column_stack([jx, jl]), st, level
 
     X = np.concatenate([orbit.x / scale[:n], [lam0 / pscale]])
@@ -383,8 +385,12 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
         ok = False
         xs = pred.copy()
         iters = 0
+        outside = False
         try:
             for iters in range(1, 8):
+                if not lo <= xs[n] * pscale <= hi:
+                    outside = True  # the iterate left the range (or a parameter's physical bound)
+                    break
                 f, jac, st, level = residual_and_jac(xs)
                 big = np.vstack([jac, tangent[None, :]])
                 rhs_ = np.concatenate([-f, [-(tangent @ (xs - pred))]])
@@ -397,6 +403,8 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
                     break
         except (ShootingError, np.linalg.LinAlgError):
             ok = False
+        if outside:
+            ok = True
         if not ok:
             ds *= 0.5
             if ds < ds_min:

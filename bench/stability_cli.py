@@ -106,9 +106,12 @@ def stability(pressure_bar, tightening_mm, hole_radius_mm, profile, ideal_supply
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out {folder}: cannot create: {exc.strerror or exc}") from None
-    from bench.orbits import continuation_diagram
+    from bench.orbits import ShootingError, continuation_diagram
 
-    png, csv = continuation_diagram(base, field_, start * per_unit, stop * per_unit, step * per_unit, folder,
-                                    label=f"{name} [{unit}]", per_unit=per_unit)
+    try:
+        png, csv = continuation_diagram(base, field_, start * per_unit, stop * per_unit, step * per_unit, folder,
+                                        label=f"{name} [{unit}]", per_unit=per_unit)
+    except (ShootingError, ValueError) as exc:
+        raise click.ClickException(f"continuation failed, nothing written: {exc}") from None
     click.echo(str(png))
     click.echo(str(csv))
