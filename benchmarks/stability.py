@@ -2,13 +2,13 @@
 
 Run: ``python benchmarks/stability.py``. Three figures, on the ``lab`` profile with the stand's supply:
 
-- ``per_setting_ms``: :func:`bench.stability.analyse` (seated balance, float scan and Brent solve,
+- ``per_setting_ms``: :func:`bench.studies.stability.analyse` (seated balance, float scan and Brent solve,
   central-difference Jacobians, eigenvalues, reduced terms), warm, median over 200 settings of a
   P1 x H_z grid (target <= 20 ms);
 - ``grid_1000_s``: 1000 settings (40 pressures 1.2-2.6 bar x 25 tightenings 0-2.4 mm) analysed by two
   worker processes, wall time including the pool's start-up (target <= 10 s on 2 cores);
 - ``boundary_s``: the lift-off and Hopf lines over 20 tightenings, each found along a 50-point
-  pressure row by :func:`bench.stability.boundaries` (1000 settings plus the Brent refinements),
+  pressure row by :func:`bench.studies.stability.boundaries` (1000 settings plus the Brent refinements),
   on the same two workers.
 
 The machine is shared: the load average at start and end is printed with the figures. Last line JSON.
@@ -29,25 +29,25 @@ TIGHTENINGS = np.linspace(0.0, 2.4e-3, 25)
 
 
 def _warm() -> None:
-    from bench.stability import analyse, setting
+    from bench.studies.stability import analyse, setting
 
     analyse(setting(1.8e5, 0.5e-3))
 
 
 def _analyse_row(tightening: float) -> int:
-    from bench.stability import analyse, setting
+    from bench.studies.stability import analyse, setting
 
     return sum(len(analyse(setting(float(p), tightening)).floats) for p in PRESSURES)
 
 
 def _boundary_row(tightening: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    from bench.stability import boundaries, setting
+    from bench.studies.stability import boundaries, setting
 
     return boundaries(lambda p: setting(p, tightening), np.linspace(1.2e5, 2.6e5, 50))
 
 
 def main() -> None:
-    from bench.stability import analyse, setting
+    from bench.studies.stability import analyse, setting
 
     load0 = os.getloadavg()[0]
     _warm()

@@ -5,10 +5,10 @@ import pytest
 from click.testing import CliRunner
 
 from bench.cli import cli
-from bench.model import initial_state
-from bench.orbits import SHOOT_TOL, first_return, section_level, settle, shoot, with_param
-from bench.solver import Integrator
-from bench.stability import analyse, setting
+from bench.device.model import initial_state
+from bench.studies.orbits import SHOOT_TOL, first_return, section_level, settle, shoot, with_param
+from bench.device.solver import Integrator
+from bench.studies.stability import analyse, setting
 
 
 @pytest.fixture(scope="module")

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench.bounds import lift_off_pressure
+from bench.device.bounds import lift_off_pressure
 from bench.cli import cli
-from bench.jit import njit
-from bench.model import N_STATE, P_AREA, P_MASS, P_POLY, P_RT, P_V0, rhs
-from bench.solver import solve
-from bench.stability import LIFT_STATES, analyse, equilibria, jacobian, reduced_terms, setting
+from bench.device.jit import njit
+from bench.device.model import N_STATE, P_AREA, P_MASS, P_POLY, P_RT, P_V0, rhs
+from bench.device.solver import solve
+from bench.studies.stability import LIFT_STATES, analyse, equilibria, jacobian, reduced_terms, setting
 
 
 # --- a known answer: the linear spring-mass-chamber -----------------------------------------------
@@ -115,7 +115,7 @@ def test_the_seated_margin_is_the_lift_off_pressure_minus_the_seated_chamber():
 def _analytic_lift_jacobian(s, eq):
     """The (z, v, P_K) Jacobian from the closures' closed forms (curtain gap, port gating, orifice
     law, isothermal chamber, squeeze film), at a float with the supply ideal: d/dy of rhs."""
-    from bench.gas import psi
+    from bench.device.gas import psi
 
     dev, g, c = s.device, s.device.geometry, s.device.coefficients
     gas = dev.gas
@@ -210,8 +210,8 @@ def test_the_linear_growth_rate_is_the_envelope_growth_of_a_run_near_the_float(p
 def test_the_prediction_matches_the_regime_of_a_run_from_rest(pressure_bar, tightening_mm):
     """Cells far from the boundaries (seated margin > 5 kPa, or a float growing faster than 50 1/s)."""
     from analysis.pipeline import analyze_run
-    from bench.inmemory import analysis_run
-    from bench.stand import RunSettings, simulate
+    from bench.stand.inmemory import analysis_run
+    from bench.stand.acquisition import RunSettings, simulate
 
     a = analyse(setting(pressure_bar * 1e5, tightening_mm * 1e-3))
     if a.prediction == "seated":
