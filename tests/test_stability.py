@@ -43,7 +43,8 @@ def _linear_case(rng):
     p[P_MASS], p[P_AREA], p[P_V0], p[P_POLY], p[P_RT] = m, area, vol, n, rt
     tau = 1.0 / (a * k_flow)
     cubic = (m, m / tau + c_damp, c_spring + c_damp / tau + k_gas, c_spring / tau + area * a * w_z)
-    return q, p, cubic, dict(C=c_spring, c=c_damp, a=a, K_a=k_flow, W_z=w_z, K_g=k_gas, tau=tau, A=area, M=m)
+    return q, p, cubic, {"C": c_spring, "c": c_damp, "a": a, "K_a": k_flow, "W_z": w_z, "K_g": k_gas,
+                         "tau": tau, "A": area, "M": m}
 
 
 @pytest.mark.parametrize("seed", [3, 17, 29, 101])
@@ -64,7 +65,7 @@ def test_eigenvalues_of_a_linear_spring_mass_chamber_are_its_cubic_roots(seed):
 
 
 def test_the_critical_damping_puts_the_pair_on_the_imaginary_axis():
-    q, p, _, known = _linear_case(np.random.default_rng(5))
+    q, p, _, _ = _linear_case(np.random.default_rng(5))
     q[3] = 0.0
     y = np.zeros(N_STATE)
     steps = np.array([1e-7, 1e-4, 1.0, 1.0, 10.0, 10.0])

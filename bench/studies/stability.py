@@ -332,7 +332,7 @@ class Mode:
     frequency_hz: float
 
     @classmethod
-    def of(cls, lam: complex) -> "Mode":
+    def of(cls, lam: complex) -> Mode:
         return cls(eigenvalue=complex(lam), growth_rate=float(lam.real), frequency_hz=float(abs(lam.imag)) / (2 * math.pi))
 
 
@@ -624,6 +624,24 @@ def to_dict(analysis: StabilityAnalysis) -> dict:
     }
 
 
-__all__ = ["Setting", "setting", "Equilibrium", "Equilibria", "equilibria", "jacobian", "difference_steps",
-           "Mode", "ReducedTerms", "reduced_terms", "Linearisation", "linearise", "StabilityAnalysis", "analyse",
-           "to_dict", "damping_at", "LIFT_STATES", "boundaries", "lowest_float_growth"]
+__all__ = [
+    "LIFT_STATES",
+    "Equilibria",
+    "Equilibrium",
+    "Linearisation",
+    "Mode",
+    "ReducedTerms",
+    "Setting",
+    "StabilityAnalysis",
+    "analyse",
+    "boundaries",
+    "damping_at",
+    "difference_steps",
+    "equilibria",
+    "jacobian",
+    "linearise",
+    "lowest_float_growth",
+    "reduced_terms",
+    "setting",
+    "to_dict",
+]

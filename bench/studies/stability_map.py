@@ -61,9 +61,13 @@ def boundary_lines(x_axis: str, y_axis: str, xs: np.ndarray, ys: np.ndarray, pro
     mbar wide, far below any map's spacing.
     """
     fy = np.linspace(ys.min(), ys.max(), max(2, (ys.size - 1) * refine + 1))
-    lift, hopf = [], []
+    lift: list[tuple[float, float]] = []
+    hopf: list[tuple[float, float]] = []
     for yv in fy:
-        lo, hp = boundaries(lambda xv, yv=yv: cell_setting({x_axis: float(xv), y_axis: float(yv)}, profile), xs)
+        def at(xv: float, yv: float = float(yv)) -> Setting:
+            return cell_setting({x_axis: float(xv), y_axis: yv}, profile)
+
+        lo, hp = boundaries(at, xs)
         lift += [(v, float(yv)) for v in lo]
         hopf += [(v, float(yv)) for v in hp]
     return lift, hopf
