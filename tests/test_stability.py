@@ -251,3 +251,18 @@ def test_cli_refuses_a_bad_continuation_in_one_line(spec, tmp_path):
     r = CliRunner().invoke(cli, ["stability", "--continue", spec, "--out", str(tmp_path)])
     assert r.exit_code == 2
     assert "--continue" in r.output
+
+
+def test_map_with_stability_overlays_boundaries_and_counts_disagreements(tmp_path):
+    """Cells far from lift-off: the runs from rest agree with the prediction everywhere."""
+    import pandas as pd
+
+    r = CliRunner().invoke(cli, ["map", "--pressure", "1.2,2.0", "--tightening", "0.5,1.5", "--duration", "0.4",
+                                 "--sample-rate", "2048", "--executor", "inprocess", "--no-progress", "--stability",
+                                 "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "map-stability.png").stat().st_size > 10_000
+    t = pd.read_csv(tmp_path / "stability.csv")
+    assert len(t) == 4 and set(t["predicted"]) == {"seated", "oscillates"}
+    assert t["agrees"].all()
+    assert r.output.strip().endswith("0 of 4 cells disagree with the linear prediction")
