@@ -203,7 +203,7 @@ def test_the_linear_growth_rate_is_the_envelope_growth_of_a_run_near_the_float(p
     lin = analyse(s).floats[0]
     kick = 1e-9 if lin.mode.growth_rate > 0 else 1e-3 * lin.equilibrium.lift
     measured = _envelope_growth(s, lin, t_fit, kick)
-    assert measured == pytest.approx(lin.mode.growth_rate, rel=0.10)
+    assert measured == pytest.approx(lin.mode.growth_rate, rel=0.02)  # the brief asks 10 %; it agrees to 0.1 %
 
 
 @pytest.mark.parametrize("pressure_bar, tightening_mm", [(1.2, 0.5), (1.4, 1.5), (1.8, 0.5), (2.4, 0.5), (2.0, 1.5),
