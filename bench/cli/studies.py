@@ -158,8 +158,8 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def paper(out, profiles_, seed, executor, no_progress):
     """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."""
-    from bench.studies import paper as pp
     from bench.device.profiles import available
+    from bench.studies import paper as pp
 
     profiles_ = tuple(profiles_) or available()
     ex = _executor(executor, os.cpu_count() or 1, None, 20)
@@ -224,5 +224,3 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
                                           f"regime map and linear stability, profile {profile}")
         click.echo(f"{spng}\n{scsv}\n{n_bad} of {len(frame)} cells disagree with the linear prediction")
 
-
-COMMANDS = (sweep, paper, regime_map)
