@@ -1,5 +1,8 @@
-"""The ``stability`` command: equilibria, eigenvalues and the terms that decide them; or a
-continuation of the float and its limit cycles in one parameter (bifurcation diagram)."""
+"""The ``stability`` command: equilibria, eigenvalues and the terms that decide them.
+
+Or, with ``--continue``, the float and its limit cycles followed in one parameter (a bifurcation
+diagram).
+"""
 
 from __future__ import annotations
 

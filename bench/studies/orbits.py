@@ -192,14 +192,17 @@ class Orbit:
 
     @property
     def frequency_hz(self) -> float:
+        """1 / period [Hz]."""
         return 1.0 / self.period
 
     @property
     def impacts(self) -> bool:
+        """Whether the cycle presses into the seat (z_min < 0)."""
         return self.z_min < 0.0
 
     @property
     def stable(self) -> bool:
+        """Every nontrivial multiplier inside the unit circle."""
         return max(abs(m) for m in self.multipliers) < 1.0
 
 
@@ -264,8 +267,10 @@ def shoot(s: Setting, x0: np.ndarray, *, z_level: float | None = None, tol: floa
 
 
 def settle(s: Setting, duration: float = 0.6, *, start: np.ndarray | None = None) -> np.ndarray | None:
-    """The last apex of a run of ``duration`` [s] from ``start`` (default: from rest) as a section
-    point, or None when the run ends without flights (the lid rests or floats still)."""
+    """The last apex of a run of ``duration`` [s] from ``start`` (default: from rest) as a section point.
+
+    None when the run ends without flights (the lid rests or floats still).
+    """
     p, table = s.packed()
     y0 = initial_state(s.device, s.op.supply_pressure) if start is None else np.asarray(start, float)
     fs = 1.0 / 1e-5
@@ -387,7 +392,7 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
         iters = 0
         outside = False
         try:
-            for iters in range(1, 8):
+            for iters in range(1, 8):  # noqa: B007 (the count sets the next step's growth)
                 if not lo <= xs[n] * pscale <= hi:
                     outside = True  # the iterate left the range (or a parameter's physical bound)
                     break
@@ -504,8 +509,10 @@ def _float_point(s: Setting, name: str, value: float) -> FloatPoint:
 
 
 def diagram(s: Setting, name: str, lo: float, hi: float, step: float) -> Diagram:
-    """Floats, Hopf and lift-off points on a grid, and the cycle branches continued from the runs
-    from rest (each started where a run from rest settles on a cycle no branch has reached)."""
+    """Floats, Hopf and lift-off points on a grid, and the cycle branches continued from runs from rest.
+
+    A branch starts wherever a run from rest settles on a cycle no branch has reached yet.
+    """
     grid = np.arange(lo, hi + 0.5 * step, step)
     grid = grid[grid <= hi * (1 + 1e-12)]
     floats = tuple(_float_point(s, name, float(v)) for v in grid)
@@ -598,8 +605,10 @@ def _draw(ax, d: Diagram, per_unit: float, legend: bool) -> None:
 
 
 def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str) -> None:
-    """Peak-to-peak against the parameter: stable solid, unstable dashed; Hopf, fold, lift-off marked
-    (with a zoom on them when they crowd together); below it the float mode's growth rate."""
+    """Peak-to-peak against the parameter: stable solid, unstable dashed; Hopf, fold, lift-off marked.
+
+    A zoom shows them when they crowd together; below, the float mode's growth rate.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -36,10 +36,32 @@ import numpy as np
 from scipy.optimize import brentq
 
 from bench.device.jit import njit
-
-from bench.device.model import (N_STATE, P_AREA, P_DAMP, P_DAMP_LAW, P_DRAG, P_DRAG_LAW, P_KC, P_LEAK,
-                         P_LINE_G, P_MASS, P_PATM, P_POLY, P_PRELOAD, P_SPRING, P_SQUEEZE, P_V0, P_RT,
-                         DAMP_SQUEEZE, DRAG_QUADRATIC, STATE_NAMES, SupplyLine, flows, pack, rhs)
+from bench.device.model import (
+    DAMP_SQUEEZE,
+    DRAG_QUADRATIC,
+    N_STATE,
+    P_AREA,
+    P_DAMP,
+    P_DAMP_LAW,
+    P_DRAG,
+    P_DRAG_LAW,
+    P_KC,
+    P_LEAK,
+    P_LINE_G,
+    P_MASS,
+    P_PATM,
+    P_POLY,
+    P_PRELOAD,
+    P_RT,
+    P_SPRING,
+    P_SQUEEZE,
+    P_V0,
+    STATE_NAMES,
+    SupplyLine,
+    flows,
+    pack,
+    rhs,
+)
 from bench.device.params import Device, OperatingPoint
 
 #: Central-difference step relative to each state's scale: eps^(1/3), which balances the
@@ -68,6 +90,7 @@ class Setting:
 
     @property
     def ideal_supply(self) -> bool:
+        """P_1 pinned to the set-point (no regulator conductance, no line state)."""
         return self.line.conductance == 0.0
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -214,6 +237,7 @@ class Equilibria:
 
     @property
     def seated_holds(self) -> bool:
+        """The seated chamber stays below the lift-off pressure."""
         return self.seated.margin > 0.0
 
 
@@ -283,8 +307,10 @@ def state_scales(y: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 def difference_steps(y: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Central-difference steps per state [SI]: eps^(1/3) of the state's scale, and for the lift
-    at most a tenth of |z|, so that no step crosses the seat (where the contact switches)."""
+    """Central-difference steps per state [SI]: eps^(1/3) of the state's scale.
+
+    For the lift at most a tenth of |z|, so that no step crosses the seat (where the contact switches).
+    """
     h = REL_STEP * state_scales(y, p)
     if y[0] != 0.0:
         h[0] = min(h[0], 0.1 * abs(y[0]))
@@ -333,6 +359,7 @@ class Mode:
 
     @classmethod
     def of(cls, lam: complex) -> Mode:
+        """The mode of eigenvalue ``lam`` [1/s]."""
         return cls(eigenvalue=complex(lam), growth_rate=float(lam.real), frequency_hz=float(abs(lam.imag)) / (2 * math.pi))
 
 
@@ -489,8 +516,11 @@ class StabilityAnalysis:
 
     @property
     def prediction(self) -> str:
-        """``"seated"`` (the seat holds: nothing lifts), ``"float"`` (a stable float exists:
-        a start from rest may settle on it) or ``"oscillates"`` (no stable steady state)."""
+        """What the linear analysis predicts for a start from rest.
+
+        ``"seated"`` (the seat holds: nothing lifts), ``"float"`` (a stable float exists: a start
+        from rest may settle on it) or ``"oscillates"`` (no stable steady state).
+        """
         if self.equilibria.seated_holds:
             return "seated"
         if any(lin.stable for lin in self.floats):

@@ -1,5 +1,8 @@
-"""The regime map with the linear analysis over it: lift-off and Hopf boundaries, and the cells
-where the simulated runs from rest disagree with what the equilibria's stability predicts."""
+"""The regime map with the linear analysis over it.
+
+The lift-off and Hopf boundaries, and the cells where the simulated runs from rest disagree with
+what the equilibria's stability predicts.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.studies.stability import Setting, StabilityAnalysis, analyse, boundaries, lowest_float_growth, setting
 from bench.studies.axes import AXES
+from bench.studies.stability import Setting, StabilityAnalysis, analyse, boundaries, lowest_float_growth, setting
 
 #: What a run from rest may show for each linear prediction (a stable float may be reached
 #: slowly, so "decaying" agrees with it too).
@@ -84,8 +87,10 @@ def growth_field(x_axis: str, y_axis: str, xs: np.ndarray, ys: np.ndarray, profi
 
 
 def plot_stability_map(frame, table, x_axis: str, y_axis: str, profile: str, png: Path, title: str) -> None:
-    """Regime panel with the lift-off (margin 0) and Hopf (growth rate 0) lines and the cells where
-    the runs disagree with the prediction crossed; beside it the float's growth rate."""
+    """Regime panel with the lift-off (margin 0) and Hopf (growth rate 0) lines, disagreements crossed.
+
+    Beside it the float's growth rate.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
