@@ -15,6 +15,14 @@ from bench.studies.sweep import AXES
 REGIMES = ("none", "decaying", "sustained")
 
 
+def cell_edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges around sorted cell centres ``v`` (half-way between neighbours; unit width for one)."""
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
 def plot_map(frame, x_axis: str, y_axis: str, png: Path, title: str) -> None:
     """Three panels: regime, peak-to-peak amplitude [mm] and frequency [Hz] over (x, y)."""
     import matplotlib
@@ -35,20 +43,13 @@ def plot_map(frame, x_axis: str, y_axis: str, png: Path, title: str) -> None:
         if r["oscillation"] == "sustained":
             amp[i, j] = r["peak_to_peak_mm"]
             freq[i, j] = r["frequency_hz"]
-
-    def edges(v):
-        if v.size == 1:
-            return np.array([v[0] - 0.5, v[0] + 0.5])
-        mid = 0.5 * (v[1:] + v[:-1])
-        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
-
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.3), sharey=True)
     panels = ((regime, ListedColormap(["#d9d9d9", "#fdae61", "#2c7bb6"]), "regime", (-0.5, 2.5)),
               (amp, "viridis", "peak-to-peak [mm] (sustained)", None),
               (freq, "magma", "frequency [Hz] (sustained)", None))
     for ax, (data, cmap, label, lim) in zip(axes, panels, strict=True):
         kw = {"vmin": lim[0], "vmax": lim[1]} if lim else {}
-        mesh = ax.pcolormesh(edges(xs), edges(ys), data, cmap=cmap, shading="flat", **kw)
+        mesh = ax.pcolormesh(cell_edges(xs), cell_edges(ys), data, cmap=cmap, shading="flat", **kw)
         cb = fig.colorbar(mesh, ax=ax)
         if lim:
             cb.set_ticks([0, 1, 2])

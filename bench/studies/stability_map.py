@@ -97,7 +97,7 @@ def plot_stability_map(frame, table, x_axis: str, y_axis: str, profile: str, png
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
-    from bench.studies.regime_map import REGIMES
+    from bench.studies.regime_map import REGIMES, cell_edges
 
     xc, yc = f"{x_axis}_{AXES[x_axis][2]}", f"{y_axis}_{AXES[y_axis][2]}"
     xs, ys = np.sort(frame[xc].unique()), np.sort(frame[yc].unique())
@@ -109,15 +109,10 @@ def plot_stability_map(frame, table, x_axis: str, y_axis: str, profile: str, png
     fx, fy, sigma = growth_field(x_axis, y_axis, xs, ys, profile)
     finite = np.isfinite(sigma)
 
-    def edges(v):
-        if v.size == 1:
-            return np.array([v[0] - 0.5, v[0] + 0.5])
-        mid = 0.5 * (v[1:] + v[:-1])
-        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
     fig, axes = plt.subplots(1, 2, figsize=(12.5, 4.8), sharey=True)
     ax = axes[0]
-    mesh = ax.pcolormesh(edges(xs), edges(ys), regime, cmap=ListedColormap(["#d9d9d9", "#fdae61", "#2c7bb6"]),
+    mesh = ax.pcolormesh(cell_edges(xs), cell_edges(ys), regime, cmap=ListedColormap(["#d9d9d9", "#fdae61", "#2c7bb6"]),
                          vmin=-0.5, vmax=2.5, shading="flat")
     cb = fig.colorbar(mesh, ax=ax)
     cb.set_ticks([0, 1, 2])
