@@ -29,6 +29,7 @@ import numpy as np
 
 from bench.device.model import N_STATE, initial_state, rhs
 from bench.device.solver import Integrator, SolverError
+from bench.errors import BenchError
 from bench.studies.stability import Setting, analyse, boundaries
 
 #: Output spacing of the shooting integrations [s]: the crossing is interpolated within it.
@@ -49,8 +50,8 @@ X_SCALE = np.array([1e-3, 1e5, 1e5])
 PARAM_SCALE = {"supply_pressure": 1e5, "tightening": 1e-3, "hole_radius": 1e-3}
 
 
-class ShootingError(RuntimeError):
-    """No return to the section, or Newton did not converge."""
+class ShootingError(BenchError, RuntimeError):
+    """No return to the section, or Newton did not converge (work that failed: exit 1)."""
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
