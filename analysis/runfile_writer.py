@@ -1,8 +1,9 @@
-"""A minimal, generic writer of contract run files (used by the importers).
+"""The writer of run files: imports and simulated runs alike (docs/runfile.md).
 
-It writes exactly what the contract requires (root and entry attributes, mode, start time,
-settings, one NXsensor per channel, the channels) plus whatever extra channel attributes
-and sensor fields the caller hands it. Writing is atomic: the file is built under a
+It writes what the contract requires (root and entry attributes, mode, start time, settings,
+one NXsensor per channel, the channels) plus whatever the caller hands it: extra channel
+attributes and sensor fields, further settings and entry fields, instrument collections, and
+groups only a simulation has (its truth, through ``extend``). Writing is atomic: the file is built under a
 temporary name in the destination folder and moved into place with :func:`os.replace`, so
 a crash or an error never leaves a half-written run file behind.
 """
@@ -10,7 +11,7 @@ a crash or an error never leaves a half-written run file behind.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from os import PathLike
@@ -23,10 +24,44 @@ from .atomic import atomic_target
 from .reader import MODES, SETTINGS_SI_UNITS
 from .units import SI_UNIT_OF_MEASUREMENT, to_si
 
-__all__ = ["ChannelSpec", "write_run"]
+__all__ = ["ChannelSpec", "write_dataset", "write_run", "write_scalar"]
 
 DEFAULT_CREATOR = "vibrobench analysis"
 _CHUNK = 65536
+#: gzip level 1 with byte shuffling: most of the gain of higher levels at a fraction of the time.
+_COMPRESSION: dict[str, object] = dict(compression="gzip", compression_opts=1, shuffle=True)
+#: A field to write: (value, unit or None).
+Field = tuple[object, "str | None"]
+
+
+def write_dataset(group: h5py.Group, name: str, data: np.ndarray, units: str | None = None, *,
+                  compress: bool = True) -> h5py.Dataset:
+    """An array dataset, gzip-compressed in 64 Ki-sample chunks unless ``compress`` is false."""
+    data = np.asarray(data)
+    options = dict(chunks=(min(_CHUNK, data.size),), **_COMPRESSION) if compress and data.size else {}
+    ds = group.create_dataset(name, data=data, **options)
+    if units:
+        ds.attrs["units"] = units
+    return ds
+
+
+def write_scalar(group: h5py.Group, name: str, value: object, units: str | None = None) -> None:
+    """A field: a number, a string, a tuple (as an array); None is written as ``"none"``."""
+    if isinstance(value, (tuple, list)):
+        value = np.asarray(value)
+    elif value is None:
+        value = "none"
+    group[name] = value
+    if units:
+        group[name].attrs["units"] = units
+
+
+def _collection(parent: h5py.Group, name: str, nx_class: str, fields: Mapping[str, Field]) -> h5py.Group:
+    g = parent.create_group(name)
+    g.attrs["NX_class"] = nx_class
+    for key, (value, units) in fields.items():
+        write_scalar(g, key, value, units)
+    return g
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -53,6 +88,12 @@ class ChannelSpec:
         Extra NXsensor fields (``model``, ``serial``, ...) written as datasets.
     attrs : Mapping
         Extra channel attributes (``original_units``, ``overload`` ...).
+    sensor_name : str or None
+        Name of the channel's NXsensor group; None: the channel's name.
+    sensor_fields : Mapping or None
+        The sensor's parameters as name -> (value, unit or None), as an instrument model
+        states them (``nx_attributes()``); they replace the ``measurement``, ``model`` and
+        ``sensitivity`` fields written otherwise.
     """
 
     name: str
@@ -64,6 +105,8 @@ class ChannelSpec:
     sensitivity: float | None = None
     sensor: Mapping[str, object] = field(default_factory=dict)
     attrs: Mapping[str, object] = field(default_factory=dict)
+    sensor_name: str | None = None
+    sensor_fields: Mapping[str, Field] | None = None
 
     def __post_init__(self) -> None:
         data = np.asarray(self.data)
@@ -90,6 +133,10 @@ def write_run(
     creator: str = DEFAULT_CREATOR,
     force: bool = False,
     compress: bool = False,
+    extra_settings: Sequence[tuple[str, object, str | None]] = (),
+    entry_fields: Sequence[tuple[str, object, str | None]] = (),
+    collections: Mapping[str, Mapping[str, Field]] | None = None,
+    extend: Callable[[h5py.Group], None] | None = None,
 ) -> Path:
     """Write a contract run file atomically.
 
@@ -112,6 +159,16 @@ def write_run(
     compress : bool
         Store channels gzip-compressed (level 1, byte-shuffled, 64 Ki-sample chunks), as
         the simulator does: most of the gain of higher levels at a fraction of the time.
+    extra_settings : sequence of (str, object, str or None)
+        Settings beyond the contract's, as (name, value, unit or None), written after them.
+    entry_fields : sequence of (str, object, str or None)
+        Fields of ``/entry`` beside ``start_time`` and ``mode`` (a simulation's ``duration``).
+    collections : Mapping or None
+        Instrument parameters that belong to no channel (the air supply, the analyser):
+        group name -> {field: (value, unit or None)}, written as NXcollection groups.
+    extend : callable or None
+        Called with ``/entry`` before the file is closed, to add what only the caller knows
+        (a simulation's ``truth``); the file still appears only if it returns.
 
     Returns
     -------
@@ -146,37 +203,44 @@ def write_run(
         entry.attrs["NX_class"] = "NXentry"
         entry["start_time"] = start_time or now
         entry["mode"] = mode
+        for name, value, unit in entry_fields:
+            write_scalar(entry, name, value, unit)
         group = entry.create_group("settings")
         group.attrs["NX_class"] = "NXparameters"
         for name, unit in SETTINGS_SI_UNITS.items():
             group[name] = float(settings.get(name, math.nan))
             group[name].attrs["units"] = unit
+        for name, value, unit in extra_settings:
+            write_scalar(group, name, value, unit)
         instrument = entry.create_group("instrument")
         instrument.attrs["NX_class"] = "NXinstrument"
+        for name, fields in (collections or {}).items():
+            _collection(instrument, name, "NXcollection", fields)
         chans = entry.create_group("channels")
+        chans.attrs["NX_class"] = "NXcollection"
         for spec in channels:
             _write_channel(chans, instrument, spec, compress)
+        if extend is not None:
+            extend(entry)
     return path
 
 
 def _write_channel(chans: h5py.Group, instrument: h5py.Group, spec: ChannelSpec,
                    compress: bool) -> None:
-    data = np.asarray(spec.data)
-    options = {}
-    if compress:
-        options = dict(chunks=(min(_CHUNK, data.size),), compression="gzip", compression_opts=1,
-                       shuffle=True)
-    ds = chans.create_dataset(spec.name, data=data, **options)
+    ds = write_dataset(chans, spec.name, spec.data, spec.units, compress=compress)
     ds.attrs.update(
         measurement=spec.measurement,
-        units=spec.units,
         sample_rate=float(spec.sample_rate),
         start_offset=float(spec.start_offset),
     )
     if spec.sensitivity is not None:
         ds.attrs["sensitivity"] = float(spec.sensitivity)
     ds.attrs.update(dict(spec.attrs))
-    sensor = instrument.create_group(spec.name)
+    if spec.sensor_fields is not None:
+        sensor = _collection(instrument, spec.sensor_name or spec.name, "NXsensor", spec.sensor_fields)
+        sensor["channel"] = h5py.SoftLink(ds.name)
+        return
+    sensor = instrument.create_group(spec.sensor_name or spec.name)
     sensor.attrs["NX_class"] = "NXsensor"
     sensor["measurement"] = spec.measurement
     sensor["model"] = str(spec.sensor.get("model", "unknown"))

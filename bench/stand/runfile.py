@@ -12,49 +12,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import h5py
-import numpy as np
 
-from analysis.atomic import atomic_target
+from analysis.reader import SETTINGS_SI_UNITS
+from analysis.runfile_writer import ChannelSpec, write_dataset, write_scalar
+from analysis.runfile_writer import write_run as write_runfile
 from bench.device.model import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
     from bench.stand.acquisition import Run
-
-#: gzip level 1 with byte shuffling: most of the gain of higher levels at a fraction of the time.
-_COMPRESSION = dict(compression="gzip", compression_opts=1, shuffle=True)
-_CHUNK = 65536
-
-
-def _dataset(group: h5py.Group, name: str, data: np.ndarray, units: str | None = None) -> h5py.Dataset:
-    data = np.asarray(data)
-    ds = group.create_dataset(name, data=data, chunks=(min(_CHUNK, data.size),), **_COMPRESSION)
-    if units:
-        ds.attrs["units"] = units
-    return ds
-
-
-def _scalar(group: h5py.Group, name: str, value: object, units: str | None = None) -> None:
-    if isinstance(value, (tuple, list)):
-        value = np.asarray(value)
-    elif value is None:
-        value = "none"
-    group[name] = value
-    if units:
-        group[name].attrs["units"] = units
-
-
-def _nx_group(parent: h5py.Group, name: str, nx_class: str, attrs: dict) -> h5py.Group:
-    g = parent.create_group(name)
-    g.attrs["NX_class"] = nx_class
-    for key, (value, units) in attrs.items():
-        _scalar(g, key, value, units)
-    return g
-
 
 def _flatten(prefix: str, obj: Any) -> dict[str, object]:
     out: dict[str, object] = {}
@@ -67,8 +36,23 @@ def _flatten(prefix: str, obj: Any) -> dict[str, object]:
     return out
 
 
+def channel_specs(run: Run) -> list[ChannelSpec]:
+    """The run's channels as the one run-file writer takes them (the importers build the same)."""
+    specs = []
+    for ch in run.channels:
+        attrs: dict[str, object] = dict(overload=bool(ch.overload), overload_count=int(ch.overload_count),
+                                        sensor=ch.sensor)
+        if ch.input_range is not None:
+            attrs["input_range"] = float(ch.input_range)
+        specs.append(ChannelSpec(name=ch.name, data=ch.data, measurement=ch.measurement, units=ch.units,
+                                 sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
+                                 sensitivity=None if ch.sensitivity is None else float(ch.sensitivity),
+                                 attrs=attrs, sensor_name=ch.sensor, sensor_fields=ch.sensor_attributes))
+    return specs
+
+
 def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
-    """Write ``run`` to ``path`` (.h5) atomically.
+    """Write ``run`` to ``path`` (.h5) atomically, by :func:`analysis.runfile_writer.write_run`.
 
     Raises
     ------
@@ -81,53 +65,29 @@ def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
     from bench import __version__
 
     s = run.settings
-    now = datetime.now().astimezone().isoformat(timespec="seconds")
-    with atomic_target(path) as tmp, h5py.File(tmp, "w") as h5:
-        h5.attrs.update(NX_class="NXroot", default="entry", creator=f"vibrobench {__version__}", file_time=now)
-        entry = h5.create_group("entry")
-        entry.attrs["NX_class"] = "NXentry"
-        entry["start_time"] = run.start_time
-        entry["mode"] = "simulated"
-        entry["duration"] = s.duration
-        entry["duration"].attrs["units"] = "s"
+    items = s.file_items(run.device)
+    contract = {name: float(value) for name, value, _ in items if name in SETTINGS_SI_UNITS}
+    extra = [item for item in items if item[0] not in SETTINGS_SI_UNITS] + [("package_version", __version__, None)]
 
-        settings = entry.create_group("settings")
-        settings.attrs["NX_class"] = "NXparameters"
-        for name, value, units in s.file_items(run.device):
-            _scalar(settings, name, value, units)
-        settings["package_version"] = __version__
-
-        instrument = entry.create_group("instrument")
-        instrument.attrs["NX_class"] = "NXinstrument"
-        _nx_group(instrument, "air_supply", "NXcollection", run.instruments.supply_for(s).nx_attributes())
-        _nx_group(instrument, "analyser", "NXcollection", run.instruments.analyser.nx_attributes())
-
-        channels = entry.create_group("channels")
-        channels.attrs["NX_class"] = "NXcollection"
-        for ch in run.channels:
-            ds = _dataset(channels, ch.name, ch.data, ch.units)
-            ds.attrs.update(measurement=ch.measurement, sample_rate=float(ch.sample_rate),
-                            start_offset=float(ch.start_offset), overload=bool(ch.overload),
-                            overload_count=int(ch.overload_count), sensor=ch.sensor)
-            if ch.sensitivity is not None:
-                ds.attrs["sensitivity"] = float(ch.sensitivity)
-            if ch.input_range is not None:
-                ds.attrs["input_range"] = float(ch.input_range)
-            sensor = _nx_group(instrument, ch.sensor, "NXsensor", ch.sensor_attributes)
-            sensor["channel"] = h5py.SoftLink(ds.name)
-
-        truth = entry.create_group("truth")
-        truth.attrs["NX_class"] = "NXcollection"
-        truth.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
-        truth["sample_rate"] = run.truth_rate
-        truth["sample_rate"].attrs["units"] = "Hz"
+    def truth(entry: h5py.Group) -> None:
+        group = entry.create_group("truth")
+        group.attrs["NX_class"] = "NXcollection"
+        group.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
+        write_scalar(group, "sample_rate", run.truth_rate, "Hz")
         for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)):
-            _dataset(truth, name, run.truth[:, i], units)
-        _dataset(truth, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
-        model = truth.create_group("model")
+            write_dataset(group, name, run.truth[:, i], units)
+        write_dataset(group, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
+        model = group.create_group("model")
         model.attrs["NX_class"] = "NXparameters"
         model.attrs["profile"] = s.profile
         for key, value in _flatten("", run.device).items():
             model[key] = value
         model["solver"] = json.dumps(run.solver_stats)
-    return path
+
+    return write_runfile(
+        path, channel_specs(run), mode="simulated", start_time=run.start_time, settings=contract,
+        creator=f"vibrobench {__version__}", force=force, compress=True, extra_settings=extra,
+        entry_fields=[("duration", s.duration, "s")],
+        collections={"air_supply": run.instruments.supply_for(s).nx_attributes(),
+                     "analyser": run.instruments.analyser.nx_attributes()},
+        extend=truth)
