@@ -33,7 +33,7 @@ class PhysicalRange:
     reason : str
         Why these bounds.
     off : float or None
-        The value that switches a mechanism off (docs/model.md §11), outside the range: the
+        The value that switches a mechanism off (docs/model.md §12), outside the range: the
         paper profile's value, from which a fit starts at the nearest bound. None for a
         constant that is always on.
     """
