@@ -200,3 +200,23 @@ def test_film_floor_raises_the_squeeze_damping_and_seals_the_pressed_seat():
     assert a_on[4] > a_off[4]
     # above the seat nothing changes, bit for bit
     assert np.array_equal(accel(dev, state(0.2e-3, v=0.1)), accel(PAPER, state(0.2e-3, v=0.1)))
+
+
+@pytest.mark.parametrize("values", [
+    {"coefficients.spring_contact": 0.74e-3, "coefficients.spring_progression": 0.5e-3},
+    {"geometry.land_relief_height": 1e-3},
+    {"coefficients.spring_contact": 0.5e-3, "coefficients.spring_progression": 1e-3,
+     "geometry.land_relief_height": 0.2e-3},
+])
+def test_the_stability_analysis_floats_are_equilibria_with_the_mechanisms_on(values):
+    # the float's force balance includes the mechanisms' force (coil contact, land relief): the
+    # compiled right-hand side vanishes there, as it does with every mechanism off
+    from bench.studies.stability import equilibria, setting
+
+    dev = with_(PAPER, **values)
+    eq = equilibria(setting(2.5e5, 1.5e-3, ideal_supply=True, device=dev))
+    assert eq.floats
+    for f in eq.floats:
+        assert f.residual < 1e-9
+        dy = accel(dev, f.state, op=OperatingPoint(supply_pressure=2.5e5, tightening=1.5e-3))
+        assert abs(dy[1]) < 1e-6 * GRAVITY

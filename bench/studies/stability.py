@@ -49,6 +49,7 @@ from bench.device.model import (
     P_LEAK,
     P_LINE_G,
     P_MASS,
+    P_MECH,
     P_PATM,
     P_POLY,
     P_PRELOAD,
@@ -59,6 +60,7 @@ from bench.device.model import (
     STATE_NAMES,
     SupplyLine,
     flows,
+    mechanism_force,
     pack,
     rhs,
 )
@@ -155,8 +157,16 @@ def _balance(z: float, pk: float, p: np.ndarray, p_set: float) -> tuple[float, f
 
 @njit
 def _float_pressure(z: float, p: np.ndarray) -> float:
-    """Chamber pressure [Pa] that holds the lid still at lift z > 0 (force balance, no contact)."""
-    return p[P_PATM] + (p[P_PRELOAD] + p[P_SPRING] * z) / p[P_AREA]
+    """Chamber pressure [Pa] that holds the lid still at lift z > 0 (force balance, no contact).
+
+    With the mechanisms of docs/model.md §12 on, their force at rest is affine in P_K (coil
+    contact: none; land relief: proportional to P_K - Patm), so the balance stays explicit.
+    """
+    if p[P_MECH] == 0.0:
+        return p[P_PATM] + (p[P_PRELOAD] + p[P_SPRING] * z) / p[P_AREA]
+    m0 = mechanism_force(z, 0.0, p[P_PATM], p)
+    slope = (mechanism_force(z, 0.0, p[P_PATM] + 1.0e5, p) - m0) * 1.0e-5
+    return p[P_PATM] + (p[P_PRELOAD] + p[P_SPRING] * z - m0) / (p[P_AREA] + slope)
 
 
 @njit
