@@ -6,9 +6,17 @@ from click.testing import CliRunner
 
 from bench.cli import cli
 from bench.device.model import initial_state
-from bench.studies.orbits import SHOOT_TOL, first_return, section_level, settle, shoot, with_param
 from bench.device.solver import Integrator
-from bench.studies.stability import analyse, setting
+from bench.studies.orbits import SHOOT_TOL, first_return, section_level, settle, shoot, with_param
+from bench.studies.stability import analyse
+from bench.studies.stability import setting as _setting
+
+#: the settings and figures here were chosen on the linear-spring lab fit (docs/model.md §10)
+PROFILE = "lab-linear"
+
+
+def setting(*args, **kwargs):
+    return _setting(*args, profile=kwargs.pop("profile", PROFILE), **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +82,7 @@ def test_a_stable_cycle_coexists_with_the_seated_lid_below_lift_off():
 
 
 def test_cli_continuation_writes_a_diagram_and_its_table(tmp_path):
-    r = CliRunner().invoke(cli, ["stability", "--tightening", "0.5", "--continue", "pressure:1.28:1.32:0.02",
+    r = CliRunner().invoke(cli, ["stability", "--profile", PROFILE, "--tightening", "0.5", "--continue", "pressure:1.28:1.32:0.02",
                                  "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
     png, csv = (tmp_path / "bifurcation-supply_pressure.png"), (tmp_path / "bifurcation-supply_pressure.csv")

@@ -7,12 +7,20 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench.device.bounds import lift_off_pressure
 from bench.cli import cli
+from bench.device.bounds import lift_off_pressure
 from bench.device.jit import njit
 from bench.device.model import N_STATE, P_AREA, P_MASS, P_POLY, P_RT, P_V0, rhs
 from bench.device.solver import solve
-from bench.studies.stability import LIFT_STATES, analyse, equilibria, jacobian, reduced_terms, setting
+from bench.studies.stability import LIFT_STATES, analyse, equilibria, jacobian, reduced_terms
+from bench.studies.stability import setting as _setting
+
+#: the settings and figures here were chosen on the linear-spring lab fit (docs/model.md §10)
+PROFILE = "lab-linear"
+
+
+def setting(*args, **kwargs):
+    return _setting(*args, profile=kwargs.pop("profile", PROFILE), **kwargs)
 
 
 # --- a known answer: the linear spring-mass-chamber -----------------------------------------------
@@ -211,8 +219,8 @@ def test_the_linear_growth_rate_is_the_envelope_growth_of_a_run_near_the_float(p
 def test_the_prediction_matches_the_regime_of_a_run_from_rest(pressure_bar, tightening_mm):
     """Cells far from the boundaries (seated margin > 5 kPa, or a float growing faster than 50 1/s)."""
     from analysis.pipeline import analyze_run
-    from bench.stand.inmemory import analysis_run
     from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.inmemory import analysis_run
 
     a = analyse(setting(pressure_bar * 1e5, tightening_mm * 1e-3))
     if a.prediction == "seated":
@@ -228,7 +236,7 @@ def test_the_prediction_matches_the_regime_of_a_run_from_rest(pressure_bar, tigh
 # --- the command -----------------------------------------------------------------------------------
 
 def test_cli_json_has_the_equilibria_modes_and_terms():
-    r = CliRunner().invoke(cli, ["stability", "--pressure", "1.8", "--tightening", "0.5", "--json"])
+    r = CliRunner().invoke(cli, ["stability", "--profile", PROFILE, "--pressure", "1.8", "--tightening", "0.5", "--json"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.output)
     assert d["prediction"] == "oscillates"
@@ -240,7 +248,7 @@ def test_cli_json_has_the_equilibria_modes_and_terms():
 
 
 def test_cli_text_says_why():
-    r = CliRunner().invoke(cli, ["stability", "--pressure", "1.2"])
+    r = CliRunner().invoke(cli, ["stability", "--profile", PROFILE, "--pressure", "1.2"])
     assert r.exit_code == 0, r.output
     assert r.output.startswith("seated:") and "margin" in r.output
 
@@ -248,7 +256,7 @@ def test_cli_text_says_why():
 @pytest.mark.parametrize("spec", ["pressure:2:1:0.1", "speed:1:2:0.1", "pressure:1:2", "pressure:a:2:0.1",
                                   "pressure:0.5:2:0.1"])
 def test_cli_refuses_a_bad_continuation_in_one_line(spec, tmp_path):
-    r = CliRunner().invoke(cli, ["stability", "--continue", spec, "--out", str(tmp_path)])
+    r = CliRunner().invoke(cli, ["stability", "--profile", PROFILE, "--continue", spec, "--out", str(tmp_path)])
     assert r.exit_code == 2
     assert "--continue" in r.output
 
@@ -257,7 +265,7 @@ def test_map_with_stability_overlays_boundaries_and_counts_disagreements(tmp_pat
     """Cells far from lift-off: the runs from rest agree with the prediction everywhere."""
     import pandas as pd
 
-    r = CliRunner().invoke(cli, ["map", "--pressure", "1.2,2.0", "--tightening", "0.5,1.5", "--duration", "0.4",
+    r = CliRunner().invoke(cli, ["map", "--profile", PROFILE, "--pressure", "1.2,2.0", "--tightening", "0.5,1.5", "--duration", "0.4",
                                  "--sample-rate", "2048", "--executor", "inprocess", "--no-progress", "--stability",
                                  "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
