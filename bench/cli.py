@@ -18,10 +18,9 @@ from pathlib import Path
 import click
 
 from bench import __version__
+from bench.lab_units import M_PER_MM, PA_PER_BAR
 from bench.limits import LIMITS
 
-PA_PER_BAR = 1.0e5  # the paper's P1/Patm with Patm = 1.0e5 Pa: bar absolute
-M_PER_MM = 1.0e-3
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
 
 
@@ -185,25 +184,58 @@ def cli() -> None:
     """vibrobench: a virtual test bench for a self-exciting pneumatic vibroactuator."""
 
 
+def settings_options(command):
+    """The stand's settings as options, lab units (``run`` and ``serve``); :func:`settings_from_options` reads them."""
+    options = [
+        click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8, show_default=True,
+                     help="Supply set-point [bar absolute] (= the paper's P1/Patm)."),
+        click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
+                     help="Initial spring tightening H_z [mm]."),
+        click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0, show_default=True,
+                     help="Outlet hole angle gamma [deg]."),
+        click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
+                     help="Outlet hole radius r_h [mm]  [default: the profile's]"),
+        click.option("--mass", "mass_kg", type=_range("mass", 1.0), default=None,
+                     help="Lid mass M [kg]  [default: the profile's, 1.45]"),
+        click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True, help="Run length [s]."),
+        click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
+                     show_default=True, help="Analyser sample rate [Hz]."),
+        click.option("--profile", default="lab", show_default=True,
+                     help="Model constant set: a name (lab: fitted to the lab's Table 2 data; paper) or a .toml path."),
+        click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
+                     help="Seed of all noise [int]  [default: a fresh one, recorded in the file]"),
+        click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+def settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s,
+                          sample_rate_hz, profile, seed, ideal):
+    """The :class:`bench.stand.RunSettings` of :func:`settings_options`' values, the profile checked.
+
+    A seed of None is a fresh one. Raises :class:`UserError` (one line, exit 2) on a setting
+    the stand refuses or a bad profile.
+    """
+    from bench.lab_units import settings_from_lab
+    from bench.profiles import ProfileError
+    from bench.stand import SettingsError
+
+    values = dict(pressure_bar=pressure_bar, tightening_mm=tightening_mm, hole_angle_deg=hole_angle_deg,
+                  hole_radius_mm=hole_radius_mm, mass_kg=mass_kg, duration_s=duration_s,
+                  sample_rate_hz=float(sample_rate_hz), profile=profile,
+                  seed=secrets.randbits(32) if seed is None else seed, ideal=ideal)
+    try:
+        settings = settings_from_lab(values)
+        settings.device()  # a bad profile fails here, before any work
+    except (SettingsError, ProfileError) as exc:
+        raise UserError(_edge_units(str(exc))) from None
+    return settings
+
+
 @cli.command()
-@click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8, show_default=True,
-              help="Supply set-point [bar absolute] (= the paper's P1/Patm).")
-@click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
-              help="Initial spring tightening H_z [mm].")
-@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0, show_default=True,
-              help="Outlet hole angle gamma [deg].")
-@click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
-              help="Outlet hole radius r_h [mm]  [default: the profile's]")
-@click.option("--mass", "mass_kg", type=_range("mass", 1.0), default=None,
-              help="Lid mass M [kg]  [default: the profile's, 1.45]")
-@click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True, help="Run length [s].")
-@click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
-              show_default=True, help="Analyser sample rate [Hz].")
-@click.option("--profile", default="lab", show_default=True,
-              help="Model constant set: a name (lab: fitted to the lab's Table 2 data; paper) or a .toml path.")
-@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
-              help="Seed of all noise [int]  [default: a fresh one, recorded in the file]")
-@click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off.")
+@settings_options
 @click.option("--out", type=click.Path(path_type=Path), default=None,
               help="Run file, or a folder for it  [default: runs/ with a unique, sortable name]")
 @click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
@@ -213,22 +245,13 @@ def cli() -> None:
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
         profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
-    from bench.profiles import ProfileError
     from bench.runfile import write_run
-    from bench.stand import Acquisition, RunSettings, SettingsError, simulate
+    from bench.stand import Acquisition, simulate
     from bench.solver import SolverError
 
-    seed = secrets.randbits(32) if seed is None else seed
-    try:
-        settings = RunSettings(
-            supply_pressure=pressure_bar * PA_PER_BAR, tightening=tightening_mm * M_PER_MM,
-            hole_angle=math.radians(hole_angle_deg),
-            hole_radius=None if hole_radius_mm is None else hole_radius_mm * M_PER_MM,
-            mass=mass_kg, duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile,
-            seed=seed, ideal=ideal)
-        settings.device()  # a bad profile fails here, before any work
-    except (SettingsError, ProfileError) as exc:
-        raise UserError(_edge_units(str(exc))) from None
+    settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
+                                     duration_s, sample_rate_hz, profile, seed, ideal)
+    seed = settings.seed
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
     rrd = rrd_target(rrd, force)
     streaming = bool(view or connect or rrd)
@@ -328,4 +351,5 @@ LAZY_COMMANDS = {
     "paper": "bench.sweep_cli:paper",
     "map": "bench.sweep_cli:regime_map",
     "calibrate": "bench.calibrate_cli:calibrate",
+    "serve": "bench.serve_cli:serve",
 }

@@ -1,0 +1,455 @@
+"""The virtual LAN-XI module: its input channels, its recorder's states, its setup, its stream's content.
+
+No sockets here (those are :mod:`bench.serve`): :class:`Module` answers each REST call
+of the Open API subset with a JSON-able value or raises :class:`ApiError` (the 4xx a
+module answers with), and :class:`StreamEncoder` turns the blocks of a
+:class:`bench.stand.Acquisition` into the stream's messages. The module's three input
+channels are the stand's instruments as the analyser sees them: the displacement
+probe's voltage and the tachometer's (each 24-bit at the analyser's rate, on the range
+the stand sets for the transducer's full scale), and the manometer's readings (a digital
+gauge: its own reading rate, delivered in Pa). docs/serve.md says what is emulated and how.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from fractions import Fraction
+
+import numpy as np
+
+from bench import __version__
+from bench.openapi_stream import (INT24_FULL_SCALE, MAX_VALUES, SignalInterpretation, TimeFamily,
+                                  interpretation_message, signal_data_message, time_family_for)
+from bench.stand import Acquisition, Instruments, RunSettings, StandBlock
+from sensors.analyser import SAMPLE_RATES
+
+MODULE_TYPE = "vibrobench virtual LAN-XI (Open API subset)"
+MODULE_SERIAL = "SIM-LANXI-0001"
+#: The recorder's states, as ``moduleState`` reports them.
+IDLE, OPENED, CONFIGURING, MEASURING = "Idle", "RecorderOpened", "RecordingConfiguring", "RecordingMeasuring"
+SETUP_KEYS = frozenset({"channel", "name", "enabled", "destinations", "bandwidth", "range", "filter", "ccld",
+                        "transducer"})
+ANALYSER_CHANNELS = ("displacement", "angular_velocity")
+GAUGE_CHANNEL = "supply_pressure"
+
+
+class ApiError(Exception):
+    """A call the module refuses: HTTP ``status`` (4xx) and one line saying why."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status, self.message = status, message
+
+    def body(self) -> dict:
+        """The JSON error body."""
+        return {"error": {"status": self.status, "message": self.message}}
+
+
+def format_bandwidth(hz: float) -> str:
+    """A bandwidth as the module writes it, in kHz (``"25.6 kHz"``, ``"0.8 kHz"``)."""
+    return f"{hz / 1000.0:g} kHz"
+
+
+def parse_bandwidth(value: object) -> float:
+    """A bandwidth from the setup [Hz]: ``"25.6 kHz"``, ``"800 Hz"`` or a number of Hz.
+
+    Raises
+    ------
+    ValueError
+        Anything else.
+    """
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        return float(value)
+    match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(kHz|Hz)\s*", value) if isinstance(value, str) \
+        else None
+    if not match:
+        raise ValueError(f"bandwidth {value!r} is not a frequency such as '25.6 kHz'")
+    return float(match.group(1)) * (1000.0 if match.group(2) == "kHz" else 1.0)
+
+
+def bandwidth_of_rate(rate_hz: float) -> float:
+    """The analysis span of a sample rate, fs / 2.56 [Hz]."""
+    return rate_hz / 2.56
+
+
+@dataclass(frozen=True, kw_only=True)
+class InputChannel:
+    """One input channel of the module as the stand fills it.
+
+    Attributes
+    ----------
+    number : int
+        1, 2, 3.
+    name : str
+        The stand's channel (and the run file's dataset) name.
+    transducer : dict
+        The TEDS-like record: ``sensitivity`` [V per unit] (None for the digital gauge),
+        ``unit``, ``serialNumber``, ``type``, ``requiresCcld``.
+    detected : bool
+        Whether transducer detection finds it: an analogue transducer's record is read as
+        TEDS; the digital gauge has none (its record is in the default setup only).
+    range_v : float or None
+        Input range, peak [V] (None: the gauge, which has no voltage).
+    full_scale : float
+        For the gauge, the reading that maps to 2^23 [Pa]; else the range [V].
+    fixed_rate_hz : float or None
+        The gauge's reading rate [Hz]; None: the analyser's rate.
+    start_offset : Fraction
+        Time of sample 0 after the measurement's start [s].
+    """
+
+    number: int
+    name: str
+    transducer: dict
+    range_v: float | None
+    full_scale: float
+    detected: bool = True
+    fixed_rate_hz: float | None = None
+    start_offset: Fraction = Fraction(0)
+
+    def bandwidth(self, rate_hz: float) -> str:
+        return format_bandwidth(bandwidth_of_rate(self.fixed_rate_hz or rate_hz))
+
+    def range_text(self) -> str:
+        return "digital" if self.range_v is None else f"{self.range_v:g} Vpeak"
+
+
+def _type_record(model: str) -> dict:
+    """A TEDS-like type: the number of a model such as ``IN-081`` (0 for a model without one)."""
+    number = re.fullmatch(r"[A-Za-z]+-(\d+)", model)
+    return {"number": int(number.group(1)) if number else 0, "variant": "", "prefix": "", "model": model}
+
+
+def input_channels(settings: RunSettings) -> tuple[InputChannel, ...]:
+    """The module's input channels for the stand's settings: ranges and sensitivities as a run sets them."""
+    # the layout of a run is set before it starts: a short acquisition with these settings says it
+    acquisition = Acquisition(replace(settings, duration=0.2))
+    channels = {c.name: c for c in acquisition.channels()}
+    ins = acquisition.instruments
+    probe, tacho, gauge = ins.probe, ins.tachometer, ins.manometer
+    lo, hi = gauge.range_pa
+    margin = gauge.over_range_fraction * gauge.span_pa
+    gauge_rate = Fraction(gauge.sample_rate_hz)
+    return (
+        InputChannel(number=1, name="displacement", range_v=channels["displacement"].input_range,
+                     full_scale=float(channels["displacement"].input_range),
+                     transducer={"requiresCcld": False, "sensitivity": probe.sensitivity_v_per_m, "unit": "m",
+                                 "serialNumber": probe.serial, "type": _type_record(probe.model),
+                                 "description": "eddy-current displacement probe, V per m"}),
+        InputChannel(number=2, name="angular_velocity", range_v=channels["angular_velocity"].input_range,
+                     full_scale=float(channels["angular_velocity"].input_range),
+                     transducer={"requiresCcld": False, "sensitivity": tacho.sensitivity_v_per_rad_s, "unit": "rad/s",
+                                 "serialNumber": tacho.serial, "type": _type_record(tacho.model),
+                                 "description": "toothed-wheel angular velocity sensor, V per rad/s"}),
+        InputChannel(number=3, name=GAUGE_CHANNEL, range_v=None, full_scale=max(hi + margin, abs(lo - margin)),
+                     detected=False, fixed_rate_hz=float(gauge.sample_rate_hz), start_offset=Fraction(1, 2) / gauge_rate,
+                     transducer={"requiresCcld": False, "sensitivity": None, "unit": "Pa",
+                                 "serialNumber": gauge.serial, "type": _type_record(gauge.model),
+                                 "description": "digital absolute-pressure gauge: readings in Pa, no voltage"}),
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class StreamSignal:
+    """An enabled channel as the stream carries it: its id and how its raw values scale."""
+
+    channel: InputChannel
+    interpretation: SignalInterpretation
+
+    @property
+    def signal_id(self) -> int:
+        return self.interpretation.signal_id
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeasurementPlan:
+    """What ``POST /rest/rec/measurements`` starts: the stand's settings and the signals to stream."""
+
+    settings: RunSettings
+    signals: tuple[StreamSignal, ...]
+    family: TimeFamily
+
+
+class StreamEncoder:
+    """The stream's messages for one measurement: the interpretations, then each block's data.
+
+    Parameters
+    ----------
+    plan : MeasurementPlan
+    start_ticks : int
+        The measurement's start (its sample 0) in ticks of ``plan.family``; each message's
+        time is this plus its first value's time.
+    """
+
+    def __init__(self, plan: MeasurementPlan, start_ticks: int) -> None:
+        self.plan, self.start_ticks = plan, start_ticks
+
+    def interpretations(self) -> bytes:
+        """The interpretation message of every signal (sent before any data)."""
+        return interpretation_message([s.interpretation for s in self.plan.signals], self.plan.family,
+                                      self.start_ticks)
+
+    def block_messages(self, block: StandBlock) -> list[bytes]:
+        """The signal-data messages of one stand block.
+
+        The analyser's signals share their sample instants and travel together; the gauge's
+        readings, on another clock, travel in messages of their own, so one header time
+        holds for every signal of a message.
+        """
+        family = self.plan.family
+        fast = [s for s in self.plan.signals if s.channel.fixed_rate_hz is None]
+        slow = [s for s in self.plan.signals if s.channel.fixed_rate_hz is not None]
+        messages = []
+        groups = [fast] + [[s] for s in slow]
+        for group in groups:
+            if not group:
+                continue
+            first = block.first[group[0].channel.name]
+            raws = [(s.signal_id, raw_values(s.channel, block.data[s.channel.name])) for s in group]
+            count = len(raws[0][1])
+            period = group[0].interpretation.period
+            offset = group[0].channel.start_offset
+            for lo in range(0, count, MAX_VALUES):
+                t = offset + (first + lo) * period
+                messages.append(signal_data_message(family, self.start_ticks + family.ticks(t),
+                                                    [(i, raw[lo:lo + MAX_VALUES]) for i, raw in raws]))
+        return messages
+
+
+def raw_values(channel: InputChannel, data: np.ndarray) -> np.ndarray:
+    """The 24-bit codes of a block's samples (record units: V, or bar for the gauge).
+
+    An analyser sample is a whole number of steps of range / 2^23 already (the ADC made it),
+    so its code is exact; a gauge reading [bar -> Pa] is rounded to the step full_scale / 2^23.
+    """
+    values = np.asarray(data, dtype=np.float64)
+    if channel.range_v is None:
+        values = values * 1.0e5  # the gauge records bar absolute; the module delivers Pa
+    codes = np.rint(values * (INT24_FULL_SCALE / channel.full_scale))
+    return np.clip(codes, -INT24_FULL_SCALE, INT24_FULL_SCALE - 1).astype(np.int32)
+
+
+def _record(channel: InputChannel) -> dict:
+    return dict(channel.transducer, type=dict(channel.transducer["type"]))
+
+
+class Module:
+    """The recorder application of one virtual module: state, channel setup, answers.
+
+    The REST handlers call one method per call; each returns what the module answers
+    (a JSON-able value, or None for an empty 200) or raises :class:`ApiError`. Not a
+    value object: it is the module's state between calls.
+
+    Parameters
+    ----------
+    settings : RunSettings
+        The stand's settings; their sample rate is the default setup's.
+    """
+
+    def __init__(self, settings: RunSettings) -> None:
+        self.settings = settings
+        self.state = IDLE
+        self.channels = input_channels(settings)
+        self.setup: dict | None = None       # the accepted channel setup
+        self.plan: MeasurementPlan | None = None
+        self.measurements = 0
+        self.update_tag = 0
+        self.family = time_family_for([Fraction(1) / Fraction(r) for r in SAMPLE_RATES]
+                                      + [c.start_offset for c in self.channels if c.start_offset]
+                                      + [Fraction(1) / Fraction(c.fixed_rate_hz) for c in self.channels
+                                         if c.fixed_rate_hz])
+
+    # --- state ------------------------------------------------------------------------------
+    def _changed(self, state: str | None = None) -> None:
+        if state is not None:
+            self.state = state
+        self.update_tag += 1
+
+    def _need(self, *states: str, doing: str) -> None:
+        if self.state not in states:
+            hint = {IDLE: "open the recorder first (PUT /rest/rec/open)",
+                    OPENED: "create a recording first (PUT /rest/rec/create)",
+                    CONFIGURING: "set the channels up (PUT /rest/rec/channels/input) and start a measurement",
+                    MEASURING: "stop the measurement first (PUT /rest/rec/measurements/stop)"}[self.state]
+            raise ApiError(409, f"cannot {doing} in state {self.state}: {hint}")
+
+    def open(self) -> None:
+        if self.state != IDLE:
+            raise ApiError(409, f"the recorder is already open (state {self.state})")
+        self._changed(OPENED)
+
+    def close(self) -> None:
+        """Close the recorder from any open state (a running measurement is stopped, the recording dropped)."""
+        self._need(OPENED, CONFIGURING, MEASURING, doing="close the recorder")
+        self.setup, self.plan = None, None
+        self._changed(IDLE)
+
+    def info(self) -> dict:
+        return {"moduleType": MODULE_TYPE, "serialNumber": MODULE_SERIAL, "firmwareVersion": f"vibrobench {__version__}",
+                "numberOfInputChannels": len(self.channels), "numberOfOutputChannels": 0,
+                "supportedSampleRates": [int(r) for r in SAMPLE_RATES],
+                "supportedBandwidths": [format_bandwidth(bandwidth_of_rate(r)) for r in SAMPLE_RATES],
+                "supportedRanges": sorted({c.range_text() for c in self.channels}),
+                "supportedFilters": ["DC"], "destinations": ["socket"]}
+
+    def onchange(self) -> dict:
+        return {"moduleState": self.state, "transducerDetectionActive": False,
+                "recordingState": "Recording" if self.state == MEASURING else "Idle",
+                "inputStatus": "Ok", "lastUpdateTag": self.update_tag}
+
+    def detect(self) -> None:
+        # the stand's transducers are known: detection completes at once
+        self._need(OPENED, CONFIGURING, doing="detect transducers")
+        self._changed()
+
+    def transducers(self) -> list[dict | None]:
+        """Per channel, the detected transducer's record, None where none is detected (the digital gauge)."""
+        self._need(OPENED, CONFIGURING, MEASURING, doing="read the transducers")
+        return [_record(c) if c.detected else None for c in self.channels]
+
+    def create(self) -> None:
+        self._need(OPENED, doing="create a recording")
+        self._changed(CONFIGURING)
+
+    def finish(self) -> None:
+        self._need(CONFIGURING, doing="finish the recording")
+        self.setup, self.plan = None, None
+        self._changed(OPENED)
+
+    def default_setup(self) -> dict:
+        self._need(OPENED, CONFIGURING, MEASURING, doing="read the default setup")
+        rate = self.settings.sample_rate
+        return {"channels": [{"channel": c.number, "name": c.name, "enabled": True, "destinations": ["sd"],
+                              "bandwidth": c.bandwidth(rate), "range": c.range_text(), "filter": "DC",
+                              "ccld": False, "transducer": None if c.detected else _record(c)}
+                             for c in self.channels]}
+
+    # --- the setup --------------------------------------------------------------------------
+    def put_setup(self, body: object) -> None:
+        """Accept a channel setup (the default one, edited) or refuse it with a 400 naming the setting."""
+        self._need(CONFIGURING, doing="set the channels up")
+        self.plan = self._plan(body)
+        self.setup = body if isinstance(body, dict) else None
+        self._changed()
+
+    def _plan(self, body: object) -> MeasurementPlan:
+        def bad(message: str) -> ApiError:
+            return ApiError(400, message)
+
+        if not isinstance(body, dict) or not isinstance(body.get("channels"), list):
+            raise bad('the setup must be a JSON object {"channels": [...]}, as GET /rest/rec/channels/input/default gives')
+        entries = body["channels"]
+        if len(entries) != len(self.channels):
+            raise bad(f"the setup has {len(entries)} channels; the module has {len(self.channels)}")
+        rates, enabled = set(), []
+        for channel, entry in zip(self.channels, entries):
+            where = f"channel {channel.number} ({channel.name})"
+            if not isinstance(entry, dict):
+                raise bad(f"{where}: each channel's setup is a JSON object")
+            unknown = sorted(set(entry) - SETUP_KEYS)
+            if unknown:
+                raise bad(f"{where}: unsupported setting(s) {', '.join(unknown)}; supported: {', '.join(sorted(SETUP_KEYS))}")
+            if entry.get("channel", channel.number) != channel.number:
+                raise bad(f"{where}: 'channel' is {entry['channel']!r}; the setup lists the channels in order")
+            if not isinstance(entry.get("enabled"), bool):
+                raise bad(f"{where}: 'enabled' must be true or false")
+            if entry.get("ccld", False) is not False:
+                raise bad(f"{where}: ccld must be false: the stand's transducers are not CCLD (they have their own supply)")
+            if entry.get("filter", "DC") != "DC":
+                raise bad(f"{where}: filter {entry['filter']!r} is not supported; the analyser is DC coupled ('DC')")
+            if entry.get("range", channel.range_text()) != channel.range_text():
+                raise bad(f"{where}: range {entry['range']!r} is not supported; the stand sets "
+                          f"{channel.range_text()!r} for the transducer's full scale")
+            destinations = entry.get("destinations", ["sd"])
+            if not (isinstance(destinations, list) and all(isinstance(d, str) for d in destinations)):
+                raise bad(f"{where}: 'destinations' must be a list of strings")
+            if "bandwidth" in entry:
+                try:
+                    bandwidth = parse_bandwidth(entry["bandwidth"])
+                except ValueError as exc:
+                    raise bad(f"{where}: {exc}") from None
+            else:
+                bandwidth = bandwidth_of_rate(channel.fixed_rate_hz or self.settings.sample_rate)
+            if channel.fixed_rate_hz is not None:
+                if not math.isclose(bandwidth, bandwidth_of_rate(channel.fixed_rate_hz), rel_tol=1e-9):
+                    raise bad(f"{where}: bandwidth {entry['bandwidth']!r} is not supported; the gauge reads at "
+                              f"{channel.fixed_rate_hz:g} Hz ({channel.bandwidth(0.0)})")
+                rate = None
+            else:
+                rate = next((r for r in SAMPLE_RATES if math.isclose(bandwidth, bandwidth_of_rate(r), rel_tol=1e-6)),
+                            None)
+                if rate is None:
+                    supported = ", ".join(format_bandwidth(bandwidth_of_rate(r)) for r in SAMPLE_RATES)
+                    raise bad(f"{where}: bandwidth {entry['bandwidth']!r} is not supported; supported: {supported}")
+            if not entry["enabled"]:
+                continue
+            if destinations != ["socket"]:
+                raise bad(f"{where}: destinations {destinations!r} are not supported; the virtual module has no "
+                          "SD card and streams to ['socket']")
+            scale, unit = self._scaling(channel, entry.get("transducer"), where)
+            if rate is not None:
+                rates.add(rate)
+            enabled.append((channel, scale, unit))
+        if not enabled:
+            raise bad("no channel is enabled")
+        if len(rates) > 1:
+            raise bad(f"the analyser's channels run at one rate; the setup asks for bandwidths "
+                      f"{', '.join(format_bandwidth(bandwidth_of_rate(r)) for r in sorted(rates))}")
+        rate = rates.pop() if rates else self.settings.sample_rate
+        signals = tuple(
+            StreamSignal(channel=channel, interpretation=SignalInterpretation(
+                signal_id=i, scale_factor=scale, unit=unit,
+                period=Fraction(1) / Fraction(channel.fixed_rate_hz or rate)))
+            for i, (channel, scale, unit) in enumerate(enabled, start=1))
+        return MeasurementPlan(settings=replace(self.settings, sample_rate=rate), signals=signals, family=self.family)
+
+    @staticmethod
+    def _scaling(channel: InputChannel, transducer: object, where: str) -> tuple[float, str]:
+        """(scale factor, unit) of a channel's raw values: the transducer's unit when one is set."""
+        if channel.range_v is None:
+            return channel.full_scale, "Pa"  # the gauge reads Pa whatever the record says
+        if transducer is None:
+            return channel.range_v, "V"
+        if not isinstance(transducer, Mapping):
+            raise ApiError(400, f"{where}: 'transducer' must be null or a transducer record")
+        sensitivity, unit = transducer.get("sensitivity"), transducer.get("unit")
+        if isinstance(sensitivity, bool) or not isinstance(sensitivity, (int, float)) or not (
+                math.isfinite(sensitivity) and sensitivity != 0):
+            raise ApiError(400, f"{where}: the transducer's sensitivity {sensitivity!r} must be a non-zero number "
+                                "[V per unit]")
+        if not (isinstance(unit, str) and unit):
+            raise ApiError(400, f"{where}: the transducer's unit {unit!r} must be a non-empty string")
+        return channel.range_v / float(sensitivity), unit
+
+    # --- measurements -------------------------------------------------------------------------
+    def start(self) -> MeasurementPlan:
+        """Start a measurement with the accepted setup; the caller streams it."""
+        if self.state == CONFIGURING and self.plan is None:
+            raise ApiError(409, "no channel setup: PUT /rest/rec/channels/input before starting a measurement")
+        self._need(CONFIGURING, doing="start a measurement")
+        assert self.plan is not None
+        self.measurements += 1
+        self._changed(MEASURING)
+        return self.plan
+
+    def stop(self) -> None:
+        self._need(MEASURING, doing="stop a measurement")
+        self._changed(CONFIGURING)
+
+    # --- the bench's own settings ---------------------------------------------------------------
+    def change_settings(self, settings: RunSettings) -> None:
+        """New stand settings for the next measurements (not while one runs); the setup is to be made again."""
+        if self.state == MEASURING:
+            raise ApiError(409, "cannot change the stand's settings while a measurement runs; stop it first")
+        channels = input_channels(settings)
+        self.settings, self.channels = settings, channels
+        if self.plan is not None and self.setup is not None:
+            try:  # the accepted setup stays if it still holds (ranges may have changed)
+                self.plan = self._plan(self.setup)
+            except ApiError:
+                self.setup, self.plan = None, None
+        self._changed()
+

@@ -1,0 +1,69 @@
+"""``bench serve``: the stand as a virtual LAN-XI module that acquisition scripts can talk to."""
+
+from __future__ import annotations
+
+import asyncio
+import signal
+import sys
+from pathlib import Path
+
+import click
+
+from bench.cli import UserError, check_target, settings_from_options, settings_options
+
+
+@click.command()
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address to listen on; the default is this machine only (0.0.0.0: every interface).")
+@click.option("--port", type=click.IntRange(0, 65535), default=8080, show_default=True,
+              help="REST port (0: a free one, printed at start).")
+@click.option("--stream-port", type=click.IntRange(0, 65535), default=0, show_default=True,
+              help="TCP port of the data stream, as /rest/rec/destination/socket reports it (0: a free one).")
+@settings_options
+@click.option("--realtime/--as-fast-as-possible", default=True, show_default=True,
+              help="Pace the stream to the wall clock (1 s of run per 1 s), as a module delivers it, or send "
+                   "each block as soon as the stand has made it.")
+@click.option("--block-size", type=click.IntRange(256, 1 << 20), default=None,
+              help="Analyser samples per stand block [samples]  [default: 8192]")
+@click.option("--record", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Also write each measurement that runs to its end as a run file: RUN.h5, then RUN-2.h5 ...")
+@click.option("--force", is_flag=True, help="Replace existing --record files.")
+def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s,
+          sample_rate_hz, profile, seed, ideal, realtime, block_size, record, force) -> None:
+    """Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream.
+
+    Point a LAN-XI script at http://HOST:PORT; each measurement it starts runs the stand
+    with these settings (PUT /vibrobench/settings changes them between measurements).
+    Ctrl-C stops the server.
+    """
+    from bench.frontend import Module
+    from bench.limits import DEFAULT_BLOCK_SIZE
+    from bench.serve import FrontendServer
+    from bench.serve import serve as run_server
+
+    settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
+                                     duration_s, sample_rate_hz, profile, seed, ideal)
+    if record is not None:
+        record = check_target("--record", record, (".h5", ".hdf5", ".nxs"), "a run file", force)
+    server = FrontendServer(Module(settings), realtime=realtime, block_size=block_size or DEFAULT_BLOCK_SIZE,
+                            record=record, force=force, log=lambda line: click.echo(line))
+
+    def ready(s: FrontendServer) -> None:
+        click.echo(f"serving a virtual LAN-XI module at {s.url} (stream on TCP port {s.stream_port}), "
+                   f"seed {settings.seed}; Ctrl-C stops it")
+        sys.stdout.flush()
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        # SIGTERM (a service manager's or a test's stop) ends the server as Ctrl-C does
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, stop.set)
+        await run_server(server, host, port, stream_port, ready, stop)
+
+    try:
+        asyncio.run(main())
+    except KeyboardInterrupt:
+        pass
+    except OSError as exc:
+        raise UserError(f"cannot listen on {host}:{port} / stream port {stream_port}: "
+                        f"{exc.strerror or exc}") from None
+    click.echo(f"stopped: {server.module.measurements} measurement(s) served")
