@@ -21,9 +21,16 @@ from fractions import Fraction
 import numpy as np
 
 from bench import __version__
-from bench.openapi_stream import (INT24_FULL_SCALE, MAX_VALUES, SignalInterpretation, TimeFamily,
-                                  interpretation_message, signal_data_message, time_family_for)
-from bench.stand import Acquisition, Instruments, RunSettings, StandBlock
+from bench.openapi_stream import (
+    INT24_FULL_SCALE,
+    MAX_VALUES,
+    SignalInterpretation,
+    TimeFamily,
+    interpretation_message,
+    signal_data_message,
+    time_family_for,
+)
+from bench.stand import Acquisition, RunSettings, StandBlock
 from sensors.analyser import SAMPLE_RATES
 
 MODULE_TYPE = "vibrobench virtual LAN-XI (Open API subset)"
@@ -128,19 +135,20 @@ def input_channels(settings: RunSettings) -> tuple[InputChannel, ...]:
     # the layout of a run is set before it starts: a short acquisition with these settings says it
     acquisition = Acquisition(replace(settings, duration=0.2))
     channels = {c.name: c for c in acquisition.channels()}
+    ranges = {name: float(channels[name].input_range or 0.0) for name in ANALYSER_CHANNELS}
     ins = acquisition.instruments
     probe, tacho, gauge = ins.probe, ins.tachometer, ins.manometer
     lo, hi = gauge.range_pa
     margin = gauge.over_range_fraction * gauge.span_pa
     gauge_rate = Fraction(gauge.sample_rate_hz)
     return (
-        InputChannel(number=1, name="displacement", range_v=channels["displacement"].input_range,
-                     full_scale=float(channels["displacement"].input_range),
+        InputChannel(number=1, name="displacement", range_v=ranges["displacement"],
+                     full_scale=ranges["displacement"],
                      transducer={"requiresCcld": False, "sensitivity": probe.sensitivity_v_per_m, "unit": "m",
                                  "serialNumber": probe.serial, "type": _type_record(probe.model),
                                  "description": "eddy-current displacement probe, V per m"}),
-        InputChannel(number=2, name="angular_velocity", range_v=channels["angular_velocity"].input_range,
-                     full_scale=float(channels["angular_velocity"].input_range),
+        InputChannel(number=2, name="angular_velocity", range_v=ranges["angular_velocity"],
+                     full_scale=ranges["angular_velocity"],
                      transducer={"requiresCcld": False, "sensitivity": tacho.sensitivity_v_per_rad_s, "unit": "rad/s",
                                  "serialNumber": tacho.serial, "type": _type_record(tacho.model),
                                  "description": "toothed-wheel angular velocity sensor, V per rad/s"}),

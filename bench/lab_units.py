@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the stand is imported when used: the command line imports this module at start
     from bench.stand import RunSettings
@@ -56,7 +56,7 @@ def settings_from_lab(values: Mapping[str, object], base: RunSettings | None = N
     """
     from bench.stand import RunSettings, SettingsError
 
-    changes: dict[str, object] = {}
+    changes: dict[str, Any] = {}
     for name, value in values.items():
         if name not in LAB_FIELDS:
             raise SettingsError(f"unknown setting {name!r}; valid: {', '.join(LAB_FIELDS)}")

@@ -38,7 +38,7 @@ class TimeFamily:
     """One tick is 1 / (2^k 3^l 5^m 7^n) s."""
 
     k: int = 0
-    l: int = 0  # noqa: E741 - the protocol's name
+    l: int = 0
     m: int = 0
     n: int = 0
 

@@ -96,13 +96,17 @@ class FrontendServer:
     async def close(self) -> None:
         """Stop the measurement, drop the stream's client, stop listening."""
         await self._end_measurement()
+        if self._client is not None:
+            self._drop_client(self._client)
         if self._stream is not None:
             self._stream.close()
         if self._runner is not None:
             await self._runner.cleanup()
-        for task in list(self._tasks):
+        # the stream handlers end when their connection does (closed above); a stuck one is cancelled
+        _, pending = await asyncio.wait(list(self._tasks), timeout=5.0) if self._tasks else (set(), set())
+        for task in pending:
             task.cancel()
-        await asyncio.gather(*self._tasks, return_exceptions=True)
+        await asyncio.gather(*pending, return_exceptions=True)
 
     @property
     def url(self) -> str:
@@ -298,6 +302,9 @@ class FrontendServer:
                     pass
             if self._client is writer:
                 self._drop_client(writer)
+        except asyncio.CancelledError:
+            # shutting down: end quietly (asyncio's stream callback reports a cancelled handler as an error)
+            writer.close()
         finally:
             if task is not None:
                 self._tasks.discard(task)
@@ -362,7 +369,7 @@ class BackgroundServer:
     def stream_port(self) -> int:
         return self.server.stream_port
 
-    def __enter__(self) -> "BackgroundServer":
+    def __enter__(self) -> BackgroundServer:  # noqa: PYI034 - not subclassed
         self._thread.start()
         self._ready.wait(timeout=120)
         if self._failed is not None:
