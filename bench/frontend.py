@@ -160,6 +160,12 @@ def input_channels(settings: RunSettings) -> tuple[InputChannel, ...]:
     )
 
 
+def warm_up(settings: RunSettings) -> None:
+    """Run the stand briefly, so the first measurement does not pay for loading the compiled model."""
+    for _ in Acquisition(replace(settings, duration=0.2)):
+        pass
+
+
 @dataclass(frozen=True, kw_only=True)
 class StreamSignal:
     """An enabled channel as the stream carries it: its id and how its raw values scale."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import statistics
 import threading
 import time
 from collections.abc import Awaitable, Callable
@@ -41,6 +42,9 @@ class _Measurement:
     blocks: int = 0
     data_s: float = 0.0
     started: float = field(default_factory=time.monotonic)
+    #: per block, from "made (or due, when paced)" to "handed to the client's socket" [s]
+    latency_s: list[float] = field(default_factory=list)
+    wall_s: float = 0.0  # from the start to the last block sent [s]
 
 
 class FrontendServer:
@@ -75,6 +79,8 @@ class FrontendServer:
         self._client: asyncio.StreamWriter | None = None
         self._client_measurement: int | None = None  # the measurement whose start the client got
         self._tasks: set[asyncio.Task] = set()
+        #: the last measurement that ran to its end (its blocks, data_s, wall_s, latency_s)
+        self.last_measurement: _Measurement | None = None
 
     # --- life ---------------------------------------------------------------------------------
     async def start(self, host: str, port: int, stream_port: int) -> None:
@@ -215,13 +221,19 @@ class FrontendServer:
             blocks = iter(acquisition)
             t0 = loop.time()
             while (block := await loop.run_in_executor(None, next, blocks, None)) is not None:
+                made = loop.time()
                 messages = encoder.block_messages(block)
                 if self.realtime and (delay := t0 + block.end - loop.time()) > 0:
                     await asyncio.sleep(delay)
+                    made = t0 + block.end
                 await self._emit(m, messages)
+                m.latency_s.append(loop.time() - made)
                 m.blocks, m.data_s = m.blocks + 1, block.end
-            self.log(f"measurement {m.number}: {m.data_s:.2f} s of run streamed in "
-                     f"{time.monotonic() - m.started:.2f} s; the stream is quiet until the client stops it")
+            m.wall_s = time.monotonic() - m.started
+            self.last_measurement = m
+            self.log(f"measurement {m.number}: {m.data_s:.2f} s of run streamed in {m.wall_s:.2f} s, block "
+                     f"made-to-sent median {statistics.median(m.latency_s) * 1e3:.1f} ms, max "
+                     f"{max(m.latency_s) * 1e3:.1f} ms; the stream is quiet until the client stops it")
             if self.record is not None:
                 await self._record(m, acquisition)
         except SolverError as exc:

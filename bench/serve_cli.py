@@ -12,6 +12,12 @@ import click
 from bench.cli import UserError, check_target, settings_from_options, settings_options
 
 
+def _say(line: str) -> None:
+    """One line to stdout, at once (a pipe or a log file sees each event as it happens)."""
+    click.echo(line)
+    sys.stdout.flush()
+
+
 @click.command()
 @click.option("--host", default="127.0.0.1", show_default=True,
               help="Address to listen on; the default is this machine only (0.0.0.0: every interface).")
@@ -36,7 +42,7 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
     with these settings (PUT /vibrobench/settings changes them between measurements).
     Ctrl-C stops the server.
     """
-    from bench.frontend import Module
+    from bench.frontend import Module, warm_up
     from bench.limits import DEFAULT_BLOCK_SIZE
     from bench.serve import FrontendServer
     from bench.serve import serve as run_server
@@ -45,13 +51,13 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
                                      duration_s, sample_rate_hz, profile, seed, ideal)
     if record is not None:
         record = check_target("--record", record, (".h5", ".hdf5", ".nxs"), "a run file", force)
+    warm_up(settings)  # a module is ready when it says so: its first block is not late
     server = FrontendServer(Module(settings), realtime=realtime, block_size=block_size or DEFAULT_BLOCK_SIZE,
-                            record=record, force=force, log=lambda line: click.echo(line))
+                            record=record, force=force, log=_say)
 
     def ready(s: FrontendServer) -> None:
-        click.echo(f"serving a virtual LAN-XI module at {s.url} (stream on TCP port {s.stream_port}), "
-                   f"seed {settings.seed}; Ctrl-C stops it")
-        sys.stdout.flush()
+        _say(f"serving a virtual LAN-XI module at {s.url} (stream on TCP port {s.stream_port}), "
+             f"seed {settings.seed}; Ctrl-C stops it")
 
     async def main() -> None:
         stop = asyncio.Event()

@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 import requests
 from click.testing import CliRunner
+from interrupt import default_sigint
+from lanxi_client import Decoded, Rest, read_message, read_stream
 
 from analysis.reader import read_run
 from bench.cli import cli
 from bench.frontend import Module
 from bench.serve import BackgroundServer
 from bench.stand import RunSettings
-from interrupt import default_sigint
-from lanxi_client import Decoded, Rest, read_message, read_stream
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = [sys.executable, "-m", "bench"]
@@ -340,7 +340,8 @@ def test_the_benchs_settings_resource_changes_the_next_measurement(serve, tmp_pa
 def start_process(tmp_path: Path, *args: str) -> tuple[subprocess.Popen, str]:
     """``bench serve --port 0 ...`` started; (process, its REST URL) once it says it is listening."""
     proc = subprocess.Popen([*BENCH, "serve", "--port", "0", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, preexec_fn=default_sigint)
+                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+                            preexec_fn=default_sigint)  # noqa: PLW1509 - the child starts before any thread
     deadline = time.monotonic() + START_TIMEOUT_S
     while True:
         readable, _, _ = select.select([proc.stdout], [], [], 0.5)
@@ -372,10 +373,9 @@ def processes():
     (["--profile", "no-such-profile"], "no-such-profile"),
     (["--port", "70000"], "--port"),
 ])
-def test_bad_options_are_one_line_and_exit_2(args, words, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
+def test_bad_options_are_one_line_and_exit_2(args, words, tmp_path):
     result = subprocess.run([*BENCH, "serve", *args], cwd=tmp_path, capture_output=True, text=True, timeout=120,
-                            env=None)
+                            check=False)
     assert result.returncode == 2, result
     assert result.stderr.count("\n") == 1 and words in result.stderr and "Traceback" not in result.stderr
 
@@ -386,7 +386,7 @@ def test_a_port_in_use_is_one_line(tmp_path):
         taken.listen()
         port = taken.getsockname()[1]
         result = subprocess.run([*BENCH, "serve", "--port", str(port)], cwd=ROOT, capture_output=True, text=True,
-                                timeout=120)
+                                timeout=120, check=False)
     assert result.returncode == 2, result
     assert result.stderr.count("\n") == 1 and "cannot listen" in result.stderr, result.stderr
 
