@@ -35,7 +35,7 @@ import requests
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.stand import Acquisition, RunSettings
+from bench.stand.acquisition import Acquisition, RunSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from lanxi_client import parse_interpretation, parse_signal_data, read_message
 
-from bench.frontend import (
+from bench.frontend.module import (
     InputChannel,
     MeasurementPlan,
     StreamEncoder,
@@ -18,7 +18,7 @@ from bench.frontend import (
     parse_bandwidth,
     raw_values,
 )
-from bench.openapi_stream import (
+from bench.frontend.stream import (
     MAX_VALUES,
     SignalInterpretation,
     TimeFamily,
@@ -27,7 +27,7 @@ from bench.openapi_stream import (
     signal_data_message,
     time_family_for,
 )
-from bench.stand import RunSettings, StandBlock
+from bench.stand.acquisition import RunSettings, StandBlock
 
 INT24 = st.integers(-(2**23), 2**23 - 1)
 

@@ -25,9 +25,9 @@ from lanxi_client import Decoded, Rest, read_message, read_stream
 
 from analysis.reader import read_run
 from bench.cli import cli
-from bench.frontend import Module
-from bench.serve import BackgroundServer
-from bench.stand import RunSettings
+from bench.frontend.module import Module
+from bench.frontend.server import BackgroundServer
+from bench.stand.acquisition import RunSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = [sys.executable, "-m", "bench"]

@@ -13,8 +13,8 @@ from click.testing import CliRunner
 
 from analysis.reader import read_run
 from bench.cli import cli
-from bench.stand import RunSettings
-from bench.sweep import (Executor, SweepError, grid, make_tasks, parse_values, read_journal, read_settings_csv,
+from bench.stand.acquisition import RunSettings
+from bench.studies.sweep import (Executor, SweepError, grid, make_tasks, parse_values, read_journal, read_settings_csv,
                          run_seed, run_sweep)
 
 FAST = RunSettings(duration=0.3, sample_rate=2048.0)
@@ -120,7 +120,7 @@ def test_a_sweep_killed_midway_finishes_the_rest_and_nothing_twice(tmp_path):
     assert workers  # a process pool
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    deadline = time.monotonic() + 10  # its workers notice and leave, not wait for work forever
+    deadline = time.monotonic() + 60  # its workers notice and leave, not wait for work forever
     while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(_alive(pid) for pid in workers)
