@@ -231,9 +231,13 @@ def test_calls_out_of_order_are_4xx_and_the_module_keeps_serving(serve):
     rest.call("PUT", "/rest/rec/finish", status=409)               # finish while measuring
     assert rest.call("GET", "/rest/rec/onchange").json()["moduleState"] == "RecordingMeasuring"
     decoded = read_whole_run(rest, int(0.2 * 65536), 1)
+    rest.call("PUT", "/rest/rec/measurements/stop")
+    rest.call("PUT", "/rest/rec/measurements/stop", status=409)    # a second stop
+    rest.call("POST", "/rest/rec/measurements")                    # the setup holds: another measurement
+    again = read_whole_run(rest, int(0.2 * 65536), 1)
     rest.end()
-    rest.call("PUT", "/rest/rec/measurements/stop", status=409)    # stop after the end
     assert decoded.values(2).size == int(0.2 * 65536)
+    np.testing.assert_array_equal(again.values(2)[:13107], decoded.values(2)[:13107])
 
 
 def test_a_client_that_disconnects_mid_stream_leaves_the_module_serving(serve):

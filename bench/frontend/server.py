@@ -220,7 +220,10 @@ class FrontendServer:
                      f"{', '.join(s.channel.name for s in m.plan.signals)}, {settings.duration:g} s, seed {settings.seed}")
             blocks = iter(acquisition)
             t0 = loop.time()
-            while (block := await loop.run_in_executor(None, next, blocks, None)) is not None:
+            coming = loop.run_in_executor(None, next, blocks, None)
+            while (block := await coming) is not None:
+                # the stand makes the next block while this one is encoded and sent
+                coming = loop.run_in_executor(None, next, blocks, None)
                 made = loop.time()
                 messages = encoder.block_messages(block)
                 if self.realtime and (delay := t0 + block.end - loop.time()) > 0:
