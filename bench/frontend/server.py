@@ -108,8 +108,9 @@ class FrontendServer:
             self._stream.close()
         if self._runner is not None:
             await self._runner.cleanup()
-        # the stream handlers end when their connection does (closed above); a stuck one is cancelled
-        _, pending = await asyncio.wait(list(self._tasks), timeout=5.0) if self._tasks else (set(), set())
+        # the stream handlers end when their connection does (closed above), a record when it is written;
+        # what is still running after that is cancelled (a record's file appears whole or not at all)
+        _, pending = await asyncio.wait(list(self._tasks), timeout=30.0) if self._tasks else (set(), set())
         for task in pending:
             task.cancel()
         await asyncio.gather(*pending, return_exceptions=True)
@@ -238,12 +239,17 @@ class FrontendServer:
                      f"made-to-sent median {statistics.median(m.latency_s) * 1e3:.1f} ms, max "
                      f"{max(m.latency_s) * 1e3:.1f} ms; the stream is quiet until the client stops it")
             if self.record is not None:
-                await self._record(m, acquisition)
+                # its own task: a stop after the last block does not lose the file being written
+                task = asyncio.create_task(self._record(m, acquisition))
+                self._tasks.add(task)
+                task.add_done_callback(self._tasks.discard)
         except SolverError as exc:
             self.log(f"measurement {m.number} failed: {exc}")
         except asyncio.CancelledError:
             self.log(f"measurement {m.number}: stopped after {m.data_s:.2f} s of run")
             raise
+        except Exception as exc:  # noqa: BLE001 - one line, and the module goes on
+            self.log(f"error: measurement {m.number}: {type(exc).__name__}: {exc}")
 
     async def _record(self, m: _Measurement, acquisition: object) -> None:
         from bench.stand.runfile import write_run
