@@ -7,12 +7,37 @@ the reporting edge, in keys that name their unit.
 from __future__ import annotations
 
 from os import PathLike
+from typing import Any
 
 from .errors import RunFileError
 from .oscillation import Oscillation, analyze_oscillation
 from .reader import Channel, Run, read_run
 from .results import ChannelResult, RunAnalysis
 from .rotation import steady_mean
+
+
+def analyze(source: Run | str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
+    """Analyse a run: a run file's path, or a :class:`analysis.reader.Run` already in memory.
+
+    The one entry point of the Python API: :func:`analyze_file` for a path,
+    :func:`analyze_run` for a run (from :func:`analysis.read_run` or ``bench.to_analysis``);
+    both give the numbers ``bench analyze`` prints.
+
+    Parameters
+    ----------
+    source : analysis.reader.Run, str or path-like
+        What to analyse.
+    channel : str, optional
+        Name of the displacement channel to use when there are several; default the first.
+
+    Raises
+    ------
+    RunFileError
+        The file breaks the contract, or ``channel`` is not one of its displacement channels.
+    """
+    if isinstance(source, Run):
+        return analyze_run(source, channel=channel)
+    return analyze_file(source, channel=channel)
 
 
 def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
@@ -38,9 +63,9 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
     disp = _displacement(run, channel)
     oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
     channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}
-    result = {"file": run.path, "mode": run.mode, "channels": channels}
-    if disp is not None and oscillations[disp.name] is not None:
-        osc = oscillations[disp.name]
+    result: dict[str, Any] = {"file": run.path, "mode": run.mode, "channels": channels}
+    osc = oscillations[disp.name] if disp is not None else None
+    if disp is not None and osc is not None:
         result.update(
             displacement_channel=disp.name,
             oscillation=osc.oscillation,
@@ -79,7 +104,8 @@ def _supply_pressure(run: Run) -> Channel | None:
     """The manometer: the channel called supply_pressure if several measure pressure."""
     found = run.by_measurement("pressure")
     named = [c for c in found if c.name == "supply_pressure"]
-    return (named or found or [None])[0]
+    candidates = named or found
+    return candidates[0] if candidates else None
 
 
 def _oscillation(c: Channel) -> Oscillation | None:

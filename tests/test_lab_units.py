@@ -47,4 +47,4 @@ def test_a_value_of_the_wrong_kind_is_named(values, words):
 def test_a_setting_the_stand_refuses_is_said_in_lab_terms():
     with pytest.raises(SettingsError) as refused:
         settings_from_lab({"pressure_bar": 50})
-    assert lab_message(str(refused.value)).startswith("pressure_bar (x100000 SI per lab unit): supply_pressure=")
+    assert lab_message(refused.value).startswith("pressure_bar (x100000 SI per lab unit): supply_pressure=")

@@ -1,5 +1,7 @@
-"""What every ``bench`` command shares: the lab units at the edge, the stand's limits as click
-ranges, the analyser rates, the bad-input error and the check of a file to be written.
+"""What every ``bench`` command shares.
+
+The lab units at the edge, the stand's limits as click ranges, the analyser rates, the
+bad-input error and the check of a file to be written.
 
 Light on purpose (click and the stand's limits only): a command's ``--help`` imports this and
 nothing numerical.
@@ -7,16 +9,44 @@ nothing numerical.
 
 from __future__ import annotations
 
-import math
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import click
 
-from bench.stand.lab_units import M_PER_MM, PA_PER_BAR
+from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from bench.errors import BenchError
 from bench.stand.limits import LIMITS
 
+__all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_KINDS", "UserError", "Interrupted",
+           "check_output", "executor_options", "settings_options", "settings_from_options"]
+
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
+#: As bench.studies.sweep.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
+EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def executor_options(default: str = "auto") -> Callable[[F], F]:
+    """``--executor``, ``--workers`` and ``--scheduler``, the same for every study command."""
+
+    def decorate(command: F) -> F:
+        options = [
+            click.option("--executor", type=click.Choice(EXECUTOR_KINDS), default=default, show_default=True,
+                         help="Where runs execute; auto: in-process below 8 runs, else local processes."),
+            click.option("--workers", type=click.IntRange(1, 256), default=os.cpu_count() or 1, show_default=True,
+                         help="Worker processes (processes, or the embedded Dask LocalCluster)."),
+            click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                         help="A running Dask scheduler (implies --executor dask)."),
+        ]
+        for option in reversed(options):
+            command = option(command)
+        return command
+
+    return decorate
 
 
 def _range(name: str, per_unit: float) -> click.FloatRange:
@@ -31,7 +61,7 @@ class UserError(click.ClickException):
     exit_code = 2
 
 
-def check_target(option: str, path: Path, suffixes: tuple[str, ...], what: str, force: bool) -> Path:
+def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, force: bool) -> Path:
     """Check a file to be written before any work: its suffix, a writable folder, no unasked replacing."""
     if path.suffix not in suffixes:
         raise UserError(f"{option} {path}: {what} ends in {suffixes[0]}")
@@ -51,14 +81,14 @@ class Interrupted(click.ClickException):
     exit_code = 130
 
 
-def settings_options(command):
+def settings_options(command: F) -> F:
     """The stand's settings as options, lab units (``run``, ``serve``); :func:`settings_from_options` reads them."""
     options = [
         click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8,
                      show_default=True, help="Supply set-point [bar absolute] (= the paper's P1/Patm)."),
         click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5,
                      show_default=True, help="Initial spring tightening H_z [mm]."),
-        click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0,
+        click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", RAD_PER_DEG), default=25.0,
                      show_default=True, help="Outlet hole angle gamma [deg]."),
         click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
                      help="Outlet hole radius r_h [mm]  [default: the profile's]"),
@@ -79,12 +109,17 @@ def settings_options(command):
     return command
 
 
-def settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s,
-                          sample_rate_hz, profile, seed, ideal):
+def settings_from_options(pressure_bar: float, tightening_mm: float, hole_angle_deg: float,
+                          hole_radius_mm: float | None, mass_kg: float | None, duration_s: float,
+                          sample_rate_hz: str | float, profile: str, seed: int | None, ideal: bool) -> Any:
     """The :class:`bench.stand.acquisition.RunSettings` of :func:`settings_options`' values, the profile checked.
 
-    A seed of None is a fresh one. Raises :class:`UserError` (one line, exit 2) on a setting
-    the stand refuses or a bad profile.
+    A seed of None is a fresh one.
+
+    Raises
+    ------
+    UserError
+        A setting the stand refuses or a bad profile (one line, exit 2).
     """
     import secrets  # here, not at the top: --help needs none of it
 
@@ -92,24 +127,27 @@ def settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radi
     from bench.stand.acquisition import SettingsError
     from bench.stand.lab_units import settings_from_lab
 
-    values = dict(pressure_bar=pressure_bar, tightening_mm=tightening_mm, hole_angle_deg=hole_angle_deg,  # noqa: C408
-                  hole_radius_mm=hole_radius_mm, mass_kg=mass_kg, duration_s=duration_s,
-                  sample_rate_hz=float(sample_rate_hz), profile=profile,
-                  seed=secrets.randbits(32) if seed is None else seed, ideal=ideal)
+    values = {"pressure_bar": pressure_bar, "tightening_mm": tightening_mm, "hole_angle_deg": hole_angle_deg,
+              "hole_radius_mm": hole_radius_mm, "mass_kg": mass_kg, "duration_s": duration_s,
+              "sample_rate_hz": float(sample_rate_hz), "profile": profile,
+              "seed": secrets.randbits(32) if seed is None else seed, "ideal": ideal}
     try:
         settings = settings_from_lab(values)
         settings.device()  # a bad profile fails here, before any work
     except (SettingsError, ProfileError) as exc:
-        raise UserError(_edge_units(str(exc))) from None
+        raise UserError(_edge_units(exc)) from None
     return settings
 
 
-def _edge_units(message: str) -> str:
-    """Say which CLI option and unit a settings error means."""
-    names = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
-             "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
-             "mass": "--mass", "duration": "--duration"}
-    for key, option in names.items():
-        if message.startswith(f"{key}="):
-            return f"{option}: {message}"
-    return message
+#: The option and unit of each setting the stand may refuse: its error names the setting.
+OPTION_OF_SETTING = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
+                     "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
+                     "mass": "--mass", "duration": "--duration"}
+
+
+def _edge_units(exc: BenchError) -> str:
+    """The error's message, prefixed with the CLI option and unit of the setting at fault."""
+    option = OPTION_OF_SETTING.get(exc.setting or "")
+    return f"{option}: {exc}" if option else str(exc)
+
+

@@ -11,10 +11,11 @@ from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import click
 
-from bench.cli.options import Interrupted, UserError, check_target, settings_from_options, settings_options
+from bench.cli.options import Interrupted, UserError, check_output, settings_from_options, settings_options
 
 
 def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> str:
@@ -26,10 +27,10 @@ def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> st
 def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
     folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
-    path = (out or Path("runs")) / name if folder_given else out
+    path = (out or Path("runs")) / name if folder_given or out is None else out
     if out is None:
         path.parent.mkdir(parents=True, exist_ok=True)
-    return check_target("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
+    return check_output("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
 
 
 def live_options(command):
@@ -53,15 +54,15 @@ def live_options(command):
     return command
 
 
-def rrd_target(rrd: Path | None, force: bool) -> Path | None:
+def rrd_output(rrd: Path | None, force: bool) -> Path | None:
     """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
     if rrd is None:
         return None
-    return check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
+    return check_output("--rrd", rrd, (".rrd",), "a rerun recording", force)
 
 
 @contextmanager
-def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[object]:
+def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[Any]:
     """The open recording for the block (None when nothing is to be streamed).
 
     Sinks are checked and the viewer spawned on entry, before any work; the recording is
@@ -126,7 +127,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
                                      duration_s, sample_rate_hz, profile, seed, ideal)
     seed = settings.seed
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
-    rrd = rrd_target(rrd, force)
+    rrd = rrd_output(rrd, force)
     streaming = bool(view or connect or rrd)
     if not streaming and (realtime or truth or block_size):
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
@@ -169,7 +170,7 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     from analysis.errors import RunFileError
     from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_file, stream
 
-    rrd = rrd_target(rrd, force)
+    rrd = rrd_output(rrd, force)
     try:
         blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
     except RunFileError as exc:
@@ -186,9 +187,7 @@ def summary_line(path: Path) -> str:
     """One line of what the analysis pipeline reads from the file."""
     from analysis.pipeline import analyze_file
 
-    r = analyze_file(path)
-    # the pipeline returns a RunAnalysis; its to_dict() is the contract's JSON object
-    r = r.to_dict() if hasattr(r, "to_dict") else r
+    r = analyze_file(path).to_dict()  # the contract's JSON object
 
     def fmt(value, spec):
         return "n/a" if value is None else format(value, spec)

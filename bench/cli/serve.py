@@ -11,7 +11,7 @@ import click
 
 from bench.cli.options import (
     UserError,
-    check_target,
+    check_output,
     settings_from_options,
     settings_options,
 )
@@ -55,7 +55,7 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
     settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
                                      duration_s, sample_rate_hz, profile, seed, ideal)
     if record is not None:
-        record = check_target("--record", record, (".h5", ".hdf5", ".nxs"), "a run file", force)
+        record = check_output("--record", record, (".h5", ".hdf5", ".nxs"), "a run file", force)
     warm_up(settings)  # a module is ready when it says so: its first block is not late
     server = FrontendServer(Module(settings), realtime=realtime, block_size=block_size or DEFAULT_BLOCK_SIZE,
                             record=record, force=force, log=_say)

@@ -118,9 +118,11 @@ class InputChannel:
     start_offset: Fraction = Fraction(0)
 
     def bandwidth(self, rate_hz: float) -> str:
+        """The channel's bandwidth at the analyser's rate [Hz] (the gauge's is fixed), as the setup writes it."""
         return format_bandwidth(bandwidth_of_rate(self.fixed_rate_hz or rate_hz))
 
     def range_text(self) -> str:
+        """The input range as the setup writes it (``"31.6 Vpeak"``; ``"digital"`` for the gauge)."""
         return "digital" if self.range_v is None else f"{self.range_v:g} Vpeak"
 
 
@@ -175,6 +177,7 @@ class StreamSignal:
 
     @property
     def signal_id(self) -> int:
+        """The signal's id in the stream."""
         return self.interpretation.signal_id
 
 
@@ -291,6 +294,7 @@ class Module:
             raise ApiError(409, f"cannot {doing} in state {self.state}: {hint}")
 
     def open(self) -> None:
+        """``PUT /rest/rec/open``: open the recorder."""
         if self.state != IDLE:
             raise ApiError(409, f"the recorder is already open (state {self.state})")
         self._changed(OPENED)
@@ -302,6 +306,7 @@ class Module:
         self._changed(IDLE)
 
     def info(self) -> dict:
+        """``GET /rest/rec/module/info``: what the module is and supports."""
         return {"moduleType": MODULE_TYPE, "serialNumber": MODULE_SERIAL, "firmwareVersion": f"vibrobench {__version__}",
                 "numberOfInputChannels": len(self.channels), "numberOfOutputChannels": 0,
                 "supportedSampleRates": [int(r) for r in SAMPLE_RATES],
@@ -310,11 +315,13 @@ class Module:
                 "supportedFilters": ["DC"], "destinations": ["socket"]}
 
     def onchange(self) -> dict:
+        """``GET /rest/rec/onchange``: the module's state now."""
         return {"moduleState": self.state, "transducerDetectionActive": False,
                 "recordingState": "Recording" if self.state == MEASURING else "Idle",
                 "inputStatus": "Ok", "lastUpdateTag": self.update_tag}
 
     def detect(self) -> None:
+        """``POST /rest/rec/channels/input/all/transducers/detect``: complete at once."""
         # the stand's transducers are known: detection completes at once
         self._need(OPENED, CONFIGURING, doing="detect transducers")
         self._changed()
@@ -325,15 +332,18 @@ class Module:
         return [_record(c) if c.detected else None for c in self.channels]
 
     def create(self) -> None:
+        """``PUT /rest/rec/create``: create a recording."""
         self._need(OPENED, doing="create a recording")
         self._changed(CONFIGURING)
 
     def finish(self) -> None:
+        """``PUT /rest/rec/finish``: end the recording (its setup is dropped)."""
         self._need(CONFIGURING, doing="finish the recording")
         self.setup, self.plan = None, None
         self._changed(OPENED)
 
     def default_setup(self) -> dict:
+        """``GET /rest/rec/channels/input/default``: the setup to edit and PUT back."""
         self._need(OPENED, CONFIGURING, MEASURING, doing="read the default setup")
         rate = self.settings.sample_rate
         return {"channels": [{"channel": c.number, "name": c.name, "enabled": True, "destinations": ["sd"],
@@ -359,7 +369,7 @@ class Module:
         if len(entries) != len(self.channels):
             raise bad(f"the setup has {len(entries)} channels; the module has {len(self.channels)}")
         rates, enabled = set(), []
-        for channel, entry in zip(self.channels, entries):
+        for channel, entry in zip(self.channels, entries, strict=True):
             where = f"channel {channel.number} ({channel.name})"
             if not isinstance(entry, dict):
                 raise bad(f"{where}: each channel's setup is a JSON object")
@@ -450,6 +460,7 @@ class Module:
         return self.plan
 
     def stop(self) -> None:
+        """``PUT /rest/rec/measurements/stop``: stop the measurement (the setup stays)."""
         self._need(MEASURING, doing="stop a measurement")
         self._changed(CONFIGURING)
 

@@ -117,6 +117,7 @@ class FrontendServer:
 
     @property
     def url(self) -> str:
+        """The REST base URL, ``http://HOST:PORT``."""
         return f"http://{self.host}:{self.http_port}"
 
     # --- REST ---------------------------------------------------------------------------------
@@ -181,7 +182,7 @@ class FrontendServer:
             settings = settings_from_lab(body, base=self.module.settings)
             settings.device()
         except (SettingsError, ProfileError) as exc:
-            raise ApiError(400, lab_message(str(exc))) from None
+            raise ApiError(400, lab_message(exc)) from None
         self.module.change_settings(settings)
         self.log(f"settings: {json.dumps(settings_to_lab(settings))}")
         return _answer(settings_to_lab(settings))
@@ -384,10 +385,12 @@ class BackgroundServer:
 
     @property
     def url(self) -> str:
+        """The REST base URL, ``http://HOST:PORT``."""
         return self.server.url
 
     @property
     def stream_port(self) -> int:
+        """The stream's TCP port."""
         return self.server.stream_port
 
     def __enter__(self) -> BackgroundServer:  # noqa: PYI034 - not subclassed

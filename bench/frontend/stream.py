@@ -44,6 +44,7 @@ class TimeFamily:
 
     @property
     def ticks_per_s(self) -> int:
+        """Ticks in one second, 2^k 3^l 5^m 7^n."""
         return 2**self.k * 3**self.l * 5**self.m * 7**self.n
 
     def ticks(self, seconds: Fraction | float) -> int:
@@ -60,6 +61,7 @@ class TimeFamily:
         return int(count)
 
     def pack(self) -> bytes:
+        """The family as it is sent: k, l, m, n, one byte each."""
         return bytes((self.k, self.l, self.m, self.n))
 
 

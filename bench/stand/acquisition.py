@@ -21,6 +21,7 @@ from bench.device import profiles
 from bench.device.model import N_STATE, initial_state, pack
 from bench.device.params import Device, OperatingPoint
 from bench.device.solver import Integrator
+from bench.errors import BadInput
 from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
 from bench.stand.supply import AirSupply
 from sensors.analyser import SAMPLE_RATES, Analyser
@@ -39,7 +40,7 @@ _SET_POINT_DT = 2.5e-4  # s: resolves the regulator noise band (200 Hz) with mar
 MIN_INTERNAL_RATE = 65536.0
 
 
-class SettingsError(ValueError):
+class SettingsError(BadInput, ValueError):
     """A setting outside what the stand can do."""
 
 
@@ -65,7 +66,7 @@ def apply_overrides(device: Device, overrides) -> Device:
     valid = constant_names(device)
     for name, value in overrides:
         if name not in valid:
-            raise SettingsError(f"unknown constant {name!r}; valid: {', '.join(valid)}")
+            raise SettingsError(f"unknown constant {name!r}; valid: {', '.join(valid)}", setting=name)
         try:
             if name == "mass":
                 device = replace(device, mass=float(value))
@@ -73,7 +74,7 @@ def apply_overrides(device: Device, overrides) -> Device:
                 group, key = name.split(".")
                 device = replace(device, **{group: replace(getattr(device, group), **{key: value})})
         except ValueError as exc:
-            raise SettingsError(f"{name}={value!r}: {exc}") from None
+            raise SettingsError(f"{name}={value!r}: {exc}", setting=name) from None
     return device
 
 
@@ -87,13 +88,28 @@ class RunSettings:
 
     Parameters
     ----------
-    supply_pressure : float  Regulator set-point, absolute [Pa].
-    tightening : float  H_z [m].  hole_angle : float  gamma [rad].
-    hole_radius, mass : float or None  r_h [m] and M [kg]; None takes the profile's.
-    duration : float  [s].  sample_rate : float  Analyser rate [Hz].
-    profile : str  Profile name or .toml path.  seed : int  Root of all random streams.
-    ideal : bool  All instrument and supply imperfections off.
-    overrides : tuple of (str, float)  Device constants replacing the profile's, by dotted
+    supply_pressure : float
+        Regulator set-point, absolute [Pa].
+    tightening : float
+        Initial spring tightening H_z [m].
+    hole_angle : float
+        Outlet hole angle gamma [rad].
+    hole_radius : float or None
+        Outlet hole radius r_h [m]; None takes the profile's.
+    mass : float or None
+        Lid mass M [kg]; None takes the profile's.
+    duration : float
+        Run length [s].
+    sample_rate : float
+        Analyser rate [Hz].
+    profile : str
+        Profile name or .toml path.
+    seed : int
+        Root of all random streams.
+    ideal : bool
+        All instrument and supply imperfections off.
+    overrides : tuple of (str, float)
+        Device constants replacing the profile's, by dotted
         name (``"coefficients.restitution"``, ``"geometry.leak_height"``, ``"mass"``), SI;
         what a calibration varies.
     """
@@ -116,12 +132,13 @@ class RunSettings:
             if value is None:
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-                raise SettingsError(f"{name}={value!r} is outside the stand's range [{lo:g}, {hi:g}] (SI units)")
+                raise SettingsError(f"{name}={value!r} is outside the stand's range [{lo:g}, {hi:g}] (SI units)",
+                                    setting=name)
         if self.sample_rate not in SAMPLE_RATES:
             raise SettingsError(f"sample_rate={self.sample_rate!r} Hz is not an analyser rate; "
-                                f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}")
+                                f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}", setting="sample_rate")
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
-            raise SettingsError(f"seed={self.seed!r} must be a non-negative integer")
+            raise SettingsError(f"seed={self.seed!r} must be a non-negative integer", setting="seed")
 
     def device(self) -> Device:
         """The profile's device with this run's overrides, hole radius and mass."""
@@ -133,6 +150,7 @@ class RunSettings:
         return device
 
     def operating_point(self) -> OperatingPoint:
+        """Supply pressure, tightening and hole angle, as the model takes them."""
         return OperatingPoint(supply_pressure=self.supply_pressure, tightening=self.tightening,
                               hole_angle=self.hole_angle)
 
@@ -165,19 +183,21 @@ class Instruments:
     ideal_supply: bool = False
 
     @classmethod
-    def ideal(cls, sample_rate: float = 65536.0) -> "Instruments":
+    def ideal(cls, sample_rate: float = 65536.0) -> Instruments:
         """Every imperfection off: channels equal the truth to the analyser's quantisation."""
         return cls(probe=DisplacementProbe.ideal(), tachometer=AngularVelocitySensor.ideal(),
                    manometer=Manometer.ideal(), analyser=Analyser.ideal(sample_rate=sample_rate),
                    ideal_supply=True)
 
     @classmethod
-    def for_settings(cls, settings: RunSettings) -> "Instruments":
+    def for_settings(cls, settings: RunSettings) -> Instruments:
+        """The lab's instruments at the settings' rate, or ideal ones for ``settings.ideal``."""
         if settings.ideal:
             return cls.ideal(settings.sample_rate)
         return cls(analyser=Analyser(sample_rate=settings.sample_rate))
 
     def supply_for(self, settings: RunSettings) -> AirSupply:
+        """The air supply at the settings' set-point."""
         if self.supply is not None:
             return replace(self.supply, set_point=settings.supply_pressure)
         if self.ideal_supply:
@@ -331,7 +351,7 @@ class Acquisition:
         self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
         self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
         # the analyser channels as recorded [V], the manometer's readings in SI [Pa]
-        self._pieces = {name: [] for name in (*self._adc, "supply_pressure")}
+        self._pieces: dict[str, list[np.ndarray]] = {name: [] for name in (*self._adc, "supply_pressure")}
         self._truth_pieces: list[np.ndarray] = []
         self._stats: dict = {}
         self._started = False
@@ -405,7 +425,7 @@ class Acquisition:
             yield block
         self._stats = {**self._integrator.stats, "internal_rate_hz": self.fs_int}
 
-    def run(self) -> "Run":
+    def run(self) -> Run:
         """The finished run (acquiring the blocks not yet taken)."""
         if not self._started:
             for _ in self:
@@ -414,16 +434,19 @@ class Acquisition:
             raise RuntimeError("the acquisition was not iterated to its end")
         ins = self.instruments
         disp = self._adc["displacement"].channel(np.concatenate(self._pieces["displacement"]))
-        rate = self._adc["angular_velocity"].channel(np.concatenate(self._pieces["angular_velocity"]))
+        spin = self._adc["angular_velocity"].channel(np.concatenate(self._pieces["angular_velocity"]))
         reading = self._manometer.reading(np.concatenate(self._pieces["supply_pressure"]))
-        channels = self.channels(disp, rate, reading)
+        channels = self.channels(disp, spin, reading)
         return Run(settings=self.settings, device=self.device, instruments=ins, channels=channels,
                    truth=np.concatenate(self._truth_pieces), truth_rate=self.settings.sample_rate,
                    set_point_table=self.table, table_dt=_SET_POINT_DT, start_time=self.start_time,
                    solver_stats=self._stats, timings=dict(self.timings))
 
-    def channels(self, disp=None, rate=None, reading=None) -> tuple[Channel, ...]:
-        """The run's channels: recorded data when given, else empty (the layout before a run)."""
+    def channels(self, disp=None, spin=None, reading=None) -> tuple[Channel, ...]:
+        """The run's channels: recorded data when given, else empty (the layout before a run).
+
+        ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.
+        """
         ins = self.instruments
         empty = np.empty(0)
         fs = float(self.settings.sample_rate)
@@ -434,7 +457,7 @@ class Acquisition:
                     sensor_attributes=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
                     input_range=adc_d.range_v, overload=adc_d.overload_count > 0,
                     overload_count=adc_d.overload_count),
-            Channel(name="angular_velocity", data=empty if rate is None else rate.samples,
+            Channel(name="angular_velocity", data=empty if spin is None else spin.samples,
                     measurement="angular_velocity", units="V", sample_rate=fs, sensor="angular_velocity_sensor",
                     sensor_attributes=ins.tachometer.nx_attributes(),
                     sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
@@ -451,6 +474,21 @@ class Acquisition:
 def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
              block_size: int = DEFAULT_BLOCK_SIZE) -> Run:
     """Run the stand once, to the end (:class:`Acquisition` gives the blocks as they come).
+
+    Parameters
+    ----------
+    settings : RunSettings
+        The run's settings [SI]; the same settings and seed give bit-identical channels.
+    instruments : Instruments, optional
+        Default: the lab's (the ideal ones for ``settings.ideal``).
+    block_size : int
+        Analyser samples per block [samples]; the run does not depend on it.
+
+    Returns
+    -------
+    Run
+        Channels as recorded (analyser channels in V with their sensitivities, the
+        manometer in bar), the true state, the device and instruments as simulated.
 
     Raises
     ------

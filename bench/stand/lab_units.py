@@ -8,7 +8,6 @@ every edge that takes lab units: ``bench run``'s options and ``bench serve``'s
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
@@ -16,9 +15,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the stand is imported when used: the command line imports this module at start
     from bench.stand.acquisition import RunSettings
 
-PA_PER_BAR = 1.0e5  # the paper's P1/Patm with Patm = 1.0e5 Pa: bar absolute
-M_PER_MM = 1.0e-3
-RAD_PER_DEG = math.pi / 180.0
+from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
 #: lab name -> (RunSettings field, SI per lab unit; None: not a number)
 LAB_FIELDS: dict[str, tuple[str, float | None]] = {
@@ -59,20 +56,20 @@ def settings_from_lab(values: Mapping[str, object], base: RunSettings | None = N
     changes: dict[str, Any] = {}
     for name, value in values.items():
         if name not in LAB_FIELDS:
-            raise SettingsError(f"unknown setting {name!r}; valid: {', '.join(LAB_FIELDS)}")
+            raise SettingsError(f"unknown setting {name!r}; valid: {', '.join(LAB_FIELDS)}", setting=name)
         field_name, factor = LAB_FIELDS[name]
         if value is None and name in OPTIONAL:
             changes[field_name] = None
         elif factor is not None:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise SettingsError(f"{name}={value!r} must be a number")
+                raise SettingsError(f"{name}={value!r} must be a number", setting=field_name)
             changes[field_name] = float(value) * factor
         elif name == "profile" and not isinstance(value, str):
-            raise SettingsError(f"profile={value!r} must be a profile name or a .toml path")
+            raise SettingsError(f"profile={value!r} must be a profile name or a .toml path", setting=field_name)
         elif name == "seed" and (isinstance(value, bool) or not isinstance(value, int)):
-            raise SettingsError(f"seed={value!r} must be a non-negative integer")
+            raise SettingsError(f"seed={value!r} must be a non-negative integer", setting=field_name)
         elif name == "ideal" and not isinstance(value, bool):
-            raise SettingsError(f"ideal={value!r} must be true or false")
+            raise SettingsError(f"ideal={value!r} must be true or false", setting=field_name)
         else:
             changes[field_name] = value
     return replace(base or RunSettings(), **changes)
@@ -87,10 +84,11 @@ def settings_to_lab(settings: RunSettings) -> dict[str, object]:
     return out
 
 
-def lab_message(message: str) -> str:
-    """A stand's settings error (SI) with the lab name and unit in front."""
+def lab_message(exc: Exception) -> str:
+    """A stand's settings error with the lab name (and its factor to SI) of the setting at fault in front."""
+    setting = getattr(exc, "setting", None)
     for name, (field_name, factor) in LAB_FIELDS.items():
-        if message.startswith(f"{field_name}="):
+        if setting == field_name and not str(exc).startswith(f"{name}="):
             unit = f" (x{factor:g} SI per lab unit)" if factor not in (None, 1.0) else ""
-            return f"{name}{unit}: {message}"
-    return message
+            return f"{name}{unit}: {exc}"
+    return str(exc)

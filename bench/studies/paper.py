@@ -14,10 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.units import MM_PER_M, RPM_PER_RAD_S
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, make_tasks, run_sweep
-
-RPM_PER_RAD_S = 30.0 / math.pi
 
 
 def table2() -> list[dict]:
@@ -44,7 +43,7 @@ def compare_table2(out: Path, profiles: tuple[str, ...], executor: Executor, see
         base = RunSettings(profile=profile)
         tasks = make_tasks(points, base, seed, out / "runs" / f"table2-{Path(profile).stem}")
         res = run_sweep(tasks, out / "runs" / f"table2-{Path(profile).stem}", executor, progress)
-        for r, (_, b) in zip(rows, res.iterrows()):
+        for r, (_, b) in zip(rows, res.iterrows(), strict=True):
             frames.append({
                 "test": int(r["test"]), "p1_over_patm": r["p1_over_patm"], "hz_mm": r["hz_mm"], "profile": profile,
                 "paper_A_mm": r["model_A_mm"], "paper_f_hz": r["model_f_hz"], "paper_w_rpm": r["model_w_rpm"],
@@ -87,14 +86,14 @@ def plot_run(path: Path, png: Path, title: str) -> None:
     fs, s = _truth(path)
     t = np.arange(s["lift"].size) / fs
     fig, ax = plt.subplots(2, 2, figsize=(10, 6.5))
-    ax[0, 0].plot(t, s["lift"] * 1e3, lw=0.6)
+    ax[0, 0].plot(t, s["lift"] * MM_PER_M, lw=0.6)
     ax[0, 0].set(xlabel="t [s]", ylabel="z [mm]", title="lift z(t)")
     ax[0, 1].plot(t, np.degrees(s["angle"]), lw=0.8)
     ax[0, 1].set(xlabel="t [s]", ylabel="theta [deg]", title="rotation theta(t)")
     ax[1, 0].plot(t, s["angular_velocity"] * RPM_PER_RAD_S, lw=0.8)
     ax[1, 0].set(xlabel="t [s]", ylabel="w [rpm]", title="angular velocity w(t)")
     tail = t > t[-1] - 0.5
-    ax[1, 1].plot(s["lift"][tail] * 1e3, s["velocity"][tail], lw=0.6)
+    ax[1, 1].plot(s["lift"][tail] * MM_PER_M, s["velocity"][tail], lw=0.6)
     ax[1, 1].set(xlabel="z [mm]", ylabel="z' [m/s]", title="phase portrait (last 0.5 s)")
     fig.suptitle(f"{title} (model's true state)")
     fig.tight_layout()
@@ -118,7 +117,7 @@ def plot_curves(frame, lab: list[dict], png_amp: Path, png_w: Path) -> None:
             pts = [(r["p1_over_patm"], r[lab_col]) for r in lab if r["hz_mm"] == hz and r[lab_col] is not None]
             if pts:
                 name = "lab" if lab_col.startswith("exp") else "paper model"
-                ax.plot(*zip(*pts), ls="none", marker=marker, mfc="none", ms=8, color="k",
+                ax.plot(*zip(*pts, strict=True), ls="none", marker=marker, mfc="none", ms=8, color="k",
                         label=f"{name}, H_z = {hz} mm")
         ax.set(xlabel="P1 / Patm [-]", ylabel=ylabel)
         ax.grid(alpha=0.3)

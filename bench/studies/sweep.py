@@ -14,25 +14,30 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 import os
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field, replace
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+if TYPE_CHECKING:
+    import pandas
+
 from analysis.atomic import atomic_target
+from bench.errors import BadInput
 from bench.stand.acquisition import LIMITS, RunSettings
 from bench.studies.axes import AXES
 
 JOURNAL = "journal.jsonl"
 
 
-class SweepError(ValueError):
+class SweepError(BadInput, ValueError):
     """A sweep specification that cannot be run (the message says which part)."""
 
 
@@ -105,7 +110,7 @@ def read_settings_csv(path: Path) -> list[dict[str, float]]:
 def grid(axes: Mapping[str, Sequence[float]]) -> list[dict[str, float]]:
     """The cartesian product of the axes, the last axis varying fastest."""
     names = list(axes)
-    return [dict(zip(names, combo)) for combo in itertools.product(*(axes[n] for n in names))]
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
 def run_seed(sweep_seed: int, index: int) -> int:
@@ -124,6 +129,7 @@ class Task:
 
     @property
     def key(self) -> str:
+        """The task's index as a four-digit file-name prefix."""
         return f"{self.index:04d}"
 
 
@@ -132,7 +138,7 @@ def make_tasks(points: Sequence[Mapping[str, float]], base: RunSettings, sweep_s
     """Tasks for each point: ``base`` with the point's values (SI) and a derived seed."""
     tasks = []
     for i, point in enumerate(points):
-        values = {AXES[a][0]: v * AXES[a][1] for a, v in point.items()}
+        values: dict[str, Any] = {AXES[a][0]: v * AXES[a][1] for a, v in point.items()}
         settings = replace(base, seed=run_seed(sweep_seed, i), **values)
         label = "-".join(f"{a.replace('-', '')}{v:g}{AXES[a][2]}" for a, v in point.items())
         path = None if folder is None else folder / f"{i:04d}-{label}.h5"
@@ -146,9 +152,9 @@ def run_task(task: Task) -> dict:
     Top-level so that worker processes and Dask workers can unpickle it.
     """
     from analysis.pipeline import analyze_file, analyze_run
+    from bench.stand.acquisition import simulate
     from bench.stand.inmemory import analysis_run
     from bench.stand.runfile import write_run
-    from bench.stand.acquisition import simulate
 
     run = simulate(task.settings)
     if task.path is None:
@@ -161,6 +167,7 @@ def recover_task(task: Task) -> dict:
     """The row of a task whose file was written before a kill could journal it: analyse, don't rerun."""
     from analysis.pipeline import analyze_file
 
+    assert task.path is not None  # only tasks that write files land before their journal line
     return result_row(task, analyze_file(task.path))
 
 
@@ -272,7 +279,8 @@ class Executor:
 
 
 def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
-    from distributed import Client, LocalCluster, as_completed as dask_completed
+    from distributed import Client, LocalCluster
+    from distributed import as_completed as dask_completed
 
     cluster = None
     if scheduler is None:
@@ -289,8 +297,53 @@ def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
             cluster.close()
 
 
+#: Where a study's runs may execute; ``auto`` is in-process below :data:`AUTO_INPROCESS_BELOW`
+#: runs (a pool costs more than it saves), else local processes.
+EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
+AUTO_INPROCESS_BELOW = 8
+
+
+@contextmanager
+def make_executor(kind: str = "auto", workers: int | None = None, scheduler: str | None = None, *,
+                  n_tasks: int = AUTO_INPROCESS_BELOW) -> Iterator[Executor]:
+    """The executor of a study (sweep, map, paper, calibration), for the length of a ``with``.
+
+    Parameters
+    ----------
+    kind : {"auto", "inprocess", "processes", "dask"}
+        Where runs execute; a ``scheduler`` implies ``"dask"``.
+    workers : int or None
+        Worker processes (local processes, or the embedded Dask cluster's); None: one per CPU.
+    scheduler : str or None
+        Address of a running Dask scheduler (``tcp://HOST:PORT``).
+    n_tasks : int
+        Runs per batch, which ``auto`` decides by.
+
+    Yields
+    ------
+    Executor
+        For ``dask`` without a scheduler, one embedded ``LocalCluster`` serves every batch
+        and is closed on leaving.
+    """
+    if kind not in EXECUTOR_KINDS:
+        raise SweepError(f"executor {kind!r} is not one of {', '.join(EXECUTOR_KINDS)}", setting="executor")
+    workers = workers or os.cpu_count() or 1
+    if scheduler:
+        kind = "dask"
+    if kind == "auto":
+        kind = "inprocess" if n_tasks < AUTO_INPROCESS_BELOW else "processes"
+    if kind != "dask" or scheduler:
+        yield Executor(kind=kind, workers=workers, scheduler=scheduler)
+        return
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                      host="127.0.0.1") as cluster:
+        yield Executor(kind="dask", workers=workers, scheduler=cluster.scheduler_address)
+
+
 def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
-              progress: Callable[[Iterable, int], Iterable] | None = None) -> "pandas.DataFrame":
+              progress: Callable[[Iterable, int], Iterable] | None = None) -> pandas.DataFrame:
     """Finish the tasks not yet done, journal each as it ends, write the results table.
 
     Returns the table of all tasks (done before and now), sorted by index.
@@ -304,7 +357,7 @@ def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
     landed = [t for t in pending if t.path is not None and t.path.is_file() and _readable(t.path)]
     landed_ids = {t.index for t in landed}
     todo = [t for t in pending if t.index not in landed_ids]
-    stream = executor.map(run_task, todo)
+    stream: Iterable[dict] = executor.map(run_task, todo)
     if progress is not None:
         stream = progress(stream, len(todo))
     with open(folder / JOURNAL, "a") as log:
@@ -320,8 +373,3 @@ def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
     with atomic_target(folder / "results.parquet") as tmp:
         frame.to_parquet(tmp, index=False)
     return frame
-
-
-def settings_dict(settings: RunSettings) -> dict:
-    """A RunSettings as plain values (for reports)."""
-    return asdict(settings)

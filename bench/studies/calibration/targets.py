@@ -15,35 +15,37 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
-RPM = math.pi / 30.0  # rad/s per rpm
+from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG, RAD_S_PER_RPM
+from bench.errors import BadInput
+
 #: The paper's and the lab's run length (Table 2: theta reached over the 2 s run) [s].
 TABLE_DURATION = 2.0
 
 #: Accepted CSV columns: quantity -> ((column, SI per column unit), ...), first match wins
 #: only if it is the sole one present. Settings first, then measurements.
 SETTING_COLUMNS: dict[str, tuple[tuple[str, float], ...]] = {
-    "supply_pressure": (("p1_over_patm", 1.0e5), ("pressure_bar", 1.0e5)),  # P1/Patm with Patm = 1e5 Pa
-    "tightening": (("hz_mm", 1.0e-3), ("tightening_mm", 1.0e-3)),
-    "hole_angle": (("gamma_deg", math.pi / 180), ("hole_angle_deg", math.pi / 180)),
-    "hole_radius": (("hole_radius_mm", 1.0e-3),),
+    "supply_pressure": (("p1_over_patm", PA_PER_BAR), ("pressure_bar", PA_PER_BAR)),  # P1/Patm with Patm = 1e5 Pa
+    "tightening": (("hz_mm", M_PER_MM), ("tightening_mm", M_PER_MM)),
+    "hole_angle": (("gamma_deg", RAD_PER_DEG), ("hole_angle_deg", RAD_PER_DEG)),
+    "hole_radius": (("hole_radius_mm", M_PER_MM),),
     "mass": (("mass_kg", 1.0),),
     "duration": (("duration_s", 1.0),),
 }
 MEASURED_COLUMNS: dict[str, tuple[tuple[str, float], ...]] = {
-    "peak_to_peak": (("exp_A_mm", 1.0e-3), ("peak_to_peak_mm", 1.0e-3), ("amplitude_mm", 2.0e-3)),
+    "peak_to_peak": (("exp_A_mm", M_PER_MM), ("peak_to_peak_mm", M_PER_MM), ("amplitude_mm", 2.0e-3)),
     "frequency": (("exp_f_hz", 1.0), ("frequency_hz", 1.0)),
-    "angular_velocity": (("exp_w_rpm", RPM), ("angular_velocity_rpm", RPM)),
+    "angular_velocity": (("exp_w_rpm", RAD_S_PER_RPM), ("angular_velocity_rpm", RAD_S_PER_RPM)),
 }
 REQUIRED = ("supply_pressure", "tightening", "peak_to_peak", "frequency")
 LABEL_COLUMNS = ("test", "label")
 RUN_FILE_SUFFIXES = (".h5", ".hdf5", ".nxs")
 
 
-class TargetError(ValueError):
+class TargetError(BadInput, ValueError):
     """Measurements that cannot be used (the message names the file and the part)."""
 
 
@@ -53,14 +55,28 @@ class Target:
 
     Parameters
     ----------
-    label : str  Which point, for reports (``table2.csv test 3``).
-    source : str  The file it was read from.
-    supply_pressure : float  Set-point, absolute [Pa].  tightening : float  H_z [m].
-    hole_angle : float  gamma [rad].
-    hole_radius, mass : float or None  [m], [kg]; None: the profile's.
-    duration : float  Record length [s]; the model run is as long unless told otherwise.
-    peak_to_peak : float or None  Measured lift, crest minus trough [m].
-    frequency : float or None  [Hz].  angular_velocity : float or None  [rad/s].
+    label : str
+        Which point, for reports (``table2.csv test 3``).
+    source : str
+        The file it was read from.
+    supply_pressure : float
+        Set-point, absolute [Pa].
+    tightening : float
+        Initial spring tightening H_z [m].
+    hole_angle : float
+        Outlet hole angle gamma [rad].
+    hole_radius : float or None
+        Outlet hole radius r_h [m]; None: the profile's.
+    mass : float or None
+        Lid mass M [kg]; None: the profile's.
+    duration : float
+        Record length [s]; the model run is as long unless told otherwise.
+    peak_to_peak : float or None
+        Measured lift, crest minus trough [m].
+    frequency : float or None
+        Measured vibration frequency [Hz].
+    angular_velocity : float or None
+        Measured steady angular velocity [rad/s].
     """
 
     label: str
@@ -179,8 +195,8 @@ def targets_from_csv(path: Path) -> tuple[list[Target], list[str]]:
             columns[quantity] = col
     label_col = next((c for c in LABEL_COLUMNS if c in header), None)
     targets, skipped = [], []
-    for (lineno, _), cells in zip(numbered[1:], reader[1:]):
-        record = dict(zip(header, (c.strip() for c in cells)))
+    for (lineno, _), cells in zip(numbered[1:], reader[1:], strict=False):
+        record = dict(zip(header, (c.strip() for c in cells), strict=False))
         label = f"{path.name} {label_col} {record[label_col]}" if label_col else f"{path.name} line {lineno}"
         values = {}
         for quantity, (name, scale) in columns.items():
