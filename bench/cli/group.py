@@ -43,6 +43,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
              "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
     "runup": ("analysis.cli_runup:runup",
               "Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."),
+    "serve": ("bench.cli.serve:serve",
+              "Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream."),
 }
 
 
