@@ -34,7 +34,7 @@ _COLUMNS = (  # header, JSON key, format
     ("p-p [mm]", "peak_to_peak_mm", "{:.4f}"),
     ("A [mm]", "amplitude_mm", "{:.4f}"),
     ("spin [rpm]", "angular_velocity_rpm", "{:.2f}"),
-    ("supply [bar]", "supply_pressure_bar", "{:.4f}"),
+    ("supply [bar (absolute)]", "supply_pressure_bar", "{:.4f}"),
     ("mode", "mode", "{}"),
     ("channels", "channels", "{}"),
 )
@@ -85,17 +85,22 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
 
 @click.command("import")
 @click.argument("src", type=click.Path(path_type=Path, dir_okay=False))
-@click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
-              help="Run file to write (.h5).")
+@click.option("-o", "--output", "--out", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="Run file to write (.h5); a missing folder is created.")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
 @click.option("--format", "fmt", type=click.Choice(FORMAT_NAMES),
               help="Source format (default: from the file extension).")
-@click.option("--supply-pressure-bar", type=click.FloatRange(min=0.0, min_open=True),
-              help="Nominal absolute supply pressure [bar] (default: unknown, NaN).")
-@click.option("--tightening-mm", type=float, help="Nominal tightening H_z [mm].")
-@click.option("--hole-angle-deg", type=float, help="Nominal hole angle gamma [deg].")
-@click.option("--hole-radius-mm", type=click.FloatRange(min=0.0, min_open=True), help="Hole radius r_h [mm].")
-@click.option("--mass-kg", type=click.FloatRange(min=0.0, min_open=True), help="Lid mass M [kg].")
+# the same names and units as bench run's options; the older unit-suffixed spellings still work
+@click.option("--pressure", "--supply-pressure-bar", "supply_pressure_bar", type=click.FloatRange(min=0.0, min_open=True),
+              help="Nominal supply pressure [bar (absolute)]  [default: unknown, NaN]")
+@click.option("--tightening", "--tightening-mm", "tightening_mm", type=float,
+              help="Nominal tightening H_z [mm]  [default: unknown, NaN]")
+@click.option("--hole-angle", "--hole-angle-deg", "hole_angle_deg", type=float,
+              help="Nominal hole angle gamma [deg]  [default: unknown, NaN]")
+@click.option("--hole-radius", "--hole-radius-mm", "hole_radius_mm", type=click.FloatRange(min=0.0, min_open=True),
+              help="Hole radius r_h [mm]  [default: unknown, NaN]")
+@click.option("--mass", "--mass-kg", "mass_kg", type=click.FloatRange(min=0.0, min_open=True),
+              help="Lid mass M [kg]  [default: unknown, NaN]")
 def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressure_bar,
                tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg) -> None:
     """Convert a measured recording (UFF58, PULSE MATLAB, CSV) into a run file.
@@ -115,6 +120,7 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
     }
     settings = {k: v * scale for k, (v, scale) in given.items() if v is not None}
     try:
+        out.parent.mkdir(parents=True, exist_ok=True)
         written = import_file(src, out, fmt=fmt, force=force, settings=settings)
     except FileError as exc:
         click.echo(f"error: {exc}", err=True)
@@ -138,11 +144,30 @@ def _fail() -> None:
 
 
 def _table(results: list[RunAnalysis]) -> str:
-    """One row per file, fixed-width columns, '-' for undefined values."""
+    """One row per file, fixed-width columns, '-' for undefined values.
+
+    Then, for the files without a displacement channel (whose row is mostly '-'), one row
+    per channel.
+    """
     rows = [["file", *(h for h, _, _ in _COLUMNS)]]
     for r in results:
         d = r.to_dict()
         rows.append([str(d["file"]), *(_cell(d[key], fmt) for _, key, fmt in _COLUMNS)])
+    text = _aligned(rows)
+    per_channel = [["file", "channel", "measurement", "oscillation", "f [Hz]", "amplitude", "mean", "units"]]
+    for r in results:
+        if r.displacement_channel is not None:
+            continue
+        for name, c in r.to_dict()["channels"].items():
+            per_channel.append([str(r.file), name, c["measurement"], _cell(c.get("oscillation"), "{}"),
+                                _cell(c["dominant_frequency_hz"], "{:.4f}"), _cell(c["amplitude"], "{:.5g}"),
+                                _cell(c["mean"], "{:.5g}"), c["units"]])
+    if len(per_channel) > 1:
+        text += "\n\nno displacement channel: per channel (SI units)\n" + _aligned(per_channel)
+    return text
+
+
+def _aligned(rows: list[list[str]]) -> str:
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows)
 

@@ -31,7 +31,7 @@ class FileError(ValueError):
 
 
 class RunFileError(FileError):
-    """A run file breaks the run-file contract (docs: /work/shared/spec/runfile.md).
+    """A run file breaks the run-file contract (docs/runfile.md).
 
     Raised for anything from "not an HDF5 file" to "channel holds NaN"; the reader never
     returns a half-read run.

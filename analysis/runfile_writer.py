@@ -154,9 +154,25 @@ def write_run(
         instrument = entry.create_group("instrument")
         instrument.attrs["NX_class"] = "NXinstrument"
         chans = entry.create_group("channels")
+        chans.attrs["NX_class"] = "NXcollection"
         for spec in channels:
             _write_channel(chans, instrument, spec, compress)
+        shown = next((c for c in channels if c.measurement == "displacement"), channels[0])
+        _nx_data(entry, chans[shown.name], shown)
     return path
+
+
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec) -> None:
+    """``/entry/data``: one channel (the displacement if there is one) against time.
+
+    The NXdata group a NeXus viewer plots by default (the entry's ``@default``).
+    """
+    data = entry.create_group("data")
+    data.attrs.update(NX_class="NXdata", signal=spec.name, axes="time")
+    data[spec.name] = h5py.SoftLink(channel.name)
+    time = data.create_dataset("time", data=float(spec.start_offset) + np.arange(channel.shape[0]) / spec.sample_rate)
+    time.attrs.update(units="s", long_name="time after start_time")
+    entry.attrs["default"] = "data"
 
 
 def _write_channel(chans: h5py.Group, instrument: h5py.Group, spec: ChannelSpec,

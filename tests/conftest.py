@@ -12,7 +12,7 @@ REAL = SHARED / "reference" / "real"
 @pytest.fixture
 def real_dir():
     if not REAL.is_dir():
-        pytest.skip(f"real recordings not present: {REAL} is absent (a fresh clone has no ../shared)")
+        pytest.skip(f"real recordings not present: {REAL} is absent (the reference recordings sit beside a checkout, not in it)")
     return REAL
 
 

@@ -45,7 +45,7 @@ def _datasets(h5: h5py.File, group: str) -> dict[str, object]:
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory):
     run = simulate(SETTINGS)
-    path = write_run(run, tmp_path_factory.mktemp("fixture") / "new.h5")
+    path = write_run(run, tmp_path_factory.mktemp("fixture") / "new.h5", truth="full")
     return run, h5py.File(FIXTURE, "r"), h5py.File(path, "r")
 
 

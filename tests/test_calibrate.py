@@ -206,7 +206,7 @@ def _calibrate(files, free, out, *extra):
 def test_three_constants_are_recovered_from_simulated_run_files(measured, tmp_path):
     _, files = measured
     out = tmp_path / "fitted.toml"
-    result = _calibrate(files, list(TRUTH), out)
+    result = _calibrate(files, list(TRUTH), out, "--profile", "paper")  # TRUTH moves paper's constants
     assert result.exit_code == 0, result.stderr
     fitted = profiles.load(out)
     d = fitted.device

@@ -57,6 +57,12 @@ def test_default_out_is_a_unique_sortable_name_in_runs(tmp_path, monkeypatch):
     assert Path(a).is_file() and Path(b).is_file()
 
 
+def test_a_missing_folder_out_is_created_and_gets_the_default_name(tmp_path):
+    result = invoke("--seed", "3", "--out", f"{tmp_path / 'new' / 'deeper'}/", *SHORT)
+    assert result.exit_code == 0, result.output
+    assert Path(result.stdout.splitlines()[0]).parent == tmp_path / "new" / "deeper"
+
+
 def test_a_folder_out_gets_the_default_name(tmp_path):
     result = invoke("--seed", "3", "--out", str(tmp_path), *SHORT)
     assert Path(result.stdout.splitlines()[0]).parent == tmp_path
@@ -71,10 +77,11 @@ def test_a_fresh_seed_is_drawn_and_recorded(tmp_path):
 
 @pytest.mark.parametrize("args", [
     ["--pressure", "0.5"], ["--pressure", "50"], ["--sample-rate", "44100"], ["--duration", "-1"],
-    ["--profile", "nonesuch"], ["--hole-radius", "9"], ["--out", "/nonexistent/dir/x.h5"], ["--out", "x.txt"],
+    ["--profile", "nonesuch"], ["--hole-radius", "9"], ["--out", "plain/x.h5"], ["--out", "x.txt"],
 ])
 def test_bad_input_is_one_line_exit_2_and_no_file(tmp_path, monkeypatch, args):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "plain").write_text("")  # a file where --out plain/x.h5 wants a folder
     result = invoke(*args)
     assert result.exit_code == 2
     assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith("error:")

@@ -1,4 +1,4 @@
-"""UFF58 import on real recordings (pyuff's test data, see /work/shared/reference/real).
+"""UFF58 import on real recordings (pyuff's test data among the reference recordings; skipped without them).
 
 The dominant tone of every imported channel is checked against an independent analysis:
 a plain numpy periodogram (no window, mean removed), its argmax above 1 Hz.

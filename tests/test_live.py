@@ -43,7 +43,7 @@ def recorded(tmp_path_factory):
 def simulated(tmp_path_factory):
     """A short simulated run, in memory and as its run file."""
     run = simulate(RunSettings(duration=0.25, seed=11))
-    path = write_run(run, tmp_path_factory.mktemp("sim") / "sim.h5")
+    path = write_run(run, tmp_path_factory.mktemp("sim") / "sim.h5", truth="full")  # blocks compare the full truth
     return run, path
 
 
@@ -318,12 +318,13 @@ def test_bench_view_without_a_display_suggests_rrd(recorded, monkeypatch):
 
 @pytest.mark.parametrize("args, message", [
     (["--rrd", "{tmp}/x.txt"], "a rerun recording ends in .rrd"),
-    (["--rrd", "{tmp}/missing/x.rrd"], "does not exist"),
+    (["--rrd", "{tmp}/plain/x.rrd"], "cannot create folder"),  # plain is a file
     (["--connect", "http://127.0.0.1:9/proxy"], "is not a rerun gRPC URL"),
     (["--connect", "rerun+http://127.0.0.1:{port}/proxy"], "no rerun viewer or server answers"),
 ])
 def test_bad_live_options_are_one_line_errors(recorded, tmp_path, args, message):
     args = [a.format(tmp=tmp_path, port=free_port()) for a in args]
+    (tmp_path / "plain").write_text("")
     result = CliRunner().invoke(cli, ["view", str(recorded[1]), *args])
     assert result.exit_code == 2 and message in result.output, result.output
 

@@ -18,7 +18,7 @@ from truth_metrics import steady, sustained
 
 PAPER = profiles.load("paper").device
 FS = 8192.0
-# Paper Table 2 (../shared/reference/table2_calibration.csv): P1/Patm, H_z [mm], model w [rpm]
+# Paper Table 2 (bench/studies/data/table2.csv): P1/Patm, H_z [mm], model w [rpm]
 TABLE2 = [(1.3, 0.5, 12), (1.5, 0.5, 14), (1.8, 0.5, 16), (1.9, 0.5, 17), (1.9, 1.0, 18), (2.2, 1.0, 21)]
 
 

@@ -1,4 +1,4 @@
-"""The reader against the run-file contract (/work/shared/spec/runfile.md).
+"""The reader against the run-file contract (docs/runfile.md).
 
 Conversions to SI, channels found by measurement, and rejection of every kind of broken
 file with one exception type whose one-line message names the file and the part.

@@ -1,6 +1,6 @@
 """Table 2 through the whole bench: stand -> run file contents -> analysis pipeline (profile paper).
 
-Reference values: the paper's Table 2 (bench/studies/data/table2.csv, from shared/reference).
+Reference values: the paper's Table 2 (bench/studies/data/table2.csv).
 """
 
 import pytest

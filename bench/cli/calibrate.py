@@ -87,10 +87,11 @@ def _check_loads(text: str, fit, base) -> None:
               help="A constant to fit, by dotted name (as in bench.stand.acquisition.constant_names(), e.g. "
                    "coefficients.spring_rate, mass), with bounds in its SI unit [N/m, kg, m, kg/s, -]  "
                    "[default bounds: its physical range]. Repeat for each constant.")
-@click.option("--profile", default="paper", show_default=True,
+@click.option("--profile", default="lab", show_default=True,
               help="Base constant set: the first start, and every constant not freed. A name or a .toml path.")
 @click.option("--out", type=click.Path(path_type=Path, dir_okay=False), required=True,
-              help="Fitted profile to write (.toml); the report goes next to it as <name>.fit.md.")
+              help="Fitted profile to write (.toml; a missing folder is created); the report goes next to it as "
+                   "<name>.fit.md.")
 @click.option("--force", is_flag=True, help="Replace an existing profile and report.")
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True,
               help="Seed of the model runs' noise (fixed per target across the fit) and of the start design [int].")
@@ -161,7 +162,7 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     if not no_progress:
         from tqdm import tqdm
 
-        bar = tqdm(desc="calibrate", unit="run", file=sys.stderr, dynamic_ncols=True)
+        bar = tqdm(desc="calibrate", unit="run", file=sys.stderr, dynamic_ncols=True, disable=None)  # terminal only
     try:
         with _executor(executor, workers, scheduler) as ex:
             result = fit(found, free, setup=setup, executor=ex, weights=wts, starts=starts, progress=bar)

@@ -34,12 +34,17 @@ class UserError(click.ClickException):
 
 
 def check_target(option: str, path: Path, suffixes: tuple[str, ...], what: str, force: bool) -> Path:
-    """Check a file to be written before any work: its suffix, a writable folder, no unasked replacing."""
+    """Check a file to be written before any work: its suffix, a writable folder, no unasked replacing.
+
+    A missing folder is created, as every command's ``--out`` does.
+    """
     if path.suffix not in suffixes:
         raise UserError(f"{option} {path}: {what} ends in {suffixes[0]}")
     parent = path.parent
-    if not parent.is_dir():
-        raise UserError(f"{option} {path}: folder {parent} does not exist")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{option} {path}: cannot create folder {parent}: {exc.strerror or exc}") from None
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{option} {path}: folder {parent} is not writable")
     if path.exists() and not force:

@@ -30,8 +30,6 @@ def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
     folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
     path = (out or Path("runs")) / name if folder_given or out is None else out
-    if out is None:
-        path.parent.mkdir(parents=True, exist_ok=True)
     return check_target("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
 
 
@@ -39,7 +37,8 @@ def live_options(command):
     """The options shared by ``run`` and ``view`` that say where and how to stream."""
     options = [
         click.option("--rrd", type=click.Path(path_type=Path, dir_okay=False), default=None,
-                     help="Save the live stream as a rerun recording (.rrd file); needs no viewer (headless, CI)."),
+                     help="Save the live stream as a rerun recording (.rrd file; a missing folder is created); needs no "
+                          "viewer (headless, CI)."),
         click.option("--connect", metavar="URL", default=None,
                      help="Stream to a rerun viewer or server already running, at its gRPC URL "
                           "(e.g. rerun+http://127.0.0.1:9876/proxy)."),
@@ -112,7 +111,7 @@ def live_report(stats, rrd: Path | None) -> str:
 
 @click.command()
 @click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8, show_default=True,
-              help="Supply set-point [bar absolute] (= the paper's P1/Patm).")
+              help="Supply set-point [bar (absolute)] (= the paper's P1/Patm).")
 @click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
               help="Initial spring tightening H_z [mm].")
 @click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0, show_default=True,
@@ -130,13 +129,17 @@ def live_report(stats, rrd: Path | None) -> str:
               help="Seed of all noise [int]  [default: a fresh one, recorded in the file]")
 @click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off.")
 @click.option("--out", type=click.Path(path_type=Path), default=None,
-              help="Run file, or a folder for it  [default: runs/ with a unique, sortable name]")
+              help="Run file, or a folder for it (ends in /); a missing folder is created  "
+                   "[default: runs/ with a unique, sortable name]")
+@click.option("--keep-truth", type=click.Choice(["decimated", "full", "none"]), default="decimated", show_default=True,
+              help="What the file keeps of the model's true state (/entry/truth): the state at ~4096 Hz, at every "
+                   "analyser sample, or nothing.")
 @click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
 @click.option("--view", is_flag=True,
               help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
+        profile, seed, ideal, out, keep_truth, force, view, rrd, connect, realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     import secrets  # here, not at the top: --help needs none of it
 
@@ -179,7 +182,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
         except SolverError as exc:
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
         try:
-            write_run(result, path, force=force)
+            write_run(result, path, force=force, truth=keep_truth)
         except OSError as exc:
             raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
         click.echo(str(path))

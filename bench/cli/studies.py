@@ -29,7 +29,8 @@ MANIFEST = "sweep.json"
 def _axis_options(command):
     for axis, (_, _, unit) in reversed(list(AXES.items())):
         command = click.option(f"--{axis}", f"axis_{axis.replace('-', '_')}", metavar="SPEC",
-                               help=f"Values [{unit}]: start:stop:step (both ends included) or a,b,c.")(command)
+                               help=f"Values [{'bar (absolute)' if unit == 'bar' else unit}]: start:stop:step "
+                                    "(both ends included) or a,b,c.")(command)
     return command
 
 
@@ -71,7 +72,8 @@ def _progress(enabled: bool, label: str):
     from tqdm import tqdm
 
     def wrap(stream, total):
-        return tqdm(stream, total=total, desc=label, unit="run", file=sys.stderr, dynamic_ncols=True)
+        # disable=None: no bar when stderr is not a terminal (a log would fill with carriage returns)
+        return tqdm(stream, total=total, desc=label, unit="run", file=sys.stderr, dynamic_ncols=True, disable=None)
 
     return wrap
 
@@ -124,7 +126,7 @@ def _folder(out: Path | None, manifest: dict, prefix: str) -> Path:
 @_common_options
 @click.option("--results-only", is_flag=True, help="Keep the results table only, no run files (big maps).")
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
-              help="Sweep folder  [default: runs/sweep-<hash of the sweep>]")
+              help="Sweep folder, created if missing  [default: runs/sweep-<hash of the sweep>]")
 def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress,
           results_only, out, **axes):
     """Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."""
@@ -149,7 +151,7 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
 
 @click.command()
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=Path("runs/paper"), show_default=True,
-              help="Folder for the report, tables, figures and their run files.")
+              help="Folder for the report, tables, figures and their run files; created if missing.")
 @click.option("--profile", "profiles_", multiple=True, default=None,
               help="Model profile(s) to compare  [default: every shipped profile]")
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Seed [int].")
@@ -182,7 +184,7 @@ def paper(out, profiles_, seed, executor, no_progress):
 @_axis_options
 @_common_options
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
-              help="Folder  [default: runs/map-<hash>]")
+              help="Folder, created if missing  [default: runs/map-<hash>]")
 def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress, out, **axes):
     """Regime map over two settings (default: pressure x tightening); results only; PNG and table.
 

@@ -51,8 +51,8 @@ def truth_frame(run: Run) -> pd.DataFrame:
     """
     import pandas as pd
 
-    columns = [f"{name}_{unit_suffix(unit)}" for name, unit in zip(STATE_NAMES, STATE_UNITS)]
+    columns = [f"{name}_{unit_suffix(unit)}" for name, unit in zip(STATE_NAMES, STATE_UNITS, strict=True)]
     index = pd.Index(np.arange(run.truth.shape[0]) / run.truth_rate, name=TIME_INDEX)
     frame = pd.DataFrame(np.array(run.truth), index=index, columns=columns)
-    frame.attrs["units"] = dict(zip(columns, STATE_UNITS))
+    frame.attrs["units"] = dict(zip(columns, STATE_UNITS, strict=True))
     return frame

@@ -1,4 +1,4 @@
-"""Write a simulated run as a run file (docs/runfile.md; the contract is shared/spec/runfile.md).
+"""Write a simulated run as a run file (the layout and its contract: docs/runfile.md).
 
 The file looks like an acquisition from the real stand: channels as the analyser
 recorded them, each instrument in an NXsensor group with the parameters it used,
@@ -21,6 +21,7 @@ import numpy as np
 
 from analysis.atomic import atomic_target
 from bench.device.model import STATE_NAMES, STATE_UNITS
+from bench.device.units import constant_unit
 
 if TYPE_CHECKING:
     from bench.stand.acquisition import Run
@@ -44,8 +45,41 @@ def _scalar(group: h5py.Group, name: str, value: object, units: str | None = Non
     elif value is None:
         value = "none"
     group[name] = value
+    if not units and _is_number(value):
+        units = "1"  # every number carries a unit; a count or a ratio is a pure number
     if units:
         group[name].attrs["units"] = units
+
+
+def _is_number(value: object) -> bool:
+    return np.asarray(value).dtype.kind in "iuf"
+
+
+#: What a run file keeps of the true state (``bench run --keep-truth``): every analyser sample,
+#: the state at :data:`DECIMATED_TRUTH_RATE` (the default: a 40-70 Hz cycle in 60-100
+#: points), or nothing (the file then looks like a measurement with its settings).
+TRUTH_CHOICES = ("decimated", "full", "none")
+DECIMATED_TRUTH_RATE = 4096.0
+
+
+def truth_step(truth: str, truth_rate: float) -> int | None:
+    """Keep every n-th truth sample (None: no truth): 1 for ``full``, down to 4096 Hz for ``decimated``."""
+    if truth not in TRUTH_CHOICES:
+        raise ValueError(f"truth={truth!r} is not one of {', '.join(TRUTH_CHOICES)}")
+    if truth == "none":
+        return None
+    return 1 if truth == "full" else max(1, int(truth_rate // DECIMATED_TRUTH_RATE))
+
+
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, start_offset: float, sample_rate: float) -> None:
+    """``/entry/data``: the displacement against time, the NXdata a NeXus viewer plots by default."""
+    name = channel.name.rsplit("/", 1)[-1]
+    data = entry.create_group("data")
+    data.attrs.update(NX_class="NXdata", signal=name, axes="time")
+    data[name] = h5py.SoftLink(channel.name)
+    time = start_offset + np.arange(channel.shape[0]) / sample_rate
+    _dataset(data, "time", time, "s").attrs["long_name"] = "time after start_time"
+    entry.attrs["default"] = "data"
 
 
 def _nx_group(parent: h5py.Group, name: str, nx_class: str, attrs: dict) -> h5py.Group:
@@ -67,14 +101,20 @@ def _flatten(prefix: str, obj: Any) -> dict[str, object]:
     return out
 
 
-def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
+def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decimated") -> Path:
     """Write ``run`` to ``path`` (.h5) atomically.
+
+    ``truth`` says what ``/entry/truth`` keeps of the true state: ``"decimated"`` (the state
+    at about 4096 Hz), ``"full"`` (every analyser sample) or ``"none"`` (:func:`truth_step`).
 
     Raises
     ------
     FileExistsError
         ``path`` exists and ``force`` is false.
+    ValueError
+        ``truth`` is not one of :data:`TRUTH_CHOICES`.
     """
+    kept, step = truth, truth_step(truth, run.truth_rate)
     path = Path(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists; use --force to replace it")
@@ -115,19 +155,24 @@ def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
                 ds.attrs["input_range"] = float(ch.input_range)
             sensor = _nx_group(instrument, ch.sensor, "NXsensor", ch.sensor_attributes)
             sensor["channel"] = h5py.SoftLink(ds.name)
+            if ch.measurement == "displacement":
+                _nx_data(entry, ds, ch.start_offset, ch.sample_rate)
+        if step is None:
+            return path
 
-        truth = entry.create_group("truth")
-        truth.attrs["NX_class"] = "NXcollection"
-        truth.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
-        truth["sample_rate"] = run.truth_rate
-        truth["sample_rate"].attrs["units"] = "Hz"
+        truth_group = entry.create_group("truth")
+        truth_group.attrs["NX_class"] = "NXcollection"
+        truth_group.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
+        truth_group["sample_rate"] = run.truth_rate / step
+        truth_group["sample_rate"].attrs["units"] = "Hz"
+        truth_group.attrs["kept"] = kept
         for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)):
-            _dataset(truth, name, run.truth[:, i], units)
-        _dataset(truth, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
-        model = truth.create_group("model")
+            _dataset(truth_group, name, run.truth[::step, i], units)
+        _dataset(truth_group, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
+        model = truth_group.create_group("model")
         model.attrs["NX_class"] = "NXparameters"
         model.attrs["profile"] = s.profile
         for key, value in _flatten("", run.device).items():
-            model[key] = value
+            _scalar(model, key, value, constant_unit(run.device, key))
         model["solver"] = json.dumps(run.solver_stats)
     return path

@@ -1,0 +1,80 @@
+"""Benchmark: how long each command takes to start and finish, and which imports it pays for.
+
+Run: ``python benchmarks/startup.py``. Each command runs as a fresh process (median of
+``REPEATS``), warm (the compiled model already in the disk cache: one unmeasured run first),
+against the baseline of a bare interpreter start (``python -c pass``) measured the same way;
+then once more under ``python -X importtime`` for its heaviest top-level imports (cumulative,
+so a package includes what it imports). Last line: one JSON object.
+
+The machine is shared: read the ratios to the baseline, not the seconds alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPEATS = 3
+TOP = 6
+
+
+def _wall(argv: list[str], cwd: Path) -> float:
+    times = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        subprocess.run(argv, cwd=cwd, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _imports(argv: list[str], cwd: Path) -> list[tuple[str, float]]:
+    """The heaviest imports a command makes [s, cumulative], from ``-X importtime``."""
+    err = subprocess.run([argv[0], "-X", "importtime", *argv[1:]], cwd=cwd, check=True, capture_output=True,
+                         text=True).stderr
+    top: dict[str, float] = {}
+    for line in err.splitlines():
+        if not line.startswith("import time:") or "|" not in line:
+            continue
+        _, cumulative, name = (part.strip() for part in line.split("|"))
+        if cumulative.isdigit() and "." not in name.strip():
+            top[name.strip()] = max(top.get(name.strip(), 0.0), int(cumulative) * 1e-6)
+    return sorted(top.items(), key=lambda kv: -kv[1])[:TOP]
+
+
+def main() -> None:
+    """Time every command, print the table and the JSON line."""
+    bench = [sys.executable, "-m", "bench"]
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        subprocess.run([*bench, "run", "--pressure", "1.8", "--seed", "1", "--out", "warm.h5"], cwd=folder,
+                       check=True, capture_output=True)  # compile or load the model once, unmeasured
+        commands = {
+            "python -c pass": [sys.executable, "-c", "pass"],
+            "bench --help": [*bench, "--help"],
+            "bench run --help": [*bench, "run", "--help"],
+            "bench run --pressure 1.8": [*bench, "run", "--pressure", "1.8", "--seed", "1", "--out", "r.h5",
+                                         "--force"],
+            "bench analyze RUN.h5": [*bench, "analyze", "warm.h5"],
+        }
+        rows = {}
+        for label, argv in commands.items():
+            rows[label] = {"wall_s": _wall(argv, folder), "top_imports_s": _imports(argv, folder)}
+    base = rows["python -c pass"]["wall_s"]
+    print(f"{'command':28s} {'wall [s]':>9s} {'x python':>9s}  heaviest imports [s, cumulative]")
+    for label, row in rows.items():
+        imports = ", ".join(f"{name} {s:.2f}" for name, s in row["top_imports_s"])
+        print(f"{label:28s} {row['wall_s']:9.2f} {row['wall_s'] / base:9.1f}  {imports}")
+    print(json.dumps({"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0], "repeats": REPEATS,
+                      **{label: {"wall_s": round(r["wall_s"], 3), "ratio_to_python": round(r["wall_s"] / base, 2),
+                                 "top_imports_s": {n: round(s, 3) for n, s in r["top_imports_s"]}}
+                         for label, r in rows.items()}}))
+
+
+if __name__ == "__main__":
+    main()
