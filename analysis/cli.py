@@ -13,13 +13,13 @@ The commands only parse, validate and delegate; every bad file is reported as on
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import click
 
 from .errors import FileError
+from .units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
 if TYPE_CHECKING:
     from .results import RunAnalysis
@@ -31,7 +31,9 @@ FORMAT_NAMES = ("csv", "pulse-mat", "uff")
 _COLUMNS = (  # header, JSON key, format
     ("oscillation", "oscillation", "{}"),
     ("f [Hz]", "frequency_hz", "{:.4f}"),
+    ("f 1-sigma [Hz]", "frequency_sigma_hz", "{:.2g}"),
     ("p-p [mm]", "peak_to_peak_mm", "{:.4f}"),
+    ("p-p 1-sigma [mm]", "peak_to_peak_sigma_mm", "{:.2g}"),
     ("A [mm]", "amplitude_mm", "{:.4f}"),
     ("spin [rpm]", "angular_velocity_rpm", "{:.2f}"),
     ("supply [bar (absolute)]", "supply_pressure_bar", "{:.4f}"),
@@ -112,10 +114,10 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
     from .importers import import_file
 
     given = {
-        "supply_pressure": (supply_pressure_bar, 1e5),
-        "tightening": (tightening_mm, 1e-3),
-        "hole_angle": (hole_angle_deg, math.pi / 180.0),
-        "hole_radius": (hole_radius_mm, 1e-3),
+        "supply_pressure": (supply_pressure_bar, PA_PER_BAR),
+        "tightening": (tightening_mm, M_PER_MM),
+        "hole_angle": (hole_angle_deg, RAD_PER_DEG),
+        "hole_radius": (hole_radius_mm, M_PER_MM),
         "mass": (mass_kg, 1.0),
     }
     settings = {k: v * scale for k, (v, scale) in given.items() if v is not None}
@@ -152,7 +154,13 @@ def _table(results: list[RunAnalysis]) -> str:
     rows = [["file", *(h for h, _, _ in _COLUMNS)]]
     for r in results:
         d = r.to_dict()
-        rows.append([str(d["file"]), *(_cell(d[key], fmt) for _, key, fmt in _COLUMNS)])
+        cells = [_cell(d[key], fmt) for _, key, fmt in _COLUMNS]
+        status = d.get("angular_velocity_status")
+        if status and status != "settled" and d["angular_velocity_rpm"] is not None:
+            # a spin that has not settled is never shown as final
+            spin = [key for _, key, _ in _COLUMNS].index("angular_velocity_rpm")
+            cells[spin] += f", {status}"
+        rows.append([str(d["file"]), *cells])
     text = _aligned(rows)
     per_channel = [["file", "channel", "measurement", "oscillation", "f [Hz]", "amplitude", "mean", "units"]]
     for r in results:

@@ -7,11 +7,12 @@ first block from which every block mean stays within tolerance of the final rate
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.ndimage
+
+from .units import RPM_PER_RAD_S
 
 #: Blocks the record is cut into (fewer for very short channels: one sample per block).
 N_BLOCKS = 64
@@ -19,7 +20,6 @@ N_BLOCKS = 64
 #: robust standard deviations of the final blocks when the ripple is larger).
 RATE_TOL = 0.002
 FINAL_FRACTION = 0.25
-RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -35,16 +35,25 @@ class SteadyMean:
     settled : bool
         False when the signal was still changing in the final part of the record: the mean
         is then that of the final part.
+    trend : str
+        Where an unsettled signal was heading over the final part: ``"rising"`` or
+        ``"falling"`` (``""`` when settled).
     """
 
     mean: float
     steady_start_s: float
     settled: bool = True
+    trend: str = ""
+
+    @property
+    def status(self) -> str:
+        """``"settled"``, ``"still rising"`` or ``"still falling"``."""
+        return "settled" if self.settled else f"still {self.trend or 'changing'}"
 
     @property
     def rpm(self) -> float:
         """:attr:`mean` of an angular velocity in rad/s, as revolutions per minute [rpm]."""
-        return self.mean * RAD_S_TO_RPM
+        return self.mean * RPM_PER_RAD_S
 
 
 def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:
@@ -90,5 +99,10 @@ def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:
     first = 0 if bad.size == 0 else int(bad[-1]) + 1
     settled = first <= latest
     start = min(first, latest) * size
-    result = SteadyMean(mean=float(x[start:].mean()), steady_start_s=start / fs, settled=settled)
+    trend = ""
+    if not settled:
+        slope = np.polyfit(times[latest:], final, 1)[0] if final.size > 1 else 0.0
+        trend = "rising" if slope > 0 else "falling"
+    result = SteadyMean(mean=float(x[start:].mean()), steady_start_s=start / fs, settled=settled,
+                        trend=trend)
     return result, {"block_times": times, "block_means": means}

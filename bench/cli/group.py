@@ -34,6 +34,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
             "Regime map over two settings (default: pressure x tightening); results only; PNG and table."),
     "calibrate": ("bench.cli.calibrate:calibrate",
                   "Fit device constants to measured runs or a table; write the fitted profile and a fit report."),
+    "stability": ("bench.cli.stability:stability", "Where the lid floats or sits, whether it is stable there, and why."),
+    "spectrum": ("analysis.cli_spectrum:spectrum",
+                 "Averaged autospectrum or PSD of a run file's channels; FRF and coherence with --reference."),
+    "export": ("analysis.cli_export:export",
+               "Export a run file's channels (SI units) for ME'scope, PULSE, MATLAB or a spreadsheet."),
+    "plot": ("analysis.cli_plot:plot",
+             "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
+    "runup": ("analysis.cli_runup:runup",
+              "Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."),
 }
 
 

@@ -16,7 +16,16 @@ from typing import Any
 
 import click
 
-from bench.cli.options import ANALYSER_RATES, M_PER_MM, PA_PER_BAR, Interrupted, UserError, _range, check_target
+from bench.cli.options import (
+    ANALYSER_RATES,
+    M_PER_MM,
+    PA_PER_BAR,
+    RAD_PER_DEG,
+    Interrupted,
+    UserError,
+    _range,
+    check_output,
+)
 from bench.errors import BenchError
 
 
@@ -30,7 +39,7 @@ def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
     folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
     path = (out or Path("runs")) / name if folder_given or out is None else out
-    return check_target("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
+    return check_output("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
 
 
 def live_options(command):
@@ -55,11 +64,11 @@ def live_options(command):
     return command
 
 
-def rrd_target(rrd: Path | None, force: bool) -> Path | None:
+def rrd_output(rrd: Path | None, force: bool) -> Path | None:
     """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
     if rrd is None:
         return None
-    return check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
+    return check_output("--rrd", rrd, (".rrd",), "a rerun recording", force)
 
 
 @contextmanager
@@ -114,7 +123,7 @@ def live_report(stats, rrd: Path | None) -> str:
               help="Supply set-point [bar (absolute)] (= the paper's P1/Patm).")
 @click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
               help="Initial spring tightening H_z [mm].")
-@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", math.pi / 180), default=25.0, show_default=True,
+@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", RAD_PER_DEG), default=25.0, show_default=True,
               help="Outlet hole angle gamma [deg].")
 @click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
               help="Outlet hole radius r_h [mm]  [default: the profile's]")
@@ -160,7 +169,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     except (SettingsError, ProfileError) as exc:
         raise UserError(_edge_units(exc)) from None
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
-    rrd = rrd_target(rrd, force)
+    rrd = rrd_output(rrd, force)
     streaming = bool(view or connect or rrd)
     if not streaming and (realtime or truth or block_size):
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
@@ -203,7 +212,7 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     from analysis.errors import RunFileError
     from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_file, stream
 
-    rrd = rrd_target(rrd, force)
+    rrd = rrd_output(rrd, force)
     try:
         blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
     except RunFileError as exc:
@@ -237,7 +246,9 @@ def summary_line(path: Path) -> str:
     def fmt(value, spec):
         return "n/a" if value is None else format(value, spec)
 
+    status = r.get("angular_velocity_status")
+    still = f", {status}" if status and status != "settled" else ""  # an unsettled spin is never final
     return (f"{r['oscillation']}: amplitude {fmt(r['amplitude_mm'], '.3f')} mm "
             f"(peak-to-peak {fmt(r['peak_to_peak_mm'], '.3f')} mm), frequency {fmt(r['frequency_hz'], '.2f')} Hz, "
-            f"angular velocity {fmt(r['angular_velocity_rpm'], '.1f')} rpm, "
+            f"angular velocity {fmt(r['angular_velocity_rpm'], '.1f')} rpm{still}, "
             f"supply {fmt(r['supply_pressure_bar'], '.3f')} bar")
