@@ -7,7 +7,6 @@ Every failure a user can cause ends in one line on stderr and a non-zero exit
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from datetime import datetime
@@ -37,7 +36,8 @@ def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> st
 
 def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
-    folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
+    # a name without a suffix is a folder (click drops a trailing "/"), created if missing
+    folder_given = out is None or out.is_dir() or not out.suffix
     path = (out or Path("runs")) / name if folder_given or out is None else out
     return check_output("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
 
@@ -138,7 +138,7 @@ def live_report(stats, rrd: Path | None) -> str:
               help="Seed of all noise [int]  [default: a fresh one, recorded in the file]")
 @click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off.")
 @click.option("--out", type=click.Path(path_type=Path), default=None,
-              help="Run file, or a folder for it (ends in /); a missing folder is created  "
+              help="Run file (.h5), or a folder for it (no suffix); a missing folder is created  "
                    "[default: runs/ with a unique, sortable name]")
 @click.option("--keep-truth", type=click.Choice(["decimated", "full", "none"]), default="decimated", show_default=True,
               help="What the file keeps of the model's true state (/entry/truth): the state at ~4096 Hz, at every "
