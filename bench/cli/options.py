@@ -17,10 +17,11 @@ from typing import Any, TypeVar
 import click
 
 from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from bench.errors import BenchError
 from bench.stand.limits import LIMITS
 
 __all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_KINDS", "UserError", "Interrupted",
-           "check_output", "executor_options"]
+           "check_output", "executor_options", "settings_options", "settings_from_options"]
 
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
 #: As bench.studies.sweep.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
@@ -83,3 +84,75 @@ class Interrupted(click.ClickException):
     """Ctrl-C while streaming (exit 130, as for any interrupt)."""
 
     exit_code = 130
+
+
+def settings_options(command: F) -> F:
+    """The stand's settings as options, lab units (``run``, ``serve``); :func:`settings_from_options` reads them."""
+    options = [
+        click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8,
+                     show_default=True, help="Supply set-point [bar (absolute)] (= the paper's P1/Patm)."),
+        click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5,
+                     show_default=True, help="Initial spring tightening H_z [mm]."),
+        click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", RAD_PER_DEG), default=25.0,
+                     show_default=True, help="Outlet hole angle gamma [deg]."),
+        click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
+                     help="Outlet hole radius r_h [mm]  [default: the profile's]"),
+        click.option("--mass", "mass_kg", type=_range("mass", 1.0), default=None,
+                     help="Lid mass M [kg]  [default: the profile's, 1.45]"),
+        click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True,
+                     help="Run length [s]."),
+        click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
+                     show_default=True, help="Analyser sample rate [Hz]."),
+        click.option("--profile", default="lab", show_default=True,
+                     help="Model constant set: a name (lab: fitted to the lab's Table 2 data; paper) or a .toml path."),
+        click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
+                     help="Seed of all noise [int]  [default: a fresh one, recorded in the file]"),
+        click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+def settings_from_options(pressure_bar: float, tightening_mm: float, hole_angle_deg: float,
+                          hole_radius_mm: float | None, mass_kg: float | None, duration_s: float,
+                          sample_rate_hz: str | float, profile: str, seed: int | None, ideal: bool) -> Any:
+    """The :class:`bench.stand.acquisition.RunSettings` of :func:`settings_options`' values, the profile checked.
+
+    A seed of None is a fresh one.
+
+    Raises
+    ------
+    UserError
+        A setting the stand refuses or a bad profile (one line, exit 2).
+    """
+    import secrets  # here, not at the top: --help needs none of it
+
+    from bench.device.profiles import ProfileError
+    from bench.stand.acquisition import SettingsError
+    from bench.stand.lab_units import settings_from_lab
+
+    values = {"pressure_bar": pressure_bar, "tightening_mm": tightening_mm, "hole_angle_deg": hole_angle_deg,
+              "hole_radius_mm": hole_radius_mm, "mass_kg": mass_kg, "duration_s": duration_s,
+              "sample_rate_hz": float(sample_rate_hz), "profile": profile,
+              "seed": secrets.randbits(32) if seed is None else seed, "ideal": ideal}
+    try:
+        settings = settings_from_lab(values)
+        settings.device()  # a bad profile fails here, before any work
+    except (SettingsError, ProfileError) as exc:
+        raise UserError(_edge_units(exc)) from None
+    return settings
+
+
+#: The option and unit of each setting the stand may refuse: its error names the setting.
+OPTION_OF_SETTING = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
+                     "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
+                     "mass": "--mass", "duration": "--duration"}
+
+
+def _edge_units(exc: BenchError) -> str:
+    """The error's message, prefixed with the CLI option and unit of the setting at fault."""
+    option = OPTION_OF_SETTING.get(exc.setting or "")
+    return f"{option}: {exc}" if option else str(exc)
+
+
