@@ -62,12 +62,17 @@ class UserError(click.ClickException):
 
 
 def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, force: bool) -> Path:
-    """Check a file to be written before any work: its suffix, a writable folder, no unasked replacing."""
+    """Check a file to be written before any work: its suffix, a writable folder, no unasked replacing.
+
+    A missing folder is created, as every command's ``--out`` does.
+    """
     if path.suffix not in suffixes:
         raise UserError(f"{option} {path}: {what} ends in {suffixes[0]}")
     parent = path.parent
-    if not parent.is_dir():
-        raise UserError(f"{option} {path}: folder {parent} does not exist")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{option} {path}: cannot create folder {parent}: {exc.strerror or exc}") from None
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{option} {path}: folder {parent} is not writable")
     if path.exists() and not force:
@@ -85,7 +90,7 @@ def settings_options(command: F) -> F:
     """The stand's settings as options, lab units (``run``, ``serve``); :func:`settings_from_options` reads them."""
     options = [
         click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8,
-                     show_default=True, help="Supply set-point [bar absolute] (= the paper's P1/Patm)."),
+                     show_default=True, help="Supply set-point [bar (absolute)] (= the paper's P1/Patm)."),
         click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5,
                      show_default=True, help="Initial spring tightening H_z [mm]."),
         click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", RAD_PER_DEG), default=25.0,

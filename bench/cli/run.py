@@ -6,7 +6,6 @@ Every failure a user can cause ends in one line on stderr and a non-zero exit
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from datetime import datetime
@@ -26,10 +25,9 @@ def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> st
 
 def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
-    folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
+    # a name without a suffix is a folder (click drops a trailing "/"), created if missing
+    folder_given = out is None or out.is_dir() or not out.suffix
     path = (out or Path("runs")) / name if folder_given or out is None else out
-    if out is None:
-        path.parent.mkdir(parents=True, exist_ok=True)
     return check_output("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
 
 
@@ -37,7 +35,8 @@ def live_options(command):
     """The options shared by ``run`` and ``view`` that say where and how to stream."""
     options = [
         click.option("--rrd", type=click.Path(path_type=Path, dir_okay=False), default=None,
-                     help="Save the live stream as a rerun recording (.rrd file); needs no viewer (headless, CI)."),
+                     help="Save the live stream as a rerun recording (.rrd file; a missing folder is created); needs no "
+                          "viewer (headless, CI)."),
         click.option("--connect", metavar="URL", default=None,
                      help="Stream to a rerun viewer or server already running, at its gRPC URL "
                           "(e.g. rerun+http://127.0.0.1:9876/proxy)."),
@@ -111,13 +110,17 @@ def live_report(stats, rrd: Path | None) -> str:
 @click.command()
 @settings_options
 @click.option("--out", type=click.Path(path_type=Path), default=None,
-              help="Run file, or a folder for it  [default: runs/ with a unique, sortable name]")
+              help="Run file (.h5), or a folder for it (no suffix); a missing folder is created  "
+                   "[default: runs/ with a unique, sortable name]")
+@click.option("--keep-truth", type=click.Choice(["decimated", "full", "none"]), default="decimated", show_default=True,
+              help="What the file keeps of the model's true state (/entry/truth): the state at ~4096 Hz, at every "
+                   "analyser sample, or nothing.")
 @click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
 @click.option("--view", is_flag=True,
               help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
+        profile, seed, ideal, out, keep_truth, force, view, rrd, connect, realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     from bench.device.solver import SolverError
     from bench.stand.acquisition import Acquisition, simulate
@@ -149,7 +152,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
         except SolverError as exc:
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
         try:
-            write_run(result, path, force=force)
+            write_run(result, path, force=force, truth=keep_truth)
         except OSError as exc:
             raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
         click.echo(str(path))
