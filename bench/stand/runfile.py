@@ -1,4 +1,4 @@
-"""Write a simulated run as a run file (docs/runfile.md; the contract is shared/spec/runfile.md).
+"""Write a simulated run as a run file (the layout and contract: docs/runfile.md).
 
 The file looks like an acquisition from the real stand: channels as the analyser
 recorded them, each instrument in an NXsensor group with the parameters it used,
