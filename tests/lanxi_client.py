@@ -1,4 +1,4 @@
-"""A LAN-XI Open API streaming client written from the protocol's description (docs/serve.md).
+"""A LAN-XI Open API streaming client written from the protocol's description (docs/frontend.md).
 
 It imports nothing of the server: ``requests`` for the REST calls, a socket and
 ``struct`` for the stream, so the tests check the server against the protocol, not

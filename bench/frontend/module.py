@@ -7,7 +7,7 @@ module answers with), and :class:`StreamEncoder` turns the blocks of a
 channels are the stand's instruments as the analyser sees them: the displacement
 probe's voltage and the tachometer's (each 24-bit at the analyser's rate, on the range
 the stand sets for the transducer's full scale), and the manometer's readings (a digital
-gauge: its own reading rate, delivered in Pa). docs/serve.md says what is emulated and how.
+gauge: its own reading rate, delivered in Pa). docs/frontend.md says what is emulated and how.
 """
 
 from __future__ import annotations

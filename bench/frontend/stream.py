@@ -1,4 +1,4 @@
-"""The LAN-XI Open API binary stream: messages as bytes, little-endian (see docs/serve.md).
+"""The LAN-XI Open API binary stream: messages as bytes, little-endian (see docs/frontend.md).
 
 Every message is a 28-byte header (magic ``BK``, header length, message type, the time
 family and the message's time in ticks, the content length) and its content. Two kinds
