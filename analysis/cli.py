@@ -133,7 +133,9 @@ def _table(results: list[RunAnalysis]) -> str:
     rows = [["file", *(h for h, _, _ in _COLUMNS)]]
     for r in results:
         d = r.to_dict()
-        rows.append([str(d["file"]), *(_cell(d[key], fmt) for _, key, fmt in _COLUMNS)])
+        bounds = set(d["lower_bounds"])
+        rows.append([str(d["file"]), *((">=" if key in bounds else "") + _cell(d[key], fmt)
+                                       for _, key, fmt in _COLUMNS)])
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows)
 

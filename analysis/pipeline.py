@@ -6,13 +6,23 @@ the reporting edge, in keys that name their unit.
 
 from __future__ import annotations
 
+import dataclasses
 from os import PathLike
+
+import numpy as np
 
 from .errors import RunFileError
 from .oscillation import Oscillation, analyze_oscillation
 from .reader import Channel, Run, read_run
 from .results import ChannelResult, RunAnalysis
 from .rotation import steady_mean
+
+
+#: A displacement record that spans less than this [m] is a seated lid (seat compression,
+#: target runout and noise are micrometres; a lid that lifts moves tenths of millimetres).
+SEATED_SPAN_M = 50e-6
+#: Below this mean rate a lid without oscillation counts as not turning [rad/s] (0.1 rpm).
+STILL_RAD_S = 0.01
 
 
 def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
@@ -39,25 +49,41 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
     oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
     channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}
     result = {"file": run.path, "mode": run.mode, "channels": channels}
+    lower_bounds: set[str] = set()
+    still = False
     if disp is not None and oscillations[disp.name] is not None:
         osc = oscillations[disp.name]
+        if osc.oscillation != "none" and float(np.ptp(disp.data)) < SEATED_SPAN_M:
+            # the lid never moved more than seat compression, runout and noise: no oscillation
+            osc = dataclasses.replace(osc, oscillation="none")
+            oscillations[disp.name] = osc
+            channels[disp.name] = _summary(disp, osc)
+        still = osc.oscillation == "none"
         result.update(
             displacement_channel=disp.name,
             oscillation=osc.oscillation,
-            frequency_hz=osc.frequency_hz,
+            # no oscillation has no frequency: the strongest noise bin is not one
+            frequency_hz=None if still else osc.frequency_hz,
             peak_to_peak_m=osc.peak_to_peak,
             amplitude_m=osc.amplitude,
             steady_start_s=disp.start_offset + osc.window_start_s,
             fft=osc.fft,
         )
+        if disp.overload:  # a clipped or compressed reading: the swing was at least this
+            lower_bounds |= {"amplitude", "peak_to_peak"}
     pressure = _supply_pressure(run)
     if pressure is not None:
         result["supply_pressure_pa"] = float(pressure.data.mean())
     spins = run.by_measurement("angular_velocity")
     if spins:
         spin, _ = steady_mean(spins[0].data, spins[0].sample_rate)
-        result.update(angular_velocity_rad_s=spin.mean, angular_velocity_settled=spin.settled)
-    return RunAnalysis(**result)
+        # a seated lid that does not turn has no angular velocity (not "-0.0 rpm"); a seated
+        # lid the jets turn keeps its rate
+        if not (still and abs(spin.mean) < STILL_RAD_S):
+            result.update(angular_velocity_rad_s=spin.mean + 0.0, angular_velocity_settled=spin.settled)
+            if spins[0].overload:  # the converter at its output limit reads less than the lid turns
+                lower_bounds.add("angular_velocity")
+    return RunAnalysis(**result, lower_bounds=frozenset(lower_bounds))
 
 
 def _displacement(run: Run, name: str | None) -> Channel | None:
@@ -92,7 +118,7 @@ def _summary(c: Channel, osc: Oscillation | None) -> ChannelResult:
         units=c.units,
         sample_rate_hz=c.sample_rate,
         mean=float(c.data.mean()),
-        dominant_frequency_hz=None if osc is None else osc.record_frequency_hz,
+        dominant_frequency_hz=None if osc is None or osc.oscillation == "none" else osc.record_frequency_hz,
         amplitude=None if osc is None else osc.amplitude,
         oscillation=None if osc is None else osc.oscillation,
         overload=c.overload,

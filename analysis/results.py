@@ -13,6 +13,12 @@ from .rotation import RAD_S_TO_RPM
 from .spectrum import FftSetup
 
 ANALYSIS_VERSION = "1"
+#: The JSON keys of each figure that can be a lower bound (see RunAnalysis.lower_bounds).
+LOWER_BOUND_KEYS = {
+    "amplitude": ("amplitude_mm",),
+    "peak_to_peak": ("peak_to_peak_mm",),
+    "angular_velocity": ("angular_velocity_rpm", "angular_velocity_rad_s"),
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -89,6 +95,10 @@ class RunAnalysis:
     angular_velocity_settled : bool or None
         Whether the angular velocity reached a steady value within the record.
     channels : dict[str, ChannelResult]
+    lower_bounds : frozenset of str
+        Figures computed from a stretch where the instrument was at its limit (its channel's
+        overload flag is set), so the true value is at least the reported one: any of
+        ``"amplitude"``, ``"peak_to_peak"``, ``"angular_velocity"``.
     """
 
     file: str
@@ -104,6 +114,7 @@ class RunAnalysis:
     angular_velocity_rad_s: float | None = None
     angular_velocity_settled: bool | None = None
     channels: dict[str, ChannelResult] = field(default_factory=dict)
+    lower_bounds: frozenset[str] = frozenset()
 
     def to_dict(self) -> dict:
         """The contract's JSON object (mm, rpm, bar at this edge), plus extra keys."""
@@ -131,6 +142,8 @@ class RunAnalysis:
                 "n_samples": self.fft.n_samples,
             },
             "analysis_version": ANALYSIS_VERSION,
+            # keys whose value is only a lower bound: the instrument was at its limit
+            "lower_bounds": sorted(key for name in self.lower_bounds for key in LOWER_BOUND_KEYS[name]),
         }
 
     def to_frame(self):

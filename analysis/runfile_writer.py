@@ -19,7 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .atomic import atomic_target
+from .atomic import checkpoint, hdf5_target
 from .reader import MODES, SETTINGS_SI_UNITS
 from .units import SI_UNIT_OF_MEASUREMENT, to_si
 
@@ -140,7 +140,7 @@ def write_run(
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists (use force to replace it)")
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    with atomic_target(path) as tmp, h5py.File(tmp, "w") as h5:
+    with hdf5_target(path) as h5:
         h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
         entry = h5.create_group("entry")
         entry.attrs["NX_class"] = "NXentry"
@@ -155,6 +155,7 @@ def write_run(
         instrument.attrs["NX_class"] = "NXinstrument"
         chans = entry.create_group("channels")
         for spec in channels:
+            checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
             _write_channel(chans, instrument, spec, compress)
     return path
 

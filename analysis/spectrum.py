@@ -176,14 +176,19 @@ def dominant_frequency(
     lo, hi = max(1, k - 2 - _NOISE_BINS), min(power.size, k + 3 + _NOISE_BINS)
     floor = np.median(np.concatenate([power[lo : max(lo, k - 2)], power[k + 3 : hi]]))
     line_to_noise = power[k] / floor if floor > 0 else np.inf
+    if _flat(x):
+        line_to_noise = 0.0  # a constant record (a still lid, a dead channel) has no line at all
     f_fft = (k + delta) * fs / n
     frequency, refined = f_fft, False
     if refine and line_to_noise >= LINE_TO_NOISE_MIN:
         # the fit needs the line, not the full band: fit block means (same record length,
         # so the same frequency resolution, at a fraction of the cost)
         factor = decimation_factor(fs, f_fft, n)
-        fit, _ = fit_sine(block_mean(x, factor), fs / factor, f_fft, max_step_hz=fs / n)
-        if fit.converged:
+        try:
+            fit, _ = fit_sine(block_mean(x, factor), fs / factor, f_fft, max_step_hz=fs / n)
+        except np.linalg.LinAlgError:  # a degenerate record: keep the FFT's estimate
+            fit = None
+        if fit is not None and fit.converged:
             frequency, refined = fit.frequency_hz, True
             amplitude = fit.amplitude / boxcar_gain(frequency, fs, factor)
     line = SpectralLine(
@@ -196,6 +201,12 @@ def dominant_frequency(
     )
     properties = {"power": power, "resolution_hz": fs / n, "bin": k}
     return line, properties
+
+
+def _flat(x: np.ndarray) -> bool:
+    """Whether ``x`` does not vary beyond the rounding of its own values."""
+    span = float(np.ptp(x))
+    return span <= 1e-12 * max(float(np.max(np.abs(x))), np.finfo(float).tiny)
 
 
 def _grandke(mag: np.ndarray) -> float:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import h5py
 
-from .atomic import atomic_target
+from .atomic import WriteError, hdf5_target
 from .errors import FileError
 from .results import ANALYSIS_VERSION, RunAnalysis
 
@@ -52,11 +52,13 @@ def write_back(path: str | PathLike[str], result: RunAnalysis) -> Path:
     if not os.access(path, os.W_OK):
         raise FileError(path, "write-back", "file is read-only")
     try:
-        with atomic_target(path, copy_of=path) as tmp, h5py.File(tmp, "r+") as h5:
+        with hdf5_target(path, copy_of=path) as h5:
             entry = h5["entry"]
             if "analysis" in entry:
                 del entry["analysis"]
             _write_group(entry.create_group("analysis"), result)
+    except WriteError as exc:
+        raise FileError(path, "write-back", f"{exc.reason}; the file is as it was") from None
     except OSError as exc:
         raise FileError(path, "write-back", exc.strerror or str(exc)) from None
     return path

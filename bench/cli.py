@@ -165,18 +165,51 @@ class BenchGroup(click.Group):
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        try:
-            # without standalone mode click returns a command's ctx.exit(code) instead of exiting
-            code = super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
-        except click.exceptions.Exit as exc:
-            sys.exit(exc.exit_code)
-        except click.ClickException as exc:
-            click.echo(f"error: {exc.format_message()}", err=True)
-            sys.exit(exc.exit_code)
-        except (click.Abort, KeyboardInterrupt):
-            click.echo("error: interrupted; no file written", err=True)
-            sys.exit(130)
+        from analysis.atomic import Interrupted, WriteError
+
+        with _sigterm_as_interrupt():
+            try:
+                # without standalone mode click returns a command's ctx.exit(code) instead of exiting
+                code = super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
+            except click.exceptions.Exit as exc:
+                sys.exit(exc.exit_code)
+            except click.ClickException as exc:
+                click.echo(f"error: {exc.format_message()}", err=True)
+                sys.exit(exc.exit_code)
+            except Interrupted as exc:
+                click.echo(f"error: {exc.message()}", err=True)
+                sys.exit(exc.exit_code)
+            except (click.Abort, KeyboardInterrupt):
+                click.echo("error: interrupted; no file written", err=True)
+                sys.exit(130)
+            except WriteError as exc:  # a full disk, a quota: the work failed, nothing was left behind
+                click.echo(f"error: {exc}", err=True)
+                sys.exit(1)
+            except MemoryError:
+                click.echo("error: out of memory (try a shorter --duration or a lower --sample-rate)", err=True)
+                sys.exit(1)
         sys.exit(code if isinstance(code, int) else 0)
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (what ``timeout`` and ``kill`` send) ends a command as Ctrl-C does, exit 143."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    from analysis.atomic import Interrupted
+
+    def terminate(signum, frame):
+        raise Interrupted(signum)
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @click.group(cls=BenchGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -213,6 +246,10 @@ def cli() -> None:
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
         profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
+    import signal
+
+    from analysis.atomic import Interrupted as SignalInterrupt
+    from analysis.atomic import WriteError
     from bench.profiles import ProfileError
     from bench.runfile import write_run
     from bench.stand import Acquisition, RunSettings, SettingsError, simulate
@@ -253,10 +290,17 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
         try:
             write_run(result, path, force=force)
+        except WriteError:
+            raise
         except OSError as exc:
             raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
-        click.echo(str(path))
-        click.echo(summary_line(path))
+        try:
+            click.echo(str(path))
+            click.echo(summary_line(path))
+        except KeyboardInterrupt as exc:  # the file is complete: say so
+            raise SignalInterrupt(getattr(exc, "signum", signal.SIGINT), written=path) from None
+        except MemoryError:
+            raise click.ClickException(f"{path} was written, but analysing it ran out of memory") from None
     if streaming:
         click.echo(live_report(stats, rrd))
 
@@ -305,13 +349,19 @@ def summary_line(path: Path) -> str:
     # the pipeline returns a RunAnalysis; its to_dict() is the contract's JSON object
     r = r.to_dict() if hasattr(r, "to_dict") else r
 
-    def fmt(value, spec):
-        return "n/a" if value is None else format(value, spec)
+    bounds = set(r.get("lower_bounds", ()))
 
-    return (f"{r['oscillation']}: amplitude {fmt(r['amplitude_mm'], '.3f')} mm "
-            f"(peak-to-peak {fmt(r['peak_to_peak_mm'], '.3f')} mm), frequency {fmt(r['frequency_hz'], '.2f')} Hz, "
-            f"angular velocity {fmt(r['angular_velocity_rpm'], '.1f')} rpm, "
-            f"supply {fmt(r['supply_pressure_bar'], '.3f')} bar")
+    def fmt(key, spec):
+        value = r[key]
+        if value is None:
+            return "n/a"
+        return (">= " if key in bounds else "") + format(value, spec)
+
+    note = " (an instrument was at its output limit: >= marks a lower bound)" if bounds else ""
+    return (f"{r['oscillation']}: amplitude {fmt('amplitude_mm', '.3f')} mm "
+            f"(peak-to-peak {fmt('peak_to_peak_mm', '.3f')} mm), frequency {fmt('frequency_hz', '.2f')} Hz, "
+            f"angular velocity {fmt('angular_velocity_rpm', '.1f')} rpm, "
+            f"supply {fmt('supply_pressure_bar', '.3f')} bar{note}")
 
 
 def main() -> None:

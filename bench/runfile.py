@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import h5py
 import numpy as np
 
-from analysis.atomic import atomic_target
+from analysis.atomic import checkpoint, hdf5_target
 from bench.model import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
@@ -82,7 +82,7 @@ def write_run(run: "Run", path: Path, *, force: bool = False) -> Path:
 
     s = run.settings
     now = datetime.now().astimezone().isoformat(timespec="seconds")
-    with atomic_target(path) as tmp, h5py.File(tmp, "w") as h5:
+    with hdf5_target(path) as h5:
         h5.attrs.update(NX_class="NXroot", default="entry", creator=f"vibrobench {__version__}", file_time=now)
         entry = h5.create_group("entry")
         entry.attrs["NX_class"] = "NXentry"
@@ -105,6 +105,7 @@ def write_run(run: "Run", path: Path, *, force: bool = False) -> Path:
         channels = entry.create_group("channels")
         channels.attrs["NX_class"] = "NXcollection"
         for ch in run.channels:
+            checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
             ds = _dataset(channels, ch.name, ch.data, ch.units)
             ds.attrs.update(measurement=ch.measurement, sample_rate=float(ch.sample_rate),
                             start_offset=float(ch.start_offset), overload=bool(ch.overload),
@@ -122,6 +123,7 @@ def write_run(run: "Run", path: Path, *, force: bool = False) -> Path:
         truth["sample_rate"] = run.truth_rate
         truth["sample_rate"].attrs["units"] = "Hz"
         for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS)):
+            checkpoint()
             _dataset(truth, name, run.truth[:, i], units)
         _dataset(truth, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
         model = truth.create_group("model")

@@ -428,17 +428,22 @@ class Acquisition:
         empty = np.empty(0)
         fs = float(self.settings.sample_rate)
         adc_d, adc_r = self._adc["displacement"], self._adc["angular_velocity"]
+        # a transducer at its own output limit is an overload like the analyser's: counted in
+        # analyser output samples (internal samples over the oversampling, rounded up); the
+        # larger of the two counts, so at least that many samples are not valid readings
+        d = self.instruments.analyser.oversampling
+        over_d = max(adc_d.overload_count, -(-self._probe.over_range_count // d))
+        over_r = max(adc_r.overload_count, -(-self._tachometer.saturated_count // d))
         return (
             Channel(name="displacement", data=empty if disp is None else disp.samples, measurement="displacement",
                     units="V", sample_rate=fs, sensor="displacement_probe",
                     sensor_attributes=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
-                    input_range=adc_d.range_v, overload=adc_d.overload_count > 0,
-                    overload_count=adc_d.overload_count),
+                    input_range=adc_d.range_v, overload=over_d > 0, overload_count=over_d),
             Channel(name="angular_velocity", data=empty if rate is None else rate.samples,
                     measurement="angular_velocity", units="V", sample_rate=fs, sensor="angular_velocity_sensor",
                     sensor_attributes=ins.tachometer.nx_attributes(),
                     sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
-                    overload=adc_r.overload_count > 0, overload_count=adc_r.overload_count),
+                    overload=over_r > 0, overload_count=over_r),
             Channel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
                     measurement="pressure", units=ins.manometer.record_units,
                     sample_rate=float(ins.manometer.sample_rate_hz), sensor="manometer",

@@ -216,6 +216,9 @@ class ProbeStream:
         self.probe = probe
         self.stage = AnalogueStage(noise_rms=probe.noise_v_rms, fs_hz=fs_hz, cutoff_hz=probe.bandwidth_hz,
                                    order=probe.filter_order, rng=rng)
+        #: Input samples whose gap lay outside the linear range (the output there is compressed
+        #: toward the driver's limit, not ``sensitivity * gap``) [-].
+        self.over_range_count = 0
 
     def push(self, lift_m: np.ndarray, theta_rad: np.ndarray | float) -> np.ndarray:
         """Probe voltage [V] for the next chunk of lift [m] and rotation angle [rad] (scalar:
@@ -237,4 +240,7 @@ class ProbeStream:
                     np.cos(work, out=work)
                     work *= np.float32(amp)
                     gap += work
+        if probe.nonlinear and gap.size:
+            lo, hi = probe.linear_range_m
+            self.over_range_count += int(np.count_nonzero((gap > hi) | (gap < lo)))
         return self.stage.push(probe._shape(gap), scratch32=work)

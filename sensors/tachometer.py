@@ -281,6 +281,9 @@ class TachometerStream:
         self._scale = sensor.sensitivity_v_per_rad_s * (1.0 + sensor.gain_error)
         self._stage = AnalogueStage(noise_rms=sensor.noise_v_rms, fs_hz=fs_hz, cutoff_hz=sensor.output_filter_hz,
                                     order=1, rng=rng)
+        #: Output samples at which the converter sat at its output limit (the rate read is then
+        #: a lower bound of the true one) [-].
+        self.saturated_count = 0
         self._n_in = 0  # input samples pushed
         self._n_out = 0  # output samples emitted
         self._finished = False
@@ -350,7 +353,9 @@ class TachometerStream:
             self._n_in += theta.size
             self._n_out = self._n_in
             lim = self.sensor.output_limit_v
-            return self._stage.push(np.clip(self._scale * omega, -lim, lim))
+            rate_v = self._scale * omega
+            self.saturated_count += int(np.count_nonzero(np.abs(rate_v) >= lim))
+            return self._stage.push(np.clip(rate_v, -lim, lim))
         if theta.size == 0:
             return _EMPTY
         if self._n_in == 0:
@@ -492,6 +497,7 @@ class TachometerStream:
         self._ev_t, self._ev_kind, self._ev_seq, self._ev_v, self._ev_idx = (
             a[due:] for a in (self._ev_t, self._ev_kind, self._ev_seq, self._ev_v, self._ev_idx))
         self._n_out = end
+        self.saturated_count += int(np.count_nonzero(held >= sensor.output_limit_v))
         return self._stage.push(held)
 
 

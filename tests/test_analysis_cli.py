@@ -176,7 +176,7 @@ def test_failed_write_back_leaves_the_file_untouched(bench, sim, tmp_path, monke
     monkeypatch.setattr(analysis.writeback, "_write_group", explode)
     result = _invoke(bench, "analyze", "--write-back", path)
     assert result.exit_code == 1
-    assert result.stderr.strip() == f"error: {path}: write-back: No space left on device"
+    assert result.stderr.strip() == f"error: {path}: write-back: No space left on device; the file is as it was"
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["copy.h5"]  # no temporary left
 
