@@ -4,7 +4,9 @@ A record is one of three regimes:
 
 - ``"none"``: no spectral line stands above the noise (the lid sits on its seat);
 - ``"decaying"``: there is an oscillation, but it stops before the record ends, or its
-  amplitude still falls by more than :data:`DECAY_MIN` across the last half of the record;
+  amplitude still falls by more than :data:`DECAY_MIN` across the last half of the record
+  and its last cycles are not larger than its first (a record that ends louder than it
+  began is not decaying);
 - ``"sustained"``: otherwise. Its steady state starts at the first cycle from which
   amplitude and period stay within tolerance of their values at the end of the record.
 """
@@ -117,7 +119,7 @@ def classify(cycles: dict, duration: float, f0: float, *, significant: bool) -> 
     if t.size < 3:  # too short a record to see a trend: take it as it comes
         return regime("sustained", 0.0)
     change = _late_change(t, pp, duration)
-    if change < -DECAY_MIN:
+    if change < -DECAY_MIN and not _grew(t, pp, duration):
         return regime("decaying", last_part, change)
     return regime("sustained", _steady_start(t, pp, period, duration), change)
 
@@ -129,6 +131,19 @@ def _late_change(t: np.ndarray, pp: np.ndarray, duration: float) -> float:
         return float("nan")
     slope = np.polyfit(t[late], np.log(pp[late]), 1)[0]
     return float(np.expm1(slope * duration / 2.0))
+
+
+def _grew(t: np.ndarray, pp: np.ndarray, duration: float) -> bool:
+    """Whether the cycles of the record's last part are larger than those of its first part.
+
+    A record that ends louder than it began is not decaying, whatever its last half's slope
+    (a recording whose level rises and then wavers).
+    """
+    first = pp[t <= FINAL_FRACTION * duration]
+    last = pp[t >= (1.0 - FINAL_FRACTION) * duration]
+    if first.size < 3 or last.size < 3:
+        return False
+    return bool(np.median(last) > np.median(first))
 
 
 def _steady_start(t: np.ndarray, pp: np.ndarray, period: np.ndarray, duration: float) -> float:

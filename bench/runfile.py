@@ -129,6 +129,9 @@ def write_run(run: "Run", path: Path, *, force: bool = False) -> Path:
         model = truth.create_group("model")
         model.attrs["NX_class"] = "NXparameters"
         model.attrs["profile"] = s.profile
+        from bench.sweep_folder import device_sha256
+
+        model.attrs["device_sha256"] = device_sha256(run.device)  # what a sweep checks before adopting a file
         for key, value in _flatten("", run.device).items():
             model[key] = value
         model["solver"] = json.dumps(run.solver_stats)

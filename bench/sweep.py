@@ -37,10 +37,16 @@ AXES: dict[str, tuple[str, float, str]] = {
     "mass": ("mass", 1.0, "kg"),
 }
 JOURNAL = "journal.jsonl"
+#: The most runs one sweep or map may hold: a larger grid is refused before any work.
+MAX_RUNS = 100_000
 
 
 class SweepError(ValueError):
     """A sweep specification that cannot be run (the message says which part)."""
+
+
+class RunFailed(RuntimeError):
+    """A run of the sweep failed (the message names it); the runs finished before are journalled."""
 
 
 def parse_values(axis: str, text: str) -> tuple[float, ...]:
@@ -60,6 +66,8 @@ def parse_values(axis: str, text: str) -> tuple[float, ...]:
             if step <= 0 or stop < start:
                 raise SweepError(f"--{axis} {text!r}: empty range (need start <= stop and step > 0)")
             n = round((stop - start) / step)
+            if n + 1 > MAX_RUNS:
+                raise SweepError(f"--{axis} {text!r}: {n + 1} values, more than a sweep may hold ({MAX_RUNS})")
             if abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
                 raise SweepError(f"--{axis} {text!r}: the step does not land on the stop value")
             values = tuple(round(start + i * step, 12) for i in range(n + 1))
@@ -101,17 +109,28 @@ def read_settings_csv(path: Path) -> list[dict[str, float]]:
     if frame.isna().any().any():
         row = int(frame.isna().any(axis=1).to_numpy().argmax()) + 2
         raise SweepError(f"{path}: missing value in line {row}")
+    if len(frame) > MAX_RUNS:
+        raise SweepError(f"{path}: {len(frame)} rows, more than a sweep may hold ({MAX_RUNS})")
     rows = []
-    for record in frame.rename(columns=columns).to_dict("records"):
+    for line, record in enumerate(frame.rename(columns=columns).to_dict("records"), start=2):
         for axis, value in record.items():
-            parse_values(axis, repr(float(value)))  # range check with the same message
-        rows.append({axis: float(v) for axis, v in record.items()})
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise SweepError(f"{path}: line {line}: {axis} {value!r} is not a number") from None
+            parse_values(axis, repr(number))  # range check with the same message
+            record[axis] = number
+        rows.append(record)
     return rows
 
 
 def grid(axes: Mapping[str, Sequence[float]]) -> list[dict[str, float]]:
     """The cartesian product of the axes, the last axis varying fastest."""
     names = list(axes)
+    total = math.prod(len(axes[n]) for n in names)
+    if total > MAX_RUNS:
+        raise SweepError(f"the grid holds {total} runs, more than a sweep may hold ({MAX_RUNS}); "
+                         f"use coarser steps or fewer values")
     return [dict(zip(names, combo)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
@@ -128,6 +147,10 @@ class Task:
     point: Mapping[str, float]
     settings: RunSettings
     path: Path | None
+    #: hash of the device the run must simulate (None: not checked, e.g. calibration)
+    profile_sha256: str | None = None
+    #: the profile's hole radius [m] and mass [kg], for settings that leave them to it
+    defaults: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -137,13 +160,19 @@ class Task:
 def make_tasks(points: Sequence[Mapping[str, float]], base: RunSettings, sweep_seed: int,
                folder: Path | None) -> list[Task]:
     """Tasks for each point: ``base`` with the point's values (SI) and a derived seed."""
+    from bench.sweep_folder import device_sha256
+
+    device = base.device()
+    sha = device_sha256(device)
+    defaults = {"hole_radius": device.geometry.hole_radius, "mass": device.mass}
     tasks = []
     for i, point in enumerate(points):
         values = {AXES[a][0]: v * AXES[a][1] for a, v in point.items()}
         settings = replace(base, seed=run_seed(sweep_seed, i), **values)
         label = "-".join(f"{a.replace('-', '')}{v:g}{AXES[a][2]}" for a, v in point.items())
         path = None if folder is None else folder / f"{i:04d}-{label}.h5"
-        tasks.append(Task(index=i, point=dict(point), settings=settings, path=path))
+        tasks.append(Task(index=i, point=dict(point), settings=settings, path=path, profile_sha256=sha,
+                          defaults=defaults))
     return tasks
 
 
@@ -157,11 +186,23 @@ def run_task(task: Task) -> dict:
     from bench.runfile import write_run
     from bench.stand import simulate
 
-    run = simulate(task.settings)
-    if task.path is None:
-        return result_row(task, analyze_run(analysis_run(run, name=task.key)))
-    write_run(run, task.path, force=True)
-    return result_row(task, analyze_file(task.path))
+    try:
+        run = simulate(task.settings)
+        if task.profile_sha256 is not None:
+            from bench.sweep_folder import device_sha256
+
+            if device_sha256(run.device) != task.profile_sha256:
+                raise RunFailed(f"run {task.key}: profile {task.settings.profile!r} changed during the sweep; "
+                                f"rerun with --restart")
+        if task.path is None:
+            return result_row(task, analyze_run(analysis_run(run, name=task.key)))
+        write_run(run, task.path, force=True)
+        return result_row(task, analyze_file(task.path))
+    except (RunFailed, OSError, KeyboardInterrupt):
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure of one run is reported as that run's
+        where = ", ".join(f"{a} {v:g} {AXES[a][2]}" for a, v in task.point.items())
+        raise RunFailed(f"run {task.key} ({where}) failed: {type(exc).__name__}: {exc}") from None
 
 
 def recover_task(task: Task) -> dict:
@@ -174,36 +215,63 @@ def recover_task(task: Task) -> dict:
 def result_row(task: Task, result) -> dict:
     """One row of the results table: the point in CLI units, the seed, the file, the analysis."""
     d = result.to_dict()
-    row = {"index": task.index, **{f"{a}_{AXES[a][2]}": v for a, v in task.point.items()},
-           "seed": task.settings.seed, "file": None if task.path is None else task.path.name}
+    s = task.settings
+    row = {"index": task.index, **{f"{a}_{AXES[a][2]}": v for a, v in task.point.items()}}
+    for axis, (name, per_unit, unit) in AXES.items():  # the fixed settings too, in the same units
+        if axis not in task.point:
+            value = getattr(s, name)
+            value = task.defaults.get(name) if value is None else value
+            row[f"{axis}_{unit}"] = None if value is None else round(value / per_unit, 12)
+    row.update(duration_s=s.duration, sample_rate_hz=s.sample_rate, profile=s.profile,
+               profile_sha256=task.profile_sha256, ideal=s.ideal, seed=s.seed,
+               file=None if task.path is None else task.path.name)
     for key in ("oscillation", "amplitude_mm", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm",
-                "angular_velocity_rad_s", "supply_pressure_bar"):
+                "angular_velocity_rad_s", "angular_velocity_settled", "supply_pressure_bar"):
         row[key] = d.get(key)
+    row["lower_bounds"] = ",".join(d.get("lower_bounds") or ()) or None
     return row
 
 
 def read_journal(folder: Path) -> dict[int, dict]:
-    """Finished rows by index; a torn last line (a kill mid-write) is ignored."""
+    """Finished rows by index; a torn last line (a kill mid-write) is ignored.
+
+    Raises
+    ------
+    SweepError
+        A line other than a torn last one is damaged (the message says what to do).
+    """
     path = folder / JOURNAL
     rows: dict[int, dict] = {}
     if not path.exists():
         return rows
-    for line in path.read_text().splitlines():
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeError) as exc:
+        raise SweepError(f"{path} is unreadable ({exc}); delete it to rerun every setting") from None
+    lines = text.splitlines()
+    torn_end = not text.endswith("\n")
+    for number, line in enumerate(lines, start=1):
         try:
             row = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        rows[int(row["index"])] = row
+            index = int(row["index"])
+            if index < 0 or not isinstance(row.get("oscillation", ""), (str, type(None))):
+                raise ValueError(index)
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            if number == len(lines) and torn_end:
+                continue  # the line a kill cut short: that run is simply not done
+            raise SweepError(f"{path}: line {number} is damaged ({line[:40]!r}); delete that line (its run "
+                             f"is then redone) or the file (every run is redone), or use --restart") from None
+        rows[index] = row
     return rows
 
 
 def _done(task: Task, journal: Mapping[int, dict]) -> bool:
     row = journal.get(task.index)
-    if row is None:
+    if row is None or row.get("profile_sha256") != task.profile_sha256 or row.get("seed") != task.settings.seed:
         return False
     if task.path is None:
         return True
-    return row.get("file") == task.path.name and task.path.is_file() and _readable(task.path)
+    return row.get("file") == task.path.name and task.path.is_file() and _matches(task, task.path)
 
 
 def _readable(path: Path) -> bool:
@@ -217,12 +285,31 @@ def _readable(path: Path) -> bool:
     return True
 
 
-def remove_stale_temporaries(folder: Path) -> int:
-    """Delete temporary files an interrupted atomic write left behind; return how many."""
-    stale = list(folder.glob(".*.tmp"))
-    for p in stale:
-        p.unlink(missing_ok=True)
-    return len(stale)
+def _matches(task: Task, path: Path) -> bool:
+    """Whether ``path`` is a readable run file of exactly this task (settings, seed, device)."""
+    import h5py
+
+    if not _readable(path):
+        return False
+    s = task.settings
+    try:
+        with h5py.File(path, "r") as h5:
+            got = h5["entry/settings"]
+            for name in ("supply_pressure", "tightening", "hole_angle", "duration", "sample_rate"):
+                if not math.isclose(float(got[name][()]), float(getattr(s, name)), rel_tol=1e-12, abs_tol=1e-15):
+                    return False
+            for name in ("hole_radius", "mass"):
+                want = getattr(s, name)
+                if want is not None and not math.isclose(float(got[name][()]), want, rel_tol=1e-12):
+                    return False
+            if int(got["seed"][()]) != s.seed or bool(got["ideal_instruments"][()]) != s.ideal:
+                return False
+            sha = h5["entry/truth/model"].attrs.get("device_sha256")
+            if task.profile_sha256 is not None and sha != task.profile_sha256:
+                return False
+    except (OSError, KeyError, TypeError, ValueError):
+        return False
+    return True
 
 
 def limit_blas_threads() -> None:
@@ -242,7 +329,12 @@ def start_worker() -> None:
 
     A sweep killed outright (SIGKILL, an out-of-memory kill) cannot shut its pool down: its
     workers would wait for work forever, so each watches its parent and leaves when it has gone.
+    Ctrl-C reaches the whole process group: the workers ignore it and the sweep ends them.
     """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     limit_blas_threads()
     parent = os.getppid()
     threading.Thread(target=_leave_when_orphaned, args=(parent,), daemon=True, name="parent-watch").start()
@@ -268,58 +360,141 @@ class Executor:
             for t in tasks:
                 yield fn(t)
         elif self.kind == "processes":
-            with ProcessPoolExecutor(max_workers=self.workers, initializer=start_worker) as pool:
-                futures = [pool.submit(fn, t) for t in tasks]
-                for fut in as_completed(futures):
-                    yield fut.result()
+            yield from _pool_map(fn, tasks, self.workers)
         elif self.kind == "dask":
             yield from _dask_map(fn, tasks, self.scheduler, self.workers)
         else:
             raise SweepError(f"executor {self.kind!r} is not one of inprocess, processes, dask")
 
 
+#: How long the workers of an interrupted sweep get to end on SIGTERM before SIGKILL [s].
+STOP_GRACE_S = 0.5
+
+
+def _pool_map(fn, tasks, workers: int) -> Iterator[dict]:
+    """Results of local worker processes in completion order; any exit ends the workers at once.
+
+    A Ctrl-C (or an error) does not wait for the queued runs: the pending ones are cancelled
+    and the running workers terminated, so the sweep stops within a second or two.
+    """
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=start_worker)
+    clean = False
+    try:
+        futures = [pool.submit(fn, t) for t in tasks]
+        for fut in as_completed(futures):
+            yield fut.result()
+        clean = True
+    finally:
+        if clean:
+            pool.shutdown(wait=True)
+        else:
+            _stop_pool(pool)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what is queued and end the worker processes now (none is left behind)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # before shutdown forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
+    for p in processes:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join()
+
+
 def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
     from distributed import Client, LocalCluster, as_completed as dask_completed
 
     cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, host="127.0.0.1")
     try:
-        with Client(cluster if cluster is not None else scheduler) as client:
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, host="127.0.0.1")
+        client = Client(cluster if cluster is not None else scheduler, timeout="10s")
+    except (OSError, ValueError, TypeError) as exc:  # TimeoutError is an OSError
+        if cluster is not None:
+            cluster.close()
+        target = "a local Dask cluster" if scheduler is None else f"--scheduler {scheduler}"
+        raise SweepError(f"{target}: cannot connect ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    clean = False
+    try:
+        with client:
             client.run(limit_blas_threads)
             futures = client.map(fn, tasks, pure=False)
-            for fut in dask_completed(futures):
-                yield fut.result()
+            try:
+                for fut in dask_completed(futures):
+                    yield fut.result()
+                clean = True
+            finally:
+                if not clean:  # an interrupt or a failed run: drop the queued runs
+                    client.cancel(futures)
     finally:
         if cluster is not None:
             cluster.close()
 
 
 def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
-              progress: Callable[[Iterable, int], Iterable] | None = None) -> "pandas.DataFrame":
+              progress: Callable[[Iterable, int], Iterable] | None = None, *,
+              force: bool = False) -> "pandas.DataFrame":
     """Finish the tasks not yet done, journal each as it ends, write the results table.
 
-    Returns the table of all tasks (done before and now), sorted by index.
+    The folder is locked for the sweep's life (bench.sweep_folder); a folder holding files
+    that are not the sweep's needs ``force``. Returns the table of all tasks (done before and
+    now), sorted by index.
+
+    Raises
+    ------
+    bench.sweep_folder.FolderError
+        Another sweep holds the folder, or it holds foreign files and ``force`` is false.
+    SweepError
+        The journal is damaged.
+    RunFailed
+        A run failed; the runs finished before it are journalled, a rerun continues.
     """
-    import pandas as pd
+    from bench.sweep_folder import foreign_files, locked, remove_own_temporaries
 
     folder.mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(folder)
+    own = [t.path.name for t in tasks if t.path is not None and t.path.parent == folder]
+    with locked(folder):
+        foreign = foreign_files(folder, own)
+        if foreign and not force:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            from bench.sweep_folder import FolderError
+
+            raise FolderError(f"{folder} holds files that are not this sweep's ({shown}); "
+                              f"use --force to sweep there anyway (they are left alone) or another --out")
+        remove_own_temporaries(folder, own)
+        return _run_locked(tasks, folder, executor, progress)
+
+
+def _run_locked(tasks, folder, executor, progress):
+    import pandas as pd
+
+    from analysis.atomic import deferred_signals
+
     journal = read_journal(folder)
     pending = [t for t in tasks if not _done(t, journal)]
-    landed = [t for t in pending if t.path is not None and t.path.is_file() and _readable(t.path)]
+    landed = [t for t in pending if t.path is not None and t.path.is_file() and _matches(t, t.path)]
     landed_ids = {t.index for t in landed}
     todo = [t for t in pending if t.index not in landed_ids]
-    stream = executor.map(run_task, todo)
-    if progress is not None:
-        stream = progress(stream, len(todo))
-    with open(folder / JOURNAL, "a") as log:
-        for row in itertools.chain(map(recover_task, landed), stream):
-            log.write(json.dumps(row) + "\n")
-            log.flush()
-            os.fsync(log.fileno())
-            journal[row["index"]] = row
+    runs = executor.map(run_task, todo)
+    stream = runs if progress is None else progress(runs, len(todo))
+    try:
+        with open(folder / JOURNAL, "a") as log:
+            for row in itertools.chain(map(recover_task, landed), stream):
+                with deferred_signals():  # a journal line is written whole or not at all
+                    log.write(json.dumps(row) + "\n")
+                    log.flush()
+                    os.fsync(log.fileno())
+                journal[row["index"]] = row
+    finally:
+        close = getattr(runs, "close", None)
+        if close is not None:
+            close()  # an interrupt or a failed run: end the workers now, not at exit
     wanted = {t.index for t in tasks}
     frame = pd.DataFrame([journal[i] for i in sorted(wanted)])
     with atomic_target(folder / "results.csv") as tmp:

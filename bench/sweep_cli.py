@@ -17,9 +17,9 @@ import click
 
 from bench.cli import ANALYSER_RATES, UserError, _range
 from bench.stand import RunSettings
-from bench.sweep import AXES, Executor, SweepError, grid, make_tasks, parse_values, read_settings_csv, run_sweep
-
-MANIFEST = "sweep.json"
+from bench.sweep import (AXES, Executor, RunFailed, SweepError, grid, make_tasks, parse_values, read_settings_csv,
+                         run_sweep)
+from bench.sweep_folder import MANIFEST, FolderError, check_manifest, read_manifest, restart, write_manifest
 
 
 def _axis_options(command):
@@ -45,6 +45,10 @@ def _common_options(command):
         click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
                      help="A running Dask scheduler (implies --executor dask)."),
         click.option("--no-progress", is_flag=True, help="No progress bar."),
+        click.option("--restart", is_flag=True,
+                     help="Start the folder's sweep over (its own files are removed; foreign files stay)."),
+        click.option("--force", is_flag=True,
+                     help="Sweep in a folder that also holds files that are not the sweep's (they are left alone)."),
     ]
     for option in reversed(options):
         command = option(command)
@@ -83,29 +87,57 @@ def _points(axes_text: dict[str, str | None], settings_csv: Path | None) -> list
 
 
 def _base(duration_s, sample_rate_hz, profile) -> RunSettings:
-    from bench.profiles import ProfileError, load
+    from bench.profiles import ProfileError
 
+    settings = RunSettings(duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile)
     try:
-        load(profile)
+        settings.device()
     except ProfileError as exc:
         raise UserError(str(exc)) from None
-    return RunSettings(duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile)
+    return settings
 
 
-def _folder(out: Path | None, manifest: dict, prefix: str) -> Path:
-    digest = hashlib.sha256(json.dumps(manifest, sort_keys=True).encode()).hexdigest()[:10]
+def _manifest(base: RunSettings, **fields) -> dict:
+    """What the sweep computes: every setting and the hash of the profile's device."""
+    from dataclasses import asdict
+
+    from bench.sweep_folder import device_sha256
+
+    fixed = {k: v for k, v in asdict(base).items() if k not in ("seed",)}
+    fixed["overrides"] = [list(o) for o in base.overrides]
+    return {**fields, "fixed": fixed, "profile_sha256": device_sha256(base.device())}
+
+
+def _folder(out: Path | None, manifest: dict, prefix: str, *, restart_: bool, own_names=()) -> Path:
+    # the default folder is named by the settings, not the device: a changed profile lands in
+    # the same folder and is refused there, instead of silently starting a second sweep
+    named = {k: v for k, v in manifest.items() if k != "profile_sha256"}
+    digest = hashlib.sha256(json.dumps(named, sort_keys=True).encode()).hexdigest()[:10]
     folder = out or Path("runs") / f"{prefix}-{digest}"
-    mpath = folder / MANIFEST
-    if mpath.exists():
-        if json.loads(mpath.read_text()) != manifest:
-            raise UserError(f"{folder} holds another sweep ({MANIFEST} differs); choose another --out")
-    else:
-        try:
+    try:
+        found = None if restart_ or not folder.is_dir() else read_manifest(folder)
+        if found is not None:
+            check_manifest(folder, manifest, found)
+        else:
             folder.mkdir(parents=True, exist_ok=True)
-            mpath.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-        except OSError as exc:
-            raise UserError(f"--out {folder}: cannot write: {exc.strerror or exc}") from None
+            if restart_:
+                restart(folder, own_names)
+            write_manifest(folder, manifest)
+    except FolderError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"--out {folder}: cannot write: {exc.strerror or exc}") from None
     return folder
+
+
+def _run(tasks, folder: Path, ex: Executor, progress, force: bool):
+    """run_sweep with its failures as one line: bad folder or journal exit 2, failed runs exit 1."""
+    try:
+        return run_sweep(tasks, folder, ex, progress, force=force)
+    except (FolderError, SweepError) as exc:
+        raise UserError(str(exc)) from None
+    except RunFailed as exc:
+        raise click.ClickException(f"{exc}; the runs finished before are kept, rerun to continue") from None
 
 
 @click.command()
@@ -117,7 +149,7 @@ def _folder(out: Path | None, manifest: dict, prefix: str) -> Path:
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="Sweep folder  [default: runs/sweep-<hash of the sweep>]")
 def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress,
-          results_only, out, **axes):
+          restart, force, results_only, out, **axes):
     """Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."""
     axes_text = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES}
     try:
@@ -125,12 +157,13 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
     except SweepError as exc:
         raise UserError(str(exc)) from None
     base = _base(duration_s, sample_rate_hz, profile)
-    manifest = {"points": points, "duration": duration_s, "sample_rate": float(sample_rate_hz), "profile": profile,
-                "seed": seed, "results_only": results_only}
-    folder = _folder(out, manifest, "sweep")
+    manifest = _manifest(base, points=points, duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile,
+                         seed=seed, results_only=results_only)
+    names = [t.path.name for t in make_tasks(points, base, seed, Path("."))] if not results_only else []
+    folder = _folder(out, manifest, "sweep", restart_=restart, own_names=names)
     tasks = make_tasks(points, base, seed, None if results_only else folder)
     ex = _executor(executor, workers, scheduler, len(tasks))
-    frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "sweep"))
+    frame = _run(tasks, folder, ex, _progress(not no_progress, "sweep"), force)
     counts = frame["oscillation"].value_counts().to_dict()
     click.echo(str(folder / "results.csv"))
     click.echo(f"{len(frame)} runs ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
@@ -172,7 +205,8 @@ def paper(out, profiles_, seed, executor, no_progress):
 @_common_options
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="Folder  [default: runs/map-<hash>]")
-def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress, out, **axes):
+def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress, restart, force,
+               out, **axes):
     """Regime map over two settings (default: pressure x tightening); results only; PNG and table.
 
     Give exactly two axes as ranges, e.g. --pressure 1.1:2.5:0.1 --tightening 0:2:0.25.
@@ -189,14 +223,17 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
     except SweepError as exc:
         raise UserError(str(exc)) from None
     x_axis, y_axis = list(values)
-    points = grid({y_axis: values[y_axis], x_axis: values[x_axis]})
+    try:
+        points = grid({y_axis: values[y_axis], x_axis: values[x_axis]})
+    except SweepError as exc:
+        raise UserError(str(exc)) from None
     base = _base(duration_s, sample_rate_hz, profile)
-    manifest = {"map": [x_axis, y_axis], "points": points, "duration": duration_s,
-                "sample_rate": float(sample_rate_hz), "profile": profile, "seed": seed}
-    folder = _folder(out, manifest, "map")
+    manifest = _manifest(base, map=[x_axis, y_axis], points=points, duration=duration_s,
+                         sample_rate=float(sample_rate_hz), profile=profile, seed=seed)
+    folder = _folder(out, manifest, "map", restart_=restart)
     tasks = make_tasks(points, base, seed, None)
     ex = _executor(executor, workers, scheduler, len(tasks))
-    frame = run_sweep(tasks, folder, ex, _progress(not no_progress, "map"))
+    frame = _run(tasks, folder, ex, _progress(not no_progress, "map"), force)
     png = folder / "map.png"
     plot_map(frame, x_axis, y_axis, png, f"regime map, profile {profile}, {duration_s:g} s runs")
     click.echo(str(png))
