@@ -37,7 +37,7 @@ _COLUMNS = (  # header, JSON key, format
 
 
 @click.command("analyze")
-@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path, dir_okay=False))
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print the contract JSON (an array for several files).")
 @click.option("--channel", metavar="NAME", help="Displacement channel to use when there are several.")
 @click.option("--write-back", "write", is_flag=True, help="Store the results in each file as /entry/analysis.")
@@ -55,6 +55,10 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
             result = analyze_file(path, channel=channel)
             if write:
                 write_back(path, result)
+        except MemoryError:
+            click.echo(f"error: {path}: analysis: out of memory", err=True)
+            failed = True
+            continue
         except FileError as exc:
             click.echo(f"error: {exc}", err=True)
             failed = True
@@ -105,27 +109,35 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
         "mass": (mass_kg, 1.0),
     }
     settings = {k: v * scale for k, (v, scale) in given.items() if v is not None}
+    from .atomic import WriteError
+
+    # the output is checked before any work, with run's exit codes: a bad output is bad input (2)
+    if not out.parent.is_dir():
+        _fail(f"{out}: file: folder {out.parent} does not exist", 2)
     try:
         written = import_file(src, out, fmt=fmt, force=force, settings=settings)
     except FileError as exc:
-        click.echo(f"error: {exc}", err=True)
-        _fail()
+        _fail(f"{exc}")
     except FileExistsError:
-        click.echo(f"error: {out}: file: exists (use --force to replace it)", err=True)
-        _fail()
-    except OSError as exc:  # an unwritable or missing output folder
-        click.echo(f"error: {out}: file: {exc.strerror or exc}", err=True)
-        _fail()
+        _fail(f"{out}: file: exists (use --force to replace it)", 2)
+    except ValueError as exc:  # not .h5, or the source itself
+        _fail(str(exc), 2)
+    except WriteError as exc:  # a full disk: the work failed, nothing was left behind
+        _fail(str(exc), 1)
+    except OSError as exc:  # an unwritable output folder
+        _fail(f"{out}: file: {exc.strerror or exc}", 2)
     click.echo(f"{src} -> {written}")
 
 
-def _fail() -> None:
-    """Exit with status 1, the errors already printed.
+def _fail(message: str | None = None, code: int = 1) -> None:
+    """Print ``message`` (if any) as one error line and exit with ``code``.
 
     SystemExit rather than ``ctx.exit(1)``: a group run with ``standalone_mode=False``
     (as ``bench``'s is) gets ctx.exit's code as a return value and may drop it.
     """
-    raise SystemExit(1)
+    if message is not None:
+        click.echo(f"error: {message}", err=True)
+    raise SystemExit(code)
 
 
 def _table(results: list[RunAnalysis]) -> str:

@@ -30,6 +30,27 @@ SETTINGS_SI_UNITS: dict[str, str] = {
     "mass": "kg",
 }
 MODES = ("simulated", "measured")
+#: Memory the channels of one file may take once read (float64) [bytes]: 1 GiB, about 34 min
+#: of two channels at 65536 Hz. ``VIBROBENCH_READ_BUDGET_MB`` sets another budget.
+READ_BUDGET_BYTES = 1 << 30
+#: deflate cannot shrink data by more than 1032:1; a channel whose declared size exceeds its
+#: stored bytes by more than this is not real data (unwritten chunks, a forged shape)
+MAX_COMPRESSION_RATIO = 1100
+#: Samples read at a time: a long channel never needs a second full-size copy.
+READ_CHUNK = 1 << 20
+
+
+def read_budget_bytes() -> int:
+    """The memory budget of one file's channels [bytes] (see :data:`READ_BUDGET_BYTES`)."""
+    import os
+
+    text = os.environ.get("VIBROBENCH_READ_BUDGET_MB")
+    if text:
+        try:
+            return max(1, int(float(text) * (1 << 20)))
+        except ValueError:
+            pass
+    return READ_BUDGET_BYTES
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,6 +131,8 @@ def read_run(path: str | PathLike[str]) -> Run:
         the file and the part.
     """
     path = Path(path)
+    if path.is_dir():
+        raise RunFileError(path, "file", "is a folder, not a run file")
     if not path.is_file():
         raise RunFileError(path, "file", "no such file")
     try:
@@ -144,7 +167,35 @@ def _read_entry(h5: h5py.File, path: Path) -> tuple[str, str, dict[str, float], 
     names = list(group)
     if not names:
         raise RunFileError(path, "entry/channels", "holds no channels")
+    budget = read_budget_bytes()
+    file_size = path.stat().st_size
+    datasets = {n: child(group, n, path, h5py.Dataset) for n in names}
+    declared = 0
+    for n, ds in datasets.items():
+        _check_size(ds, f"entry/channels/{n}", path, file_size)
+        declared += int(ds.size) * 8
+    if declared > budget:
+        raise RunFileError(path, "entry/channels",
+                           f"{declared / 2**30:.2f} GiB of samples once read, over the reading budget of "
+                           f"{budget / 2**30:.2f} GiB (VIBROBENCH_READ_BUDGET_MB sets another)")
     return mode, start_time, settings, {n: _read_channel(group, n, path) for n in names}
+
+
+def _check_size(ds: h5py.Dataset, part: str, path: Path, file_size: int) -> None:
+    """Refuse a channel whose declared size the file cannot hold, before reading any of it."""
+    if ds.ndim != 1 or ds.dtype.kind not in "fiu":
+        return  # _read_channel names the problem
+    try:
+        nbytes = int(ds.size) * ds.dtype.itemsize
+        stored = int(ds.id.get_storage_size())
+        filtered = ds.id.get_create_plist().get_nfilters() > 0
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise RunFileError(path, part, f"unreadable ({exc})") from None
+    limit = min(stored, file_size) * (MAX_COMPRESSION_RATIO if filtered else 1)
+    if nbytes > limit:
+        how = "compressed into" if filtered else "in"
+        raise RunFileError(path, part, f"declares {ds.size} samples ({nbytes} bytes) {how} {stored} stored bytes "
+                           f"of a {file_size}-byte file: truncated or forged")
 
 
 def _read_settings(group: h5py.Group, path: Path) -> dict[str, float]:
@@ -188,15 +239,19 @@ def _read_channel(group: h5py.Group, name: str, path: Path) -> Channel:
         raise RunFileError(path, f"{part}/@sample_rate", f"{sample_rate=} must be > 0")
     start_offset = number(ds, "start_offset", path, part, default=0.0)
     si_unit, scale = _si_scale(ds, measurement, unit.strip(), path, part)
-    try:
-        raw = ds[()]
-    except OSError as exc:  # a truncated file fails here, not at open
-        raise RunFileError(path, part, f"data unreadable, file truncated? ({exc})") from None
-    data = np.asarray(raw, dtype=np.float64)  # a fresh array: scaled in place
-    if scale != 1.0:
-        data *= scale
-    if not np.isfinite(data).all():
-        bad = np.count_nonzero(~np.isfinite(data))
+    data = np.empty(ds.size, dtype=np.float64)  # a fresh array, filled chunk by chunk and scaled in place
+    bad = 0
+    for start in range(0, ds.size, READ_CHUNK):
+        stop = min(ds.size, start + READ_CHUNK)
+        try:
+            piece = data[start:stop]
+            piece[...] = ds[start:stop]
+        except (OSError, ValueError, TypeError) as exc:  # a truncated file fails here, not at open
+            raise RunFileError(path, part, f"data unreadable, file truncated? ({exc})") from None
+        if scale != 1.0:
+            piece *= scale
+        bad += int(piece.size - np.count_nonzero(np.isfinite(piece)))
+    if bad:
         raise RunFileError(path, part, f"holds {bad} non-finite samples (NaN or inf)")
     data.flags.writeable = False
     overload = attr(ds, "overload")

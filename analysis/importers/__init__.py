@@ -31,6 +31,9 @@ FORMATS: dict[str, Callable[[Path], Recording]] = {
 EXTENSIONS = {".uff": "uff", ".unv": "uff", ".uf": "uff", ".mat": "pulse-mat",
               ".csv": "csv", ".txt": "csv"}
 
+#: What an import may write: a run file.
+RUN_FILE_SUFFIXES = (".h5", ".hdf5", ".nxs")
+
 __all__ = ["FORMATS", "EXTENSIONS", "Recording", "import_file", "read_source", "snap_sample_rate"]
 
 
@@ -80,6 +83,10 @@ def import_file(
     dst = Path(dst)
     if not Path(src).is_file():
         raise SourceFileError(src, "file", "no such file")
+    if dst.suffix.lower() not in RUN_FILE_SUFFIXES:
+        raise ValueError(f"{dst}: a run file ends in .h5 (or .hdf5, .nxs)")
+    if dst.exists() and dst.samefile(src):
+        raise ValueError(f"{dst}: is the source itself; an import never writes over its source")
     if dst.exists() and not force:  # before reading: a large source should not be wasted
         raise FileExistsError(f"{dst} exists (use force to replace it)")
     recording = read_source(src, fmt)

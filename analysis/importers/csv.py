@@ -28,6 +28,8 @@ from ..runfile_writer import ChannelSpec
 from ..units import measurement_of_unit, to_si
 from ._common import Recording, iso_time, snap_sample_rate, unique_names
 
+#: The widest CSV an import takes (a time column and channels): wider is refused before parsing.
+MAX_COLUMNS = 1024
 _LABEL = re.compile(r"^\s*(?P<name>.*?)\s*(?:[\[(]\s*(?P<unit>[^\])]*?)\s*[\])])?\s*$")
 
 
@@ -56,6 +58,8 @@ def read(path: Path) -> Recording:
             label["unit"] = label["unit"] or unit.strip()
     if len(labels) < 2:
         raise SourceFileError(path, "header", f"needs a time column and a channel (separator {sep!r})")
+    if len(labels) > MAX_COLUMNS:
+        raise SourceFileError(path, "header", f"{len(labels)} columns, more than an import takes ({MAX_COLUMNS})")
     try:
         table = pd.read_csv(path, sep=sep, decimal=decimal, header=None,
                             skiprows=2 if units_row else 1, skipinitialspace=True,

@@ -55,6 +55,12 @@ def _unpack(group: str, table: dict, sources: dict[str, str], path: Path) -> dic
                 sources[f"{group}.{key}"] = str(raw["source"])
         else:
             values[key] = raw
+        value = values[key]
+        if group == "closures":
+            if not isinstance(value, str):
+                raise ProfileError(f"{key} = {value!r} must be a name (a string)")
+        elif isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ProfileError(f"{key} = {value!r} must be a number")
     return values
 
 
@@ -75,6 +81,8 @@ def load(name_or_path: str | Path) -> Profile:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ProfileError(f"{path}: cannot read profile: {exc}") from None
+    if not data:
+        raise ProfileError(f"{path}: the profile is empty (no constants); a profile needs its device's tables")
     meta = data.pop("meta", {})
     extra = set(meta) - {"name", "description"}
     if extra:
@@ -85,6 +93,8 @@ def load(name_or_path: str | Path) -> Profile:
     if isinstance(mass, dict):
         sources["mass"] = str(mass.get("source", ""))
         mass = mass.get("value")
+    if mass is not None and (isinstance(mass, bool) or not isinstance(mass, (int, float))):
+        raise ProfileError(f"{path}: mass = {mass!r} must be a number")
     for group, table in data.items():
         if group not in _GROUPS:
             raise ProfileError(f"{path}: unknown table [{group}]; known: {', '.join(_GROUPS)}")
