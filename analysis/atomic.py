@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import h5py
 
-__all__ = ["Interrupted", "WriteError", "atomic_target", "checkpoint", "deferred_signals",
+__all__ = ["Interrupted", "WriteError", "atomic_target", "checkpoint", "deferred_signals", "ensure_free_space",
            "hdf5_target", "is_temporary_of", "remove_stale_temporaries", "write_bytes"]
 
 #: Signals deferred during a write, and the exit status of a command they end (128 + signal).
@@ -253,6 +253,28 @@ def _fsync(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def ensure_free_space(path: Path, nbytes: int) -> None:
+    """Refuse before any work when the folder of ``path`` has less than ``nbytes`` free.
+
+    For writers whose own failure on a full disk is not clean (rerun's file sink blocks on
+    its flush): their output size is estimated and checked first.
+
+    Raises
+    ------
+    WriteError
+        Less than ``nbytes`` free (``ENOSPC``).
+    """
+    path = _destination(Path(path))
+    try:
+        st = os.statvfs(path.parent)
+    except OSError:
+        return
+    free = st.f_bavail * st.f_frsize
+    if free < nbytes:
+        raise WriteError(path, OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (about {nbytes >> 10} KiB "
+                                                     f"needed, {free >> 10} KiB free)"))
 
 
 def write_bytes(tmp: Path, data: bytes | memoryview) -> None:

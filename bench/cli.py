@@ -93,11 +93,23 @@ def live_options(command):
     return command
 
 
-def rrd_target(rrd: Path | None, force: bool) -> Path | None:
-    """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
+def rrd_target(rrd: Path | None, force: bool, *, n_samples: int = 0) -> Path | None:
+    """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file
+    unasked, and room on the disk for about ``n_samples`` streamed samples."""
     if rrd is None:
         return None
-    return check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
+    path = check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
+    from analysis.atomic import ensure_free_space
+
+    # rerun's file sink blocks on a full disk instead of failing: refuse before streaming
+    ensure_free_space(path, RRD_BYTES_PER_SAMPLE * n_samples + RRD_OVERHEAD_BYTES)
+    return path
+
+
+#: A generous bound on a recording's size: measured 22 bytes per streamed sample with the
+#: derived panels; twice that, and 1 MiB for the blueprint and properties.
+RRD_BYTES_PER_SAMPLE = 48
+RRD_OVERHEAD_BYTES = 1 << 20
 
 
 @contextmanager
@@ -179,7 +191,12 @@ class BenchGroup(click.Group):
             except Interrupted as exc:
                 click.echo(f"error: {exc.message()}", err=True)
                 sys.exit(exc.exit_code)
-            except (click.Abort, KeyboardInterrupt):
+            except (click.Abort, KeyboardInterrupt) as exc:
+                # click turns a KeyboardInterrupt into Abort: the signal and the file are in its context
+                cause = exc.__context__ if isinstance(exc, click.Abort) else None
+                if isinstance(cause, Interrupted):
+                    click.echo(f"error: {cause.message()}", err=True)
+                    sys.exit(cause.exit_code)
                 click.echo("error: interrupted; no file written", err=True)
                 sys.exit(130)
             except WriteError as exc:  # a full disk, a quota: the work failed, nothing was left behind
@@ -267,7 +284,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     except (SettingsError, ProfileError) as exc:
         raise UserError(_edge_units(str(exc))) from None
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
-    rrd = rrd_target(rrd, force)
+    rrd = rrd_target(rrd, force, n_samples=int(duration_s * float(sample_rate_hz)) * (8 if truth else 2))
     streaming = bool(view or connect or rrd)
     if not streaming and (realtime or truth or block_size):
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
@@ -322,6 +339,11 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
         blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
     except RunFileError as exc:
         raise UserError(str(exc)) from None
+    if rrd is not None:
+        from analysis.reader import read_run
+
+        channels = read_run(file).channels.values()
+        rrd_target(rrd, True, n_samples=sum(c.data.size for c in channels) * (4 if truth else 1))
     with live_session(view=not (rrd or connect), connect=connect, rrd=rrd) as rec:
         try:
             stats = stream(blocks, rec, info=blocks.info, realtime=realtime)

@@ -83,10 +83,10 @@ def import_file(
     dst = Path(dst)
     if not Path(src).is_file():
         raise SourceFileError(src, "file", "no such file")
-    if dst.suffix.lower() not in RUN_FILE_SUFFIXES:
-        raise ValueError(f"{dst}: a run file ends in .h5 (or .hdf5, .nxs)")
     if dst.exists() and dst.samefile(src):
         raise ValueError(f"{dst}: is the source itself; an import never writes over its source")
+    if dst.suffix.lower() not in RUN_FILE_SUFFIXES:
+        raise ValueError(f"{dst}: a run file ends in .h5 (or .hdf5, .nxs)")
     if dst.exists() and not force:  # before reading: a large source should not be wasted
         raise FileExistsError(f"{dst} exists (use force to replace it)")
     recording = read_source(src, fmt)
