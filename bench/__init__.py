@@ -6,9 +6,15 @@ that wires supply, device, instruments and analyser together
 (:mod:`bench.stand`) and the command line (:mod:`bench.cli`).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 try:
-    __version__ = version("vibrobench")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        __version__ = version("vibrobench")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        __version__ = "0.0.0+unknown"
+except KeyboardInterrupt:  # Ctrl-C while ``python -m bench`` starts: one line, exit 130
+    import sys
+
+    sys.stderr.write("error: interrupted; no file written\n")
+    raise SystemExit(130) from None

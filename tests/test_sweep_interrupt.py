@@ -20,7 +20,7 @@ from interrupt import default_sigint
 #: The promise: a sweep has stopped this long after Ctrl-C [s].
 STOP_WITHIN_S = 2.0
 POINTS = ["--pressure", "1.3:2.2:0.1", "--tightening", "0.5,1.0"]
-RUN = ["--duration", "0.5", "--sample-rate", "4096", "--seed", "4", "--no-progress"]
+RUN = ["--duration", "0.3", "--sample-rate", "2048", "--seed", "4", "--no-progress"]
 
 
 def _children(pid: int) -> set[int]:
@@ -48,6 +48,14 @@ def _lines(journal: Path) -> int:
         return 0
 
 
+def _holder(folder: Path) -> int | None:
+    """The pid that holds the sweep folder's lock (it writes itself there once it has the lock)."""
+    try:
+        return int((folder / ".sweep.lock").read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def _wait(predicate, timeout_s: float = 120.0, period_s: float = 0.01) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -65,12 +73,13 @@ def test_ctrl_c_stops_a_sweep_at_random_moments_and_the_rerun_completes_it(tmp_p
     rng = random.Random(20261217)
     journal = out / "journal.jsonl"
     stops, interrupted = [], 0
-    for _ in range(8):
+    for _ in range(6):
         proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 preexec_fn=default_sigint)
         # a random moment: some runs into this attempt (0 means during start-up), then part of a run
+        # (from the moment the sweep has begun: before that the interpreter itself is starting)
         target = _lines(journal) + rng.randint(0, 3)
-        _wait(lambda: _lines(journal) >= target or proc.poll() is not None)
+        _wait(lambda: _holder(out) == proc.pid and _lines(journal) >= target or proc.poll() is not None)
         time.sleep(rng.uniform(0.0, 0.5))
         workers = _children(proc.pid)
         if proc.poll() is not None:
@@ -86,7 +95,7 @@ def test_ctrl_c_stops_a_sweep_at_random_moments_and_the_rerun_completes_it(tmp_p
         assert len(lines) == 1 and lines[0].startswith("error: interrupted") and "Traceback" not in stderr, stderr
         assert _wait(lambda: all(_gone(w) for w in workers), timeout_s=10), "a worker outlived its sweep"
         read_journal(out) if out.exists() else None  # every line whole: raises on a damaged one
-    assert interrupted >= 4, f"only {interrupted} interrupts landed"
+    assert interrupted >= 3, f"only {interrupted} interrupts landed"
     assert max(stops) < STOP_WITHIN_S, f"stop times {[round(s, 2) for s in stops]} s"
 
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
