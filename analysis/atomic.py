@@ -34,7 +34,7 @@ import signal
 import tempfile
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -195,7 +195,7 @@ def _is_write_failure(exc: OSError) -> bool:
 
 
 @contextmanager
-def atomic_target(path: Path, *, copy_of: Path | None = None) -> Iterator[Path]:
+def atomic_target(path: Path, *, copy_of: Path | None = None, defer_body: bool = False) -> Iterator[Path]:
     """Yield a temporary path that replaces ``path`` when the block ends without error.
 
     Parameters
@@ -204,27 +204,33 @@ def atomic_target(path: Path, *, copy_of: Path | None = None) -> Iterator[Path]:
         The file to create or replace (a symbolic link: its target).
     copy_of : pathlib.Path, optional
         Start the temporary file as a byte copy of this file (to modify a file safely).
+    defer_body : bool
+        Defer SIGINT and SIGTERM during the block too (for blocks that call into libraries
+        that swallow KeyboardInterrupt, and stop at :func:`checkpoint`); the rename and the
+        clean-up are always deferred. A long block (a live stream to an .rrd file) leaves it
+        off, so that Ctrl-C stops it at once.
 
     Raises
     ------
     WriteError
         The file system refused the data (full disk, quota, I/O error).
     Interrupted
-        SIGINT or SIGTERM arrived during the block; ``written`` says whether ``path`` was
-        replaced before it took effect.
+        SIGINT or SIGTERM arrived during a deferred part; ``written`` says whether ``path``
+        was replaced before it took effect.
     """
     path = _destination(Path(path))
     remove_stale_temporaries(path)
-    with deferred_signals() as state:
-        try:
-            fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}-", suffix=".tmp")
-        except OSError as exc:
-            if _is_write_failure(exc):
-                raise WriteError(path, exc) from None
-            raise
-        os.close(fd)
-        tmp = Path(name)
-        try:
+    try:
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}-", suffix=".tmp")
+    except OSError as exc:
+        if _is_write_failure(exc):
+            raise WriteError(path, exc) from None
+        raise
+    os.close(fd)
+    tmp = Path(name)
+    committed = False
+    try:
+        with deferred_signals() if defer_body else nullcontext():
             if copy_of is not None:
                 shutil.copyfile(copy_of, tmp)
                 mode = copy_of.stat().st_mode & 0o777
@@ -234,16 +240,19 @@ def atomic_target(path: Path, *, copy_of: Path | None = None) -> Iterator[Path]:
                 mode = 0o666 & ~umask  # mkstemp makes 0600; give the file the usual mode
             yield tmp
             checkpoint()
+        with deferred_signals() as state:  # a signal here takes effect after the rename: the file is there
             _fsync(tmp)
             os.chmod(tmp, mode)
             os.replace(tmp, path)
+            committed = True
             state.written = path
-        except OSError as exc:
-            if _is_write_failure(exc) and not isinstance(exc, WriteError):
-                raise WriteError(path, exc) from None
-            raise
-        finally:
-            if state.written != path:
+    except OSError as exc:
+        if _is_write_failure(exc) and not isinstance(exc, WriteError):
+            raise WriteError(path, exc) from None
+        raise
+    finally:
+        if not committed:
+            with deferred_signals():
                 tmp.unlink(missing_ok=True)
 
 
@@ -305,7 +314,7 @@ def hdf5_target(path: Path, *, copy_of: Path | None = None) -> Iterator["h5py.Fi
     """
     import h5py
 
-    with atomic_target(path) as tmp:
+    with atomic_target(path, defer_body=True) as tmp:
         if copy_of is None:
             h5 = h5py.File(tmp.name, "w", driver="core", backing_store=False)
         else:

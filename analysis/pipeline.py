@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from os import PathLike
+from typing import Any
 
 import numpy as np
 
@@ -48,11 +49,11 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
     disp = _displacement(run, channel)
     oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
     channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}
-    result = {"file": run.path, "mode": run.mode, "channels": channels}
+    result: dict[str, Any] = {"file": run.path, "mode": run.mode, "channels": channels}
     lower_bounds: set[str] = set()
     still = False
-    if disp is not None and oscillations[disp.name] is not None:
-        osc = oscillations[disp.name]
+    osc = oscillations[disp.name] if disp is not None else None
+    if disp is not None and osc is not None:
         if osc.oscillation != "none" and float(np.ptp(disp.data)) < SEATED_SPAN_M:
             # the lid never moved more than seat compression, runout and noise: no oscillation
             osc = dataclasses.replace(osc, oscillation="none")
@@ -105,7 +106,8 @@ def _supply_pressure(run: Run) -> Channel | None:
     """The manometer: the channel called supply_pressure if several measure pressure."""
     found = run.by_measurement("pressure")
     named = [c for c in found if c.name == "supply_pressure"]
-    return (named or found or [None])[0]
+    candidates = named or found
+    return candidates[0] if candidates else None
 
 
 def _oscillation(c: Channel) -> Oscillation | None:

@@ -13,6 +13,7 @@ INTERRUPT_CODES = (130, 143)
 
 
 def main() -> None:
+    """Run the ``bench`` command line."""
     try:
         from bench.cli import cli
     except KeyboardInterrupt:

@@ -26,9 +26,9 @@ import analysis.atomic
 from analysis.atomic import atomic_target, remove_stale_temporaries
 from analysis.reader import read_run
 from bench.cli import cli
-from bench.stand import RunSettings
-from bench.sweep import Executor, grid, make_tasks, run_sweep
-from bench.sweep_folder import locked
+from bench.stand.acquisition import RunSettings
+from bench.studies.sweep import Executor, grid, make_tasks, run_sweep
+from bench.studies.sweep_folder import locked
 
 FAST = ["--duration", "0.5", "--sample-rate", "4096"]
 
@@ -119,7 +119,7 @@ def _signal_inside(monkeypatch, target: str, signum: int) -> None:
                                                  (signal.SIGTERM, 143, "stopped by SIGTERM")])
 def test_a_signal_while_the_run_file_is_written_leaves_nothing_and_says_so(tmp_path, monkeypatch, signum, code,
                                                                            words):
-    _signal_inside(monkeypatch, "bench.runfile:_dataset", signum)
+    _signal_inside(monkeypatch, "bench.stand.runfile:_dataset", signum)
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == code
@@ -128,7 +128,7 @@ def test_a_signal_while_the_run_file_is_written_leaves_nothing_and_says_so(tmp_p
 
 
 def test_a_ctrl_c_after_the_file_is_complete_says_it_was_written(tmp_path, monkeypatch):
-    _signal_inside(monkeypatch, "bench.cli:summary_line", signal.SIGINT)
+    _signal_inside(monkeypatch, "bench.cli.run:summary_line", signal.SIGINT)
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == 130
@@ -336,7 +336,7 @@ def test_a_damaged_manifest_or_journal_is_one_line_with_what_to_do(tmp_path):
 
 
 def test_a_resumed_sweep_whose_profile_changed_refuses_and_results_carry_the_settings(tmp_path):
-    from bench.profiles import PROFILE_DIR
+    from bench.device.profiles import PROFILE_DIR
 
     profile = tmp_path / "mine.toml"
     profile.write_text((PROFILE_DIR / "lab.toml").read_text())
@@ -455,7 +455,7 @@ def test_a_folder_in_the_analyze_list_is_that_files_error_only(tmp_path, small_r
 # 12. saturation is never silent ---------------------------------------------------------
 
 def test_a_tachometer_at_its_output_limit_is_an_overload_and_a_lower_bound(tmp_path):
-    from bench.profiles import PROFILE_DIR
+    from bench.device.profiles import PROFILE_DIR
 
     profile = tmp_path / "fast.toml"
     text = (PROFILE_DIR / "lab.toml").read_text()

@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from bench.sweep import read_journal
+from bench.studies.sweep import read_journal
 from interrupt import default_sigint
 
 #: The promise: a sweep has stopped this long after Ctrl-C [s].
