@@ -64,7 +64,7 @@ class Interrupted(KeyboardInterrupt):
         The file that was completely written before the work stopped, if any.
     """
 
-    def __init__(self, signum: int = signal.SIGINT, written: Path | None = None) -> None:
+    def __init__(self, signum: int = int(signal.SIGINT), written: Path | None = None) -> None:
         super().__init__(signum, written)
         self.signum = int(signum)
         self.written = written
@@ -128,8 +128,8 @@ def deferred_signals() -> Iterator[_Deferral]:
         yield state
     finally:
         _active.clear()
-        for sig, handler in state.previous.items():
-            signal.signal(sig, handler)  # type: ignore[arg-type]
+        for signum, handler in state.previous.items():
+            signal.signal(signum, handler)  # type: ignore[arg-type]
     if state.pending:
         raise Interrupted(state.pending[0], state.written)
 
@@ -297,7 +297,7 @@ def write_bytes(tmp: Path, data: bytes | memoryview) -> None:
 
 
 @contextmanager
-def hdf5_target(path: Path, *, copy_of: Path | None = None) -> Iterator["h5py.File"]:
+def hdf5_target(path: Path, *, copy_of: Path | None = None) -> Iterator[h5py.File]:
     """An HDF5 file built in memory that replaces ``path`` atomically when the block ends.
 
     Parameters

@@ -18,7 +18,6 @@ from .reader import Channel, Run, read_run
 from .results import ChannelResult, RunAnalysis
 from .rotation import steady_mean
 
-
 #: A displacement record that spans less than this [m] is a seated lid (seat compression,
 #: target runout and noise are micrometres; a lid that lifts moves tenths of millimetres).
 SEATED_SPAN_M = 50e-6

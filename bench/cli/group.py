@@ -76,9 +76,9 @@ class BenchGroup(click.Group):
         A :class:`bench.errors.BenchError` that no command turned into its own message is one
         line too, with the error's exit status (2 bad input, 1 failed work).
         """
+        from analysis.atomic import Interrupted as Signalled
+        from analysis.atomic import WriteError
         from bench.errors import BenchError
-
-        from analysis.atomic import Interrupted, WriteError
 
         try:
             return super().invoke(ctx)
@@ -86,10 +86,8 @@ class BenchGroup(click.Group):
             from bench.cli.options import UserError
 
             raise (UserError if exc.exit_code == UserError.exit_code else click.ClickException)(str(exc)) from None
-        except Interrupted as exc:  # SIGINT or SIGTERM, and whether a file was still written
-            stopped = click.ClickException(exc.message())
-            stopped.exit_code = exc.exit_code
-            raise stopped from None
+        except Signalled as exc:  # SIGINT or SIGTERM, and whether a file was still written
+            raise _Stopped(exc.message(), exc.exit_code) from None
         except WriteError as exc:  # a full disk, a quota: the work failed, nothing was left behind
             raise click.ClickException(str(exc)) from None
         except MemoryError:
@@ -116,10 +114,18 @@ class BenchGroup(click.Group):
                 sys.exit(exc.exit_code)
             except (click.Abort, KeyboardInterrupt) as exc:
                 # a signal outside a command (while the group parses): its own status, if it was SIGTERM
-                signum = getattr(exc, "signum", None) or getattr(exc.__context__, "signum", 2)
+                signum = getattr(exc, "signum", None) or getattr(exc.__context__, "signum", None) or 2
                 click.echo("error: interrupted; no file written", err=True)
                 sys.exit(128 + int(signum))
         sys.exit(code if isinstance(code, int) else 0)
+
+
+class _Stopped(click.ClickException):
+    """A signal ended the command: its message says whether a file was written."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code  # type: ignore[misc]  # 130 or 143, per signal
 
 
 @contextmanager

@@ -57,8 +57,10 @@ def live_options(command):
 
 
 def rrd_target(rrd: Path | None, force: bool, *, n_samples: int = 0) -> Path | None:
-    """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file
-    unasked, and room on the disk for about ``n_samples`` streamed samples."""
+    """Check ``--rrd`` before any work: an .rrd name, a writable folder, room on its disk.
+
+    Not replacing a file unasked; room for about ``n_samples`` streamed samples.
+    """
     if rrd is None:
         return None
     path = check_target("--rrd", rrd, (".rrd",), "a rerun recording", force)
@@ -155,7 +157,6 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
 
     from analysis.atomic import Interrupted as SignalInterrupt
     from analysis.atomic import WriteError
-
     from bench.device.profiles import ProfileError
     from bench.device.solver import SolverError
     from bench.stand.acquisition import Acquisition, RunSettings, SettingsError, simulate

@@ -13,8 +13,8 @@ table.
 from __future__ import annotations
 
 import itertools
-import math
 import json
+import math
 import os
 import threading
 import time
@@ -216,7 +216,7 @@ def result_row(task: Task, result) -> dict:
     """One row of the results table: the point in CLI units, the seed, the file, the analysis."""
     d = result.to_dict()
     s = task.settings
-    row = {"index": task.index, **{f"{a}_{AXES[a][2]}": v for a, v in task.point.items()}}
+    row: dict[str, Any] = {"index": task.index, **{f"{a}_{AXES[a][2]}": v for a, v in task.point.items()}}
     for axis, (name, per_unit, unit) in AXES.items():  # the fixed settings too, in the same units
         if axis not in task.point:
             value = getattr(s, name)
