@@ -8,12 +8,13 @@ sweep's manifest and tables) goes through :func:`atomic_target`:
   moved into place only once complete and flushed to disk (``fsync``);
 - any failure (an exception, a full disk) removes the temporary file; a failing write
   of the file system (``ENOSPC``, ``EDQUOT``, ``EIO`` ...) becomes one :class:`WriteError`;
-- SIGINT and SIGTERM are *deferred* while the block runs: the signal is recorded, the
+- SIGINT and SIGTERM are *deferred* over the rename and the clean-up, and over the whole
+  block with ``defer_body=True`` (as :func:`hdf5_target` does): the signal is recorded, the
   writer stops at its next :func:`checkpoint`, the temporary file is removed, and then
   :class:`Interrupted` is raised, saying whether the file was written (a signal that
-  lands after the last checkpoint lets the write finish: then the file *was* written,
-  and the exception says so). h5py swallows a KeyboardInterrupt raised inside its own
-  clean-up; a deferred signal is never raised there;
+  lands during the rename lets it finish: then the file *was* written, and the exception
+  says so). h5py swallows a KeyboardInterrupt raised inside its own clean-up; a deferred
+  signal is never raised there;
 - a destination that is a symbolic link is written through (the link's target is
   replaced, the link stays);
 - temporary files of the same destination left by a process that no longer exists
