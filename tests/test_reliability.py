@@ -489,3 +489,17 @@ def test_a_growing_microphone_recording_is_not_called_decaying(real_dir, tmp_pat
         d = json.loads(invoke("analyze", "--json", out).stdout)
         (channel,) = d["channels"].values()
         assert channel["oscillation"] != "decaying"
+
+
+def test_a_record_that_ends_louder_than_it_began_is_not_decaying():
+    from analysis.oscillation import analyze_oscillation
+
+    fs, f0 = 4096.0, 31.0
+    t = np.arange(int(4 * fs)) / fs
+    rng = np.random.default_rng(5)
+    # rises from 1 to 2.4 over the first 60 %, then falls 25 % to the end: still louder than at first
+    envelope = np.interp(t, [0.0, 2.4, 4.0], [1.0, 2.4, 1.8])
+    rising = envelope * np.sin(2 * np.pi * f0 * t) + 0.01 * rng.standard_normal(t.size)
+    assert analyze_oscillation(rising, fs).oscillation == "sustained"
+    falling = np.interp(t, [0.0, 4.0], [2.0, 1.0]) * np.sin(2 * np.pi * f0 * t) + 0.01 * rng.standard_normal(t.size)
+    assert analyze_oscillation(falling, fs).oscillation == "decaying"
