@@ -25,6 +25,30 @@ SEATED_SPAN_M = 50e-6
 STILL_RAD_S = 0.01
 
 
+def analyze(source: Run | str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
+    """Analyse a run: a run file's path, or a :class:`analysis.reader.Run` already in memory.
+
+    The one entry point of the Python API: :func:`analyze_file` for a path,
+    :func:`analyze_run` for a run (from :func:`analysis.read_run` or ``bench.to_analysis``);
+    both give the numbers ``bench analyze`` prints.
+
+    Parameters
+    ----------
+    source : analysis.reader.Run, str or path-like
+        What to analyse.
+    channel : str, optional
+        Name of the displacement channel to use when there are several; default the first.
+
+    Raises
+    ------
+    RunFileError
+        The file breaks the contract, or ``channel`` is not one of its displacement channels.
+    """
+    if isinstance(source, Run):
+        return analyze_run(source, channel=channel)
+    return analyze_file(source, channel=channel)
+
+
 def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
     """Read and analyse a run file.
 
@@ -68,6 +92,8 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
             amplitude_m=osc.amplitude,
             steady_start_s=disp.start_offset + osc.window_start_s,
             fft=osc.fft,
+            frequency_sigma_hz=osc.frequency_sigma_hz,
+            peak_to_peak_sigma_m=osc.peak_to_peak_sigma,
         )
         if disp.overload:  # a clipped or compressed reading: the swing was at least this
             lower_bounds |= {"amplitude", "peak_to_peak"}
@@ -80,7 +106,8 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
         # a seated lid that does not turn has no angular velocity (not "-0.0 rpm"); a seated
         # lid the jets turn keeps its rate
         if not (still and abs(spin.mean) < STILL_RAD_S):
-            result.update(angular_velocity_rad_s=spin.mean + 0.0, angular_velocity_settled=spin.settled)
+            result.update(angular_velocity_rad_s=spin.mean + 0.0, angular_velocity_settled=spin.settled,
+                          angular_velocity_status=spin.status)
             if spins[0].overload:  # the converter at its output limit reads less than the lid turns
                 lower_bounds.add("angular_velocity")
     return RunAnalysis(**result, lower_bounds=frozenset(lower_bounds))

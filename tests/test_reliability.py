@@ -119,7 +119,7 @@ def _signal_inside(monkeypatch, target: str, signum: int) -> None:
                                                  (signal.SIGTERM, 143, "stopped by SIGTERM")])
 def test_a_signal_while_the_run_file_is_written_leaves_nothing_and_says_so(tmp_path, monkeypatch, signum, code,
                                                                            words):
-    _signal_inside(monkeypatch, "bench.stand.runfile:_dataset", signum)
+    _signal_inside(monkeypatch, "analysis.runfile_writer:_write_channel", signum)
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == code
