@@ -52,8 +52,23 @@ def write_scalar(group: h5py.Group, name: str, value: object, units: str | None 
     elif value is None:
         value = "none"
     group[name] = value
+    if not units and np.asarray(value).dtype.kind in "iuf":
+        units = "1"  # every number carries a unit; a count or a ratio is a pure number
     if units:
         group[name].attrs["units"] = units
+
+
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec) -> None:
+    """``/entry/data``: one channel (the displacement if there is one) against time.
+
+    The NXdata group a NeXus viewer plots by default (the entry's ``@default``).
+    """
+    data = entry.create_group("data")
+    data.attrs.update(NX_class="NXdata", signal=spec.name, axes="time")
+    data[spec.name] = h5py.SoftLink(channel.name)
+    time = write_dataset(data, "time", float(spec.start_offset) + np.arange(channel.shape[0]) / spec.sample_rate, "s")
+    time.attrs["long_name"] = "time after start_time"
+    entry.attrs["default"] = "data"
 
 
 def _collection(parent: h5py.Group, name: str, nx_class: str, fields: Mapping[str, Field]) -> h5py.Group:
@@ -221,6 +236,8 @@ def write_run(
         for spec in channels:
             checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
             _write_channel(chans, instrument, spec, compress)
+        shown = next((c for c in channels if c.measurement == "displacement"), channels[0])
+        _nx_data(entry, chans[shown.name], shown)
         if extend is not None:
             extend(entry)
     return path

@@ -6,8 +6,6 @@ Every failure a user can cause ends in one line on stderr and a non-zero exit
 
 from __future__ import annotations
 
-import math
-import os
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from datetime import datetime
@@ -16,17 +14,7 @@ from typing import Any
 
 import click
 
-from bench.cli.options import (
-    ANALYSER_RATES,
-    M_PER_MM,
-    PA_PER_BAR,
-    RAD_PER_DEG,
-    Interrupted,
-    UserError,
-    _range,
-    check_output,
-)
-from bench.errors import BenchError
+from bench.cli.options import Interrupted, UserError, check_output, settings_from_options, settings_options
 
 
 def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> str:
@@ -37,10 +25,9 @@ def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> st
 
 def resolve_out(out: Path | None, name: str, force: bool) -> Path:
     """The file to write: ``out`` itself, or ``name`` inside the folder ``out`` (default runs/)."""
-    folder_given = out is None or out.is_dir() or str(out).endswith(os.sep)
+    # a name without a suffix is a folder (click drops a trailing "/"), created if missing
+    folder_given = out is None or out.is_dir() or not out.suffix
     path = (out or Path("runs")) / name if folder_given or out is None else out
-    if out is None:
-        path.parent.mkdir(parents=True, exist_ok=True)
     return check_output("--out", path, (".h5", ".hdf5", ".nxs"), "a run file", force)
 
 
@@ -48,7 +35,8 @@ def live_options(command):
     """The options shared by ``run`` and ``view`` that say where and how to stream."""
     options = [
         click.option("--rrd", type=click.Path(path_type=Path, dir_okay=False), default=None,
-                     help="Save the live stream as a rerun recording (.rrd file); needs no viewer (headless, CI)."),
+                     help="Save the live stream as a rerun recording (.rrd file; a missing folder is created); needs no "
+                          "viewer (headless, CI)."),
         click.option("--connect", metavar="URL", default=None,
                      help="Stream to a rerun viewer or server already running, at its gRPC URL "
                           "(e.g. rerun+http://127.0.0.1:9876/proxy)."),
@@ -134,54 +122,31 @@ def live_report(stats, rrd: Path | None) -> str:
 
 
 @click.command()
-@click.option("--pressure", "pressure_bar", type=_range("supply_pressure", PA_PER_BAR), default=1.8, show_default=True,
-              help="Supply set-point [bar absolute] (= the paper's P1/Patm).")
-@click.option("--tightening", "tightening_mm", type=_range("tightening", M_PER_MM), default=0.5, show_default=True,
-              help="Initial spring tightening H_z [mm].")
-@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", RAD_PER_DEG), default=25.0, show_default=True,
-              help="Outlet hole angle gamma [deg].")
-@click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
-              help="Outlet hole radius r_h [mm]  [default: the profile's]")
-@click.option("--mass", "mass_kg", type=_range("mass", 1.0), default=None,
-              help="Lid mass M [kg]  [default: the profile's, 1.45]")
-@click.option("--duration", "duration_s", type=_range("duration", 1.0), default=2.0, show_default=True, help="Run length [s].")
-@click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
-              show_default=True, help="Analyser sample rate [Hz].")
-@click.option("--profile", default="lab", show_default=True,
-              help="Model constant set: a name (lab: fitted to the lab's Table 2 data; paper) or a .toml path.")
-@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
-              help="Seed of all noise [int]  [default: a fresh one, recorded in the file]")
-@click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off.")
+@settings_options
 @click.option("--out", type=click.Path(path_type=Path), default=None,
-              help="Run file, or a folder for it  [default: runs/ with a unique, sortable name]")
+              help="Run file (.h5), or a folder for it (no suffix); a missing folder is created  "
+                   "[default: runs/ with a unique, sortable name]")
+@click.option("--keep-truth", type=click.Choice(["decimated", "full", "none"]), default="decimated", show_default=True,
+              help="What the file keeps of the model's true state (/entry/truth): the state at ~4096 Hz, at every "
+                   "analyser sample, or nothing.")
 @click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
 @click.option("--view", is_flag=True,
               help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, force, view, rrd, connect, realtime, block_size, truth) -> None:
+        profile, seed, ideal, out, keep_truth, force, view, rrd, connect, realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
-    import secrets  # here, not at the top: --help needs none of it
     import signal
 
     from analysis.atomic import Interrupted as SignalInterrupt
     from analysis.atomic import WriteError
-    from bench.device.profiles import ProfileError
     from bench.device.solver import SolverError
-    from bench.stand.acquisition import Acquisition, RunSettings, SettingsError, simulate
+    from bench.stand.acquisition import Acquisition, simulate
     from bench.stand.runfile import write_run
 
-    seed = secrets.randbits(32) if seed is None else seed
-    try:
-        settings = RunSettings(
-            supply_pressure=pressure_bar * PA_PER_BAR, tightening=tightening_mm * M_PER_MM,
-            hole_angle=math.radians(hole_angle_deg),
-            hole_radius=None if hole_radius_mm is None else hole_radius_mm * M_PER_MM,
-            mass=mass_kg, duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile,
-            seed=seed, ideal=ideal)
-        settings.device()  # a bad profile fails here, before any work
-    except (SettingsError, ProfileError) as exc:
-        raise UserError(_edge_units(exc)) from None
+    settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
+                                     duration_s, sample_rate_hz, profile, seed, ideal)
+    seed = settings.seed
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
     rrd = rrd_output(rrd, force, n_samples=int(duration_s * float(sample_rate_hz)) * (8 if truth else 2))
     streaming = bool(view or connect or rrd)
@@ -205,7 +170,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
         except SolverError as exc:
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
         try:
-            write_run(result, path, force=force)
+            write_run(result, path, force=force, truth=keep_truth)
         except WriteError:
             raise  # a full disk: the group's one line, exit 1
         except OSError as exc:
@@ -249,18 +214,6 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
         except KeyboardInterrupt:
             raise Interrupted("interrupted while streaming; the recording is not complete") from None
     click.echo(live_report(stats, rrd))
-
-
-#: The option and unit of each setting the stand may refuse: its error names the setting.
-OPTION_OF_SETTING = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
-                     "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
-                     "mass": "--mass", "duration": "--duration"}
-
-
-def _edge_units(exc: BenchError) -> str:
-    """The error's message, prefixed with the CLI option and unit of the setting at fault."""
-    option = OPTION_OF_SETTING.get(exc.setting or "")
-    return f"{option}: {exc}" if option else str(exc)
 
 
 def summary_line(path: Path) -> str:

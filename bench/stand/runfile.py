@@ -23,6 +23,7 @@ from analysis.runfile_writer import ChannelSpec, write_dataset, write_scalar
 from analysis.runfile_writer import write_run as write_runfile
 from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.device.profiles import device_sha256
+from bench.device.units import constant_unit
 
 if TYPE_CHECKING:
     from bench.stand.acquisition import Run
@@ -53,14 +54,36 @@ def channel_specs(run: Run) -> list[ChannelSpec]:
     return specs
 
 
-def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
+#: What a run file keeps of the true state (``bench run --keep-truth``): the state at
+#: :data:`DECIMATED_TRUTH_RATE` (the default: a 40-70 Hz cycle in 60-100 points), every
+#: analyser sample, or nothing (the file then looks like a measurement with its settings).
+TRUTH_CHOICES = ("decimated", "full", "none")
+DECIMATED_TRUTH_RATE = 4096.0
+
+
+def truth_step(truth: str, truth_rate: float) -> int | None:
+    """Keep every n-th truth sample (None: no truth): 1 for ``full``, down to 4096 Hz for ``decimated``."""
+    if truth not in TRUTH_CHOICES:
+        raise ValueError(f"truth={truth!r} is not one of {', '.join(TRUTH_CHOICES)}")
+    if truth == "none":
+        return None
+    return 1 if truth == "full" else max(1, int(truth_rate // DECIMATED_TRUTH_RATE))
+
+
+def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decimated") -> Path:
     """Write ``run`` to ``path`` (.h5) atomically, by :func:`analysis.runfile_writer.write_run`.
+
+    ``truth`` says what ``/entry/truth`` keeps of the true state: ``"decimated"`` (the state
+    at about 4096 Hz), ``"full"`` (every analyser sample) or ``"none"`` (:func:`truth_step`).
 
     Raises
     ------
     FileExistsError
         ``path`` exists and ``force`` is false.
+    ValueError
+        ``truth`` is not one of :data:`TRUTH_CHOICES`.
     """
+    kept, step = truth, truth_step(truth, run.truth_rate)
     path = Path(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists; use --force to replace it")
@@ -71,21 +94,24 @@ def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
     contract = {name: float(value) for name, value, _ in items if name in SETTINGS_SI_UNITS}
     extra = [item for item in items if item[0] not in SETTINGS_SI_UNITS] + [("package_version", __version__, None)]
 
-    def truth(entry: h5py.Group) -> None:
+    def add_truth(entry: h5py.Group) -> None:
+        if step is None:
+            return
         group = entry.create_group("truth")
         group.attrs["NX_class"] = "NXcollection"
         group.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
-        write_scalar(group, "sample_rate", run.truth_rate, "Hz")
+        group.attrs["kept"] = kept
+        write_scalar(group, "sample_rate", run.truth_rate / step, "Hz")
         for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)):
             checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
-            write_dataset(group, name, run.truth[:, i], units)
+            write_dataset(group, name, run.truth[::step, i], units)
         write_dataset(group, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
         model = group.create_group("model")
         model.attrs["NX_class"] = "NXparameters"
         model.attrs["profile"] = s.profile
         model.attrs["device_sha256"] = device_sha256(run.device)  # what a sweep checks before adopting a file
         for key, value in _flatten("", run.device).items():
-            model[key] = value
+            write_scalar(model, key, value, constant_unit(run.device, key))
         model["solver"] = json.dumps(run.solver_stats)
 
     return write_runfile(
@@ -94,4 +120,4 @@ def write_run(run: Run, path: Path, *, force: bool = False) -> Path:
         entry_fields=[("duration", s.duration, "s")],
         collections={"air_supply": run.instruments.supply_for(s).nx_attributes(),
                      "analyser": run.instruments.analyser.nx_attributes()},
-        extend=truth)
+        extend=add_truth)
