@@ -127,9 +127,7 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
     settings = {k: v * scale for k, (v, scale) in given.items() if v is not None}
     from .atomic import WriteError
 
-    # the output is checked before any work, with run's exit codes: a bad output is bad input (2)
-    if not out.parent.is_dir():
-        _fail(f"{out}: file: folder {out.parent} does not exist", 2)
+    # run's exit codes: a bad output is bad input (2), a full disk failed work (1)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         written = import_file(src, out, fmt=fmt, force=force, settings=settings)

@@ -419,8 +419,6 @@ def test_import_refuses_its_own_source_and_a_name_that_is_not_h5(tmp_path):
     assert src.read_text() == before
     result = invoke("import", src, "-o", tmp_path / "out.txt")
     assert result.exit_code == 2 and "ends in .h5" in one_line(result)
-    result = invoke("import", src, "-o", tmp_path / "missing" / "x.h5")
-    assert result.exit_code == 2 and "does not exist" in one_line(result)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.csv"]
 
 
