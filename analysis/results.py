@@ -13,6 +13,12 @@ from .spectrum import FftSetup
 from .units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 
 ANALYSIS_VERSION = "1"
+#: The JSON keys of each figure that can be a lower bound (see RunAnalysis.lower_bounds).
+LOWER_BOUND_KEYS = {
+    "amplitude": ("amplitude_mm",),
+    "peak_to_peak": ("peak_to_peak_mm",),
+    "angular_velocity": ("angular_velocity_rpm", "angular_velocity_rad_s"),
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -96,6 +102,10 @@ class RunAnalysis:
         1-sigma of :attr:`peak_to_peak_m` [m]: standard error over the measured cycles.
     angular_velocity_status : str or None
         ``"settled"``, ``"still rising"`` or ``"still falling"``.
+    lower_bounds : frozenset of str
+        Figures computed from a stretch where the instrument was at its limit (its channel's
+        overload flag is set), so the true value is at least the reported one: any of
+        ``"amplitude"``, ``"peak_to_peak"``, ``"angular_velocity"``.
     """
 
     file: str
@@ -114,6 +124,7 @@ class RunAnalysis:
     frequency_sigma_hz: float | None = None
     peak_to_peak_sigma_m: float | None = None
     angular_velocity_status: str | None = None
+    lower_bounds: frozenset[str] = frozenset()
 
     def to_dict(self) -> dict:
         """The contract's JSON object (mm, rpm, bar at this edge), plus extra keys."""
@@ -145,6 +156,8 @@ class RunAnalysis:
             "amplitude_sigma_mm": _num(self.peak_to_peak_sigma_m, MM_PER_M / 2.0),
             "angular_velocity_status": self.angular_velocity_status,
             "analysis_version": ANALYSIS_VERSION,
+            # keys whose value is only a lower bound: the instrument was at its limit
+            "lower_bounds": sorted(key for name in self.lower_bounds for key in LOWER_BOUND_KEYS[name]),
         }
 
     def to_frame(self):

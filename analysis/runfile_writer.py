@@ -20,7 +20,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .atomic import atomic_target
+from .atomic import checkpoint, hdf5_target
 from .reader import MODES, SETTINGS_SI_UNITS
 from .units import SI_UNIT_OF_MEASUREMENT, to_si
 
@@ -212,7 +212,7 @@ def write_run(
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists (use force to replace it)")
     now = datetime.now(UTC).isoformat(timespec="seconds")
-    with atomic_target(path) as tmp, h5py.File(tmp, "w") as h5:
+    with hdf5_target(path) as h5:
         h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
         entry = h5.create_group("entry")
         entry.attrs["NX_class"] = "NXentry"
@@ -234,6 +234,7 @@ def write_run(
         chans = entry.create_group("channels")
         chans.attrs["NX_class"] = "NXcollection"
         for spec in channels:
+            checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
             _write_channel(chans, instrument, spec, compress)
         shown = next((c for c in channels if c.measurement == "displacement"), channels[0])
         _nx_data(entry, chans[shown.name], shown)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import importlib
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import click
@@ -85,6 +87,8 @@ class BenchGroup(click.Group):
         A :class:`bench.errors.BenchError` that no command turned into its own message is one
         line too, with the error's exit status (2 bad input, 1 failed work).
         """
+        from analysis.atomic import Interrupted as Signalled
+        from analysis.atomic import WriteError
         from bench.errors import BenchError
 
         try:
@@ -93,6 +97,12 @@ class BenchGroup(click.Group):
             from bench.cli.options import UserError
 
             raise (UserError if exc.exit_code == UserError.exit_code else click.ClickException)(str(exc)) from None
+        except Signalled as exc:  # SIGINT or SIGTERM, and whether a file was still written
+            raise _Stopped(exc.message(), exc.exit_code) from None
+        except WriteError as exc:  # a full disk, a quota: the work failed, nothing was left behind
+            raise click.ClickException(str(exc)) from None
+        except MemoryError:
+            raise click.ClickException("out of memory (try a shorter --duration or a lower --sample-rate)") from None
         except KeyboardInterrupt:
             # else click prints an empty line before re-raising it as Abort: two lines, not one
             from bench.cli.options import Interrupted
@@ -104,18 +114,51 @@ class BenchGroup(click.Group):
         """Run the group; in standalone mode every error is one line on stderr and an exit status."""
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        try:
-            # without standalone mode click returns a command's ctx.exit(code) instead of exiting
-            code = super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
-        except click.exceptions.Exit as exc:
-            sys.exit(exc.exit_code)
-        except click.ClickException as exc:
-            click.echo(f"error: {exc.format_message()}", err=True)
-            sys.exit(exc.exit_code)
-        except (click.Abort, KeyboardInterrupt):
-            click.echo("error: interrupted; no file written", err=True)
-            sys.exit(130)
+        with _sigterm_as_interrupt():
+            try:
+                # without standalone mode click returns a command's ctx.exit(code) instead of exiting
+                code = super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
+            except click.exceptions.Exit as exc:
+                sys.exit(exc.exit_code)
+            except click.ClickException as exc:
+                click.echo(f"error: {exc.format_message()}", err=True)
+                sys.exit(exc.exit_code)
+            except (click.Abort, KeyboardInterrupt) as exc:
+                # a signal outside a command (while the group parses): its own status, if it was SIGTERM
+                signum = getattr(exc, "signum", None) or getattr(exc.__context__, "signum", None) or 2
+                click.echo("error: interrupted; no file written", err=True)
+                sys.exit(128 + int(signum))
         sys.exit(code if isinstance(code, int) else 0)
+
+
+class _Stopped(click.ClickException):
+    """A signal ended the command: its message says whether a file was written."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code  # type: ignore[misc]  # 130 or 143, per signal
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (what ``timeout`` and ``kill`` send) ends a command as Ctrl-C does, exit 143."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum: int, frame: object) -> None:
+        from analysis.atomic import Interrupted
+
+        raise Interrupted(signum)
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @click.group(cls=BenchGroup, context_settings={"help_option_names": ["-h", "--help"]})

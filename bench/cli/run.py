@@ -53,11 +53,25 @@ def live_options(command):
     return command
 
 
-def rrd_output(rrd: Path | None, force: bool) -> Path | None:
-    """Check ``--rrd`` before any work: an .rrd name in a writable folder, not replacing a file unasked."""
+def rrd_output(rrd: Path | None, force: bool, *, n_samples: int = 0) -> Path | None:
+    """Check ``--rrd`` before any work: an .rrd name, a writable folder, room on its disk.
+
+    Not replacing a file unasked; room for about ``n_samples`` streamed samples.
+    """
     if rrd is None:
         return None
-    return check_output("--rrd", rrd, (".rrd",), "a rerun recording", force)
+    path = check_output("--rrd", rrd, (".rrd",), "a rerun recording", force)
+    from analysis.atomic import ensure_free_space
+
+    # rerun's file sink blocks on a full disk instead of failing: refuse before streaming
+    ensure_free_space(path, RRD_BYTES_PER_SAMPLE * n_samples + RRD_OVERHEAD_BYTES)
+    return path
+
+
+#: A generous bound on a recording's size: measured 22 bytes per streamed sample with the
+#: derived panels; twice that, and 1 MiB for the blueprint and properties.
+RRD_BYTES_PER_SAMPLE = 48
+RRD_OVERHEAD_BYTES = 1 << 20
 
 
 @contextmanager
@@ -122,6 +136,10 @@ def live_report(stats, rrd: Path | None) -> str:
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
         profile, seed, ideal, out, keep_truth, force, view, rrd, connect, realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
+    import signal
+
+    from analysis.atomic import Interrupted as SignalInterrupt
+    from analysis.atomic import WriteError
     from bench.device.solver import SolverError
     from bench.stand.acquisition import Acquisition, simulate
     from bench.stand.runfile import write_run
@@ -130,7 +148,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
                                      duration_s, sample_rate_hz, profile, seed, ideal)
     seed = settings.seed
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
-    rrd = rrd_output(rrd, force)
+    rrd = rrd_output(rrd, force, n_samples=int(duration_s * float(sample_rate_hz)) * (8 if truth else 2))
     streaming = bool(view or connect or rrd)
     if not streaming and (realtime or truth or block_size):
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
@@ -153,10 +171,17 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
         try:
             write_run(result, path, force=force, truth=keep_truth)
+        except WriteError:
+            raise  # a full disk: the group's one line, exit 1
         except OSError as exc:
             raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
-        click.echo(str(path))
-        click.echo(summary_line(path))
+        try:
+            click.echo(str(path))
+            click.echo(summary_line(path))
+        except KeyboardInterrupt as exc:  # the file is complete: say so
+            raise SignalInterrupt(getattr(exc, "signum", signal.SIGINT), written=path) from None
+        except MemoryError:
+            raise click.ClickException(f"{path} was written, but analysing it ran out of memory") from None
     if streaming:
         click.echo(live_report(stats, rrd))
 
@@ -178,6 +203,11 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
         blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
     except RunFileError as exc:
         raise UserError(str(exc)) from None
+    if rrd is not None:
+        from analysis.reader import read_run
+
+        channels = read_run(file).channels.values()
+        rrd_output(rrd, True, n_samples=sum(c.data.size for c in channels) * (4 if truth else 1))
     with live_session(view=not (rrd or connect), connect=connect, rrd=rrd) as rec:
         try:
             stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
@@ -191,13 +221,18 @@ def summary_line(path: Path) -> str:
     from analysis.pipeline import analyze_file
 
     r = analyze_file(path).to_dict()  # the contract's JSON object
+    bounds = set(r.get("lower_bounds", ()))
 
-    def fmt(value, spec):
-        return "n/a" if value is None else format(value, spec)
+    def fmt(key, spec):
+        value = r[key]
+        if value is None:
+            return "n/a"
+        return (">= " if key in bounds else "") + format(value, spec)
 
+    note = " (an instrument was at its output limit: >= marks a lower bound)" if bounds else ""
     status = r.get("angular_velocity_status")
     still = f", {status}" if status and status != "settled" else ""  # an unsettled spin is never final
-    return (f"{r['oscillation']}: amplitude {fmt(r['amplitude_mm'], '.3f')} mm "
-            f"(peak-to-peak {fmt(r['peak_to_peak_mm'], '.3f')} mm), frequency {fmt(r['frequency_hz'], '.2f')} Hz, "
-            f"angular velocity {fmt(r['angular_velocity_rpm'], '.1f')} rpm{still}, "
-            f"supply {fmt(r['supply_pressure_bar'], '.3f')} bar")
+    return (f"{r['oscillation']}: amplitude {fmt('amplitude_mm', '.3f')} mm "
+            f"(peak-to-peak {fmt('peak_to_peak_mm', '.3f')} mm), frequency {fmt('frequency_hz', '.2f')} Hz, "
+            f"angular velocity {fmt('angular_velocity_rpm', '.1f')} rpm{still}, "
+            f"supply {fmt('supply_pressure_bar', '.3f')} bar{note}")

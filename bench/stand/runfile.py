@@ -17,10 +17,12 @@ from typing import TYPE_CHECKING, Any
 
 import h5py
 
+from analysis.atomic import checkpoint
 from analysis.reader import SETTINGS_SI_UNITS
 from analysis.runfile_writer import ChannelSpec, write_dataset, write_scalar
 from analysis.runfile_writer import write_run as write_runfile
 from bench.device.model import STATE_NAMES, STATE_UNITS
+from bench.device.profiles import device_sha256
 from bench.device.units import constant_unit
 
 if TYPE_CHECKING:
@@ -101,11 +103,13 @@ def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decima
         group.attrs["kept"] = kept
         write_scalar(group, "sample_rate", run.truth_rate / step, "Hz")
         for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)):
+            checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
             write_dataset(group, name, run.truth[::step, i], units)
         write_dataset(group, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
         model = group.create_group("model")
         model.attrs["NX_class"] = "NXparameters"
         model.attrs["profile"] = s.profile
+        model.attrs["device_sha256"] = device_sha256(run.device)  # what a sweep checks before adopting a file
         for key, value in _flatten("", run.device).items():
             write_scalar(model, key, value, constant_unit(run.device, key))
         model["solver"] = json.dumps(run.solver_stats)
