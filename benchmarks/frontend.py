@@ -20,13 +20,14 @@ it), and, last, one JSON line.
 from __future__ import annotations
 
 import json
+import queue
 import re
-import select
 import signal
 import socket
 import struct
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -96,10 +97,25 @@ def start_server() -> tuple[subprocess.Popen, str]:
     return proc, match.group(1)
 
 
+_LINES: dict[int, queue.Queue[str]] = {}
+
+
 def next_line(proc: subprocess.Popen, timeout_s: float) -> str:
+    """The server's next stdout line, or "" after ``timeout_s`` [s].
+
+    A thread reads the pipe: a select() on the pipe misses lines already in the text reader's
+    buffer (the server's last lines come in one write), so it would time out with them unread.
+    """
     assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
-    return proc.stdout.readline() if ready else ""
+    if proc.pid not in _LINES:
+        lines: queue.Queue[str] = queue.Queue()
+        _LINES[proc.pid] = lines
+        stdout = proc.stdout
+        threading.Thread(target=lambda: [lines.put(line) for line in stdout], daemon=True).start()
+    try:
+        return _LINES[proc.pid].get(timeout=timeout_s)
+    except queue.Empty:
+        return ""
 
 
 def serve_once() -> tuple[float, int, tuple[float, float]]:
