@@ -75,7 +75,7 @@ def test_import_command_never_overwrites_without_force(bench, real_dir, tmp_path
     assert first.exit_code == 0, first.output
     before = out.read_bytes()
     again = CliRunner().invoke(bench, ["import", str(real_dir / MIC[1]), "-o", str(out)])
-    assert again.exit_code == 1
+    assert again.exit_code == 2  # an output problem is bad input, as for bench run
     assert again.stderr.strip() == f"error: {out}: file: exists (use --force to replace it)"
     assert out.read_bytes() == before
     forced = CliRunner().invoke(bench, ["import", str(real_dir / MIC[1]), "-o", str(out), "--force",

@@ -52,11 +52,13 @@ def _check(path: Path) -> None:
         assert len(lines) == 1 and lines[0].startswith("error:"), result.stderr
 
 
+#: HDF5's variable-length strings cannot hold NUL (h5py refuses to write one), so no file has one
+TEXT = st.characters(exclude_characters="\x00")
 ATTR_VALUES = st.one_of(
     st.none(), st.booleans(), st.integers(-2**63, 2**63 - 1), st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=20), st.binary(max_size=20),
+    st.text(TEXT, max_size=20), st.binary(max_size=20),
     st.lists(st.floats(allow_nan=True), min_size=0, max_size=4),
-    st.lists(st.text(max_size=5), min_size=1, max_size=3),
+    st.lists(st.text(TEXT, max_size=5), min_size=1, max_size=3),
 )
 TARGETS = ["entry/channels/displacement", "entry/channels/supply_pressure", "entry/settings/supply_pressure",
            "entry/settings/mass", "entry", "/"]

@@ -454,9 +454,10 @@ def test_a_folder_in_the_analyze_list_is_that_files_error_only(tmp_path, small_r
 
 def test_a_tachometer_at_its_output_limit_is_an_overload_and_a_lower_bound(tmp_path):
     from bench.device.profiles import PROFILE_DIR
+    # the case, measured on the 0.2.0 fit: with the refitted lab profile the lid no longer seats there
 
     profile = tmp_path / "fast.toml"
-    text = (PROFILE_DIR / "lab.toml").read_text()
+    text = (PROFILE_DIR / "lab-linear.toml").read_text()
     lines = [("hole_cover = -0.85e-3" if line.startswith("hole_cover") else line) for line in text.splitlines()]
     profile.write_text("\n".join(lines) + "\n")
     out = tmp_path / "fast.h5"
