@@ -9,11 +9,11 @@ so the amplitude is taken from the waveform's extremes, not from the fundamental
    This high-pass has unit gain at f0 and at every harmonic and a memory of one period,
    so unlike a Butterworth high-pass at f0/10 (which rings for ten periods from the record
    ends, and a 2 s record of a 5 Hz tone has only ten) it leaves short records intact;
-3. zero-phase 4th-order Butterworth low-pass (:func:`scipy.signal.sosfiltfilt`) at no less
+3. zero-phase 4th-order Butterworth low-pass (:func:`dsp.lite.sosfiltfilt`, scipy's) at no less
    than 10 f0; the caller raises it to keep every harmonic that stands above the noise
    (:func:`analysis.harmonics.harmonic_extent`), which the sharp impact troughs need, and a
    pure tone keeps the narrow 10 f0 band, which its noise wants;
-4. :func:`scipy.signal.find_peaks` on the signal and its negative, with ``distance`` 0.6 of
+4. :func:`dsp.lite.find_peaks` (scipy's) on the signal and its negative, with ``distance`` 0.6 of
    a period (one crest per cycle: a bounce's secondary bump is not a cycle) and a
    ``prominence`` floor the caller sets from the FFT line amplitude;
 5. a parabola through each extremum and its two neighbours for the value between samples.
@@ -25,7 +25,8 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
+
+from dsp import lite
 
 from ._blocks import block_mean, decimation_factor
 
@@ -104,7 +105,7 @@ def find_extrema(
     y = y - y.mean()
     y = y - _cycle_mean(y, period)
     if lp < 0.45 * fs_d:
-        y = scipy.signal.sosfiltfilt(_lowpass(float(f"{2.0 * lp / fs_d:.4g}")), y)
+        y = lite.sosfiltfilt(_lowpass(float(f"{2.0 * lp / fs_d:.4g}")), y)
     else:
         lp = float("nan")  # the rate itself is the low-pass
     # (never beyond 2^18 samples: a noise "line" near Nyquist must not cost seconds)
@@ -112,13 +113,13 @@ def find_extrema(
     if up > 1:
         # few samples per cycle: a parabola through three of them misses the extreme by
         # percent; band-limited interpolation first (polyphase, no wrap-around)
-        y = scipy.signal.resample_poly(y, up, 1)
+        y = lite.resample_poly(y, up)
         fs_d, period = fs_d * up, period * up
     if prominence is None:
         prominence = 0.25 * np.sqrt(2.0) * y.std()
     distance = max(1, int(DISTANCE_PERIODS * period))
-    crests, _ = scipy.signal.find_peaks(y, distance=distance, prominence=prominence)
-    troughs, _ = scipy.signal.find_peaks(-y, distance=distance, prominence=prominence)
+    crests = lite.find_peaks(y, distance=distance, prominence=prominence)
+    troughs = lite.find_peaks(-y, distance=distance, prominence=prominence)
     # the cycle mean is one-sided within half a period of either end: leave out extremes
     # there and a margin for their neighbours and the low-pass settling
     guard = (0.75 * period, y.size - 1 - 0.75 * period)
@@ -189,7 +190,7 @@ def _lowpass(corner: float) -> np.ndarray:
     Designing one costs a millisecond of Python; the caller rounds the corner to four
     digits, so files with the same fundamental share a design.
     """
-    return scipy.signal.butter(4, corner, output="sos")  # (sosfilt wants it writable)
+    return lite.butter(4, corner, output="sos")
 
 
 def _cycle_mean(y: np.ndarray, period: float) -> np.ndarray:

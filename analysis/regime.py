@@ -16,7 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.ndimage
+
+from dsp import lite
 
 REGIMES = ("sustained", "decaying", "none")
 #: relative fall of the amplitude across the last half of the record that makes it decaying
@@ -152,10 +153,9 @@ def _steady_start(t: np.ndarray, pp: np.ndarray, period: np.ndarray, duration: f
     if np.count_nonzero(final) < 3:
         final = np.arange(t.size) >= t.size - 3
     # a running median of five cycles: one odd cycle (a missed trough) is not a transient
-    bad = _off(scipy.ndimage.median_filter(pp, size=5, mode="mirror"), pp[final], AMPLITUDE_TOL)
+    bad = _off(lite.median_filter(pp, 5), pp[final], AMPLITUDE_TOL)
     valid = np.isfinite(period)
-    smooth_p = scipy.ndimage.median_filter(np.where(valid, period, np.nanmedian(period)), size=5,
-                                           mode="mirror")
+    smooth_p = lite.median_filter(np.where(valid, period, np.nanmedian(period)), 5)
     bad |= valid & _off(smooth_p, period[final & valid], PERIOD_TOL)
     start = int(np.flatnonzero(bad)[-1]) + 1 if bad.any() else 0
     latest = (1.0 - FINAL_FRACTION) * duration  # never leave less than the final part

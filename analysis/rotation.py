@@ -10,7 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.ndimage
+
+from dsp import lite
 
 from .units import RPM_PER_RAD_S
 
@@ -94,7 +95,7 @@ def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:
     steps = np.diff(final)
     spread = 1.4826 * np.median(np.abs(steps - np.median(steps))) / np.sqrt(2.0) if steps.size else 0.0
     tol = max(RATE_TOL * abs(centre), 4.0 * spread, np.finfo(float).tiny)
-    smooth = scipy.ndimage.median_filter(means, size=3, mode="mirror")
+    smooth = lite.median_filter(means, 3)
     bad = np.flatnonzero(np.abs(smooth - centre) > tol)
     first = 0 if bad.size == 0 else int(bad[-1]) + 1
     settled = first <= latest

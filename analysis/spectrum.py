@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 
 from ._blocks import block_mean, boxcar_gain, decimation_factor
 from ._signal import detrend, fast_length, hann
@@ -162,7 +161,8 @@ def dominant_frequency(
     # fewer N-long temporaries: allocation (page faults) costs as much as arithmetic here
     y = detrend(x)
     y *= hann(n)
-    spec = scipy.fft.rfft(y, overwrite_x=True)
+    # numpy's FFT is scipy's pocketfft (the same numbers, tested) without scipy.fft's 0.4 s import
+    spec = np.fft.rfft(y)
     pairs = spec.view(np.float64).reshape(-1, 2)
     power = np.einsum("ij,ij->i", pairs, pairs)  # |X|^2 without two squared copies
     first = max(2, int(np.ceil(f_min * n / fs)))

@@ -9,7 +9,8 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy import signal
+
+from dsp import lite
 
 NxAttributes = dict[str, tuple[object, "str | None"]]
 
@@ -77,12 +78,12 @@ def butter_lowpass(order: int, cutoff_hz: float, fs_hz: float) -> tuple[np.ndarr
         raise ValueError(f"{order=} must be 1 or 2")
     if not cutoff_hz < fs_hz / 2:
         raise ValueError(f"bandwidth {cutoff_hz=} Hz must be below the Nyquist frequency {fs_hz / 2} Hz")
-    b, a = signal.butter(order, cutoff_hz, btype="low", fs=fs_hz)
+    b, a = lite.butter(order, cutoff_hz, fs=fs_hz)
     # The impulse response has decayed to nothing after ~50 time constants.
     n = int(min(1 << 20, max(1024, 50 * fs_hz / cutoff_hz)))
     impulse = np.zeros(n)
     impulse[0] = 1.0
-    h = signal.lfilter(b, a, impulse)
+    h, _ = lite.lfilter(b, a, impulse, np.zeros(order))
     return b, a, float(np.sqrt(np.dot(h, h)))
 
 
@@ -129,8 +130,8 @@ class AnalogueStage:
         if not self.filtered:
             return v
         if self._zi is None:
-            self._zi = signal.lfilter_zi(self.b, self.a) * v[0]
-        y, self._zi = signal.lfilter(self.b, self.a, v, zi=self._zi)
+            self._zi = lite.lfilter_zi(self.b, self.a) * v[0]
+        y, self._zi = lite.lfilter(self.b, self.a, v, self._zi)
         return y
 
 

@@ -16,7 +16,8 @@ from typing import Any
 
 import numba
 import numpy as np
-from scipy import signal
+
+from dsp import lite
 
 from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative
 
@@ -33,8 +34,8 @@ def anti_alias_fir(sample_rate: float, oversampling: int, stopband_db: float) ->
     fs_in = sample_rate * oversampling
     span, nyquist = sample_rate / 2.56, sample_rate / 2
     # Kaiser's order estimate is a few dB optimistic for wide transitions: design with margin.
-    numtaps, beta = signal.kaiserord(stopband_db + 6.0, (nyquist - span) / (fs_in / 2))
-    taps = signal.firwin(numtaps | 1, (span + nyquist) / 2, window=("kaiser", beta), fs=fs_in)
+    numtaps, beta = lite.kaiserord(stopband_db + 6.0, (nyquist - span) / (fs_in / 2))
+    taps = lite.firwin(numtaps | 1, (span + nyquist) / 2, beta, fs=fs_in)
     taps.flags.writeable = False
     return taps
 

@@ -1,7 +1,8 @@
 """The layers point one way: the import-linter contracts of pyproject.toml, run for real.
 
 `analysis` imports neither `bench` nor `sensors` (a real file needs no simulator); `sensors`
-imports neither `bench` nor `analysis`. import-linter follows indirect imports too.
+imports neither `bench` nor `analysis`; `dsp` (the signal-processing pieces both use) imports none of
+the three. import-linter follows indirect imports too.
 """
 
 import subprocess
@@ -16,4 +17,4 @@ def test_import_linter_contracts_are_kept():
     proc = subprocess.run([str(exe), "--config", str(ROOT / "pyproject.toml")], cwd=ROOT,
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "3 kept, 0 broken" in proc.stdout
+    assert "4 kept, 0 broken" in proc.stdout

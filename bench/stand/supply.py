@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from bench.device.model import SupplyLine
+from dsp import lite
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -105,8 +105,8 @@ class AirSupply:
         p = self.set_point + self.supply_effect * (self.receiver_pressure(t, phase) - mid)
         if self.noise_rms > 0:
             white = rng.standard_normal(n)
-            sos = signal.butter(1, min(self.noise_bandwidth, 0.45 / dt), fs=1.0 / dt, output="sos")
-            coloured = signal.sosfilt(sos, white)
+            sos = lite.butter(1, min(self.noise_bandwidth, 0.45 / dt), fs=1.0 / dt, output="sos")
+            coloured, _ = lite.sosfilt(sos, white)
             coloured *= self.noise_rms / max(np.std(coloured), 1e-30)
             p = p + coloured
         return p
