@@ -55,8 +55,9 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
     any file failed.
     """
     from .pipeline import analyze_file
-    from .writeback import write_back
 
+    if write:  # (importlib.metadata behind it: not for a plain analysis)
+        from .writeback import write_back
     results: list[RunAnalysis] = []
     failed = False
     for path in files:

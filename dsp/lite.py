@@ -43,8 +43,9 @@ import numpy as np
 #: Records of at least this many samples are filtered by the compiled loop [samples]: below
 #: it the Python loop (~0.3 us per sample and section) costs less than importing numba.
 COMPILE_FROM = 500_000
-#: With numba already imported, the compiled loop from this many samples on [samples].
-COMPILED_ALREADY_FROM = 4096
+#: With numba already imported, the compiled loop from this many samples on [samples]:
+#: loading its cached code (~15 ms) pays from ~20 000 samples of the Python loop.
+COMPILED_ALREADY_FROM = 16_384
 
 
 # --- Butterworth design -------------------------------------------------------------------
