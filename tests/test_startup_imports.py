@@ -1,0 +1,52 @@
+"""What ``bench run`` and ``bench analyze`` import: the libraries that cost more than the command.
+
+``scipy.signal`` costs over a second at import, ``scipy.ndimage`` a third of one, numba with
+its first call most of a second (docs/performance.md): ``bench analyze`` loads none of them, ``bench run``
+(whose model is compiled, so numba is its floor) neither of the scipy ones. Each command
+runs in a fresh interpreter, as a user starts it, and reports the modules it ended with.
+Import checks only: the times are measured by benchmarks/startup.py, never asserted here.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+FIXTURE = Path(__file__).parent / "data" / "fixture-paper-0.25s-4096hz-seed20261217.h5"
+HEAVY = ("scipy.signal", "scipy.ndimage", "numba")
+
+_PROBE = """
+import json, sys
+args, heavy = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+from bench.entry import main
+sys.argv = ["bench", *args]
+try:
+    main()
+except SystemExit as exc:
+    code = exc.code or 0
+else:
+    code = 0
+print(json.dumps({"code": code, "loaded": [m for m in heavy if m in sys.modules]}))
+"""
+
+
+def _loaded(args: list[str], cwd: Path) -> list[str]:
+    proc = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(args), json.dumps(HEAVY)], cwd=cwd, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert report["code"] == 0, proc.stdout + proc.stderr
+    return report["loaded"]
+
+
+def test_analyze_imports_neither_scipy_signal_nor_ndimage_nor_numba(tmp_path):
+    assert _loaded(["analyze", str(FIXTURE)], tmp_path) == []
+    assert _loaded(["analyze", "--json", str(FIXTURE)], tmp_path) == []
+
+
+def test_run_imports_neither_scipy_signal_nor_ndimage(tmp_path):
+    loaded = _loaded(["run", "--pressure", "1.8", "--duration", "0.5", "--seed", "3", "--out", "r.h5"], tmp_path)
+    assert (tmp_path / "r.h5").is_file()
+    assert loaded == ["numba"]  # the compiled model: the one heavy import it needs
