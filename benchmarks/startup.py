@@ -1,7 +1,8 @@
 """Benchmark: how long each command takes to start and finish, and which imports it pays for.
 
 Run: ``python benchmarks/startup.py``. Each command runs as a fresh process (median of
-``REPEATS``), warm (the compiled model already in the disk cache: one unmeasured run first),
+``REPEATS`` wall times, and of the CPU time it used, user + system: on a shared machine the
+CPU time moves less with the load than the wall time), warm (the compiled model already in the disk cache: one unmeasured run first),
 against the baseline of a bare interpreter start (``python -c pass``) measured the same way;
 then once more under ``python -X importtime`` for its heaviest top-level imports (cumulative,
 so a package includes what it imports). Last line: one JSON object.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -20,17 +22,21 @@ import tempfile
 import time
 from pathlib import Path
 
-REPEATS = 3
+REPEATS = 5
 TOP = 6
 
 
-def _wall(argv: list[str], cwd: Path) -> float:
-    times = []
+def _wall(argv: list[str], cwd: Path) -> tuple[float, float]:
+    """Median wall time and median CPU time (user + system) of ``REPEATS`` runs [s]."""
+    walls, cpus = [], []
     for _ in range(REPEATS):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(argv, cwd=cwd, check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        walls.append(time.perf_counter() - t0)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 def _imports(argv: list[str], cwd: Path) -> list[tuple[str, float]]:
@@ -64,14 +70,17 @@ def main() -> None:
         }
         rows = {}
         for label, argv in commands.items():
-            rows[label] = {"wall_s": _wall(argv, folder), "top_imports_s": _imports(argv, folder)}
+            wall, cpu = _wall(argv, folder)
+            rows[label] = {"wall_s": wall, "cpu_s": cpu, "top_imports_s": _imports(argv, folder)}
     base = rows["python -c pass"]["wall_s"]
-    print(f"{'command':28s} {'wall [s]':>9s} {'x python':>9s}  heaviest imports [s, cumulative]")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'command':28s} {'wall [s]':>9s} {'cpu [s]':>8s} {'x python':>9s}  heaviest imports [s, cumulative]")
     for label, row in rows.items():
         imports = ", ".join(f"{name} {s:.2f}" for name, s in row["top_imports_s"])
-        print(f"{label:28s} {row['wall_s']:9.2f} {row['wall_s'] / base:9.1f}  {imports}")
+        print(f"{label:28s} {row['wall_s']:9.2f} {row['cpu_s']:8.2f} {row['wall_s'] / base:9.1f}  {imports}")
     print(json.dumps({"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0], "repeats": REPEATS,
-                      **{label: {"wall_s": round(r["wall_s"], 3), "ratio_to_python": round(r["wall_s"] / base, 2),
+                      **{label: {"wall_s": round(r["wall_s"], 3), "cpu_s": round(r["cpu_s"], 3),
+                                 "ratio_to_python": round(r["wall_s"] / base, 2),
                                  "top_imports_s": {n: round(s, 3) for n, s in r["top_imports_s"]}}
                          for label, r in rows.items()}}))
 

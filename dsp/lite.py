@@ -570,15 +570,37 @@ def _local_maxima(x: np.ndarray) -> np.ndarray:
 
 
 def _prominences(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
-    """Each peak's height above the higher of its two bases (scipy's peak_prominences, no window)."""
+    """Each peak's height above the higher of its two bases (scipy's peak_prominences, no window).
+
+    A base is the lowest sample between the peak and the nearest higher sample on that side
+    (or the record's end); the nearest higher sample is searched in windows growing from 256
+    samples, so a record of periodic peaks costs a few short scans per peak, not the record.
+    """
     out = np.empty(peaks.size)
-    for n, p in enumerate(peaks.tolist()):
+    n = x.size
+    for i, p in enumerate(peaks.tolist()):
         v = x[p]
-        higher = np.flatnonzero(x[:p] > v)
-        start = higher[-1] + 1 if higher.size else 0
-        higher = np.flatnonzero(x[p + 1:] > v)
-        stop = p + 1 + higher[0] if higher.size else x.size
-        out[n] = v - max(x[start:p + 1].min(), x[p:stop].min())
+        start, width = 0, 256
+        while True:  # leftwards: the last sample above v before p
+            lo = max(0, p - width)
+            higher = np.flatnonzero(x[lo:p] > v)
+            if higher.size:
+                start = lo + int(higher[-1]) + 1
+                break
+            if lo == 0:
+                break
+            width *= 4
+        stop, width = n, 256
+        while True:  # rightwards: the first sample above v after p
+            hi = min(n, p + 1 + width)
+            higher = np.flatnonzero(x[p + 1:hi] > v)
+            if higher.size:
+                stop = p + 1 + int(higher[0])
+                break
+            if hi == n:
+                break
+            width *= 4
+        out[i] = v - max(x[start:p + 1].min(), x[p:stop].min())
     return out
 
 
