@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from dsp import lite
+
 
 def harmonic_extent(
     properties: dict, f0: float, *, snr: float = 10.0, max_harmonic: int = 60
@@ -44,7 +46,7 @@ def harmonic_extent(
     # largest of the five bins around it
     line = np.max(np.stack([power[centre + j] for j in range(-2, 3)]), axis=0)
     # every fourth bin gives the same median for a quarter of the work
-    significant = k[line > snr**2 * np.median(power[2::4])]
+    significant = k[line > snr**2 * lite.median(power[2::4])]
     return float(significant.max() * f0) if significant.size else float(f0)
 
 
@@ -59,5 +61,5 @@ def band_noise_rms(properties: dict, f_lo: float, f_hi: float) -> float:
     lo = max(1, int(f_lo / df))
     hi = max(lo + 1, min(power.size, int(np.ceil(f_hi / df)) + 1))
     n = 2 * (power.size - 1)
-    sigma2 = np.median(power[lo:hi]) / np.log(2.0) / (3.0 * n / 8.0)
+    sigma2 = lite.median(power[lo:hi]) / np.log(2.0) / (3.0 * n / 8.0)
     return float(np.sqrt(sigma2 * (hi - lo) / power.size))

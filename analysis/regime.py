@@ -144,7 +144,7 @@ def _grew(t: np.ndarray, pp: np.ndarray, duration: float) -> bool:
     last = pp[t >= (1.0 - FINAL_FRACTION) * duration]
     if first.size < 3 or last.size < 3:
         return False
-    return bool(np.median(last) > np.median(first))
+    return bool(lite.median(last) > lite.median(first))
 
 
 def _steady_start(t: np.ndarray, pp: np.ndarray, period: np.ndarray, duration: float) -> float:
@@ -155,7 +155,7 @@ def _steady_start(t: np.ndarray, pp: np.ndarray, period: np.ndarray, duration: f
     # a running median of five cycles: one odd cycle (a missed trough) is not a transient
     bad = _off(lite.median_filter(pp, 5), pp[final], AMPLITUDE_TOL)
     valid = np.isfinite(period)
-    smooth_p = lite.median_filter(np.where(valid, period, np.nanmedian(period)), 5)
+    smooth_p = lite.median_filter(np.where(valid, period, lite.nanmedian(period)), 5)
     bad |= valid & _off(smooth_p, period[final & valid], PERIOD_TOL)
     start = int(np.flatnonzero(bad)[-1]) + 1 if bad.any() else 0
     latest = (1.0 - FINAL_FRACTION) * duration  # never leave less than the final part
@@ -164,7 +164,7 @@ def _steady_start(t: np.ndarray, pp: np.ndarray, period: np.ndarray, duration: f
     # the cycle's crest comes a quarter period before its crest-trough midpoint; an
     # oscillation steady from its first cycle on is steady from the record start, unless
     # that cycle comes late (an oscillation that set in during the record)
-    p = np.nanmedian(period[final]) if np.any(np.isfinite(period[final])) else 0.0
+    p = lite.nanmedian(period[final]) if np.any(np.isfinite(period[final])) else 0.0
     begin = t[start] - 0.5 * p
     if start == 0 and begin < 2.0 * p:
         return 0.0
@@ -176,6 +176,6 @@ def _off(series: np.ndarray, reference: np.ndarray, rel_tol: float) -> np.ndarra
     reference = reference[np.isfinite(reference)]
     if reference.size == 0:
         return np.zeros(series.size, dtype=bool)
-    centre = np.median(reference)
-    spread = 1.4826 * np.median(np.abs(reference - centre))
+    centre = lite.median(reference)
+    spread = 1.4826 * lite.median(np.abs(reference - centre))
     return np.abs(series - centre) > max(rel_tol * abs(centre), 4.0 * spread)

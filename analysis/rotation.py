@@ -89,11 +89,11 @@ def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:
     times = (np.arange(n_blocks) * size + (size - 1) / 2.0) / fs
     latest = int((1.0 - FINAL_FRACTION) * n_blocks)
     final = means[latest:]
-    centre = np.median(final)
+    centre = lite.median(final)
     # scatter of the block means from block to block: a rate still ramping up does not
     # widen the band (the scatter about a median would, and call the ramp steady)
     steps = np.diff(final)
-    spread = 1.4826 * np.median(np.abs(steps - np.median(steps))) / np.sqrt(2.0) if steps.size else 0.0
+    spread = 1.4826 * lite.median(np.abs(steps - lite.median(steps))) / np.sqrt(2.0) if steps.size else 0.0
     tol = max(RATE_TOL * abs(centre), 4.0 * spread, np.finfo(float).tiny)
     smooth = lite.median_filter(means, 3)
     bad = np.flatnonzero(np.abs(smooth - centre) > tol)

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dsp import lite
+
 from ._blocks import block_mean, boxcar_gain, decimation_factor
 from ._signal import detrend, fast_length, hann
 from .sinefit import fit_sine
@@ -179,7 +181,7 @@ def dominant_frequency(
     gain = np.sinc(delta) / (1.0 - delta**2)
     amplitude = 2.0 * np.sqrt(power[k]) / (n / 2.0) / gain
     lo, hi = max(1, k - 2 - _NOISE_BINS), min(power.size, k + 3 + _NOISE_BINS)
-    floor = np.median(np.concatenate([power[lo : max(lo, k - 2)], power[k + 3 : hi]]))
+    floor = lite.median(np.concatenate([power[lo : max(lo, k - 2)], power[k + 3 : hi]]))
     line_to_noise = power[k] / floor if floor > 0 else np.inf
     if _flat(x):
         line_to_noise = 0.0  # a constant record (a still lid, a dead channel) has no line at all

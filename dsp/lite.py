@@ -654,3 +654,22 @@ def median_filter(x: Any, size: int) -> np.ndarray:
     half = size // 2
     padded = np.pad(x, half, mode="reflect") if x.size > 1 else np.full(x.size + 2 * half, x[0])
     return np.sort(np.lib.stride_tricks.sliding_window_view(padded, size), axis=1)[:, half].copy()
+
+
+def median(x: Any) -> float:
+    """``np.median`` of a record (NaN if it holds a NaN or nothing), without the numpy.ma import it makes.
+
+    np.median's NaN check imports numpy.ma on its first call, 40-60 ms; the middle of the
+    sorted record is the same number (the mean of the middle two for an even count).
+    """
+    a = np.sort(np.asarray(x, dtype=np.float64).ravel())
+    if a.size == 0 or math.isnan(a[-1]):  # (sorting puts NaNs last)
+        return math.nan
+    m = a.size // 2
+    return float(a[m]) if a.size % 2 else float((a[m - 1] + a[m]) / 2.0)
+
+
+def nanmedian(x: Any) -> float:
+    """``np.nanmedian`` of a record: the median of its numbers, NaN if it has none."""
+    a = np.asarray(x, dtype=np.float64).ravel()
+    return median(a[~np.isnan(a)])

@@ -9,6 +9,7 @@ the Python loop and the numba-compiled one.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -216,6 +217,19 @@ def test_median_filter_is_ndimages(size, extra, seed):
     # sample it reads memory it never wrote; here the mirror repeats, numpy's "reflect")
     x = np.round(np.random.default_rng(seed).standard_normal(size // 2 + 1 + extra) * 3)
     assert np.array_equal(scipy.ndimage.median_filter(x, size=size, mode="mirror"), lite.median_filter(x, size))
+
+
+@SETTINGS
+@given(n=st.integers(0, 60), nans=st.integers(0, 3), seed=seeds)
+def test_median_and_nanmedian_are_numpys(n, nans, seed):
+    rng = np.random.default_rng(seed)
+    x = np.round(rng.standard_normal(n) * 4) / 4  # ties
+    x[rng.integers(0, max(n, 1), size=min(nans, n))] = np.nan
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # numpy warns on empty and all-NaN records
+        expected, expected_nan = np.median(x), np.nanmedian(x)
+    assert lite.median(x) == expected or (np.isnan(expected) and np.isnan(lite.median(x)))
+    assert lite.nanmedian(x) == expected_nan or (np.isnan(expected_nan) and np.isnan(lite.nanmedian(x)))
 
 
 # --- bad input ----------------------------------------------------------------------------

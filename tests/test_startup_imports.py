@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 FIXTURE = Path(__file__).parent / "data" / "fixture-paper-0.25s-4096hz-seed20261217.h5"
-HEAVY = ("scipy.signal", "scipy.ndimage", "numba")
+HEAVY = ("scipy.signal", "scipy.ndimage", "numba", "scipy.fft", "numpy.ma")
 
 _PROBE = """
 import json, sys
@@ -42,6 +42,7 @@ def _loaded(args: list[str], cwd: Path) -> list[str]:
 
 
 def test_analyze_imports_neither_scipy_signal_nor_ndimage_nor_numba(tmp_path):
+    # (nor scipy.fft, whose array-API layer costs 0.4 s, nor numpy.ma, which np.median imports)
     assert _loaded(["analyze", str(FIXTURE)], tmp_path) == []
     assert _loaded(["analyze", "--json", str(FIXTURE)], tmp_path) == []
 
@@ -49,4 +50,5 @@ def test_analyze_imports_neither_scipy_signal_nor_ndimage_nor_numba(tmp_path):
 def test_run_imports_neither_scipy_signal_nor_ndimage(tmp_path):
     loaded = _loaded(["run", "--pressure", "1.8", "--duration", "0.5", "--seed", "3", "--out", "r.h5"], tmp_path)
     assert (tmp_path / "r.h5").is_file()
-    assert loaded == ["numba"]  # the compiled model: the one heavy import it needs
+    assert "scipy.signal" not in loaded and "scipy.ndimage" not in loaded
+    assert "numba" in loaded  # the compiled model: the one heavy import it needs
