@@ -1,9 +1,11 @@
-"""Benchmark: sweep throughput in-process, on 2 worker processes and on a 2-worker Dask LocalCluster,
-and a 1000-setting regime map, results only.
+"""Benchmark: sweep throughput (in-process, 2 processes, Dask) and a 1000-setting map, full and fast.
 
-Run: ``python benchmarks/sweep.py [--no-map]``. Runs are 1 s at 8192 Hz (what ``bench map`` uses for
-big maps). Ratios are against the in-process sweep of the same settings in the same process. Last
-line: one JSON object.
+Run: ``python benchmarks/sweep.py [--no-map] [--no-full-map]``. The sweeps are 1 s runs at 8192 Hz;
+the map is issue 12's: 41 x 25 settings (pressure 1.1-2.5 bar, tightening 0-2 mm), 2 s runs at
+8192 Hz, on 2 processes, once with full runs (instruments simulated, the baseline) and once with
+``fast`` tasks (the device's motion measured directly, bench.studies.fast); then the two paths are
+compared setting by setting on the map's own rows. Ratios are against the baseline in the same
+process. Last line: one JSON object.
 """
 
 from __future__ import annotations
@@ -29,6 +31,17 @@ def timed(points, executor: Executor, folder: Path) -> float:
     return time.perf_counter() - t0
 
 
+def agreement(fast, full) -> dict:
+    """Setting by setting: same regime, and the relative differences where both are sustained."""
+    same = fast["oscillation"].to_numpy() == full["oscillation"].to_numpy()
+    both = (fast["oscillation"] == "sustained").to_numpy() & (full["oscillation"] == "sustained").to_numpy()
+    amp = np.abs(fast["amplitude_mm"].to_numpy()[both] / full["amplitude_mm"].to_numpy()[both] - 1.0)
+    freq = np.abs(fast["frequency_hz"].to_numpy()[both] / full["frequency_hz"].to_numpy()[both] - 1.0)
+    return {"agree_regime": int(same.sum()), "agree_of": int(same.size), "agree_sustained": int(both.sum()),
+            "agree_amplitude_max_rel": float(amp.max()), "agree_amplitude_median_rel": float(np.median(amp)),
+            "agree_frequency_max_rel": float(freq.max()), "agree_frequency_median_rel": float(np.median(freq))}
+
+
 def main() -> None:
     small = grid({"pressure": tuple(np.round(np.arange(1.3, 2.45, 0.1), 2)), "tightening": (0.5, 1.0, 1.5, 2.0)})
     result = {}
@@ -44,10 +57,24 @@ def main() -> None:
             print(f"{name:22s} {n / t:6.2f} runs/s   ratio to in-process {t_in / t:5.2f}")
         if "--no-map" not in sys.argv:
             points = grid({"tightening": tuple(np.round(np.linspace(0.0, 2.0, 25), 4)),
-                           "pressure": tuple(np.round(np.linspace(1.1, 2.5, 40), 4))})
-            t_map = timed(points, Executor("processes", workers=2), tmp / "map")
-            result["map_1000_results_only_s"] = round(t_map, 1)
-            print(f"1000-setting map, results only, 2 processes: {t_map:.1f} s (goal <= 30 s)")
+                           "pressure": tuple(np.round(np.linspace(1.1, 2.5, 41), 4))})
+            base = RunSettings(duration=2.0, sample_rate=8192.0)
+            fast_tasks = make_tasks(points, base, 1, None, fast=True)
+            t0 = time.perf_counter()
+            fast = run_sweep(fast_tasks, tmp / "map-fast", Executor("processes", workers=2))
+            t_fast = time.perf_counter() - t0
+            result["map_1000_fast_s"] = round(t_fast, 1)
+            print(f"{len(points)}-setting map, fast path, 2 processes: {t_fast:.1f} s (goal <= 30 s)")
+            if "--no-full-map" not in sys.argv:
+                t0 = time.perf_counter()
+                full = run_sweep(make_tasks(points, base, 1, None), tmp / "map-full", Executor("processes", workers=2))
+                t_full = time.perf_counter() - t0
+                result["map_1000_full_s"] = round(t_full, 1)
+                result["map_fast_speedup"] = round(t_full / t_fast, 2)
+                print(f"{len(points)}-setting map, full runs, 2 processes: {t_full:.1f} s "
+                      f"(fast path {t_full / t_fast:.2f} x faster)")
+                result.update(agreement(fast, full))
+                print("fast against full:", {k: v for k, v in result.items() if k.startswith("agree")})
     print(json.dumps(result))
 
 

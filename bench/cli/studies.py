@@ -210,8 +210,11 @@ def paper(out, profiles_, seed, executor, workers, scheduler, no_progress):
 @click.option("--stability", "with_stability", is_flag=True,
               help="Also draw the lift-off and Hopf boundaries over the map and mark the cells where the runs from "
                    "rest disagree with the linear prediction (map-stability.png, stability.csv).")
+@click.option("--fast", is_flag=True,
+              help="Measure the model's own motion, without simulating the instruments: about three times "
+                   "faster; regime, amplitude and frequency as full runs give them (docs/model.md, fast map).")
 def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress, restart, force,
-               out, with_stability, **axes):
+               out, with_stability, fast, **axes):
     """Regime map over two settings (default: pressure x tightening); results only; PNG and table.
 
     Give exactly two axes as ranges, e.g. --pressure 1.1:2.5:0.1 --tightening 0:2:0.25.
@@ -234,14 +237,16 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
     except SweepError as exc:
         raise UserError(str(exc)) from None
     base = _base(duration_s, sample_rate_hz, profile)
+    # a fast map is another computation: its own folder, and a resumed one never mixes the two
     manifest = _manifest(base, map=[x_axis, y_axis], points=points, duration=duration_s,
-                         sample_rate=float(sample_rate_hz), profile=profile, seed=seed)
+                         sample_rate=float(sample_rate_hz), profile=profile, seed=seed, **({"fast": True} if fast else {}))
     folder = _folder(out, manifest, "map", restart_=restart)
-    tasks = make_tasks(points, base, seed, None)
+    tasks = make_tasks(points, base, seed, None, fast=fast)
     with make_executor(executor, workers, scheduler, n_tasks=len(tasks)) as ex:
         frame = _run(tasks, folder, ex, _progress(not no_progress, "map"), force)
     png = folder / "map.png"
-    plot_map(frame, x_axis, y_axis, png, f"regime map, profile {profile}, {duration_s:g} s runs")
+    plot_map(frame, x_axis, y_axis, png,
+             f"regime map, profile {profile}, {duration_s:g} s runs{', model motion (fast)' if fast else ''}")
     click.echo(str(png))
     click.echo(str(folder / "results.csv"))
     if with_stability:

@@ -205,6 +205,54 @@ class Instruments:
         return AirSupply(set_point=settings.supply_pressure)
 
 
+def stand_instruments(settings: RunSettings, instruments: Instruments | None = None) -> Instruments:
+    """The instruments of a run: the analyser at the settings' rate, oversampled to the internal rate."""
+    instruments = instruments or Instruments.for_settings(settings)
+    analyser = instruments.analyser
+    oversampling = max(analyser.oversampling, int(MIN_INTERNAL_RATE // settings.sample_rate))
+    if analyser.sample_rate != settings.sample_rate or analyser.oversampling != oversampling:
+        analyser = replace(analyser, sample_rate=settings.sample_rate, oversampling=oversampling)
+        instruments = replace(instruments, analyser=analyser)
+    return instruments
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class DeviceMotion:
+    """The device on its supply, ready to integrate: what a run simulates before any instrument.
+
+    Attributes
+    ----------
+    device : Device
+    table : numpy.ndarray
+        The regulator's set-point [Pa] every :data:`_SET_POINT_DT` [s] from t = 0 (seeded).
+    fs_int : float
+        Internal (analogue-world) sample rate of the integrator's output [Hz].
+    integrator : Integrator
+        Not yet advanced; its rows are the model's state (``bench.device.model.STATE_NAMES``).
+    """
+
+    device: Device
+    table: np.ndarray
+    fs_int: float
+    integrator: Integrator
+
+
+def device_motion(settings: RunSettings, instruments: Instruments) -> DeviceMotion:
+    """The device, its supply and its integrator for ``settings`` (instruments from :func:`stand_instruments`).
+
+    The instruments do not act on the device, so the motion is the same whether or not
+    the instruments then observe it: the map's fast path integrates exactly a run's truth.
+    """
+    device = settings.device()
+    supply = instruments.supply_for(settings)
+    table = supply.set_point_table(settings.duration, _SET_POINT_DT, _rng(settings.seed, "supply"))
+    params = pack(device, settings.operating_point(), supply.line(), _SET_POINT_DT)
+    analyser = instruments.analyser
+    fs_int = analyser.sample_rate * analyser.oversampling
+    integrator = Integrator(initial_state(device, table[0]), params, table, settings.duration, fs_int)
+    return DeviceMotion(device=device, table=table, fs_int=fs_int, integrator=integrator)
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Channel:
     """One recorded channel as the analyser stored it."""
@@ -307,25 +355,19 @@ class Acquisition:
                  block_size: int = DEFAULT_BLOCK_SIZE) -> None:
         if not (isinstance(block_size, int) and not isinstance(block_size, bool) and block_size >= 1):
             raise SettingsError(f"block_size={block_size!r} must be an integer >= 1 (analyser samples)")
-        instruments = instruments or Instruments.for_settings(settings)
+        instruments = stand_instruments(settings, instruments)
         analyser = instruments.analyser
-        oversampling = max(analyser.oversampling, int(MIN_INTERNAL_RATE // settings.sample_rate))
-        if analyser.sample_rate != settings.sample_rate or analyser.oversampling != oversampling:
-            analyser = replace(analyser, sample_rate=settings.sample_rate, oversampling=oversampling)
-            instruments = replace(instruments, analyser=analyser)
         self.settings, self.block_size = settings, block_size
         self.start_time = datetime.now().astimezone().isoformat(timespec="milliseconds")
         self.timings = {"model_s": 0.0, "instruments_s": 0.0}
         t0 = time.perf_counter()
-        self.device = settings.device()
-        supply = instruments.supply_for(settings)
+        motion = device_motion(settings, instruments)
+        self.device = motion.device
         #: The regulator's set-point [Pa] every ``table_dt`` [s] from t = 0.
-        self.table = supply.set_point_table(settings.duration, _SET_POINT_DT, _rng(settings.seed, "supply"))
+        self.table = motion.table
         self.table_dt = _SET_POINT_DT
-        params = pack(self.device, settings.operating_point(), supply.line(), _SET_POINT_DT)
-        self.fs_int = analyser.sample_rate * analyser.oversampling
-        self._integrator = Integrator(initial_state(self.device, self.table[0]), params, self.table,
-                                      settings.duration, self.fs_int)
+        self.fs_int = motion.fs_int
+        self._integrator = motion.integrator
         t1 = time.perf_counter()
         self.timings["model_s"] += t1 - t0
         # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first

@@ -150,6 +150,8 @@ class Task:
     profile_sha256: str | None = None
     #: the profile's hole radius [m] and mass [kg], for settings that leave them to it
     defaults: Mapping[str, float] = field(default_factory=dict)
+    #: measure the device's own motion, no instruments and no file (bench.studies.fast)
+    fast: bool = False
 
     @property
     def key(self) -> str:
@@ -158,9 +160,16 @@ class Task:
 
 
 def make_tasks(points: Sequence[Mapping[str, float]], base: RunSettings, sweep_seed: int,
-               folder: Path | None) -> list[Task]:
-    """Tasks for each point: ``base`` with the point's values (SI) and a derived seed."""
+               folder: Path | None, *, fast: bool = False) -> list[Task]:
+    """Tasks for each point: ``base`` with the point's values (SI) and a derived seed.
+
+    ``fast`` tasks measure the device's motion without instruments (bench.studies.fast) and
+    write no file, so they need ``folder`` None.
+    """
     from bench.device.profiles import device_sha256
+
+    if fast and folder is not None:
+        raise ValueError("fast tasks write no run file: give folder=None")
 
     device = base.device()
     sha = device_sha256(device)
@@ -172,7 +181,7 @@ def make_tasks(points: Sequence[Mapping[str, float]], base: RunSettings, sweep_s
         label = "-".join(f"{a.replace('-', '')}{v:g}{AXES[a][2]}" for a, v in point.items())
         path = None if folder is None else folder / f"{i:04d}-{label}.h5"
         tasks.append(Task(index=i, point=dict(point), settings=settings, path=path, profile_sha256=sha,
-                          defaults=defaults))
+                          defaults=defaults, fast=fast))
     return tasks
 
 
@@ -187,13 +196,13 @@ def run_task(task: Task) -> dict:
     from bench.stand.runfile import write_run
 
     try:
-        run = simulate(task.settings)
-        if task.profile_sha256 is not None:
-            from bench.device.profiles import device_sha256
+        if task.fast:
+            from bench.studies.fast import simulate_and_measure
 
-            if device_sha256(run.device) != task.profile_sha256:
-                raise RunFailed(f"run {task.key}: profile {task.settings.profile!r} changed during the sweep; "
-                                f"rerun with --restart")
+            _check_device(task, task.settings.device())
+            return result_row(task, simulate_and_measure(task.settings, name=task.key))
+        run = simulate(task.settings)
+        _check_device(task, run.device)
         if task.path is None:
             return result_row(task, analyze_run(analysis_run(run, name=task.key)))
         write_run(run, task.path, force=True)
@@ -203,6 +212,16 @@ def run_task(task: Task) -> dict:
     except Exception as exc:  # noqa: BLE001 - any failure of one run is reported as that run's
         where = ", ".join(f"{a} {v:g} {AXES[a][2]}" for a, v in task.point.items())
         raise RunFailed(f"run {task.key} ({where}) failed: {type(exc).__name__}: {exc}") from None
+
+
+def _check_device(task: Task, device) -> None:
+    """Refuse a run whose device is not the one the sweep started with (an edited profile)."""
+    if task.profile_sha256 is not None:
+        from bench.device.profiles import device_sha256
+
+        if device_sha256(device) != task.profile_sha256:
+            raise RunFailed(f"run {task.key}: profile {task.settings.profile!r} changed during the sweep; "
+                            f"rerun with --restart")
 
 
 def recover_task(task: Task) -> dict:

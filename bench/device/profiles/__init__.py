@@ -9,6 +9,7 @@ travels with it.
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -79,8 +80,22 @@ def load(name_or_path: str | Path) -> Profile:
         if not path.is_file():
             raise ProfileError(f"unknown profile {str(name_or_path)!r}; valid: {', '.join(available())} or a .toml path")
     try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+        text = path.read_text()
+    except OSError as exc:
+        raise ProfileError(f"{path}: cannot read profile: {exc}") from None
+    return _parse(text, path)
+
+
+@functools.lru_cache(maxsize=64)
+def _parse(text: str, path: Path) -> Profile:
+    """The profile in ``text`` (read from ``path``).
+
+    Cached by content: a sweep's thousand runs parse their profile once per process, while
+    an edited file is read afresh.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise ProfileError(f"{path}: cannot read profile: {exc}") from None
     if not data:
         raise ProfileError(f"{path}: the profile is empty (no constants); a profile needs its device's tables")
