@@ -15,6 +15,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import h5py
@@ -109,7 +110,10 @@ def _signal_inside(monkeypatch, target: str, signum: int) -> None:
     def wrapped(*args, **kwargs):
         if not sent:
             sent.append(True)
-            os.kill(os.getpid(), signum)
+            # to the main thread itself: a signal sent to the process may land on another of the
+            # suite's threads (left by earlier tests), and Python then raises it in the main thread
+            # only at some later instruction, which under load can be past the point under test
+            signal.pthread_kill(threading.main_thread().ident, signum)
         return original(*args, **kwargs)
 
     monkeypatch.setattr(mod, attr, wrapped)
