@@ -121,6 +121,26 @@ def test_the_seated_margin_is_the_lift_off_pressure_minus_the_seated_chamber():
     assert analyse(s).prediction == "seated"
 
 
+@pytest.mark.parametrize("tightening", [0.5e-3, 1.5e-3, 2.4e-3])
+def test_the_lift_off_pressure_balances_the_lid_on_its_seat_with_the_coil_contact(tightening):
+    """On ``lab`` the coil contact adds C (H_z - s_b)^2 / (2 s_p) beyond s_b = 0.74 mm: at the lift-off
+    pressure the model's lid on its seat feels no net force, just above it rises, just below it stays."""
+    s = setting(2.5e5, tightening, profile="lab")
+    eq = equilibria(s)
+    lift_p = eq.seated.lift_pressure
+    assert lift_p == pytest.approx(lift_off_pressure(s.device, tightening), rel=1e-12)
+    params, table = s.packed()
+    for dp, sign in ((0.0, 0), (+50.0, +1), (-50.0, -1)):
+        y = np.zeros(N_STATE)
+        y[4] = y[5] = lift_p + dp
+        dy = np.empty(N_STATE)
+        rhs(0.0, y, params, table, dy)
+        if sign == 0:
+            assert abs(dy[1]) < 1e-9  # m/s^2
+        else:
+            assert np.sign(dy[1]) == sign or (sign < 0 and dy[1] <= 1e-9)  # the seat holds it, never pulls
+
+
 def _analytic_lift_jacobian(s, eq):
     """The (z, v, P_K) Jacobian from the closures' closed forms (curtain gap, port gating, orifice
     law, isothermal chamber, squeeze film), at a float with the supply ideal: d/dy of rhs."""

@@ -23,6 +23,13 @@ def free_flight_frequency(peak_to_peak: float, device: Device, tightening: float
 
 
 def lift_off_pressure(device: Device, tightening: float) -> float:
-    """Chamber pressure at which the seated lid starts to lift, absolute [Pa]."""
-    c = device.coefficients.spring_rate
-    return device.gas.atmospheric_pressure + (c * tightening + device.mass * GRAVITY) / device.pressure_area
+    """Chamber pressure at which the seated lid starts to lift, absolute [Pa].
+
+    The pressure force balances weight and spring: C H_z, plus the coil contact's
+    C (H_z - s_b)^2 / (2 s_p) once the spring is compressed past s_b (docs/model.md §12).
+    """
+    k = device.coefficients
+    force = k.spring_rate * tightening + device.mass * GRAVITY
+    if k.spring_progression > 0.0 and tightening > k.spring_contact:
+        force += k.spring_rate * (tightening - k.spring_contact) ** 2 / (2.0 * k.spring_progression)
+    return device.gas.atmospheric_pressure + force / device.pressure_area

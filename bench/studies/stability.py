@@ -269,7 +269,7 @@ def _state(kind: str, z: float, pk: float, p: np.ndarray, table: np.ndarray, set
     rhs(0.0, y, p, table, dy)
     g = 9.81
     residual = max(abs(dy[1]) / g, abs(dy[4]) / pk, abs(dy[5]) / max(p1, 1.0))
-    lift_p = p[P_PATM] + p[P_PRELOAD] / p[P_AREA]
+    lift_p = _float_pressure(0.0, p)  # the force balance at the seat, the coil contact's force included
     return Equilibrium(kind=kind, state=y, lift=z, chamber_pressure=pk, inlet_pressure=p1, lift_pressure=lift_p,
                        inflow=w1, gap_flow=w2, hole_flow=w3, residual=float(residual))
 
