@@ -179,7 +179,10 @@ def _table(results: list[RunAnalysis]) -> str:
             continue
         for name, c in r.to_dict()["channels"].items():
             per_channel.append([str(r.file), name, c["measurement"], _cell(c.get("oscillation"), "{}"),
-                                _cell(c["dominant_frequency_hz"], "{:.4f}"), _cell(c["amplitude"], "{:.5g}"),
+                                _cell(c["dominant_frequency_hz"], "{:.4f}"),
+                                # an overloaded channel swung at least this much
+                                (">=" if c["overload"] and c["amplitude"] is not None else "")
+                                + _cell(c["amplitude"], "{:.5g}"),
                                 _cell(c["mean"], "{:.5g}"), c["units"]])
     if len(per_channel) > 1:
         text += "\n\nno displacement channel: per channel (SI units)\n" + _aligned(per_channel)

@@ -100,6 +100,8 @@ def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
     pressure = _supply_pressure(run)
     if pressure is not None:
         result["supply_pressure_pa"] = float(pressure.data.mean())
+        if pressure.overload:  # readings past the range, held at the display limit: at least this
+            lower_bounds.add("supply_pressure")
     spins = run.by_measurement("angular_velocity")
     if spins:
         spin, _ = steady_mean(spins[0].data, spins[0].sample_rate)

@@ -43,6 +43,13 @@ def _pyplot():
     return plt
 
 
+def _save(fig, png: str | PathLike[str]) -> Path:
+    """Write ``fig`` to ``png`` (90 dpi) and close it (pyplot keeps every open figure alive)."""
+    fig.savefig(png, dpi=90, format="png")
+    _pyplot().close(fig)
+    return Path(png)
+
+
 def lab_units(units: str) -> tuple[str, float]:
     """The unit a plot shows for an SI unit, and the factor to it."""
     return _LAB.get(units, (units, 1.0))
@@ -53,7 +60,7 @@ def omega_label(analysis: RunAnalysis) -> str:
     w = analysis.angular_velocity_rad_s
     if w is None or not math.isfinite(w):
         return "no angular velocity"
-    text = f"{w * RPM_PER_RAD_S:.1f} rpm"
+    text = (">= " if "angular_velocity" in analysis.lower_bounds else "") + f"{w * RPM_PER_RAD_S:.1f} rpm"
     return text if analysis.angular_velocity_settled is not False else f"{text}, {analysis.angular_velocity_status}"
 
 
@@ -133,9 +140,7 @@ def plot_runs(
     fig.suptitle(title or (_settings_text(first) if first else ""), fontsize=10)
     # fixed margins: tight_layout draws the whole figure once more just to measure it
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.92, wspace=0.2, hspace=0.32)
-    fig.savefig(png, dpi=90, format="png")
-    plt.close(fig)
-    return Path(png)
+    return _save(fig, png)
 
 
 def _displacement(run: Run, result: RunAnalysis, channel: str | None) -> Channel | None:
@@ -238,9 +243,7 @@ def plot_spectra(
         a.legend(fontsize=7, loc="upper right")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(png, dpi=90, format="png")
-    plt.close(fig)
-    return Path(png)
+    return _save(fig, png)
 
 
 def plot_runup(gram, png: str | PathLike[str], *, spin: np.ndarray | None = None, title: str = "") -> Path:
@@ -283,6 +286,4 @@ def plot_runup(gram, png: str | PathLike[str], *, spin: np.ndarray | None = None
     a_pp.legend(fontsize=7, loc="upper left")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(png, dpi=90, format="png")
-    plt.close(fig)
-    return Path(png)
+    return _save(fig, png)

@@ -18,6 +18,7 @@ LOWER_BOUND_KEYS = {
     "amplitude": ("amplitude_mm",),
     "peak_to_peak": ("peak_to_peak_mm",),
     "angular_velocity": ("angular_velocity_rpm", "angular_velocity_rad_s"),
+    "supply_pressure": ("supply_pressure_bar",),
 }
 
 
@@ -105,7 +106,9 @@ class RunAnalysis:
     lower_bounds : frozenset of str
         Figures computed from a stretch where the instrument was at its limit (its channel's
         overload flag is set), so the true value is at least the reported one: any of
-        ``"amplitude"``, ``"peak_to_peak"``, ``"angular_velocity"``.
+        ``"amplitude"``, ``"peak_to_peak"``, ``"angular_velocity"``, ``"supply_pressure"`` (the
+        manometer holds at its display limit above its range). The frequency is never one: a
+        clipped or compressed periodic reading keeps its period.
     """
 
     file: str
