@@ -6,6 +6,8 @@ Every failure a user can cause ends in one line on stderr and a non-zero exit
 
 from __future__ import annotations
 
+import errno
+import os
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from datetime import datetime
@@ -74,6 +76,15 @@ RRD_BYTES_PER_SAMPLE = 48
 RRD_OVERHEAD_BYTES = 1 << 20
 
 
+def rrd_guarded(blocks: Any, rrd: Path | None) -> Any:
+    """``blocks``, each sent only while ``rrd``'s disk has room for it (a disk filling mid-stream)."""
+    if rrd is None:
+        return blocks
+    from bench.live.rrd_file import guarded
+
+    return guarded(blocks, rrd, RRD_BYTES_PER_SAMPLE)
+
+
 @contextmanager
 def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[Any]:
     """The open recording for the block (None when nothing is to be streamed).
@@ -84,7 +95,8 @@ def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterat
     if not (view or connect or rrd):
         yield None
         return
-    from analysis.atomic import atomic_target
+    from analysis.atomic import WriteError, atomic_target
+    from bench.live.rrd_file import abandon, disk_full
     from bench.live.stream import LiveError, ViewerUnavailable, check_reachable, close_recording, open_recording
 
     if connect:
@@ -100,16 +112,19 @@ def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterat
             rec = open_recording(rrd=tmp, connect=connect, spawn=view)
         except ViewerUnavailable as exc:
             raise UserError(f"{exc}; use --rrd PATH to save a recording") from None
+        # a sink that fails or never answers costs at most a deadline, never a hang (rrd_file)
         try:
             yield rec
         except LiveError as exc:  # a sink lost while streaming
-            rec.disconnect()
+            abandon(rec)
+            if rrd is not None and disk_full(rrd):
+                raise WriteError(rrd, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))) from None
             raise click.ClickException(f"live view: {exc}") from None
         except BaseException:
-            rec.disconnect()
+            abandon(rec)
             raise
         try:
-            close_recording(rec)
+            close_recording(rec, rrd=rrd)
         except LiveError as exc:
             raise click.ClickException(f"live view: {exc}") from None
 
@@ -163,7 +178,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
                 acquisition = Acquisition(settings, block_size=block_size or DEFAULT_BLOCK_SIZE)
                 blocks = blocks_from_acquisition(acquisition, truth=truth, name=path.stem)
                 try:
-                    stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
+                    stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
                 except KeyboardInterrupt:
                     raise Interrupted("interrupted while streaming the run; no file written") from None
                 result = acquisition.run()
@@ -210,7 +225,7 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
         rrd_output(rrd, True, n_samples=sum(c.data.size for c in channels) * (4 if truth else 1))
     with live_session(view=not (rrd or connect), connect=connect, rrd=rrd) as rec:
         try:
-            stats = stream(blocks, rec, info=blocks.info, realtime=realtime)
+            stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
         except KeyboardInterrupt:
             raise Interrupted("interrupted while streaming; the recording is not complete") from None
     click.echo(live_report(stats, rrd))

@@ -180,20 +180,32 @@ def open_recording(*, rrd: str | PathLike[str] | None = None, connect: str | Non
     return rec
 
 
-def close_recording(rec: rr.RecordingStream, timeout_s: float = FLUSH_TIMEOUT_S) -> None:
-    """Flush every sink and close them (a file sink writes its footer here).
+def close_recording(rec: rr.RecordingStream, timeout_s: float = FLUSH_TIMEOUT_S, *,
+                    rrd: str | PathLike[str] | None = None) -> None:
+    """Flush every sink and close them (a file sink writes its footer here), within a deadline.
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        The recording.
+    timeout_s : float
+        Deadline for the flush, and as long again for the disconnect [s].
+    rrd : str or path-like, optional
+        The recording's file, when one sink is a file: a full disk there is said plainly.
 
     Raises
     ------
     LiveError
         A sink did not take the data within ``timeout_s`` (a viewer or server gone).
+    analysis.atomic.WriteError
+        The disk of ``rrd`` is full.
     """
+    from bench.live.rrd_file import close_within
+
     try:
-        rec.flush(timeout_sec=timeout_s)
-    except RuntimeError as exc:
+        close_within(rec, None if rrd is None else Path(rrd), timeout_s)
+    except RuntimeError as exc:  # rerun's own error, or the deadline (rrd_file.SinkTimeout)
         raise LiveError(f"the rerun sink did not take the data: {exc}") from None
-    finally:
-        rec.disconnect()
 
 
 # --- streaming -------------------------------------------------------------------------
