@@ -47,7 +47,11 @@ _COLUMNS = (  # header, JSON key, format
 @click.option("--json", "as_json", is_flag=True, help="Print the contract JSON (an array for several files).")
 @click.option("--channel", metavar="NAME", help="Displacement channel to use when there are several.")
 @click.option("--write-back", "write", is_flag=True, help="Store the results in each file as /entry/analysis.")
-def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: bool) -> None:
+@click.option("--max-duration", "max_duration_s", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Read and analyse only the last S seconds of each channel (the steady state is at the "
+                   "end) [s]; a longer record is reported as cut  [default: the whole record]")
+def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: bool,
+            max_duration_s: float | None) -> None:
     """Analyse run files: vibration regime, frequency, amplitude, spin, supply pressure.
 
     Prints a table (one row per file), or with --json the contract's JSON. A bad file gets
@@ -61,7 +65,7 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
     failed = False
     for path in files:
         try:
-            result = analyze_file(path, channel=channel)
+            result = analyze_file(path, channel=channel, max_duration=max_duration_s)
             if write:
                 write_back(path, result)
         except MemoryError:
@@ -173,6 +177,11 @@ def _table(results: list[RunAnalysis]) -> str:
             cells[spin] += f", {status}"
         rows.append([str(d["file"]), *cells])
     text = _aligned(rows)
+    for r in results:  # a record longer than --max-duration: say that only its end was analysed
+        if r.record_cut:
+            longest = max(r.channels.values(), key=lambda c: (c.samples_recorded or 0) / c.sample_rate_hz)
+            text += (f"\nnote: {r.file}: only the last {r.max_duration_s:g} s of its "
+                     f"{(longest.samples_recorded or 0) / longest.sample_rate_hz:g} s record analysed (--max-duration)")
     per_channel = [["file", "channel", "measurement", "oscillation", "f [Hz]", "amplitude", "mean", "units"]]
     for r in results:
         if r.displacement_channel is not None:

@@ -25,7 +25,8 @@ SEATED_SPAN_M = 50e-6
 STILL_RAD_S = 0.01
 
 
-def analyze(source: Run | str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
+def analyze(source: Run | str | PathLike[str], *, channel: str | None = None,
+            max_duration: float | None = None) -> RunAnalysis:
     """Analyse a run: a run file's path, or a :class:`analysis.reader.Run` already in memory.
 
     The one entry point of the Python API: :func:`analyze_file` for a path,
@@ -38,6 +39,8 @@ def analyze(source: Run | str | PathLike[str], *, channel: str | None = None) ->
         What to analyse.
     channel : str, optional
         Name of the displacement channel to use when there are several; default the first.
+    max_duration : float, optional
+        Analyse only each channel's last ``max_duration`` seconds [s] (see :func:`analyze_file`).
 
     Raises
     ------
@@ -45,11 +48,12 @@ def analyze(source: Run | str | PathLike[str], *, channel: str | None = None) ->
         The file breaks the contract, or ``channel`` is not one of its displacement channels.
     """
     if isinstance(source, Run):
-        return analyze_run(source, channel=channel)
-    return analyze_file(source, channel=channel)
+        return analyze_run(source, channel=channel, max_duration=max_duration)
+    return analyze_file(source, channel=channel, max_duration=max_duration)
 
 
-def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> RunAnalysis:
+def analyze_file(path: str | PathLike[str], *, channel: str | None = None,
+                 max_duration: float | None = None) -> RunAnalysis:
     """Read and analyse a run file.
 
     Parameters
@@ -58,21 +62,30 @@ def analyze_file(path: str | PathLike[str], *, channel: str | None = None) -> Ru
         Run file.
     channel : str, optional
         Name of the displacement channel to use when there are several; default the first.
+    max_duration : float, optional
+        The record length the analysis needs [s]: only each channel's last ``max_duration``
+        seconds are read (chunk by chunk, and only they count against the reading budget)
+        and analysed; the steady state the pipeline reports is at a record's end. The result
+        says when a record was cut (``record_cut``, per channel ``samples_read``). Default:
+        the whole record.
 
     Raises
     ------
     RunFileError
         The file breaks the contract, or ``channel`` is not one of its displacement channels.
     """
-    return analyze_run(read_run(path), channel=channel)
+    return analyze_run(read_run(path, max_duration=max_duration), channel=channel, max_duration=max_duration)
 
 
-def analyze_run(run: Run, *, channel: str | None = None) -> RunAnalysis:
+def analyze_run(run: Run, *, channel: str | None = None, max_duration: float | None = None) -> RunAnalysis:
     """Analyse a run already read by :func:`analysis.reader.read_run` (see :func:`analyze_file`)."""
+    if max_duration is not None:  # a run read whole, cut as read_run(max_duration=...) would read it
+        run = dataclasses.replace(run, channels={n: c.last(max_duration) for n, c in run.channels.items()})
     disp = _displacement(run, channel)
     oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
     channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}
-    result: dict[str, Any] = {"file": run.path, "mode": run.mode, "channels": channels}
+    result: dict[str, Any] = {"file": run.path, "mode": run.mode, "channels": channels,
+                              "max_duration_s": max_duration}
     lower_bounds: set[str] = set()
     still = False
     osc = oscillations[disp.name] if disp is not None else None
@@ -153,4 +166,6 @@ def _summary(c: Channel, osc: Oscillation | None) -> ChannelResult:
         oscillation=None if osc is None else osc.oscillation,
         overload=c.overload,
         overload_count=c.overload_count,
+        samples_read=int(c.data.size),
+        samples_recorded=c.samples_recorded,
     )

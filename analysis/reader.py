@@ -8,6 +8,8 @@ same answer for a measured file, which has none.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import datetime
@@ -39,6 +41,28 @@ READ_BUDGET_BYTES = 1 << 30
 MAX_COMPRESSION_RATIO = 1100
 #: Samples read at a time: a long channel never needs a second full-size copy.
 READ_CHUNK = 1 << 20
+
+
+def samples_to_read(n_samples: int, sample_rate: float, max_duration: float | None) -> int:
+    """How many of a channel's last samples cover ``max_duration`` [s] (all for None).
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples the channel holds [-].
+    sample_rate : float
+        [Hz].
+    max_duration : float or None
+        The record length the analysis needs [s]; None: the whole record.
+
+    Returns
+    -------
+    int
+        ``min(n_samples, ceil(max_duration * sample_rate))``, at least 1 [-].
+    """
+    if max_duration is None:
+        return n_samples
+    return max(1, min(n_samples, math.ceil(max_duration * sample_rate - 1e-9)))
 
 
 def read_budget_bytes() -> int:
@@ -78,6 +102,9 @@ class Channel:
         The instrument's ``@overload`` flag, None when the file does not say.
     overload_count : int or None
         ``@overload_count``, None when the file does not say.
+    skipped : int
+        Samples at the record's start that were not read (a maximum duration asked only for
+        the last ones); :attr:`start_offset` is that of ``data[0]`` [-].
     """
 
     name: str
@@ -89,11 +116,26 @@ class Channel:
     data: np.ndarray
     overload: bool | None = None
     overload_count: int | None = None
+    skipped: int = 0
 
     @property
     def duration(self) -> float:
-        """Record length N/fs [s]."""
+        """Length of the samples read, N/fs [s]."""
         return self.data.size / self.sample_rate
+
+    @property
+    def samples_recorded(self) -> int:
+        """Samples the record holds, read or not [-]."""
+        return self.data.size + self.skipped
+
+    def last(self, max_duration: float | None) -> Channel:
+        """The channel cut to its last ``max_duration`` [s] (itself when that is all of it)."""
+        n = samples_to_read(self.data.size, self.sample_rate, max_duration)
+        if n == self.data.size:
+            return self
+        cut = self.data.size - n
+        return dataclasses.replace(self, data=self.data[cut:], skipped=self.skipped + cut,
+                                   start_offset=self.start_offset + cut / self.sample_rate)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,13 +153,17 @@ class Run:
         return [c for c in self.channels.values() if c.measurement == measurement]
 
 
-def read_run(path: str | PathLike[str]) -> Run:
+def read_run(path: str | PathLike[str], *, max_duration: float | None = None) -> Run:
     """Open a run file and return its content in SI units.
 
     Parameters
     ----------
     path : str or path-like
         The HDF5 run file.
+    max_duration : float, optional
+        The record length the analysis needs [s]: only each channel's last ``max_duration``
+        seconds are read (the steady state is at a record's end), chunk by chunk, and only
+        they count against the reading budget. Default: the whole record.
 
     Returns
     -------
@@ -142,7 +188,7 @@ def read_run(path: str | PathLike[str]) -> Run:
         raise RunFileError(path, "file", f"not a readable HDF5 file ({exc})") from None
     with h5:
         try:
-            mode, start_time, settings, channels = _read_entry(h5, path)
+            mode, start_time, settings, channels = _read_entry(h5, path, max_duration)
         except RunFileError:
             raise
         except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
@@ -153,7 +199,8 @@ def read_run(path: str | PathLike[str]) -> Run:
     )
 
 
-def _read_entry(h5: h5py.File, path: Path) -> tuple[str, str, dict[str, float], dict[str, Channel]]:
+def _read_entry(h5: h5py.File, path: Path,
+                max_duration: float | None) -> tuple[str, str, dict[str, float], dict[str, Channel]]:
     entry = child(h5, "entry", path, h5py.Group)
     mode = text(child(entry, "mode", path, h5py.Dataset), path, "entry/mode")
     if mode not in MODES:
@@ -174,12 +221,21 @@ def _read_entry(h5: h5py.File, path: Path) -> tuple[str, str, dict[str, float], 
     declared = 0
     for n, ds in datasets.items():
         _check_size(ds, f"entry/channels/{n}", path, file_size)
-        declared += int(ds.size) * 8
+        declared += _to_read(ds, max_duration) * 8
     if declared > budget:
         raise RunFileError(path, "entry/channels",
                            f"{declared / 2**30:.2f} GiB of samples once read, over the reading budget of "
-                           f"{budget / 2**30:.2f} GiB (VIBROBENCH_READ_BUDGET_MB sets another)")
-    return mode, start_time, settings, {n: _read_channel(group, n, path) for n in names}
+                           f"{budget / 2**30:.2f} GiB (VIBROBENCH_READ_BUDGET_MB sets another; "
+                           f"analyze --max-duration S reads only the last S seconds)")
+    return mode, start_time, settings, {n: _read_channel(group, n, path, max_duration) for n in names}
+
+
+def _to_read(ds: h5py.Dataset, max_duration: float | None) -> int:
+    """Samples of ``ds`` a read will take (its size when the rate is not yet known good)."""
+    rate = attr(ds, "sample_rate")
+    if max_duration is None or not isinstance(rate, int | float) or not rate > 0 or not math.isfinite(rate):
+        return int(ds.size)  # _read_channel refuses a bad rate
+    return samples_to_read(int(ds.size), float(rate), max_duration)
 
 
 def _check_size(ds: h5py.Dataset, part: str, path: Path, file_size: int) -> None:
@@ -220,7 +276,7 @@ def _read_settings(group: h5py.Group, path: Path) -> dict[str, float]:
     return settings
 
 
-def _read_channel(group: h5py.Group, name: str, path: Path) -> Channel:
+def _read_channel(group: h5py.Group, name: str, path: Path, max_duration: float | None) -> Channel:
     part = f"entry/channels/{name}"
     ds = child(group, name, path, h5py.Dataset)
     if ds.ndim != 1:
@@ -240,13 +296,14 @@ def _read_channel(group: h5py.Group, name: str, path: Path) -> Channel:
         raise RunFileError(path, f"{part}/@sample_rate", f"{sample_rate=} must be > 0")
     start_offset = number(ds, "start_offset", path, part, default=0.0)
     si_unit, scale = _si_scale(ds, measurement, unit.strip(), path, part)
-    data = np.empty(ds.size, dtype=np.float64)  # a fresh array, filled chunk by chunk and scaled in place
+    skipped = ds.size - samples_to_read(ds.size, sample_rate, max_duration)  # the steady end is kept
+    data = np.empty(ds.size - skipped, dtype=np.float64)  # a fresh array, filled chunk by chunk and scaled in place
     bad = 0
-    for start in range(0, ds.size, READ_CHUNK):
-        stop = min(ds.size, start + READ_CHUNK)
+    for start in range(0, data.size, READ_CHUNK):
+        stop = min(data.size, start + READ_CHUNK)
         try:
             piece = data[start:stop]
-            piece[...] = ds[start:stop]
+            piece[...] = ds[skipped + start:skipped + stop]
         except (OSError, ValueError, TypeError) as exc:  # a truncated file fails here, not at open
             raise RunFileError(path, part, f"data unreadable, file truncated? ({exc})") from None
         if scale != 1.0:
@@ -263,10 +320,11 @@ def _read_channel(group: h5py.Group, name: str, path: Path) -> Channel:
         units=si_unit,
         stored_units=unit.strip(),
         sample_rate=sample_rate,
-        start_offset=start_offset,
+        start_offset=start_offset + skipped / sample_rate,
         data=data,
         overload=None if overload is None else bool(overload),
         overload_count=None if count is None else int(count),
+        skipped=skipped,
     )
 
 

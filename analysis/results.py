@@ -43,6 +43,10 @@ class ChannelResult:
     overload : bool or None
         The instrument's overload flag, as recorded.
     overload_count : int or None
+    samples_read : int or None
+        Samples analysed: the record's last ones when a maximum duration cut it [-].
+    samples_recorded : int or None
+        Samples the record holds [-].
     """
 
     measurement: str
@@ -54,6 +58,8 @@ class ChannelResult:
     oscillation: str | None
     overload: bool | None
     overload_count: int | None
+    samples_read: int | None = None
+    samples_recorded: int | None = None
 
     def to_dict(self) -> dict:
         """The contract's per-channel entry, plus ``oscillation``, ``overload`` and ``overload_count``."""
@@ -67,6 +73,8 @@ class ChannelResult:
             "oscillation": self.oscillation,
             "overload": self.overload,
             "overload_count": self.overload_count,
+            "samples_read": self.samples_read,
+            "samples_recorded": self.samples_recorded,
         }
 
 
@@ -109,6 +117,9 @@ class RunAnalysis:
         ``"amplitude"``, ``"peak_to_peak"``, ``"angular_velocity"``, ``"supply_pressure"`` (the
         manometer holds at its display limit above its range). The frequency is never one: a
         clipped or compressed periodic reading keeps its period.
+    max_duration_s : float or None
+        The maximum analysed duration asked for [s]: each channel's last ``max_duration_s``
+        seconds were analysed; None: the whole record.
     """
 
     file: str
@@ -128,6 +139,13 @@ class RunAnalysis:
     peak_to_peak_sigma_m: float | None = None
     angular_velocity_status: str | None = None
     lower_bounds: frozenset[str] = frozenset()
+    max_duration_s: float | None = None
+
+    @property
+    def record_cut(self) -> bool:
+        """Whether a maximum duration left part of a record unanalysed."""
+        return any(c.samples_read is not None and c.samples_recorded is not None
+                   and c.samples_read < c.samples_recorded for c in self.channels.values())
 
     def to_dict(self) -> dict:
         """The contract's JSON object (mm, rpm, bar at this edge), plus extra keys."""
@@ -161,6 +179,9 @@ class RunAnalysis:
             "analysis_version": ANALYSIS_VERSION,
             # keys whose value is only a lower bound: the instrument was at its limit
             "lower_bounds": sorted(key for name in self.lower_bounds for key in LOWER_BOUND_KEYS[name]),
+            # a record longer than the maximum analysed duration: only its last part was read
+            "max_duration_s": _num(self.max_duration_s),
+            "record_cut": self.record_cut,
         }
 
     def to_frame(self):
