@@ -170,7 +170,7 @@ def test_rerun_s_own_sink_meeting_a_full_disk_does_not_hang(run_file, tmpfs):
     prelude = ("import bench.cli.run as r\nr.RRD_BYTES_PER_SAMPLE = 0\nr.RRD_OVERHEAD_BYTES = 0\n"
                "r.rrd_guarded = lambda blocks, rrd: blocks")
     (tmpfs / "filler").write_bytes(b"\0" * (15 << 20))  # 1 MiB left: a 3 s recording with truth needs more
-    for attempt in range(3):  # the hang came 2 times in 6 before the deadline
+    for attempt in range(3):  # the hang came 3 times in 6 before the deadline
         proc = _bench("view", run_file, "--rrd", tmpfs / "z.rrd", "--truth", prelude=prelude)
         try:
             _, stderr = proc.communicate(timeout=120)

@@ -2,7 +2,7 @@
 
 rerun's file sink writes from its own thread. When the disk fills, that thread logs the
 ``ENOSPC`` and stops, and ``RecordingStream.flush(timeout_sec=...)`` then sometimes waits
-forever in spite of its timeout (rerun-sdk 0.2x-0.4x, seen 2 times in 6 on a full tmpfs).
+forever in spite of its timeout (rerun-sdk 0.41: 3 times in 6 on a full tmpfs).
 So the stream never lets the sink meet a full disk if it can help it (:func:`guarded`: the
 folder's free space is checked before each block), and the end of a recording runs in a
 thread under a deadline (:func:`close_within`), which a full disk ends at once: one line,
