@@ -45,7 +45,8 @@ if TYPE_CHECKING:
     import h5py
 
 __all__ = ["Interrupted", "WriteError", "atomic_target", "checkpoint", "deferred_signals", "ensure_free_space",
-           "hdf5_target", "is_temporary_of", "remove_stale_temporaries", "write_bytes"]
+           "hdf5_target", "interrupt_handler", "is_temporary_of", "remove_stale_temporaries", "unhandled_signal",
+           "write_bytes"]
 
 #: Signals deferred during a write, and the exit status of a command they end (128 + signal).
 DEFERRED = (signal.SIGINT, signal.SIGTERM)
@@ -111,6 +112,34 @@ def _record(signum: int, frame: FrameType | None) -> None:
         _active[0].pending.append(signum)
 
 
+#: Signals :func:`interrupt_handler` turned into :class:`Interrupted`, until a command handled one.
+_received: list[int] = []
+
+
+def interrupt_handler(signum: int, frame: FrameType | None) -> None:
+    """The command line's SIGINT and SIGTERM handler: raise :class:`Interrupted`, and remember it.
+
+    Python raises a signal's exception in whatever the main thread runs next; inside a
+    finaliser or a weak-reference callback (a pool's, h5py's) it is printed as "Exception
+    ignored" and lost. The record survives that: :func:`checkpoint` raises it again at the
+    next safe place, and the command line reports it even if the work then finished.
+    """
+    _received.append(signum)
+    raise Interrupted(signum)
+
+
+def unhandled_signal(*, clear: bool = False) -> int | None:
+    """The first signal :func:`interrupt_handler` raised that no one has handled (None: none).
+
+    ``clear`` forgets it: the command line does so when the exception reached it, or when it
+    starts a command.
+    """
+    first = _received[0] if _received else None
+    if clear:
+        _received.clear()
+    return first
+
+
 @contextmanager
 def deferred_signals() -> Iterator[_Deferral]:
     """Hold SIGINT and SIGTERM while the block runs; raise :class:`Interrupted` after it.
@@ -136,9 +165,14 @@ def deferred_signals() -> Iterator[_Deferral]:
 
 
 def checkpoint() -> None:
-    """Raise :class:`Interrupted` if a deferred signal arrived: a safe place to stop writing."""
+    """Raise :class:`Interrupted` if a deferred signal arrived, or one whose exception was lost.
+
+    A safe place to stop: between two chunks of a write, between two runs of a sweep.
+    """
     if _active and _active[0].pending:
         raise Interrupted(_active[0].pending[0])
+    if _received:
+        raise Interrupted(_received[0])
 
 
 def is_temporary_of(candidate: Path, target_name: str) -> bool:

@@ -28,7 +28,7 @@ from analysis.atomic import atomic_target, remove_stale_temporaries
 from analysis.reader import read_run
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings
-from bench.studies.sweep import Executor, grid, make_tasks, run_sweep
+from bench.studies.sweep import Executor, grid, make_tasks, read_journal, run_sweep
 from bench.studies.sweep_folder import locked
 
 FAST = ["--duration", "0.5", "--sample-rate", "4096"]
@@ -137,6 +137,50 @@ def test_a_ctrl_c_after_the_file_is_complete_says_it_was_written(tmp_path, monke
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == 130
     assert one_line(result) == f"error: interrupted; {out} was written"
+    assert read_run(out).mode == "simulated"
+
+
+def _signal_swallowed_inside(monkeypatch, target: str, signum: int) -> None:
+    """Make ``target`` receive ``signum`` the first time it runs, and lose its exception there, as a
+    finaliser or a weak-reference callback does ("Exception ignored in ...")."""
+    module, attr = target.split(":")
+    mod = __import__(module, fromlist=[attr])
+    original = getattr(mod, attr)
+    sent = []
+
+    def wrapped(*args, **kwargs):
+        if not sent:
+            sent.append(True)
+            try:
+                signal.pthread_kill(threading.main_thread().ident, signum)
+            except KeyboardInterrupt:
+                pass
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(mod, attr, wrapped)
+
+
+def test_a_ctrl_c_a_library_swallows_still_stops_a_sweep_at_its_next_run(tmp_path, monkeypatch):
+    _signal_swallowed_inside(monkeypatch, "bench.studies.sweep:run_task", signal.SIGINT)
+    out = tmp_path / "sw"
+    result = invoke("sweep", "--pressure", "1.5,1.6,1.7,1.8", *FAST, "--executor", "inprocess", "--no-progress",
+                    "--out", out)
+    assert result.exit_code == 130 and one_line(result).startswith("error: interrupted")
+    # the next safe place is in the run in flight (its file's write) or right after its journal line:
+    # no other run began
+    assert len(read_journal(out)) <= 1
+    again = invoke("sweep", "--pressure", "1.5,1.6,1.7,1.8", *FAST, "--executor", "inprocess", "--no-progress",
+                   "--out", out)
+    assert again.exit_code == 0, again.output
+    assert len(read_journal(out)) == 4
+
+
+def test_a_ctrl_c_a_library_swallows_after_the_work_still_sets_the_status(tmp_path, monkeypatch):
+    _signal_swallowed_inside(monkeypatch, "bench.cli.run:summary_line", signal.SIGINT)
+    out = tmp_path / "x.h5"
+    result = invoke("run", *FAST, "--out", out)
+    assert result.exit_code == 130
+    assert one_line(result) == "error: interrupted as the work finished; its output is complete"
     assert read_run(out).mode == "simulated"
 
 

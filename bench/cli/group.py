@@ -114,7 +114,10 @@ class BenchGroup(click.Group):
         """Run the group; in standalone mode every error is one line on stderr and an exit status."""
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        with _sigterm_as_interrupt():
+        from analysis.atomic import unhandled_signal
+
+        unhandled_signal(clear=True)
+        with _signals_as_interrupts():
             try:
                 # without standalone mode click returns a command's ctx.exit(code) instead of exiting
                 code = super().main(args, prog_name or "bench", complete_var, standalone_mode=False, **extra)
@@ -128,6 +131,14 @@ class BenchGroup(click.Group):
                 signum = getattr(exc, "signum", None) or getattr(exc.__context__, "signum", None) or 2
                 click.echo("error: interrupted; no file written", err=True)
                 sys.exit(128 + int(signum))
+            finally:
+                lost = unhandled_signal(clear=True)
+        if lost is not None:
+            # a library swallowed the signal's exception and the command then finished its work: its
+            # output is complete, but the user asked it to stop, and a script must see that
+            name = "interrupted" if lost == 2 else "stopped by SIGTERM"
+            click.echo(f"error: {name} as the work finished; its output is complete", err=True)
+            sys.exit(128 + lost)
         sys.exit(code if isinstance(code, int) else 0)
 
 
@@ -140,25 +151,26 @@ class _Stopped(click.ClickException):
 
 
 @contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM (what ``timeout`` and ``kill`` send) ends a command as Ctrl-C does, exit 143."""
+def _signals_as_interrupts() -> Iterator[None]:
+    """SIGINT and SIGTERM (what ``timeout`` and ``kill`` send) raise Interrupted: exit 130 or 143.
+
+    Through :func:`analysis.atomic.interrupt_handler`, which remembers the signal, so one whose
+    exception a library swallowed still stops a sweep at its next run and still sets the status.
+    """
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    from analysis.atomic import interrupt_handler
 
-    def terminate(signum: int, frame: object) -> None:
-        from analysis.atomic import Interrupted
-
-        raise Interrupted(signum)
-
-    previous = signal.signal(signal.SIGTERM, terminate)
+    previous = {sig: signal.signal(sig, interrupt_handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 @click.group(cls=BenchGroup, context_settings={"help_option_names": ["-h", "--help"]})

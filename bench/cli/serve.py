@@ -70,6 +70,9 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
         asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, stop.set)
         await run_server(server, host, port, stream_port, ready, stop)
 
+    # Ctrl-C is how a server is stopped (exit 0): asyncio's runner turns it into a cancellation of
+    # the server's task only under Python's own handler, not the command line's recording one
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         asyncio.run(main())
     except KeyboardInterrupt:
@@ -77,4 +80,6 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
     except OSError as exc:
         raise UserError(f"cannot listen on {host}:{port} / stream port {stream_port}: "
                         f"{exc.strerror or exc}") from None
+    finally:
+        signal.signal(signal.SIGINT, previous)
     click.echo(f"stopped: {server.module.measurements} measurement(s) served")

@@ -541,7 +541,7 @@ def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
 def _run_locked(tasks, folder, executor, progress):
     import pandas as pd
 
-    from analysis.atomic import deferred_signals
+    from analysis.atomic import checkpoint, deferred_signals
 
     journal = read_journal(folder)
     pending = [t for t in tasks if not _done(t, journal)]
@@ -558,6 +558,7 @@ def _run_locked(tasks, folder, executor, progress):
                     log.flush()
                     os.fsync(log.fileno())
                 journal[row["index"]] = row
+                checkpoint()  # a Ctrl-C whose exception a library swallowed stops the sweep here
     finally:
         close = getattr(runs, "close", None)
         if close is not None:
