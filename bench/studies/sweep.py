@@ -432,6 +432,8 @@ def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
     from distributed import as_completed as dask_completed
 
     cluster = None
+    if scheduler is not None:
+        _reachable(scheduler)
     try:
         if scheduler is None:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -457,6 +459,31 @@ def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _reachable(scheduler: str, timeout_s: float = 10.0) -> None:
+    """Refuse a ``tcp://host:port`` scheduler nothing listens on, before Dask's client tries it.
+
+    A refused or silent port is one line at once (or after ``timeout_s``); Dask's own
+    connection attempt to it has been seen to wait far past its timeout on a busy machine.
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(scheduler)
+    if parts.scheme != "tcp":
+        return  # other schemes (tls, inproc) and malformed text: Dask's client says what is wrong
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        return
+    if host is None or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise SweepError(f"--scheduler {scheduler}: cannot connect ({type(exc).__name__}: "
+                         f"{exc.strerror or exc})") from None
 
 
 #: Where a study's runs may execute; ``auto`` is in-process below :data:`AUTO_INPROCESS_BELOW`
