@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dsp import lite
+from .dsp import lite
 
 
 def harmonic_extent(

@@ -9,11 +9,11 @@ so the amplitude is taken from the waveform's extremes, not from the fundamental
    This high-pass has unit gain at f0 and at every harmonic and a memory of one period,
    so unlike a Butterworth high-pass at f0/10 (which rings for ten periods from the record
    ends, and a 2 s record of a 5 Hz tone has only ten) it leaves short records intact;
-3. zero-phase 4th-order Butterworth low-pass (:func:`dsp.lite.sosfiltfilt`, scipy's) at no less
+3. zero-phase 4th-order Butterworth low-pass (:func:`analysis.dsp.lite.sosfiltfilt`, scipy's) at no less
    than 10 f0; the caller raises it to keep every harmonic that stands above the noise
    (:func:`analysis.harmonics.harmonic_extent`), which the sharp impact troughs need, and a
    pure tone keeps the narrow 10 f0 band, which its noise wants;
-4. :func:`dsp.lite.find_peaks` (scipy's) on the signal and its negative, with ``distance`` 0.6 of
+4. :func:`analysis.dsp.lite.find_peaks` (scipy's) on the signal and its negative, with ``distance`` 0.6 of
    a period (one crest per cycle: a bounce's secondary bump is not a cycle) and a
    ``prominence`` floor the caller sets from the FFT line amplitude;
 5. a parabola through each extremum and its two neighbours for the value between samples.
@@ -26,9 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp import lite
-
 from ._blocks import block_mean, decimation_factor
+from .dsp import lite
 
 #: The low-pass corner is never below this multiple of f0, so harmonics survive it.
 LOWPASS_MIN_MULTIPLE = 10.0

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp import lite
+from .dsp import lite
 
 REGIMES = ("sustained", "decaying", "none")
 #: relative fall of the amplitude across the last half of the record that makes it decaying

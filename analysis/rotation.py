@@ -11,8 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp import lite
-
+from .dsp import lite
 from .units import RPM_PER_RAD_S
 
 #: Blocks the record is cut into (fewer for very short channels: one sample per block).

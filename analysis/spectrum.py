@@ -13,10 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsp import lite
-
 from ._blocks import block_mean, boxcar_gain, decimation_factor
 from ._signal import detrend, fast_length, hann
+from .dsp import lite
 from .sinefit import fit_sine
 
 #: A line counts as an oscillation when its power exceeds the local noise floor (median of

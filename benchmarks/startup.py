@@ -95,7 +95,7 @@ for i in (5, 6, 7):  # a cache load is counted once, as a load, not in the phase
 print(json.dumps(steps[:5] + [sum(d for _, d in loads), len(loads)] + steps[5:]))
 """
 PHASES = ("import numpy", "import numba", "scipy.linalg (numba's BLAS check)", "numba's registries",
-          "import bench, sensors, dsp, analysis", "compiled functions' cache loads", "",
+          "import bench, sensors, analysis", "compiled functions' cache loads", "",
           "simulation (ODE, instruments)", "write_run", "summary analysis")
 
 

@@ -10,7 +10,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from dsp import lite
+from analysis.dsp import lite
 
 NxAttributes = dict[str, tuple[object, "str | None"]]
 

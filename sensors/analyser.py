@@ -17,7 +17,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from dsp import lite
+from analysis.dsp import lite
 
 from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative
 

@@ -1,4 +1,4 @@
-"""dsp.lite against scipy.signal / scipy.ndimage: the same algorithm in the same order, so the same bits.
+"""analysis.dsp.lite against scipy.signal / scipy.ndimage: the same algorithm in the same order, so the same bits.
 
 Known answers first (a Butterworth is -3 dB at its corner, a steady state stays steady, a
 window's centre is 1), then each piece against scipy on hypothesis-drawn inputs with no
@@ -19,7 +19,7 @@ import scipy.special
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dsp import lite
+from analysis.dsp import lite
 
 SETTINGS = settings(max_examples=40, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

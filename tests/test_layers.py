@@ -1,8 +1,8 @@
 """The layers point one way: the import-linter contracts of pyproject.toml, run for real.
 
 `analysis` imports neither `bench` nor `sensors` (a real file needs no simulator); `sensors`
-imports neither `bench` nor `analysis`; `dsp` (the signal-processing pieces both use) imports none of
-the three. import-linter follows indirect imports too.
+imports neither `bench` nor, but for `analysis.dsp` (the signal-processing pieces both use), the
+analysis; `analysis.dsp` imports nothing of the project. import-linter follows indirect imports too.
 """
 
 import subprocess

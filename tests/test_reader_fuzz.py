@@ -52,8 +52,9 @@ def _check(path: Path) -> None:
         assert len(lines) == 1 and lines[0].startswith("error:"), result.stderr
 
 
-#: HDF5's variable-length strings cannot hold NUL (h5py refuses to write one), so no file has one
-TEXT = st.characters(exclude_characters="\x00")
+#: No NUL (HDF5's variable-length strings cannot hold one) and no lone surrogate (not text: UTF-8
+#: cannot encode it): h5py refuses to write either, so no file has one.
+TEXT = st.characters(exclude_characters="\x00", exclude_categories=("Cs",))
 ATTR_VALUES = st.one_of(
     st.none(), st.booleans(), st.integers(-2**63, 2**63 - 1), st.floats(allow_nan=True, allow_infinity=True),
     st.text(TEXT, max_size=20), st.binary(max_size=20),

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.dsp import lite
 from bench.device.model import SupplyLine
-from dsp import lite
 
 
 @dataclass(frozen=True, kw_only=True)
