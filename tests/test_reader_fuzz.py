@@ -24,7 +24,11 @@ from analysis.reader import read_run
 from analysis.runfile_writer import ChannelSpec, write_run
 from bench.cli import cli
 
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+#: The same 60 examples on every run: a random draw can hit the damaged global heap below, on which
+#: libhdf5 itself loops forever (test_a_damaged_string_heap_does_not_hang), and a suite that hangs
+#: one run in a few is not green.
+FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 @pytest.fixture(scope="module")
@@ -145,3 +149,28 @@ def test_a_flipped_byte_anywhere(valid, tmp_path, offset, byte):
     path = tmp_path / "flip.h5"
     path.write_bytes(bytes(data))
     _check(path)
+
+
+@pytest.mark.xfail(strict=True, reason="known gap (docs/reliability.md): libhdf5 loops forever reading a "
+                   "variable-length string from a damaged global heap; the reader does not guard against it")
+def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
+    """One byte of the file's global heap (an object's size, 4 -> 12) found by fuzzing: h5py's read of
+    /entry/mode never returns. The promise is one line and an exit status, never a stuck process."""
+    import subprocess
+    import sys
+
+    data = bytearray(valid.read_bytes())
+    heap = data.find(b"GCOL")
+    assert heap > 0
+    # the size field (8 bytes, little-endian) of the heap object that holds the string "data"
+    at = data.find((4).to_bytes(8, "little") + b"data", heap)
+    assert at > heap
+    data[at] = 12
+    path = tmp_path / "heap.h5"
+    path.write_bytes(bytes(data))
+    try:
+        done = subprocess.run([sys.executable, "-m", "bench", "analyze", str(path)], capture_output=True, text=True,
+                              timeout=30)
+    except subprocess.TimeoutExpired:
+        pytest.fail("bench analyze was still reading after 30 s")
+    assert done.returncode == 1 and done.stderr.count("\n") == 1
