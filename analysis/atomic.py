@@ -76,9 +76,14 @@ class Interrupted(KeyboardInterrupt):
         """128 + the signal number: 130 for SIGINT, 143 for SIGTERM."""
         return 128 + self.signum
 
+    @property
+    def what(self) -> str:
+        """``"interrupted"`` (SIGINT) or ``"stopped by SIGTERM"``: what ended the work."""
+        return "interrupted" if self.signum == signal.SIGINT else f"stopped by {signal.Signals(self.signum).name}"
+
     def message(self) -> str:
         """One true line: what stopped the work and whether a file was written."""
-        name = "interrupted" if self.signum == signal.SIGINT else f"stopped by {signal.Signals(self.signum).name}"
+        name = self.what
         if self.written is not None:
             return f"{name}; {self.written} was written"
         return f"{name}; no file written"

@@ -100,8 +100,12 @@ def test_chunked_reading_gives_the_stored_samples(small_run, monkeypatch):
 
 # 2. and 11. interrupts during a write ---------------------------------------------------
 
-def _signal_inside(monkeypatch, target: str, signum: int) -> None:
-    """Make ``target`` (module:attr) send ``signum`` to this process the first time it runs."""
+def _signal_inside(monkeypatch, target: str, signum: int, *, swallowed: bool = False) -> None:
+    """Make ``target`` (module:attr) send ``signum`` to this process the first time it runs.
+
+    ``swallowed``: its exception is lost there, as in a finaliser or a weak-reference callback
+    ("Exception ignored in ...").
+    """
     module, attr = target.split(":")
     mod = __import__(module, fromlist=[attr])
     original = getattr(mod, attr)
@@ -113,7 +117,11 @@ def _signal_inside(monkeypatch, target: str, signum: int) -> None:
             # to the main thread itself: a signal sent to the process may land on another of the
             # suite's threads (left by earlier tests), and Python then raises it in the main thread
             # only at some later instruction, which under load can be past the point under test
-            signal.pthread_kill(threading.main_thread().ident, signum)
+            try:
+                signal.pthread_kill(threading.main_thread().ident, signum)
+            except KeyboardInterrupt:
+                if not swallowed:
+                    raise
         return original(*args, **kwargs)
 
     monkeypatch.setattr(mod, attr, wrapped)
@@ -140,28 +148,8 @@ def test_a_ctrl_c_after_the_file_is_complete_says_it_was_written(tmp_path, monke
     assert read_run(out).mode == "simulated"
 
 
-def _signal_swallowed_inside(monkeypatch, target: str, signum: int) -> None:
-    """Make ``target`` receive ``signum`` the first time it runs, and lose its exception there, as a
-    finaliser or a weak-reference callback does ("Exception ignored in ...")."""
-    module, attr = target.split(":")
-    mod = __import__(module, fromlist=[attr])
-    original = getattr(mod, attr)
-    sent = []
-
-    def wrapped(*args, **kwargs):
-        if not sent:
-            sent.append(True)
-            try:
-                signal.pthread_kill(threading.main_thread().ident, signum)
-            except KeyboardInterrupt:
-                pass
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(mod, attr, wrapped)
-
-
 def test_a_ctrl_c_a_library_swallows_still_stops_a_sweep_at_its_next_run(tmp_path, monkeypatch):
-    _signal_swallowed_inside(monkeypatch, "bench.studies.sweep:run_task", signal.SIGINT)
+    _signal_inside(monkeypatch, "bench.studies.sweep:run_task", signal.SIGINT, swallowed=True)
     out = tmp_path / "sw"
     result = invoke("sweep", "--pressure", "1.5,1.6,1.7,1.8", *FAST, "--executor", "inprocess", "--no-progress",
                     "--out", out)
@@ -176,7 +164,7 @@ def test_a_ctrl_c_a_library_swallows_still_stops_a_sweep_at_its_next_run(tmp_pat
 
 
 def test_a_ctrl_c_a_library_swallows_after_the_work_still_sets_the_status(tmp_path, monkeypatch):
-    _signal_swallowed_inside(monkeypatch, "bench.cli.run:summary_line", signal.SIGINT)
+    _signal_inside(monkeypatch, "bench.cli.run:summary_line", signal.SIGINT, swallowed=True)
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == 130

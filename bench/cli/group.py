@@ -114,6 +114,7 @@ class BenchGroup(click.Group):
         """Run the group; in standalone mode every error is one line on stderr and an exit status."""
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        from analysis.atomic import Interrupted as Signalled
         from analysis.atomic import unhandled_signal
 
         unhandled_signal(clear=True)
@@ -136,9 +137,9 @@ class BenchGroup(click.Group):
         if lost is not None:
             # a library swallowed the signal's exception and the command then finished its work: its
             # output is complete, but the user asked it to stop, and a script must see that
-            name = "interrupted" if lost == 2 else "stopped by SIGTERM"
-            click.echo(f"error: {name} as the work finished; its output is complete", err=True)
-            sys.exit(128 + lost)
+            stop = Signalled(lost)
+            click.echo(f"error: {stop.what} as the work finished; its output is complete", err=True)
+            sys.exit(stop.exit_code)
         sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -111,17 +111,15 @@ def resolution_m() -> float:
     return NOISE_PROMINENCE * probe.noise_v_rms / abs(probe.sensitivity_v_per_m)
 
 
-def analyze_motion(t: np.ndarray, y: np.ndarray, fs: float, *, record_rate: float, name: str = "") -> RunAnalysis:
+def analyze_motion(y: np.ndarray, fs: float, *, record_rate: float, name: str = "") -> RunAnalysis:
     """The pipeline's figures of a true trajectory (see the module's docstring for the method).
 
     Parameters
     ----------
-    t : numpy.ndarray
-        Sample times [s from the start], uniform at ``fs``.
     y : numpy.ndarray
-        Model state, shape (6, n) (bench.device.model.STATE_NAMES, SI).
+        Model state, shape (6, n) (bench.device.model.STATE_NAMES, SI), sampled from t = 0.
     fs : float
-        Sample rate of ``t`` [Hz].
+        Sample rate of ``y`` [Hz].
     record_rate : float
         The analyser's rate [Hz] (``fs`` an integer multiple of it): whether there is an
         oscillation at all is decided, as the pipeline does, by the spectral line of the
@@ -135,8 +133,8 @@ def analyze_motion(t: np.ndarray, y: np.ndarray, fs: float, *, record_rate: floa
         With ``mode`` ``"model"``; no FFT, no per-channel results.
     """
     z, v = y[_LIFT], y[_VELOCITY]
-    duration = t.size / fs
-    times, values, kinds = hermite_extrema(t, z, v)
+    duration = z.size / fs
+    times, values, kinds = hermite_extrema(np.arange(z.size) / fs, z, v)
     swing = float(np.ptp(z))
     extrema = zigzag(times, values, kinds, max(PROMINENCE_FRACTION * swing / 2.0, resolution_m()))
     cycles = cycle_series(extrema)
@@ -180,4 +178,4 @@ def simulate_and_measure(settings: RunSettings, *, name: str = "") -> RunAnalysi
     integrator = motion.integrator
     y = integrator.advance(integrator.n_samples)
     fs = motion.fs_int
-    return analyze_motion(np.arange(y.shape[1]) / fs, y, fs, record_rate=settings.sample_rate, name=name)
+    return analyze_motion(y, fs, record_rate=settings.sample_rate, name=name)
