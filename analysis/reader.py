@@ -22,6 +22,7 @@ import numpy as np
 
 from ._hdf5 import attr, child, number, text
 from .errors import RunFileError
+from .hdf5_probe import probe
 from .units import UnitError, si_scale, to_si
 
 #: The contract's nominal settings and the SI unit each must convert to.
@@ -182,6 +183,7 @@ def read_run(path: str | PathLike[str], *, max_duration: float | None = None) ->
         raise RunFileError(path, "file", "is a folder, not a run file")
     if not path.is_file():
         raise RunFileError(path, "file", "no such file")
+    probe(path)  # libhdf5 can loop forever on a damaged file: its metadata is read first under a deadline
     try:
         h5 = h5py.File(path, "r")
     except OSError as exc:  # h5py's one answer to empty, truncated or foreign files

@@ -1,0 +1,251 @@
+"""Read a file's HDF5 metadata first in a forked child under a deadline: libhdf5 can loop forever.
+
+A damaged global heap (the collection holding variable-length strings) makes libhdf5 walk the
+same zero-size object forever, holding Python's global interpreter lock: no thread, signal
+handler or Ctrl-C can stop it. One changed byte of a run file does it (an object's size field,
+4 -> 12). libhdf5 parses a heap collection whole the first time any variable-length value in
+it is read, a string dataset's or an attribute's.
+
+So before :func:`analysis.reader.read_run` opens a file, :func:`probe` forks: the child opens
+the file read-only and reads what can touch a global heap (every attribute of every object,
+every variable-length dataset; numeric samples never do), then ends with ``os._exit``. The
+parent waits for it with a deadline; a child still reading then is killed and reaped, and the
+file is refused in one line. A child that crashes (libhdf5 segfaulting on the damage) is a
+refusal too; a child that merely fails leaves the verdict to the reader's own read, which
+names the problem. Where there is no ``fork`` (Windows) the probe is skipped.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from .errors import RunFileError
+
+#: How long reading a file's metadata may take in the probe's child [s]: a run file's takes
+#: milliseconds, so this is about a thousand times that, even on a loaded machine.
+PROBE_DEADLINE_S = 10.0
+#: Attributes and variable-length datasets with more elements than this are read only in part
+#: (their first element): the probe's memory stays bounded on a forged shape [-].
+MAX_ELEMENTS = 1 << 16
+#: Signals by which a child's death is libhdf5 crashing on the file, not someone stopping it.
+CRASH_SIGNALS = frozenset({signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT, signal.SIGFPE, signal.SIGILL})
+#: How often the parent looks at the child where it cannot wait on a pidfd [s].
+POLL_S = 0.002
+
+
+def read_metadata(path: Path) -> None:
+    """Read everything of an HDF5 file that can touch a global heap (the probe child's work).
+
+    Every object reachable from the root by any link the reader would follow (hard, soft,
+    external) is visited once; each of its attributes is read, and each dataset of a
+    variable-length type (strings, vlen arrays, compounds holding them, references) is read. A
+    part that fails to read is passed over: the probe goes on to the next, since a later part
+    may be the one that loops.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+    """
+    import h5py
+
+    with h5py.File(path, "r") as h5:
+        seen: set[Any] = set()
+        todo: list[Any] = [h5]
+        while todo:  # a stack, not recursion: a hostile file may nest groups without end
+            obj = todo.pop()
+            try:
+                if obj.id in seen:
+                    continue
+                seen.add(obj.id)
+            except Exception:  # noqa: BLE001 - no identity: visit it, a link loop ends at the seen ones
+                pass
+            _read_attributes(obj)
+            if isinstance(obj, h5py.Dataset):
+                _read_variable_length(obj)
+            elif isinstance(obj, h5py.Group):
+                try:
+                    names = list(obj)
+                except Exception:  # noqa: BLE001 - a damaged link table: other objects may still loop
+                    continue
+                for name in names:
+                    try:
+                        found = obj.get(name)  # follows soft and external links, as the reader does
+                        if found is not None:
+                            todo.append(found)
+                    except Exception:  # noqa: BLE001 - as above
+                        continue
+
+
+def _read_attributes(obj: Any) -> None:
+    try:
+        names = list(obj.attrs)
+    except Exception:  # noqa: BLE001 - a damaged attribute table: the next object may still loop
+        return
+    for name in names:
+        try:
+            shape = obj.attrs.get_id(name).shape
+            if shape is None or _elements(shape) <= MAX_ELEMENTS:
+                obj.attrs[name]
+        except Exception:  # noqa: BLE001 - as above
+            continue
+
+
+def _read_variable_length(ds: Any) -> None:
+    try:
+        if _variable_length(ds.dtype):
+            shape = ds.shape
+            ds[() if shape is None or _elements(shape) <= MAX_ELEMENTS else (0,) * len(shape)]
+    except Exception:  # noqa: BLE001 - as above
+        pass
+
+
+def _elements(shape: tuple[int, ...]) -> int:
+    n = 1
+    for size in shape:
+        n *= int(size)
+    return n
+
+
+def _variable_length(dtype: object) -> bool:
+    """Whether values of ``dtype`` live outside the dataset's own storage (h5py: object kind)."""
+    import numpy as np
+
+    dt = np.dtype(dtype)  # type: ignore[call-overload]
+    if dt.kind == "O":
+        return True
+    if dt.fields:
+        return any(_variable_length(field[0]) for field in dt.fields.values())
+    if dt.subdtype is not None:
+        return _variable_length(dt.subdtype[0])
+    return False
+
+
+def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
+          work: Callable[[Path], None] = read_metadata) -> None:
+    """Refuse ``path`` if reading its metadata in a forked child does not end within ``deadline``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to probe (the caller has checked that it is a file).
+    deadline : float
+        How long the child may take [s] (default :data:`PROBE_DEADLINE_S`).
+    work : callable
+        What the child does with ``path`` (default :func:`read_metadata`; tests inject a hang).
+
+    Raises
+    ------
+    RunFileError
+        The child was still reading at the deadline (it is killed and reaped), or it crashed.
+    BaseException
+        Whatever interrupts the wait (KeyboardInterrupt, the command line's Interrupted), after
+        the child is killed and reaped.
+    """
+    if not hasattr(os, "fork"):
+        return  # Windows: no fork, no probe (docs/reliability.md)
+    from h5py._objects import phil  # h5py's lock around every libhdf5 call
+
+    # Held across the fork: no other thread is inside libhdf5 at that moment, so the child does
+    # not inherit a library caught half-way (it would wait forever and be taken for damage).
+    with phil, warnings.catch_warnings():
+        # Python 3.12+ warns on fork in a process with threads (numpy's BLAS pool): the child
+        # only runs h5py under this lock, which no other thread holds, then os._exit.
+        warnings.filterwarnings("ignore", message=r".*use of fork\(\) may lead to deadlocks", category=DeprecationWarning)
+        try:
+            pid = os.fork()
+        except OSError:  # no memory or process slot for a child: read unguarded, as before
+            return
+        if pid == 0:
+            _child(path, work)  # never returns
+    status = _wait(pid, deadline)
+    if status is None:
+        raise RunFileError(path, "file", f"reading its metadata did not finish within {deadline:g} s: "
+                                         "the file is damaged (HDF5 loops on it)")
+    if os.WIFSIGNALED(status) and os.WTERMSIG(status) in CRASH_SIGNALS:
+        name = signal.Signals(os.WTERMSIG(status)).name
+        raise RunFileError(path, "file", f"reading its metadata crashed HDF5 ({name}): the file is damaged")
+
+
+def _child(path: Path, work: Callable[[Path], None]) -> None:
+    """The forked child: do ``work``, then end at once (no atexit handler, no buffer flushed).
+
+    os._exit matters: a normal exit would run the parent's atexit handlers and let libhdf5
+    close, and so flush, files the parent has open for writing.
+    """
+    code = 0
+    try:
+        # Ctrl-C or a kill of the process group ends the child at once, even inside libhdf5;
+        # the parent's Python handlers (and their wakeup fd) are not the child's business.
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_DFL)
+        signal.set_wakeup_fd(-1)
+        import faulthandler
+
+        faulthandler.disable()  # a crash is the parent's verdict to report, not a traceback
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)  # the child says nothing: HDF5's or Python's words would break one line
+        os.dup2(devnull, 2)
+        work(path)
+    except BaseException:  # noqa: BLE001 - whatever it is, the parent's own read will name it
+        code = 3
+    finally:
+        os._exit(code)
+
+
+def _wait(pid: int, deadline: float) -> int | None:
+    """The child's wait status, or None when the deadline passed (then it is killed and reaped)."""
+    end = time.monotonic() + deadline
+    pidfd = -1
+    try:
+        try:
+            pidfd = os.pidfd_open(pid)  # Linux >= 5.3: readable when the child ends
+        except (AttributeError, OSError):
+            pidfd = -1
+        while True:
+            try:
+                done, status = os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:  # reaped by someone else (SIGCHLD ignored): it did end
+                return 0
+            if done:
+                return status
+            left = end - time.monotonic()
+            if left <= 0:
+                _kill(pid)
+                return None
+            if pidfd >= 0:
+                select.select([pidfd], [], [], left)
+            else:
+                time.sleep(min(left, POLL_S))
+    except BaseException:
+        _kill(pid)
+        raise
+    finally:
+        if pidfd >= 0:
+            os.close(pidfd)
+
+
+def _kill(pid: int) -> None:
+    """SIGKILL the child and reap it: no orphan, no zombie (a second Ctrl-C waits for the reaping)."""
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    pending: BaseException | None = None
+    while True:
+        try:
+            os.waitpid(pid, 0)  # a SIGKILLed child is gone in microseconds
+            break
+        except ChildProcessError:
+            break
+        except BaseException as exc:  # noqa: BLE001 - re-raised once the child is reaped
+            pending = exc
+    if pending is not None:
+        raise pending
