@@ -17,6 +17,7 @@ names the problem. Where there is no ``fork`` (Windows) the probe is skipped.
 
 from __future__ import annotations
 
+import math
 import os
 import select
 import signal
@@ -44,67 +45,92 @@ def read_metadata(path: Path) -> None:
     """Read everything of an HDF5 file that can touch a global heap (the probe child's work).
 
     Every object reachable from the root by any link the reader would follow (hard, soft,
-    external) is visited once; each of its attributes is read, and each dataset of a
-    variable-length type (strings, vlen arrays, compounds holding them, references) is read. A
-    part that fails to read is passed over: the probe goes on to the next, since a later part
-    may be the one that loops.
+    external) is visited once; each of its attributes and, if it is a dataset, its values are
+    read when their type is variable-length (strings, vlen arrays, references, compounds
+    holding them): numeric values never touch a global heap. A part that fails to read is
+    passed over, since a later part may be the one that loops. h5py's low-level calls: its
+    objects cost a millisecond per dataset, this a few microseconds.
 
     Parameters
     ----------
     path : pathlib.Path
         The file.
     """
-    import h5py
+    from h5py import h5a, h5d, h5f, h5g, h5o
 
-    with h5py.File(path, "r") as h5:
-        seen: set[Any] = set()
-        todo: list[Any] = [h5]
-        while todo:  # a stack, not recursion: a hostile file may nest groups without end
-            obj = todo.pop()
-            try:
-                if obj.id in seen:
-                    continue
-                seen.add(obj.id)
-            except Exception:  # noqa: BLE001 - no identity: visit it, a link loop ends at the seen ones
-                pass
-            _read_attributes(obj)
-            if isinstance(obj, h5py.Dataset):
-                _read_variable_length(obj)
-            elif isinstance(obj, h5py.Group):
-                try:
-                    names = list(obj)
-                except Exception:  # noqa: BLE001 - a damaged link table: other objects may still loop
-                    continue
-                for name in names:
-                    try:
-                        found = obj.get(name)  # follows soft and external links, as the reader does
-                        if found is not None:
-                            todo.append(found)
-                    except Exception:  # noqa: BLE001 - as above
-                        continue
-
-
-def _read_attributes(obj: Any) -> None:
-    try:
-        names = list(obj.attrs)
-    except Exception:  # noqa: BLE001 - a damaged attribute table: the next object may still loop
-        return
-    for name in names:
+    # Not closed: the child ends with os._exit, and h5py's close (each object of the file
+    # found and closed) would cost more than the walk.
+    fid = h5f.open(os.fsencode(path), h5f.ACC_RDONLY)
+    seen: set[Any] = set()
+    todo: list[Any] = [h5o.open(fid, b"/")]
+    while todo:  # a stack, not recursion: a hostile file may nest groups without end
+        oid = todo.pop()
         try:
-            shape = obj.attrs.get_id(name).shape
-            if shape is None or _elements(shape) <= MAX_ELEMENTS:
-                obj.attrs[name]
-        except Exception:  # noqa: BLE001 - as above
+            if oid in seen:  # h5py compares objects by file and object number
+                continue
+            seen.add(oid)
+            count = h5a.get_num_attrs(oid)
+        except Exception:  # noqa: BLE001 - a damaged header: other objects may still loop
             continue
+        for index in range(count):
+            try:
+                _read_values(h5a.open(oid, index=index))
+            except Exception:  # noqa: BLE001 - as above
+                continue
+        if isinstance(oid, h5d.DatasetID):
+            try:
+                _read_values(oid)
+            except Exception:  # noqa: BLE001 - as above
+                continue
+        elif isinstance(oid, h5g.GroupID):
+            try:
+                names = list(oid)
+            except Exception:  # noqa: BLE001 - a damaged link table: other objects may still loop
+                continue
+            for name in names:
+                try:
+                    todo.append(h5o.open(oid, name))  # follows soft and external links, as the reader does
+                except Exception:  # noqa: BLE001 - as above
+                    continue
 
 
-def _read_variable_length(ds: Any) -> None:
-    try:
-        if _variable_length(ds.dtype):
-            shape = ds.shape
-            ds[() if shape is None or _elements(shape) <= MAX_ELEMENTS else (0,) * len(shape)]
-    except Exception:  # noqa: BLE001 - as above
-        pass
+def _read_values(obj: Any) -> None:
+    """Read an attribute's or a dataset's values if they can live in a global heap.
+
+    Variable-length strings (nearly every attribute of a run file) are read into a buffer of
+    pointers with their own type, which skips h5py's conversion to Python objects; the rare
+    other kinds (vlen sequences, references, compounds and arrays that may hold them) are
+    read the h5py way. Values with more than :data:`MAX_ELEMENTS` elements: an attribute is
+    passed over, a dataset gives its first. The strings read are not freed: the child that
+    reads them ends at once.
+    """
+    import numpy as np
+    from h5py import h5a, h5s, h5t
+
+    ftype = obj.get_type()
+    kind = ftype.get_class()
+    if kind == h5t.STRING:
+        if not ftype.is_variable_str():
+            return
+        dtype, mtype = np.dtype(np.uintp), ftype  # the C char* HDF5 hands out
+    elif kind in (h5t.INTEGER, h5t.FLOAT, h5t.BITFIELD, h5t.OPAQUE, h5t.ENUM, h5t.TIME):
+        return  # stored in place: no global heap
+    else:
+        dtype, mtype = obj.dtype, None
+    space = obj.get_space()
+    if space.get_simple_extent_type() == h5s.NULL:
+        return
+    shape = space.shape
+    if isinstance(obj, h5a.AttrID):
+        if _elements(shape) <= MAX_ELEMENTS:  # an attribute is read whole or not at all
+            obj.read(np.empty(shape, dtype=dtype), mtype=mtype)
+        return
+    if _elements(shape) <= MAX_ELEMENTS:
+        obj.read(h5s.ALL, h5s.ALL, np.empty(shape, dtype=dtype), mtype=mtype)
+        return
+    one = (1,) * len(shape)
+    space.select_hyperslab((0,) * len(shape), one)
+    obj.read(h5s.create_simple(one), space, np.empty(one, dtype=dtype), mtype=mtype)
 
 
 def _elements(shape: tuple[int, ...]) -> int:
@@ -112,20 +138,6 @@ def _elements(shape: tuple[int, ...]) -> int:
     for size in shape:
         n *= int(size)
     return n
-
-
-def _variable_length(dtype: object) -> bool:
-    """Whether values of ``dtype`` live outside the dataset's own storage (h5py: object kind)."""
-    import numpy as np
-
-    dt = np.dtype(dtype)  # type: ignore[call-overload]
-    if dt.kind == "O":
-        return True
-    if dt.fields:
-        return any(_variable_length(field[0]) for field in dt.fields.values())
-    if dt.subdtype is not None:
-        return _variable_length(dt.subdtype[0])
-    return False
 
 
 def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
@@ -145,6 +157,7 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
     ------
     RunFileError
         The child was still reading at the deadline (it is killed and reaped), or it crashed.
+        A child whose parent is killed meanwhile ends by itself a second after the deadline.
     BaseException
         Whatever interrupts the wait (KeyboardInterrupt, the command line's Interrupted), after
         the child is killed and reaped.
@@ -164,9 +177,9 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
         except OSError:  # no memory or process slot for a child: read unguarded, as before
             return
         if pid == 0:
-            _child(path, work)  # never returns
+            _child(path, work, deadline)  # never returns
     status = _wait(pid, deadline)
-    if status is None:
+    if status is None or os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM:
         raise RunFileError(path, "file", f"reading its metadata did not finish within {deadline:g} s: "
                                          "the file is damaged (HDF5 loops on it)")
     if os.WIFSIGNALED(status) and os.WTERMSIG(status) in CRASH_SIGNALS:
@@ -174,7 +187,7 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
         raise RunFileError(path, "file", f"reading its metadata crashed HDF5 ({name}): the file is damaged")
 
 
-def _child(path: Path, work: Callable[[Path], None]) -> None:
+def _child(path: Path, work: Callable[[Path], None], deadline: float) -> None:
     """The forked child: do ``work``, then end at once (no atexit handler, no buffer flushed).
 
     os._exit matters: a normal exit would run the parent's atexit handlers and let libhdf5
@@ -184,9 +197,12 @@ def _child(path: Path, work: Callable[[Path], None]) -> None:
     try:
         # Ctrl-C or a kill of the process group ends the child at once, even inside libhdf5;
         # the parent's Python handlers (and their wakeup fd) are not the child's business.
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGALRM):
             signal.signal(sig, signal.SIG_DFL)
         signal.set_wakeup_fd(-1)
+        # A parent killed while it waits (SIGKILL, the OOM killer) cannot kill the child: the
+        # kernel does, a second after the deadline, so no orphan loops on.
+        signal.alarm(math.ceil(deadline) + 1)
         import faulthandler
 
         faulthandler.disable()  # a crash is the parent's verdict to report, not a traceback

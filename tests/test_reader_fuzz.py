@@ -24,9 +24,9 @@ from analysis.reader import read_run
 from analysis.runfile_writer import ChannelSpec, write_run
 from bench.cli import cli
 
-#: The same 60 examples on every run: a random draw can hit the damaged global heap below, on which
-#: libhdf5 itself loops forever (test_a_damaged_string_heap_does_not_hang), and a suite that hangs
-#: one run in a few is not green.
+#: The same 60 examples on every run: a random draw can hit a damaged global heap, on which libhdf5
+#: itself loops forever; the reader's probe refuses such a file after its 10 s deadline
+#: (test_a_damaged_string_heap_does_not_hang), which a suite should not pay at random.
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
 
@@ -151,11 +151,10 @@ def test_a_flipped_byte_anywhere(valid, tmp_path, offset, byte):
     _check(path)
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (docs/reliability.md): libhdf5 loops forever reading a "
-                   "variable-length string from a damaged global heap; the reader does not guard against it")
 def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
     """One byte of the file's global heap (an object's size, 4 -> 12) found by fuzzing: h5py's read of
-    /entry/mode never returns. The promise is one line and an exit status, never a stuck process."""
+    /entry/mode never returns. The promise is one line and an exit status, never a stuck process: the
+    reader's probe (analysis.hdf5_probe) meets the loop in a child it kills at its deadline."""
     import subprocess
     import sys
 
@@ -174,3 +173,5 @@ def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
     except subprocess.TimeoutExpired:
         pytest.fail("bench analyze was still reading after 30 s")
     assert done.returncode == 1 and done.stderr.count("\n") == 1
+    assert done.stderr == f"error: {path}: file: reading its metadata did not finish within 10 s: the file is damaged " \
+                          "(HDF5 loops on it)\n"
