@@ -17,6 +17,8 @@ names the problem. Where there is no ``fork`` (Windows) the probe is skipped.
 
 from __future__ import annotations
 
+import functools
+import gc
 import math
 import os
 import select
@@ -26,6 +28,9 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from h5py import h5a, h5d, h5f, h5g, h5o, h5s, h5t
 
 from .errors import RunFileError
 
@@ -56,8 +61,6 @@ def read_metadata(path: Path) -> None:
     path : pathlib.Path
         The file.
     """
-    from h5py import h5a, h5d, h5f, h5g, h5o
-
     # Not closed: the child ends with os._exit, and h5py's close (each object of the file
     # found and closed) would cost more than the walk.
     fid = h5f.open(os.fsencode(path), h5f.ACC_RDONLY)
@@ -104,15 +107,14 @@ def _read_values(obj: Any) -> None:
     passed over, a dataset gives its first. The strings read are not freed: the child that
     reads them ends at once.
     """
-    import numpy as np
-    from h5py import h5a, h5s, h5t
-
     ftype = obj.get_type()
     kind = ftype.get_class()
     if kind == h5t.STRING:
         if not ftype.is_variable_str():
             return
-        dtype, mtype = np.dtype(np.uintp), ftype  # the C char* HDF5 hands out
+        # into C char*, HDF5's own conversion (the file's type as the memory type crashes
+        # libhdf5 when a flipped bit makes it neither a string nor a sequence)
+        dtype, mtype = np.dtype(np.uintp), _c_string(ftype.get_cset())
     elif kind in (h5t.INTEGER, h5t.FLOAT, h5t.BITFIELD, h5t.OPAQUE, h5t.ENUM, h5t.TIME):
         return  # stored in place: no global heap
     else:
@@ -131,6 +133,15 @@ def _read_values(obj: Any) -> None:
     one = (1,) * len(shape)
     space.select_hyperslab((0,) * len(shape), one)
     obj.read(h5s.create_simple(one), space, np.empty(one, dtype=dtype), mtype=mtype)
+
+
+@functools.cache
+def _c_string(cset: int) -> Any:
+    """A memory type for variable-length C strings of character set ``cset``."""
+    mtype = h5t.C_S1.copy()
+    mtype.set_size(h5t.VARIABLE)
+    mtype.set_cset(cset)
+    return mtype
 
 
 def _elements(shape: tuple[int, ...]) -> int:
@@ -195,6 +206,7 @@ def _child(path: Path, work: Callable[[Path], None], deadline: float) -> None:
     """
     code = 0
     try:
+        gc.disable()  # a collection would touch every object of the parent's heap: copies of its pages
         # Ctrl-C or a kill of the process group ends the child at once, even inside libhdf5;
         # the parent's Python handlers (and their wakeup fd) are not the child's business.
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGALRM):
