@@ -34,14 +34,15 @@ from h5py import h5a, h5d, h5f, h5g, h5o, h5s, h5t
 
 from .errors import RunFileError
 
-#: How long reading a file's metadata may take in the probe's child [s]: a run file's takes
-#: milliseconds, so this is about a thousand times that, even on a loaded machine.
+#: How long reading a file's metadata may take in the probe's child [s]: a simulated run file's
+#: takes a few tens of milliseconds (docs/reliability.md), so this is hundreds of times that.
 PROBE_DEADLINE_S = 10.0
-#: Attributes and variable-length datasets with more elements than this are read only in part
-#: (their first element): the probe's memory stays bounded on a forged shape [-].
+#: A variable-length dataset with more elements than this is read only in its first, an attribute
+#: not at all: the probe's memory stays bounded on a forged shape [-].
 MAX_ELEMENTS = 1 << 16
 #: Signals by which a child's death is libhdf5 crashing on the file, not someone stopping it.
-CRASH_SIGNALS = frozenset({signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT, signal.SIGFPE, signal.SIGILL})
+CRASH_SIGNALS = frozenset(getattr(signal, name) for name in ("SIGSEGV", "SIGBUS", "SIGABRT", "SIGFPE", "SIGILL")
+                          if hasattr(signal, name))  # Windows has no SIGBUS
 #: How often the parent looks at the child where it cannot wait on a pidfd [s].
 POLL_S = 0.002
 
@@ -54,7 +55,7 @@ def read_metadata(path: Path) -> None:
     read when their type is variable-length (strings, vlen arrays, references, compounds
     holding them): numeric values never touch a global heap. A part that fails to read is
     passed over, since a later part may be the one that loops. h5py's low-level calls: its
-    objects cost a millisecond per dataset, this a few microseconds.
+    high-level objects take twice as long on a simulated run file.
 
     Parameters
     ----------
@@ -216,8 +217,10 @@ def _child(path: Path, work: Callable[[Path], None], deadline: float) -> None:
         # kernel does, a second after the deadline, so no orphan loops on.
         signal.alarm(math.ceil(deadline) + 1)
         import faulthandler
+        import resource  # POSIX, as fork is
 
         faulthandler.disable()  # a crash is the parent's verdict to report, not a traceback
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))  # nor a core file left behind
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 1)  # the child says nothing: HDF5's or Python's words would break one line
         os.dup2(devnull, 2)

@@ -85,6 +85,20 @@ def damaged_attribute(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.fixture(scope="module")
+def crashing_root_attribute(valid, tmp_path_factory) -> Path:
+    """The run file with its root's @NX_class type byte flipped (string -> class 15), as fuzzing found:
+    h5py segfaults reading that attribute; the reader never reads it."""
+    data = bytearray(valid.read_bytes())
+    at = data.find(b"NX_class\x00")
+    kind = data.find(b"\x19\x01", at)  # the datatype message: version 1, variable-length; a string
+    assert 0 < kind - at <= 16
+    data[kind + 1] = 0x8F
+    path = tmp_path_factory.mktemp("probe") / "root.h5"
+    path.write_bytes(bytes(data))
+    return path
+
+
 @pytest.fixture
 def forks(monkeypatch) -> list[int]:
     """The pids of the children the probe forks (recorded in the parent, as os.fork returns)."""
@@ -200,6 +214,16 @@ def test_the_command_lines_sigterm_during_the_wait_kills_and_reaps_the_child(val
 def test_a_crashing_child_refuses_the_file(valid, forks):
     with pytest.raises(RunFileError, match=r"reading its metadata crashed HDF5 \(SIGSEGV\): the file is damaged"):
         probe(valid, work=_crash)
+    assert_reaped(forks)
+
+
+def test_a_file_that_crashes_libhdf5_is_refused_in_one_line(crashing_root_attribute, forks):
+    code = f"import h5py; h5py.File({str(crashing_root_attribute)!r}).attrs['NX_class']"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == -signal.SIGSEGV  # control
+    with pytest.raises(RunFileError) as caught:
+        read_run(crashing_root_attribute)
+    assert str(caught.value) == (f"{crashing_root_attribute}: file: reading its metadata crashed HDF5 (SIGSEGV): "
+                                 "the file is damaged")
     assert_reaped(forks)
 
 
