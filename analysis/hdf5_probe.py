@@ -232,41 +232,54 @@ def _child(path: Path, work: Callable[[Path], None], deadline: float) -> None:
 
 
 def _wait(pid: int, deadline: float) -> int | None:
-    """The child's wait status, or None when the deadline passed (then it is killed and reaped)."""
+    """The child's wait status, or None when the deadline passed.
+
+    Whatever ends the wait (the deadline, an interrupt), a child not yet reaped is killed and
+    reaped before this returns or raises.
+    """
     end = time.monotonic() + deadline
-    pidfd = -1
     try:
-        try:
-            pidfd = os.pidfd_open(pid)  # Linux >= 5.3: readable when the child ends
-        except (AttributeError, OSError):
-            pidfd = -1
+        pidfd = os.pidfd_open(pid)  # Linux >= 5.3: readable when the child ends
+    except (AttributeError, OSError):
+        pidfd = -1
+    reaped = False
+    try:
         while True:
             try:
                 done, status = os.waitpid(pid, os.WNOHANG)
             except ChildProcessError:  # reaped by someone else (SIGCHLD ignored): it did end
+                reaped = True
                 return 0
             if done:
+                reaped = True
                 return status
             left = end - time.monotonic()
             if left <= 0:
-                _kill(pid)
                 return None
             if pidfd >= 0:
                 select.select([pidfd], [], [], left)
             else:
                 time.sleep(min(left, POLL_S))
-    except BaseException:
-        _kill(pid)
-        raise
     finally:
-        if pidfd >= 0:
-            os.close(pidfd)
+        try:
+            if not reaped:
+                _kill(pid, pidfd)
+        finally:
+            if pidfd >= 0:
+                os.close(pidfd)
 
 
-def _kill(pid: int) -> None:
-    """SIGKILL the child and reap it: no orphan, no zombie (a second Ctrl-C waits for the reaping)."""
+def _kill(pid: int, pidfd: int) -> None:
+    """SIGKILL the child and reap it: no orphan, no zombie (a second Ctrl-C waits for the reaping).
+
+    Through its pidfd where there is one: a signal sent so never reaches another process that
+    has taken the pid of a child reaped meanwhile.
+    """
     try:
-        os.kill(pid, signal.SIGKILL)
+        if pidfd >= 0:
+            signal.pidfd_send_signal(pidfd, signal.SIGKILL)
+        else:
+            os.kill(pid, signal.SIGKILL)
     except ProcessLookupError:
         pass
     pending: BaseException | None = None

@@ -186,7 +186,10 @@ def test_a_damaged_heap_is_refused_in_one_line_and_the_child_reaped(which, reque
     assert_reaped(forks)
 
 
-def test_an_injected_hang_is_killed_and_reaped(valid, forks):
+@pytest.mark.parametrize("pidfd", [True, False], ids=["pidfd", "polled"])
+def test_an_injected_hang_is_killed_and_reaped(valid, forks, monkeypatch, pidfd):
+    if not pidfd:  # a system without pidfd_open: the wait polls
+        monkeypatch.delattr(os, "pidfd_open", raising=False)
     with pytest.raises(RunFileError, match="did not finish within"):
         probe(valid, deadline=SHORT, work=_hang)
     assert len(forks) == 1
