@@ -40,8 +40,20 @@ def text(ds: h5py.Dataset, path: Path, part: str) -> str:
     if isinstance(value, bytes):
         return value.decode("utf-8", "replace")
     if isinstance(value, str):
-        return value
+        return _valid_text(value)
     raise RunFileError(path, part, f"is not a string (got {value!r})")
+
+
+def _valid_text(value: str) -> str:
+    """``value`` with the bytes h5py could not decode (kept as lone surrogates) replaced by U+FFFD.
+
+    A lone surrogate cannot be written to a UTF-8 terminal: printing the name would be a traceback.
+    """
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError:
+        return value.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return value
 
 
 def attr(obj: h5py.HLObject, name: str, default: object = None) -> object:
@@ -49,6 +61,8 @@ def attr(obj: h5py.HLObject, name: str, default: object = None) -> object:
     value = obj.attrs.get(name, default)
     if isinstance(value, bytes):
         return value.decode("utf-8", "replace")
+    if isinstance(value, str):
+        return _valid_text(value)
     if isinstance(value, np.ndarray) and value.size == 1:
         return value.reshape(-1)[0].item()
     if isinstance(value, np.generic):

@@ -175,3 +175,20 @@ def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
     assert done.returncode == 1 and done.stderr.count("\n") == 1
     assert done.stderr == f"error: {path}: file: reading its metadata did not finish within 10 s: the file is damaged " \
                           "(HDF5 loops on it)\n"
+
+
+def test_a_string_that_is_not_utf8_reads_with_a_replacement_character(valid, tmp_path):
+    """A flipped byte inside a heap string (found by the byte-flip fuzz): h5py hands back a lone
+    surrogate, which a UTF-8 stdout cannot print (a traceback); the reader makes it U+FFFD."""
+    data = bytearray(valid.read_bytes())
+    heap = data.find(b"GCOL")
+    spots = [i for i in range(heap, len(data)) if data.startswith((12).to_bytes(8, "little") + b"displacement", i)]
+    assert spots
+    for at in spots:
+        data[at + 8 + 3] = 0xC4  # "dis\xc4lacement": not UTF-8
+    path = tmp_path / "latin.h5"
+    path.write_bytes(bytes(data))
+    assert read_run(path).channels["displacement"].measurement == "dis\ufffdlacement"
+    result = CliRunner().invoke(cli, ["analyze", str(path)])  # CliRunner's stdout encodes strictly
+    assert result.exit_code == 0, repr(result.exception)
+    assert "dis\ufffdlacement" in result.output
