@@ -17,7 +17,6 @@ names the problem. Where there is no ``fork`` (Windows) the probe is skipped.
 
 from __future__ import annotations
 
-import functools
 import gc
 import math
 import os
@@ -101,25 +100,16 @@ def read_metadata(path: Path) -> None:
 def _read_values(obj: Any) -> None:
     """Read an attribute's or a dataset's values if they can live in a global heap.
 
-    Variable-length strings (nearly every attribute of a run file) are read into a buffer of
-    pointers with their own type, which skips h5py's conversion to Python objects; the rare
-    other kinds (vlen sequences, references, compounds and arrays that may hold them) are
-    read the h5py way. Values with more than :data:`MAX_ELEMENTS` elements: an attribute is
-    passed over, a dataset gives its first. The strings read are not freed: the child that
-    reads them ends at once.
+    They are read as h5py reads them (its conversions), so the child meets what the reader
+    would. Values with more than :data:`MAX_ELEMENTS` elements: an attribute is passed over, a
+    dataset gives its first.
     """
-    ftype = obj.get_type()
-    kind = ftype.get_class()
-    if kind == h5t.STRING:
-        if not ftype.is_variable_str():
-            return
-        # into C char*, HDF5's own conversion (the file's type as the memory type crashes
-        # libhdf5 when a flipped bit makes it neither a string nor a sequence)
-        dtype, mtype = np.dtype(np.uintp), _c_string(ftype.get_cset())
-    elif kind in (h5t.INTEGER, h5t.FLOAT, h5t.BITFIELD, h5t.OPAQUE, h5t.ENUM, h5t.TIME):
+    kind = obj.get_type().get_class()
+    if kind == h5t.STRING and not obj.get_type().is_variable_str():
+        return
+    if kind in (h5t.INTEGER, h5t.FLOAT, h5t.BITFIELD, h5t.OPAQUE, h5t.ENUM, h5t.TIME):
         return  # stored in place: no global heap
-    else:
-        dtype, mtype = obj.dtype, None
+    dtype, mtype = obj.dtype, None
     space = obj.get_space()
     if space.get_simple_extent_type() == h5s.NULL:
         return
@@ -134,15 +124,6 @@ def _read_values(obj: Any) -> None:
     one = (1,) * len(shape)
     space.select_hyperslab((0,) * len(shape), one)
     obj.read(h5s.create_simple(one), space, np.empty(one, dtype=dtype), mtype=mtype)
-
-
-@functools.cache
-def _c_string(cset: int) -> Any:
-    """A memory type for variable-length C strings of character set ``cset``."""
-    mtype = h5t.C_S1.copy()
-    mtype.set_size(h5t.VARIABLE)
-    mtype.set_cset(cset)
-    return mtype
 
 
 def _elements(shape: tuple[int, ...]) -> int:
@@ -193,7 +174,7 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
     status = _wait(pid, deadline)
     if status is None or os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM:
         raise RunFileError(path, "file", f"reading its metadata did not finish within {deadline:g} s: "
-                                         "the file is damaged (HDF5 loops on it)")
+                                         "the file is damaged (HDF5 loops or stalls on it)")
     if os.WIFSIGNALED(status) and os.WTERMSIG(status) in CRASH_SIGNALS:
         name = signal.Signals(os.WTERMSIG(status)).name
         raise RunFileError(path, "file", f"reading its metadata crashed HDF5 ({name}): the file is damaged")

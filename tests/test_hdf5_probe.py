@@ -182,7 +182,7 @@ def test_a_damaged_heap_is_refused_in_one_line_and_the_child_reaped(which, reque
     message = str(caught.value)
     assert "\n" not in message
     assert message == (f"{path}: file: reading its metadata did not finish within {SHORT:g} s: the file is "
-                       "damaged (HDF5 loops on it)")
+                       "damaged (HDF5 loops or stalls on it)")
     assert_reaped(forks)
 
 
@@ -242,7 +242,7 @@ def test_without_fork_the_probe_is_skipped(valid, monkeypatch):
 
 def test_read_run_refuses_the_damaged_file(damaged_run, forks, monkeypatch):
     monkeypatch.setattr(analysis.reader, "probe", lambda path: probe(path, deadline=SHORT))
-    with pytest.raises(RunFileError, match="HDF5 loops on it"):
+    with pytest.raises(RunFileError, match="HDF5 loops or stalls on it"):
         read_run(damaged_run)
     assert_reaped(forks)
 

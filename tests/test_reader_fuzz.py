@@ -174,7 +174,7 @@ def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
         pytest.fail("bench analyze was still reading after 30 s")
     assert done.returncode == 1 and done.stderr.count("\n") == 1
     assert done.stderr == f"error: {path}: file: reading its metadata did not finish within 10 s: the file is damaged " \
-                          "(HDF5 loops on it)\n"
+                          "(HDF5 loops or stalls on it)\n"
 
 
 def test_a_string_that_is_not_utf8_reads_with_a_replacement_character(valid, tmp_path):
