@@ -12,12 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
-import numba
 import numpy as np
 
 from analysis.dsp import lite
+from analysis.dsp.compiled import F1, F2, KernelSet
 
 from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative
 
@@ -72,7 +73,11 @@ def _fir_outputs(padded: np.ndarray, taps: np.ndarray, factor: int, count: int, 
     _fir_rows(rows, np.ascontiguousarray(taps), factor, count, out)
 
 
-@numba.njit(cache=True)
+#: The analyser's compiled loop, built into an extension module a run imports without numba.
+KERNELS = KernelSet("sensors", [Path(__file__)], [__name__])
+
+
+@KERNELS.njit(export=f"void({F2}, {F1}, int64, int64, {F1})", cache=True)
 def _fir_rows(rows: np.ndarray, taps: np.ndarray, factor: int, count: int, out: np.ndarray) -> None:
     # one accumulator per output, taps in order, outputs innermost: fast without reassociation
     last = taps.size - 1

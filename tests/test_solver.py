@@ -67,22 +67,25 @@ def test_bad_arguments(t_end, fs):
         solve(initial_state(PAPER, 1.8e5), pack(PAPER, OperatingPoint()), np.full(2, 1.8e5), t_end, fs)
 
 
-def test_a_second_process_loads_the_compiled_solver_from_the_cache(tmp_path):
+def test_a_second_process_runs_the_solver_built_by_the_first_without_numba(tmp_path):
     code = (
+        "import hashlib, sys\n"
         "import numpy as np\n"
         "from bench.device import profiles\n"
         "from bench.device.model import initial_state, pack\n"
         "from bench.device.params import OperatingPoint\n"
-        "from bench.device.solver import _advance, solve\n"
+        "from bench.device.solver import solve\n"
         "d = profiles.load('paper').device\n"
-        "solve(initial_state(d, 1.8e5), pack(d, OperatingPoint()), np.full(2, 1.8e5), 0.01, 1000.0)\n"
-        "print(sum(_advance.stats.cache_hits.values()), sum(_advance.stats.cache_misses.values()))\n"
+        "y = solve(initial_state(d, 1.8e5), pack(d, OperatingPoint()), np.full(2, 1.8e5), 0.05, 4096.0).y\n"
+        "print('numba' in sys.modules, hashlib.sha256(np.ascontiguousarray(y).tobytes()).hexdigest())\n"
     )
     env = {**os.environ, "VIBROBENCH_CACHE": str(tmp_path)}
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert first.stdout.split() == ["0", "1"]   # compiled and stored
-    assert second.stdout.split() == ["1", "0"]  # loaded, not compiled
+    built, digest = first.stdout.split()
+    assert built == "True"  # numba compiled the solver and built the module
+    assert second.stdout.split() == ["False", digest]  # the module, no numba, the same numbers
+    assert len(list((tmp_path / "compiled").glob("_vibrobench_device_*"))) == 1
 
 
 @settings(max_examples=15, deadline=None)

@@ -1,10 +1,11 @@
 """What ``bench run`` and ``bench analyze`` import: the libraries that cost more than the command.
 
 ``scipy.signal`` costs over a second at import, ``scipy.ndimage`` a third of one, numba with
-its first call most of a second (docs/performance.md): ``bench analyze`` loads none of them, ``bench run``
-(whose model is compiled, so numba is its floor) neither of the scipy ones. Each command
-runs in a fresh interpreter, as a user starts it, and reports the modules it ended with.
-Import checks only: the times are measured by benchmarks/startup.py, never asserted here.
+its registries about a second (docs/performance.md): neither ``bench analyze`` nor a warm
+``bench run`` (whose compiled functions come from extension modules built by the first run,
+analysis.dsp.compiled) loads any of them. Each command runs in a fresh interpreter, as a user
+starts it, and reports the modules it ended with. Import checks only: the times are measured by
+benchmarks/startup.py, never asserted here.
 """
 
 from __future__ import annotations
@@ -47,8 +48,10 @@ def test_analyze_imports_neither_scipy_signal_nor_ndimage_nor_numba(tmp_path):
     assert _loaded(["analyze", "--json", str(FIXTURE)], tmp_path) == []
 
 
-def test_run_imports_neither_scipy_signal_nor_ndimage(tmp_path):
-    loaded = _loaded(["run", "--pressure", "1.8", "--duration", "0.5", "--seed", "3", "--out", "r.h5"], tmp_path)
+def test_a_warm_run_imports_none_of_them(tmp_path):
+    args = ["run", "--pressure", "1.8", "--duration", "0.5", "--seed", "3", "--out", "r.h5", "--force"]
+    first = _loaded(args, tmp_path)  # builds the extension modules if this cache has none yet
+    assert "scipy.signal" not in first and "scipy.ndimage" not in first
+    assert _loaded(args, tmp_path) == []
     assert (tmp_path / "r.h5").is_file()
-    assert "scipy.signal" not in loaded and "scipy.ndimage" not in loaded
-    assert "numba" in loaded  # the compiled model: the one heavy import it needs
+    assert _loaded([*args, "--ideal"], tmp_path) == []  # the ideal supply's set-point column

@@ -22,23 +22,24 @@ with scipy's filters is reproduced exactly):
 - :func:`median_filter`: a running median of odd size, mirrored at the ends (ndimage's
   ``mode="mirror"``).
 
-The recursive filters cannot be vectorised: they run one loop over the samples. Short
-records (the analysis's decimated signals, a few thousand samples) run it in plain Python
-on Python floats; from :data:`COMPILE_FROM` samples on (the stand's signals at the
-simulation rate) the same function runs compiled by numba, imported only then, so reading
-and analysing a file never loads numba. Both are IEEE double arithmetic in the same order
+The recursive filters cannot be vectorised: they run one loop over the samples. Once the
+loops' extension module is built (:mod:`analysis.dsp.compiled`: the first ``bench run``
+builds it), they run compiled. Before that, short records (the analysis's decimated
+signals, a few thousand samples) run the loop in plain Python on Python floats, and from
+:data:`COMPILE_FROM` samples on the module is built first, so reading and analysing a file
+never loads numba for a short record. Both are IEEE double arithmetic in the same order
 (numba without fastmath neither reassociates nor fuses), so they give the same numbers.
 """
 
 from __future__ import annotations
 
-import functools
 import math
-import sys
-from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from analysis.dsp.compiled import F1, KernelSet, numba_loaded
 
 #: Records of at least this many samples are filtered by the compiled loop [samples]: below
 #: it the Python loop (~0.3 us per sample and section) costs less than importing numba.
@@ -257,18 +258,18 @@ def _section_loop(p0: Any, p1: Any, p2: Any, a1: float, a2: float, z: Any, out: 
 def _compiles(n: int) -> bool:
     """Whether a record of ``n`` samples is filtered by the compiled loop (same numbers, only faster).
 
-    From :data:`COMPILE_FROM` samples on, or from :data:`COMPILED_ALREADY_FROM` on when numba
-    is loaded anyway (the simulation's processes): then only the loop's cached code is loaded.
+    Always once the loops' extension module is built (importing it costs a millisecond); else
+    from :data:`COMPILE_FROM` samples on, or from :data:`COMPILED_ALREADY_FROM` on when numba
+    is loaded anyway (then only the loops' cached code is loaded).
     """
-    return n >= COMPILE_FROM or (n >= COMPILED_ALREADY_FROM and "numba" in sys.modules)
+    return KERNELS.built() or n >= COMPILE_FROM or (n >= COMPILED_ALREADY_FROM and numba_loaded())
 
 
-@functools.cache
-def _compiled(name: str) -> Callable[..., None]:
-    """The loop ``name`` compiled by numba (cached on disk), imported on first use only."""
-    import numba
-
-    return numba.njit(cache=True)(globals()[name])
+#: The loops compiled (the plain functions above stay the Python route, on Python floats).
+KERNELS = KernelSet("dsp", [Path(__file__)], [__name__], use_nrt=False)
+_df2t_compiled = KERNELS.njit(_df2t_loop, export=f"void({F1}, {F1}, {F1}, {F1}, {F1})", cache=True)
+_section_compiled = KERNELS.njit(_section_loop, export=f"void({F1}, {F1}, {F1}, float64, float64, {F1}, {F1})",
+                                 cache=True)
 
 
 def lfilter(b: Any, a: Any, x: Any, zi: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -292,7 +293,7 @@ def lfilter(b: Any, a: Any, x: Any, zi: Any) -> tuple[np.ndarray, np.ndarray]:
     """
     b = np.array(b, dtype=np.float64)
     a = np.array(a, dtype=np.float64)
-    x = np.asarray(x, dtype=np.float64)
+    x = np.ascontiguousarray(x, dtype=np.float64)
     z = np.array(zi, dtype=np.float64).reshape(-1)
     if b.ndim != 1 or a.shape != b.shape or b.size < 2 or z.size != b.size - 1 or x.ndim != 1:
         raise ValueError(f"need len(a) == len(b) >= 2, a 1-D x and len(b) - 1 state values; got {a.shape}, "
@@ -302,7 +303,7 @@ def lfilter(b: Any, a: Any, x: Any, zi: Any) -> tuple[np.ndarray, np.ndarray]:
     a /= a0
     if _compiles(x.size):
         y = np.empty_like(x)
-        _compiled("_df2t_loop")(b, a, x, z, y)
+        _df2t_compiled(b, a, x, z, y)
         return y, z
     zl, yl = z.tolist(), [0.0] * x.size
     _df2t_loop(b.tolist(), a.tolist(), x.tolist(), zl, yl)
@@ -365,7 +366,7 @@ def sosfilt(sos: Any, x: Any, zi: Any = None) -> tuple[np.ndarray, np.ndarray]:
     for i, (b0, b1, b2, _, a1, a2) in enumerate(sos.tolist()):
         p0, p1, p2 = b0 * x, b1 * x, b2 * x
         if compiled:
-            _compiled("_section_loop")(p0, p1, p2, a1, a2, z[i], x)
+            _section_compiled(p0, p1, p2, a1, a2, z[i], x)
         else:
             state = z[i].tolist()
             y = p0.tolist()

@@ -10,12 +10,9 @@ factor of the best (minimax) polynomial.
 from __future__ import annotations
 
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
 from numpy.polynomial import chebyshev
 
+from analysis.dsp.compiled import intrinsic
 from bench.device.jit import njit
 
 #: Degree of every fitted polynomial (:func:`poly` is written out for it).
@@ -47,6 +44,10 @@ def _fma(typingctx, a, b, c):
     Defined to the bit, so deterministic on any machine (unlike fastmath, which lets
     the compiler contract wherever it likes); it halves the polynomial's operations.
     """
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+
     sig = types.float64(types.float64, types.float64, types.float64)
 
     def codegen(context, builder, signature, args):
@@ -63,7 +64,7 @@ def poly(x: float, c, o: int) -> float:
     x2 = x * x
     x4 = x2 * x2
     x8 = x4 * x4
-    a0 = _fma(c[o + 1], x, c[o])  # type: ignore[call-arg, var-annotated]  # numba's stubs: the typing context
+    a0 = _fma(c[o + 1], x, c[o])
     a1 = _fma(c[o + 3], x, c[o + 2])
     a2 = _fma(c[o + 5], x, c[o + 4])
     a3 = _fma(c[o + 7], x, c[o + 6])

@@ -26,13 +26,13 @@ from bench.device.jit import njit
 LINEAR_DP = 50.0
 
 
-@njit
+@njit(export="float64(float64)")  # called from Python by flow_coefficients and bench.device.model.pack
 def critical_ratio(beta: float) -> float:
     """Critical pressure ratio (2/(beta+1))^(beta/(beta-1)) [-]: 0.527 for air."""
     return (2.0 / (beta + 1.0)) ** (beta / (beta - 1.0))
 
 
-@njit
+@njit(export="float64(float64, float64, float64)")  # called from Python by flow_coefficients
 def psi(r: float, beta: float, rc: float) -> float:
     """Dimensionless mass flux of an orifice at pressure ratio r = Pd/Pu in (0, 1].
 

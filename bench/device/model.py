@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.dsp.compiled import F1
 from bench.device.fitpoly import N_COEF, monomials, nodes, poly
 from bench.device.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
 from bench.device.jit import njit
@@ -393,7 +394,7 @@ def ideal_supply_column(first: int, n: int, fs: float, p: np.ndarray, table: np.
     return out
 
 
-@njit
+@njit(export=f"void({F1}, int64, float64, {F1}, float64)")
 def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, rate: float) -> None:
     """:func:`table_value` at t = (first + k) dt_out for every k, bit for bit, one table interval at a time.
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.dsp.compiled import F1, F2, I1
 from bench.device.jit import njit
 from bench.device.model import N_STATE, ideal_supply_column, rhs
 from bench.errors import BenchError
@@ -114,7 +115,7 @@ _T, _H, _ERR_OLD, _T_PEND, _H_PEND = range(5)
 _J, _PENDING, _JUST_REJECTED, _STEPS, _REJECTED, _NFEV = range(6)
 
 
-@njit
+@njit(export=f"void({F1}, {F1}, {F1}, {F2}, {F1}, {I1}, float64, {F1}, float64)")
 def _start(y, p, table, k, st, ist, rtol, atol, h_max):
     """Derivative at t = 0 and the first step size (Hairer's simple estimate)."""
     n = y.shape[0]
@@ -133,7 +134,8 @@ def _start(y, p, table, k, st, ist, rtol, atol, h_max):
     ist[_NFEV] = 1
 
 
-@njit
+@njit(export=f"int64({F1}, {F2}, {F1}, {F2}, {F1}, {I1}, {F1}, {F1}, float64, float64, float64, {F1}, float64, "
+             f"int64, {F2}, int64, int64, int64)")
 def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol, h_max, max_steps, out, j0, j_stop,
              n_fill):
     """Integrate until the grid points below ``j_stop`` are written to ``out`` (global index j0 first).
@@ -289,7 +291,7 @@ class Integrator:
             raise ValueError(f"{t_end=} must be a positive duration [s]")
         if not (fs > 0 and np.isfinite(fs)):
             raise ValueError(f"{fs=} must be a positive rate [Hz]")
-        self.p = p
+        self.p = np.ascontiguousarray(p, dtype=np.float64)
         self.table = np.ascontiguousarray(table, dtype=np.float64)
         self.t_end, self.fs = float(t_end), float(fs)
         self.rtol, self.atol = float(rtol), np.ascontiguousarray(atol, dtype=np.float64)
@@ -303,7 +305,7 @@ class Integrator:
         self._k_pend = np.empty((7, n))
         self._st = np.zeros(5)
         self._ist = np.zeros(6, dtype=np.int64)
-        _start(self.y, p, self.table, self._k, self._st, self._ist, self.rtol, self.atol, self.h_max)
+        _start(self.y, self.p, self.table, self._k, self._st, self._ist, self.rtol, self.atol, self.h_max)
 
     @property
     def position(self) -> int:

@@ -1,0 +1,356 @@
+"""Compiled loops: built once ahead of time into an extension module, or compiled by numba when needed.
+
+Why: numba compiles at run time and caches what it compiled, but a process that only loads
+that cache still imports numba, llvmlite and numba's typing registries first, about a second
+before the first line of work (docs/performance.md has the figures). So the few functions a
+command calls from Python in its hot path are marked ``export=SIGNATURE``: the first process
+that needs one builds its whole :class:`KernelSet` with numba's own ahead-of-time compiler
+(``numba.pycc``) into an extension module in the cache folder, named by a hash of the set's
+sources, and every later process imports that module (a millisecond, no numba).
+
+Everything else stays numba at run time, as before: a function decorated here is compiled only
+when it is first called from Python (or when a set is built), and then every decorated function
+of the process becomes its numba dispatcher, in the modules that hold it, so compiled callers
+find compiled callees. An exported function is the same code compiled by the same compiler with
+the same options (an exported entry is a thin wrapper that calls the decorated function), so both
+routes give the same numbers to the bit; the tests hold them to that.
+
+Without a C compiler (or with numba's ahead-of-time compiler missing) a set is not built; the
+reason is kept beside where the module would be (``<name>.failed``) and the functions run as
+numba dispatchers: slower to start, same numbers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import importlib
+import importlib.machinery
+import importlib.util
+import os
+import sys
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+#: Environment variable naming the folder of compiled code (default ``~/.cache/vibrobench``).
+CACHE_ENV = "VIBROBENCH_CACHE"
+
+#: Signature shorthands for :meth:`KernelSet.njit`'s ``export``: C-contiguous float64 vectors and
+#: matrices, int64 vectors.
+F1, F2, I1 = "float64[::1]", "float64[:, ::1]", "int64[::1]"
+
+
+def cache_root() -> Path:
+    """The folder of all compiled code: ``$VIBROBENCH_CACHE``, or ``~/.cache/vibrobench``."""
+    return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "vibrobench")
+
+
+def numba_loaded() -> bool:
+    """Whether this process has loaded numba (then every decorated function is a numba dispatcher)."""
+    return _STATE["numba"] is not None
+
+
+class _Lazy:
+    """Something numba makes when it is first needed (a jitted function, an intrinsic)."""
+
+    def __init__(self, func: Callable[..., Any]) -> None:
+        self.__name__: str = func.__name__
+        self.__qualname__: str = func.__qualname__
+        self.__module__ = func.__module__
+        self.__doc__ = func.__doc__
+        self.__wrapped__ = self.py_func = func
+        self.compiled: Any = None
+
+    def make(self, numba: ModuleType) -> Any:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # pickled by name, as a plain function is (a sweep's tasks cross process boundaries)
+        return _global, (self.__module__, self.__qualname__)
+
+
+class Jitted(_Lazy):
+    """A function numba compiles when it is first called from Python; see the module's docstring.
+
+    Called from Python it runs its set's extension module when it is exported and the module is
+    (or can be) built, and otherwise its numba dispatcher, loading numba then.
+    """
+
+    def __init__(self, func: Callable[..., Any], options: dict[str, Any], kernels: KernelSet,
+                 export: str | None) -> None:
+        super().__init__(func)
+        self.options, self.kernels, self.export = options, kernels, export
+        self._call: Callable[..., Any] | None = None
+
+    def make(self, numba: ModuleType) -> Any:
+        """The numba dispatcher, cached in the set's folder (``_nrt`` dropped where numba lacks it)."""
+        from numba.core.cpu import CPUTargetOptions
+
+        options = dict(self.options)
+        if "_nrt" in options and not hasattr(CPUTargetOptions, "_nrt"):
+            # not public API: a numba without it compiles with the runtime (slower, same numbers)
+            del options["_nrt"]
+        numba.config.CACHE_DIR = str(self.kernels.numba_cache_dir())
+        return numba.njit(**options)(self.py_func)
+
+    def dispatcher(self) -> Any:
+        """The function's numba dispatcher (numba is loaded if it is not yet)."""
+        load_numba()
+        return self.compiled
+
+    def __call__(self, *args: Any) -> Any:
+        """Run the module's function, or the dispatcher (resolved at the first call)."""
+        call = self._call
+        if call is None:
+            module = self.kernels.extension() if self.export is not None else None
+            call = self._call = getattr(module, self.__name__) if module is not None else self.dispatcher()
+        return call(*args)
+
+
+class Intrinsic(_Lazy):
+    """A ``numba.extending.intrinsic`` made when numba is loaded (its typing function imports numba)."""
+
+    def make(self, numba: ModuleType) -> Any:
+        """The intrinsic numba calls from compiled code."""
+        from numba.extending import intrinsic
+
+        return intrinsic(self.py_func)
+
+    def __call__(self, *args: Any) -> Any:
+        """Refuse: an intrinsic exists only inside compiled code."""
+        raise TypeError(f"{self.__name__} is a numba intrinsic: it can only be called from compiled code")
+
+
+def _global(module: str, qualname: str) -> Any:
+    """The object named ``qualname`` in ``module`` (how a decorated function is unpickled)."""
+    obj: Any = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+#: Everything decorated so far, in order, every kernel set, and numba once loaded.
+_REGISTRY: list[_Lazy] = []
+_SETS: list[KernelSet] = []
+_STATE: dict[str, Any] = {"numba": None}
+
+
+def intrinsic(func: Callable[..., Any]) -> Any:
+    """``numba.extending.intrinsic``, made only when numba is loaded."""
+    lazy = Intrinsic(func)
+    return _register(lazy)
+
+
+def _register(lazy: _Lazy) -> Any:
+    numba = _STATE["numba"]
+    if numba is not None:  # numba is in use: callers are compiled against the real thing
+        lazy.compiled = lazy.make(numba)
+        return lazy.compiled
+    _REGISTRY.append(lazy)
+    return lazy
+
+
+def load_numba() -> ModuleType:
+    """Import numba and turn every decorated function into its numba object, where it is held.
+
+    Numba resolves a compiled function's callees from its module's globals, so each module
+    (and every other module that imported the name) must hold the dispatcher itself.
+    """
+    loaded = _STATE["numba"]
+    if loaded is not None:
+        return loaded
+    import numba
+
+    made = {}
+    for lazy in _REGISTRY:
+        lazy.compiled = lazy.make(numba)
+        made[id(lazy)] = lazy.compiled
+    _STATE["numba"] = numba
+    for module in list(sys.modules.values()):
+        names = getattr(module, "__dict__", None)
+        if not isinstance(names, dict):
+            continue
+        for key, value in list(names.items()):
+            if isinstance(value, _Lazy) and id(value) in made:
+                names[key] = made[id(value)]
+    return numba
+
+
+def _numba_version_source() -> bytes:
+    """The bytes of numba's version file, found without importing numba."""
+    spec = importlib.util.find_spec("numba")
+    if spec is None or not spec.submodule_search_locations:
+        return b"no numba"
+    path = Path(next(iter(spec.submodule_search_locations))) / "_version.py"
+    return path.read_bytes() if path.exists() else b"numba"
+
+
+class KernelSet:
+    """The compiled functions of one part of the project, and its extension module.
+
+    Parameters
+    ----------
+    name : str
+        Short name, part of the module's name (``device``, ``sensors``, ``dsp``).
+    sources : sequence of Path
+        Every file whose code is compiled into the set's functions (callees inlined from other
+        files included): the set's hash, so editing any of them builds it again.
+    modules : sequence of str
+        The modules that define the set's exported functions, imported before a build.
+    use_nrt : bool
+        Whether the functions need numba's runtime (they allocate arrays).
+    """
+
+    def __init__(self, name: str, sources: Sequence[Path], modules: Sequence[str], *, use_nrt: bool = True) -> None:
+        self.name, self.sources, self.modules, self.use_nrt = name, tuple(sources), tuple(modules), use_nrt
+        self.exports: dict[str, Jitted] = {}
+        self._module: ModuleType | None | bool = False  # False: not looked for yet
+        _SETS.append(self)
+
+    @functools.cached_property
+    def digest(self) -> str:
+        """Hash of the set's sources, this file, numba's and numpy's versions and the interpreter."""
+        import numpy
+
+        h = hashlib.sha256()
+        for path in (*self.sources, Path(__file__)):
+            h.update(Path(path).read_bytes())
+        h.update(_numba_version_source())
+        h.update(f"{numpy.__version__} {sys.implementation.cache_tag} {self.use_nrt}".encode())
+        return h.hexdigest()[:16]
+
+    @property
+    def module_name(self) -> str:
+        """The extension module's import name."""
+        return f"_vibrobench_{self.name}_{self.digest}"
+
+    def path(self) -> Path:
+        """Where the extension module is (or would be) kept."""
+        return cache_root() / "compiled" / (self.module_name + importlib.machinery.EXTENSION_SUFFIXES[0])
+
+    def numba_cache_dir(self) -> Path:
+        """Numba's own cache folder for the set's functions (the hash covers callees in other files)."""
+        return cache_root() / f"numba-{self.name}-{self.digest}"
+
+    def njit(self, func: Callable[..., Any] | None = None, *, export: str | None = None, **options: Any) -> Any:
+        """Decorate ``func`` as ``numba.njit(**options)``; ``export`` (a numba signature) puts it in the module.
+
+        An exported function must take and return what its signature says (C-contiguous float64
+        arrays for ``float64[::1]``: the extension module does not convert).
+        """
+        if func is None:
+            return lambda f: self.njit(f, export=export, **options)
+        lazy = Jitted(func, options, self, export)
+        if export is not None:
+            if func.__name__ in self.exports:
+                raise ValueError(f"two exported functions named {func.__name__} in the {self.name} set")
+            self.exports[func.__name__] = lazy
+        return _register(lazy)
+
+    def built(self) -> bool:
+        """Whether the extension module is there (no import, no build)."""
+        return self._module not in (False, None) or self.path().exists()
+
+    def extension(self) -> ModuleType | None:
+        """The set's extension module, built first if it is missing; None where it cannot be built.
+
+        A build loads numba, after which this process calls numba's dispatchers; so the first
+        build builds every set the process has imported (each under its own lock), and the next
+        process finds them all.
+        """
+        if self._module is False:
+            self._module = self._load()
+            if self._module is None:
+                for kernels in _SETS:
+                    if kernels._module is False or kernels is self:
+                        kernels._module = kernels._load() or kernels._build()
+        return self._module if isinstance(self._module, ModuleType) else None
+
+    def _load(self) -> ModuleType | None:
+        path = self.path()
+        if not path.exists():
+            return None
+        try:
+            loader = importlib.machinery.ExtensionFileLoader(self.module_name, str(path))
+            spec = importlib.util.spec_from_file_location(self.module_name, path, loader=loader)
+            assert spec is not None
+            module = importlib.util.module_from_spec(spec)
+            loader.exec_module(module)
+        except (ImportError, OSError):
+            return None  # damaged or built for another numpy: built again under the lock
+        if not all(hasattr(module, name) for name in self.exports):
+            return None
+        return module
+
+    def _build(self) -> ModuleType | None:
+        path = self.path()
+        failed = path.with_name(path.name + ".failed")
+        if failed.exists():
+            return None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with _locked(path.parent / ".lock"):
+                module = self._load()  # another process may have built it while this one waited
+                if module is None:
+                    self._compile(path)
+                    module = self._load()
+        except Exception as exc:  # any failure of the toolchain: numba at run time instead
+            with contextlib.suppress(OSError):
+                failed.write_text(f"{type(exc).__name__}: {exc}\n")
+            return None
+        return module
+
+    def _compile(self, path: Path) -> None:
+        load_numba()
+        for name in self.modules:
+            importlib.import_module(name)
+        import tempfile
+
+        from numba.core import sigutils
+
+        with warnings.catch_warnings():
+            # "pending deprecation" since numba 0.57, with no replacement yet; should it go, the
+            # build fails and the set runs by numba (docs/performance.md)
+            warnings.simplefilter("ignore")
+            from numba.pycc import CC
+
+        cc = CC(self.module_name)
+        cc.use_nrt = self.use_nrt
+        for name, lazy in self.exports.items():
+            args, _ = sigutils.normalize_signature(lazy.export)
+            cc.export(name, lazy.export)(_entry(name, len(args), lazy.dispatcher()))
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cc.output_dir = tmp
+            cc.compile()
+            os.replace(Path(tmp) / cc.output_file, path)
+
+
+def _entry(name: str, n_args: int, target: Any) -> Callable[..., Any]:
+    """A function of ``n_args`` arguments that calls ``target``: what the module exports.
+
+    numba's ahead-of-time compiler compiles an exported function with its own options (Python's
+    error model among them); through this wrapper the work is done by ``target``, compiled with
+    the options it was decorated with, as at run time.
+    """
+    params = ", ".join(f"a{i}" for i in range(n_args))
+    namespace: dict[str, Any] = {"_target": target}
+    exec(f"def {name}({params}):\n    return _target({params})\n", namespace)  # noqa: S102 - names are ours
+    return namespace[name]
+
+
+@contextlib.contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path``: one build at a time (a killed builder's lock is released)."""
+    import fcntl  # POSIX: where it is missing, so is numba's toolchain here
+
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)

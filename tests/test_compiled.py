@@ -1,0 +1,152 @@
+"""The compiled functions' two routes (analysis.dsp.compiled): an extension module built once, or numba.
+
+A small set of its own, written into a temporary folder, stands for the project's: each process is a
+fresh interpreter with its own cache folder, as a user's commands are. What is checked: a second
+process runs the first one's module without importing numba and gets the same numbers; an exported
+function keeps numba's error model of its decoration (the module's own would raise); a set that
+cannot be built (no C compiler) runs by numba with the same numbers and is not tried again; a damaged
+module is built again; two processes starting together build it once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.dsp import compiled
+
+TOY = '''
+from pathlib import Path
+
+from analysis.dsp.compiled import F1, KernelSet
+
+KERNELS = KernelSet("toy", [Path(__file__)], [__name__], use_nrt=False)
+
+
+@KERNELS.njit(cache=True, inline="always")
+def _weight(v):
+    return v * 1.1 + 0.3
+
+
+@KERNELS.njit(export=f"float64({F1})", cache=True)
+def total(x):
+    s = 0.0
+    for v in x:
+        s += _weight(v)
+    return s
+
+
+@KERNELS.njit(export="float64(float64, float64)", cache=True, error_model="numpy")
+def ratio(a, b):
+    return a / b
+'''
+
+PROBE = '''
+import json, sys
+import numpy as np
+import toyloops
+x = np.linspace(-3.0, 7.0, 1001)
+print(json.dumps({"total": toyloops.total(x).hex(), "ratio": repr(toyloops.ratio(1.0, 0.0)),
+                  "numba": "numba" in sys.modules}))
+'''
+
+
+@pytest.fixture
+def toy(tmp_path):
+    (tmp_path / "src").mkdir()
+    (tmp_path / "src" / "toyloops.py").write_text(TOY)
+    return tmp_path
+
+
+def _env(toy: Path, **extra: str) -> dict[str, str]:
+    paths = [str(toy / "src"), str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in paths if p),
+            compiled.CACHE_ENV: str(toy / "cache"), **extra}
+
+
+def _probe(toy: Path, **extra: str) -> dict:
+    proc = subprocess.run([sys.executable, "-c", PROBE], env=_env(toy, **extra), capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _expected_total() -> str:
+    s = 0.0
+    for v in np.linspace(-3.0, 7.0, 1001).tolist():
+        s += v * 1.1 + 0.3
+    return s.hex()
+
+
+def _modules(toy: Path) -> list[Path]:
+    return sorted((toy / "cache" / "compiled").glob("_vibrobench_toy_*"))
+
+
+@pytest.mark.slow
+def test_the_second_process_runs_the_first_ones_module_without_numba(toy):
+    first = _probe(toy)
+    assert first["numba"]  # numba compiled the set and built its module
+    [module] = [p for p in _modules(toy) if not p.name.endswith(".failed")]
+    second = _probe(toy)
+    assert second == {**first, "numba": False}
+    assert first["total"] == _expected_total()  # IEEE doubles in the same order as Python's
+    assert second["ratio"] == "inf"  # numba's error model of the decoration, not the module's own
+    assert not list((toy / "cache" / "compiled").glob(".build-*"))
+
+    module.write_bytes(b"not an extension module")  # damaged: built again, same numbers
+    assert _probe(toy) == first
+    assert _probe(toy) == second
+
+
+@pytest.mark.slow
+def test_without_a_c_compiler_numba_runs_it_with_the_same_numbers_and_no_retry(toy):
+    first = _probe(toy, CC="/bin/false", CXX="/bin/false")
+    assert first["numba"] and first["total"] == _expected_total() and first["ratio"] == "inf"
+    [failed] = _modules(toy)
+    assert failed.name.endswith(".failed") and failed.read_text().strip()
+    reason = failed.read_text()
+    assert _probe(toy) == first  # the compiler is back, but the set is not tried again for this version
+    assert failed.read_text() == reason
+
+
+@pytest.mark.slow
+def test_two_processes_starting_together_build_the_set_once(toy):
+    procs = [subprocess.Popen([sys.executable, "-c", PROBE], env=_env(toy), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    results = [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
+    assert results[0]["total"] == results[1]["total"] == _expected_total()
+    assert len(_modules(toy)) == 1
+    assert not list((toy / "cache" / "compiled").glob(".build-*"))
+
+
+def test_a_decorated_function_pickles_by_name():
+    from bench.device import solver
+
+    assert pickle.loads(pickle.dumps(solver._advance)) is solver._advance
+
+
+def test_an_intrinsic_refuses_a_call_from_python():
+    from bench.device import fitpoly
+
+    if compiled.numba_loaded():
+        pytest.skip("numba is loaded in this process: the intrinsic is numba's own object")
+    with pytest.raises(TypeError, match="only be called from compiled code"):
+        fitpoly._fma(1.0, 2.0, 3.0)
+
+
+def test_once_numba_is_loaded_every_module_holds_the_dispatchers():
+    from bench.device import model, solver
+
+    compiled.load_numba()
+    for fn in (solver._advance, solver.rhs, model.rhs, model.flows):
+        assert type(fn).__name__ == "CPUDispatcher", fn
+    assert solver.rhs is model.rhs  # the name imported from another module is the same dispatcher
