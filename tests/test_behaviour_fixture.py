@@ -11,12 +11,15 @@ numbers change on purpose (CHANGELOG.md says which), with the settings below.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
+from analysis.dsp import compiled
 from bench.device.model import STATE_NAMES
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.runfile import write_run
@@ -42,11 +45,37 @@ def _datasets(h5: h5py.File, group: str) -> dict[str, object]:
     return out
 
 
-@pytest.fixture(scope="module")
-def pair(tmp_path_factory):
-    run = simulate(SETTINGS)
-    path = write_run(run, tmp_path_factory.mktemp("fixture") / "new.h5", truth="full")
-    return run, h5py.File(FIXTURE, "r"), h5py.File(path, "r")
+#: The same settings in a fresh interpreter, which runs the compiled functions' extension modules.
+_MODULE_ROUTE = f"""
+import sys
+from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.runfile import write_run
+write_run(simulate(RunSettings(**{SETTINGS.__dict__!r})), sys.argv[1], truth="full", force=True)
+print("numba" in sys.modules)
+"""
+
+
+@pytest.fixture(scope="module", params=["numba", "module"])
+def pair(request, tmp_path_factory):
+    """The fixture's run made again, by numba in this process and by the extension modules in another.
+
+    (analysis.dsp.compiled: both routes must give the same numbers; the run in memory is this process's.)
+    """
+    folder = tmp_path_factory.mktemp("fixture")
+    path = folder / "new.h5"
+    if request.param == "numba":
+        compiled.load_numba()
+        write_run(simulate(SETTINGS), path, truth="full")
+    else:
+        # the first process builds the modules where the cache has none yet (and then runs by numba)
+        for _ in range(2):
+            done = subprocess.run([sys.executable, "-c", _MODULE_ROUTE, str(path)], capture_output=True, text=True,
+                                  timeout=600)
+            assert done.returncode == 0, done.stderr
+            if done.stdout.split() == ["False"]:
+                break
+        assert done.stdout.split() == ["False"], "the run still loaded numba"
+    return simulate(SETTINGS), h5py.File(FIXTURE, "r"), h5py.File(path, "r")
 
 
 def test_the_fixture_is_a_real_run_that_moves():

@@ -67,25 +67,25 @@ def test_bad_arguments(t_end, fs):
         solve(initial_state(PAPER, 1.8e5), pack(PAPER, OperatingPoint()), np.full(2, 1.8e5), t_end, fs)
 
 
-def test_a_second_process_runs_the_solver_built_by_the_first_without_numba(tmp_path):
+def test_by_numba_a_second_process_loads_the_compiled_solver_from_the_cache(tmp_path):
+    # the route of the studies (and of every function where no extension module can be built)
     code = (
-        "import hashlib, sys\n"
         "import numpy as np\n"
-        "from bench.device import profiles\n"
+        "from analysis.dsp.compiled import load_numba\n"
+        "from bench.device import profiles, solver\n"
         "from bench.device.model import initial_state, pack\n"
         "from bench.device.params import OperatingPoint\n"
-        "from bench.device.solver import solve\n"
+        "load_numba()\n"
         "d = profiles.load('paper').device\n"
-        "y = solve(initial_state(d, 1.8e5), pack(d, OperatingPoint()), np.full(2, 1.8e5), 0.05, 4096.0).y\n"
-        "print('numba' in sys.modules, hashlib.sha256(np.ascontiguousarray(y).tobytes()).hexdigest())\n"
+        "solver.solve(initial_state(d, 1.8e5), pack(d, OperatingPoint()), np.full(2, 1.8e5), 0.01, 1000.0)\n"
+        "stats = solver._advance.stats\n"
+        "print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))\n"
     )
     env = {**os.environ, "VIBROBENCH_CACHE": str(tmp_path)}
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    built, digest = first.stdout.split()
-    assert built == "True"  # numba compiled the solver and built the module
-    assert second.stdout.split() == ["False", digest]  # the module, no numba, the same numbers
-    assert len(list((tmp_path / "compiled").glob("_vibrobench_device_*"))) == 1
+    assert first.stdout.split() == ["0", "1"]   # compiled and stored
+    assert second.stdout.split() == ["1", "0"]  # loaded, not compiled
 
 
 @settings(max_examples=15, deadline=None)
