@@ -106,14 +106,17 @@ def test_the_second_process_runs_the_first_ones_module_without_numba(toy):
 
 
 @pytest.mark.slow
-def test_without_a_c_compiler_numba_runs_it_with_the_same_numbers_and_no_retry(toy):
-    first = _probe(toy, CC="/bin/false", CXX="/bin/false")
+def test_without_a_c_compiler_numba_runs_it_with_the_same_numbers_and_stops_trying(toy):
+    no_compiler = {"CC": "/bin/false", "CXX": "/bin/false"}
+    first = _probe(toy, **no_compiler)
     assert first["numba"] and first["total"] == _expected_total() and first["ratio"] == "inf"
     [failed] = _modules(toy)
-    assert failed.name.endswith(".failed") and failed.read_text().strip()
-    reason = failed.read_text()
-    assert _probe(toy) == first  # the compiler is back, but the set is not tried again for this version
-    assert failed.read_text() == reason
+    assert failed.name.endswith(".failed") and len(failed.read_text().splitlines()) == 1
+    assert _probe(toy, **no_compiler) == first  # tried once more: a first failure may be an interrupt
+    reasons = failed.read_text()
+    assert len(reasons.splitlines()) == compiled.BUILD_ATTEMPTS
+    assert _probe(toy) == first  # the compiler is back, but this source version is not tried again
+    assert failed.read_text() == reasons and _modules(toy) == [failed]
 
 
 @pytest.mark.slow

@@ -15,9 +15,10 @@ find compiled callees. An exported function is the same code compiled by the sam
 the same options (an exported entry is a thin wrapper that calls the decorated function), so both
 routes give the same numbers to the bit; the tests hold them to that.
 
-Without a C compiler (or with numba's ahead-of-time compiler missing) a set is not built; the
-reason is kept beside where the module would be (``<name>.failed``) and the functions run as
-numba dispatchers: slower to start, same numbers.
+Without a C compiler (or with numba's ahead-of-time compiler missing) a set is not built: the
+functions run as numba dispatchers, slower to start, same numbers. Each failed build's reason is
+kept beside where the module would be (``<name>.failed``); after :data:`BUILD_ATTEMPTS` of them
+the set is not tried again for that source version.
 """
 
 from __future__ import annotations
@@ -38,6 +39,10 @@ from typing import Any
 
 #: Environment variable naming the folder of compiled code (default ``~/.cache/vibrobench``).
 CACHE_ENV = "VIBROBENCH_CACHE"
+
+#: Failed builds of one source version before its set is left to numba for good (a first failure
+#: may be an interrupted compiler; a second is the toolchain). Deleting ``<name>.failed`` resets it.
+BUILD_ATTEMPTS = 2
 
 #: Signature shorthands for :meth:`KernelSet.njit`'s ``export``: C-contiguous float64 vectors and
 #: matrices, int64 vectors.
@@ -289,8 +294,9 @@ class KernelSet:
     def _build(self) -> ModuleType | None:
         path = self.path()
         failed = path.with_name(path.name + ".failed")
-        if failed.exists():
-            return None
+        with contextlib.suppress(OSError):
+            if len(failed.read_text().splitlines()) >= BUILD_ATTEMPTS:
+                return None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             with _locked(path.parent / ".lock"):
@@ -298,9 +304,13 @@ class KernelSet:
                 if module is None:
                     self._compile(path)
                     module = self._load()
-        except Exception as exc:  # any failure of the toolchain: numba at run time instead
-            with contextlib.suppress(OSError):
-                failed.write_text(f"{type(exc).__name__}: {exc}\n")
+                    if module is None:
+                        raise ImportError(f"the module built at {path} does not import")
+        except OSError:
+            return None  # the folder, not the toolchain (no room, no permission): tried again next time
+        except Exception as exc:  # the toolchain failed (or was interrupted): numba at run time instead
+            with contextlib.suppress(OSError), open(failed, "a") as log:
+                log.write(f"{type(exc).__name__}: {' '.join(str(exc).split())}\n")
             return None
         return module
 
