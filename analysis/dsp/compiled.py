@@ -31,6 +31,7 @@ import importlib.machinery
 import importlib.util
 import os
 import sys
+import threading
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -141,6 +142,7 @@ def _global(module: str, qualname: str) -> Any:
 #: Everything decorated so far, in order, every kernel set, and numba once loaded.
 _REGISTRY: list[_Lazy] = []
 _SETS: list[KernelSet] = []
+_NUMBA_LOCK = threading.RLock()
 _STATE: dict[str, Any] = {"numba": None}
 
 
@@ -165,6 +167,11 @@ def load_numba() -> ModuleType:
     Numba resolves a compiled function's callees from its module's globals, so each module
     (and every other module that imported the name) must hold the dispatcher itself.
     """
+    with _NUMBA_LOCK:  # two threads must not make two dispatchers of one function
+        return _load_numba()
+
+
+def _load_numba() -> ModuleType:
     loaded = _STATE["numba"]
     if loaded is not None:
         return loaded
