@@ -131,10 +131,14 @@ def test_two_processes_starting_together_build_the_set_once(toy):
     assert not list((toy / "cache" / "compiled").glob(".build-*"))
 
 
-def test_a_decorated_function_pickles_by_name():
+def test_a_decorated_function_pickles_by_name_and_only_under_its_own():
+    from analysis.dsp import lite
     from bench.device import solver
 
     assert pickle.loads(pickle.dumps(solver._advance)) is solver._advance
+    if not compiled.numba_loaded():  # (then the names hold numba's dispatchers, which pickle themselves)
+        with pytest.raises(pickle.PicklingError, match="is not this compiled function"):
+            pickle.dumps(lite._df2t_compiled)  # its name is the plain loop's
 
 
 def test_an_intrinsic_refuses_a_call_from_python():

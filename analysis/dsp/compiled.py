@@ -30,6 +30,7 @@ import importlib
 import importlib.machinery
 import importlib.util
 import os
+import pickle
 import sys
 import threading
 import warnings
@@ -76,6 +77,12 @@ class _Lazy:
 
     def __reduce__(self) -> tuple[Any, ...]:
         # pickled by name, as a plain function is (a sweep's tasks cross process boundaries)
+        try:
+            found = _global(self.__module__, self.__qualname__)
+        except (ImportError, AttributeError):
+            found = None
+        if found is not self:
+            raise pickle.PicklingError(f"{self.__module__}.{self.__qualname__} is not this compiled function")
         return _global, (self.__module__, self.__qualname__)
 
 
