@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -131,23 +130,31 @@ def test_two_processes_starting_together_build_the_set_once(toy):
     assert not list((toy / "cache" / "compiled").glob(".build-*"))
 
 
-def test_a_decorated_function_pickles_by_name_and_only_under_its_own():
-    from analysis.dsp import lite
-    from bench.device import solver
+_BEFORE_NUMBA = """
+import pickle, sys
+from analysis.dsp import lite
+from bench.device import fitpoly, solver
+assert pickle.loads(pickle.dumps(solver._advance)) is solver._advance
+try:
+    pickle.dumps(lite._df2t_compiled)  # its name is the plain loop's
+except pickle.PicklingError as exc:
+    print("PicklingError:", exc)
+try:
+    fitpoly._fma(1.0, 2.0, 3.0)
+except TypeError as exc:
+    print("TypeError:", exc)
+print("numba" in sys.modules)
+"""
 
-    assert pickle.loads(pickle.dumps(solver._advance)) is solver._advance
-    if not compiled.numba_loaded():  # (then the names hold numba's dispatchers, which pickle themselves)
-        with pytest.raises(pickle.PicklingError, match="is not this compiled function"):
-            pickle.dumps(lite._df2t_compiled)  # its name is the plain loop's
 
-
-def test_an_intrinsic_refuses_a_call_from_python():
-    from bench.device import fitpoly
-
-    if compiled.numba_loaded():
-        pytest.skip("numba is loaded in this process: the intrinsic is numba's own object")
-    with pytest.raises(TypeError, match="only be called from compiled code"):
-        fitpoly._fma(1.0, 2.0, 3.0)
+def test_before_numba_a_function_pickles_by_its_own_name_and_an_intrinsic_refuses_python():
+    # a fresh interpreter: in this one another test may have loaded numba already
+    done = subprocess.run([sys.executable, "-c", _BEFORE_NUMBA], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert lines[0] == "PicklingError: analysis.dsp.lite._df2t_loop is not this compiled function"
+    assert lines[1] == "TypeError: _fma is a numba intrinsic: it can only be called from compiled code"
+    assert lines[2] == "False"
 
 
 def test_once_numba_is_loaded_every_module_holds_the_dispatchers():
