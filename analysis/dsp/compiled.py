@@ -199,6 +199,20 @@ def _load_numba() -> ModuleType:
     return numba
 
 
+@functools.cache
+def _cpu() -> bytes:
+    """What names this machine's CPU model and instruction set (Linux: /proc/cpuinfo's first entry)."""
+    import platform
+
+    try:
+        first = Path("/proc/cpuinfo").read_text().split("\n\n", 1)[0]
+    except OSError:
+        first = ""
+    keys = ("model name", "flags", "features", "cpu model", "isa")
+    picked = [line for line in first.splitlines() if line.split(":")[0].strip().lower() in keys]
+    return "\n".join([platform.machine(), platform.processor(), *picked]).encode()
+
+
 def _numba_version_source() -> bytes:
     """The bytes of numba's version file, found without importing numba."""
     spec = importlib.util.find_spec("numba")
@@ -232,13 +246,14 @@ class KernelSet:
 
     @functools.cached_property
     def digest(self) -> str:
-        """Hash of the set's sources, this file, numba's and numpy's versions and the interpreter."""
+        """Hash of the set's sources, this file, numba's and numpy's versions, the interpreter and the CPU."""
         import numpy
 
         h = hashlib.sha256()
         for path in (*self.sources, Path(__file__)):
             h.update(Path(path).read_bytes())
         h.update(_numba_version_source())
+        h.update(_cpu())
         h.update(f"{numpy.__version__} {sys.implementation.cache_tag} {self.use_nrt}".encode())
         return h.hexdigest()[:16]
 
@@ -344,6 +359,10 @@ class KernelSet:
 
         cc = CC(self.module_name)
         cc.use_nrt = self.use_nrt
+        # this CPU's instructions, as numba's run-time compiler uses (the generic x86-64 target has
+        # no fused multiply-add: the model's polynomials would call libm's fma, 1.8x slower); the
+        # hash names the CPU, so a cache shared with another kind of machine builds its own
+        cc.target_cpu = "host"
         for name, lazy in self.exports.items():
             args, _ = sigutils.normalize_signature(lazy.export)
             cc.export(name, lazy.export)(_entry(name, len(args), lazy.dispatcher()))
