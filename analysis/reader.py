@@ -154,7 +154,7 @@ class Run:
         return [c for c in self.channels.values() if c.measurement == measurement]
 
 
-def read_run(path: str | PathLike[str], *, max_duration: float | None = None) -> Run:
+def read_run(path: str | PathLike[str], *, max_duration: float | None = None, probe_first: bool = True) -> Run:
     """Open a run file and return its content in SI units.
 
     Parameters
@@ -165,6 +165,10 @@ def read_run(path: str | PathLike[str], *, max_duration: float | None = None) ->
         The record length the analysis needs [s]: only each channel's last ``max_duration``
         seconds are read (the steady state is at a record's end), chunk by chunk, and only
         they count against the reading budget. Default: the whole record.
+    probe_first : bool
+        Read the file's metadata first in a forked child under a deadline
+        (:func:`analysis.hdf5_probe.probe`: libhdf5 can loop forever on a damaged file). False
+        only for a file the calling process has just written itself (``bench run``'s summary).
 
     Returns
     -------
@@ -183,7 +187,8 @@ def read_run(path: str | PathLike[str], *, max_duration: float | None = None) ->
         raise RunFileError(path, "file", "is a folder, not a run file")
     if not path.is_file():
         raise RunFileError(path, "file", "no such file")
-    probe(path)  # libhdf5 can loop forever on a damaged file: its metadata is read first under a deadline
+    if probe_first:
+        probe(path)  # libhdf5 can loop forever on a damaged file: its metadata is read first under a deadline
     try:
         h5 = h5py.File(path, "r")
     except OSError as exc:  # h5py's one answer to empty, truncated or foreign files

@@ -172,3 +172,19 @@ def test_a_solver_failure_mid_run_is_one_line_and_writes_nothing(tmp_path, monke
     assert result.exit_code == 1 and len(calls) == 3
     assert "run failed, nothing written: integration failed at t = 0.3 s" in result.output
     assert not out.exists() and not rrd.exists() and not list(tmp_path.glob(".*.tmp"))
+
+
+def test_the_summary_reads_the_file_just_written_without_the_metadata_probe(tmp_path, monkeypatch):
+    # (the probe guards files from elsewhere against libhdf5 loops; this process wrote this one)
+    import analysis.reader
+
+    def refuse(path):
+        raise AssertionError(f"probed {path}")
+
+    monkeypatch.setattr(analysis.reader, "probe", refuse)
+    out = tmp_path / "x.h5"
+    result = invoke("--pressure", "1.8", "--seed", "7", "--out", str(out), *SHORT)
+    assert result.exit_code == 0, result.output
+    assert result.stdout.strip().splitlines()[1].startswith("sustained: amplitude")
+    with pytest.raises(AssertionError, match="probed"):
+        read_run(out)  # any other read is probed

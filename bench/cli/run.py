@@ -232,10 +232,11 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
 
 
 def summary_line(path: Path) -> str:
-    """One line of what the analysis pipeline reads from the file."""
-    from analysis.pipeline import analyze_file
+    """One line of what the analysis pipeline reads from the file (which this process has just written)."""
+    from analysis.pipeline import analyze_run
+    from analysis.reader import read_run
 
-    r = analyze_file(path).to_dict()  # the contract's JSON object
+    r = analyze_run(read_run(path, probe_first=False)).to_dict()  # the contract's JSON object
     bounds = set(r.get("lower_bounds", ()))
 
     def fmt(key, spec):
