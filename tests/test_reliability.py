@@ -434,10 +434,10 @@ def test_a_malformed_profile_is_one_line(tmp_path, text, words):
 
 
 def test_running_out_of_memory_after_the_file_is_written_says_so(tmp_path, monkeypatch):
-    def no_memory(path, **kwargs):
+    def no_memory(run, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr("analysis.pipeline.analyze_file", no_memory)
+    monkeypatch.setattr("analysis.pipeline.analyze_run", no_memory)  # the summary's analysis of the file
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == 1 and f"{out} was written" in one_line(result)
