@@ -201,16 +201,18 @@ def _load_numba() -> ModuleType:
 
 @functools.cache
 def _cpu() -> bytes:
-    """What names this machine's CPU model and instruction set (Linux: /proc/cpuinfo's first entry)."""
-    import platform
+    """What names this machine's CPU model and instruction set (Linux: /proc/cpuinfo's first entry).
 
+    Not ``platform.processor()``: on Linux it runs ``uname -p`` in a subprocess, 50 ms of a run.
+    """
     try:
         first = Path("/proc/cpuinfo").read_text().split("\n\n", 1)[0]
     except OSError:
         first = ""
     keys = ("model name", "flags", "features", "cpu model", "isa")
     picked = [line for line in first.splitlines() if line.split(":")[0].strip().lower() in keys]
-    return "\n".join([platform.machine(), platform.processor(), *picked]).encode()
+    machine = os.uname().machine if hasattr(os, "uname") else sys.platform
+    return "\n".join([machine, *picked]).encode()
 
 
 def _numba_version_source() -> bytes:
