@@ -9,6 +9,8 @@ is a boxcar filter; its gain at the frequencies kept is known and can be divided
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Keep at least this many samples per cycle of the fundamental after decimation: the
@@ -41,5 +43,5 @@ def boxcar_gain(f: float, fs: float, factor: int) -> float:
     """Amplitude gain of a ``factor``-sample block mean at ``f`` [Hz] (Dirichlet kernel)."""
     if factor == 1 or f == 0:
         return 1.0
-    x = np.pi * f / fs
-    return float(abs(np.sin(factor * x) / (factor * np.sin(x))))
+    x = math.pi * f / fs
+    return abs(math.sin(factor * x) / (factor * math.sin(x)))

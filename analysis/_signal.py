@@ -10,6 +10,8 @@ import functools
 
 import numpy as np
 
+from .dsp import elementary
+
 
 @functools.lru_cache(maxsize=64)
 def fast_length(n: int) -> int:
@@ -34,17 +36,30 @@ def detrend(x: np.ndarray) -> np.ndarray:
     """``x`` minus its least-squares straight line (closed form: 10x faster than polyfit)."""
     x = np.asarray(x, dtype=np.float64)
     tau = centred(x.size)
-    slope = np.dot(tau, x) / np.dot(tau, tau) if x.size > 1 else 0.0
+    # numpy's pairwise sums, not np.dot: a BLAS dot's order, and so its last bit, depends on the
+    # CPU and the number of threads
+    slope = float(np.sum(tau * x) / np.sum(tau * tau)) if x.size > 1 else 0.0
     y = np.multiply(tau, -slope)  # one new array, the rest in place
     y += x
     y -= x.mean()
     return y
 
 
+def slope(t: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares slope of ``y`` against ``t`` (polyfit's first coefficient) by pairwise sums.
+
+    Not ``np.polyfit``: its LAPACK solve's last bits depend on the CPU's BLAS kernels.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    tc = t - t.mean()
+    return float(np.sum(tc * (y - y.mean())) / np.sum(tc * tc))
+
+
 @functools.lru_cache(maxsize=8)
 def hann(n: int) -> np.ndarray:
     """Periodic Hann window (the analyser's), cached: records come in few lengths."""
-    w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    w = 0.5 - 0.5 * elementary.cos(2.0 * np.pi * np.arange(n) / n)  # numpy's cos varies with the CPU
     w.flags.writeable = False
     return w
 

@@ -487,11 +487,13 @@ def _average(p: np.ndarray, setup: AnalyserSetup) -> tuple[np.ndarray, int]:
         # linear start-up for the first N records, then weight 1/N on each new one: the
         # weights of the exponential average written out, summed in one product
         tau = setup.averages
+        # (Python's powers and numpy's sum down the records: numpy's array power and a BLAS
+        # product give last bits that depend on the CPU)
+        keep = 1.0 - 1.0 / tau
         weights = np.empty(n)
-        weights[:tau] = (1.0 - 1.0 / tau) ** (n - tau) / tau
-        k = np.arange(tau, n)
-        weights[tau:] = (1.0 / tau) * (1.0 - 1.0 / tau) ** (n - 1 - k)
-        return weights @ p, n
+        weights[:tau] = keep ** (n - tau) / tau
+        weights[tau:] = [(1.0 / tau) * keep ** (n - 1 - k) for k in range(tau, n)]
+        return np.sum(weights[:, None] * p, axis=0), n
     return p.mean(axis=0), n
 
 

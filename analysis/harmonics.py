@@ -7,6 +7,8 @@ They read the ``properties`` of :func:`analysis.spectrum.dominant_frequency`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .dsp import lite
@@ -61,5 +63,5 @@ def band_noise_rms(properties: dict, f_lo: float, f_hi: float) -> float:
     lo = max(1, int(f_lo / df))
     hi = max(lo + 1, min(power.size, int(np.ceil(f_hi / df)) + 1))
     n = 2 * (power.size - 1)
-    sigma2 = lite.median(power[lo:hi]) / np.log(2.0) / (3.0 * n / 8.0)
+    sigma2 = lite.median(power[lo:hi]) / math.log(2.0) / (3.0 * n / 8.0)
     return float(np.sqrt(sigma2 * (hi - lo) / power.size))

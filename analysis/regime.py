@@ -13,11 +13,13 @@ A record is one of three regimes:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .dsp import lite
+from ._signal import slope
+from .dsp import elementary, lite
 
 REGIMES = ("sustained", "decaying", "none")
 #: relative fall of the amplitude across the last half of the record that makes it decaying
@@ -130,8 +132,8 @@ def _late_change(t: np.ndarray, pp: np.ndarray, duration: float) -> float:
     late = t >= duration / 2.0
     if np.count_nonzero(late) < 4 or np.any(pp[late] <= 0):
         return float("nan")
-    slope = np.polyfit(t[late], np.log(pp[late]), 1)[0]
-    return float(np.expm1(slope * duration / 2.0))
+    rate = slope(t[late], elementary.log(pp[late]))
+    return math.expm1(rate * duration / 2.0)
 
 
 def _grew(t: np.ndarray, pp: np.ndarray, duration: float) -> bool:

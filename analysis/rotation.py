@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._signal import slope
 from .dsp import lite
 from .units import RPM_PER_RAD_S
 
@@ -101,8 +102,8 @@ def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:
     start = min(first, latest) * size
     trend = ""
     if not settled:
-        slope = np.polyfit(times[latest:], final, 1)[0] if final.size > 1 else 0.0
-        trend = "rising" if slope > 0 else "falling"
+        rate = slope(times[latest:], final) if final.size > 1 else 0.0
+        trend = "rising" if rate > 0 else "falling"
     result = SteadyMean(mean=float(x[start:].mean()), steady_start_s=start / fs, settled=settled,
                         trend=trend)
     return result, {"block_times": times, "block_means": means}

@@ -5,13 +5,21 @@ decouples frequency from phase), solved by Gauss-Newton on all five parameters. 
 weights make the fit see what the FFT saw: harmonics of a non-sinusoidal (impact) cycle and
 slow drift leak into it at the Hann sidelobe level only, so one sine suffices even for an
 impact waveform.
+
+Every sum is numpy's pairwise sum and every small system is solved by
+:func:`analysis.dsp.lite.solve`, the trigonometry by :mod:`analysis.dsp.elementary`: BLAS
+products, LAPACK solves and numpy's transcendental loops give last bits that depend on the CPU
+and the thread count, and the fit's figures must not.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .dsp import elementary, lite
 
 _BLOCK = 1024
 
@@ -85,15 +93,15 @@ def fit_sine(
     n = x.size
     max_step_hz = fs / n if max_step_hz is None else max_step_hz
     tau = (np.arange(n) - (n - 1) / 2.0) / fs
-    w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    w = 0.5 - 0.5 * elementary.cos(2.0 * np.pi * np.arange(n) / n)
     moments = _Moments(x, w, tau, fs)
     omega = 2.0 * np.pi * f_init
     gram, rhs = moments.normal_equations(omega, 0.0, 0.0)
-    lin = np.linalg.solve(gram[:4, :4], rhs[:4])  # a, b, c0, c1 at the FFT frequency
+    lin = lite.solve(gram[:4, :4], rhs[:4])  # a, b, c0, c1 at the FFT frequency
     converged, it = False, 0
     for it in range(1, max_iter + 1):  # noqa: B007 - the count is reported after the loop
         gram, rhs = moments.normal_equations(omega, lin[0], lin[1])
-        step = np.linalg.solve(gram, rhs - gram[:, :4] @ lin)
+        step = lite.solve(gram, rhs - _matvec(gram[:, :4], lin))
         lin = lin + step[:4]
         omega += step[4]
         if not np.isfinite(omega) or abs(omega / (2.0 * np.pi) - f_init) > max_step_hz:
@@ -102,13 +110,13 @@ def fit_sine(
             converged = True
             break
     gram, rhs = moments.normal_equations(omega, lin[0], lin[1])
-    lin = np.linalg.solve(gram[:4, :4], rhs[:4])
-    wss = moments.wxx - 2.0 * lin @ rhs[:4] + lin @ gram[:4, :4] @ lin
-    a, b = lin[0], lin[1]
+    lin = lite.solve(gram[:4, :4], rhs[:4])
+    wss = moments.wxx - 2.0 * _dot(lin, rhs[:4]) + _dot(lin, _matvec(gram[:4, :4], lin))
+    a, b = float(lin[0]), float(lin[1])
     fit = SineFit(
         frequency_hz=float(omega / (2.0 * np.pi)),
-        amplitude=float(np.hypot(a, b)),
-        phase_rad=float(np.arctan2(-b, a)),
+        amplitude=math.hypot(a, b),
+        phase_rad=math.atan2(-b, a),
         offset=float(lin[2]),
         n_iter=it,
         converged=converged,
@@ -116,8 +124,9 @@ def fit_sine(
     gram, _ = moments.normal_equations(omega, lin[0], lin[1])
     gram_w2, _ = _Moments(x, w * w, tau, fs).normal_equations(omega, lin[0], lin[1])
     try:
-        inv = np.linalg.inv(gram)
-        var = float((inv @ gram_w2 @ inv)[4, 4])
+        # (G^-1 W G^-1)[4, 4] = v^T W v with G v = e_4 (G is symmetric)
+        v = lite.solve(gram, np.eye(5)[4])
+        var = _dot(v, _matvec(gram_w2, v))
     except np.linalg.LinAlgError:
         var = float("nan")
     per_noise = float(np.sqrt(var) / (2.0 * np.pi)) if var >= 0 else float("nan")
@@ -135,20 +144,20 @@ class _Moments:
 
     def __init__(self, x: np.ndarray, w: np.ndarray, tau: np.ndarray, fs: float) -> None:
         self.fs = fs
-        self.tau_w = np.stack([w, w * tau, w * tau**2])
+        self.tau_w = np.stack([w, w * tau, w * tau * tau])
         self.x_w = np.stack([w * x, w * x * tau])
         self.m = self.tau_w.sum(axis=1)  # sum w tau^k, k = 0, 1, 2
         self.wx, self.wxt = self.x_w.sum(axis=1)
-        self.wxx = float(np.dot(w * x, x))
+        self.wxx = float(np.sum(w * x * x))
         self.n = x.size
 
     def normal_equations(self, omega: float, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
         """Gram matrix and J^T W x at ``omega`` [rad/s] for cosine/sine weights a, b."""
-        e1 = _expi(omega, self.n, self.fs).view(np.float64).reshape(-1, 2)
-        e2 = _expi(2.0 * omega, self.n, self.fs).view(np.float64).reshape(-1, 2)
-        c1, s1 = (self.tau_w @ e1).T  # sum w tau^k cos(theta), sin(theta), k = 0, 1, 2
-        c2, s2 = (self.tau_w @ e2).T  # ... of 2 theta
-        xc, xs = (self.x_w @ e1).T  # sum w x tau^k cos, sin; k = 0, 1
+        e1 = _expi(omega, self.n, self.fs)
+        e2 = _expi(2.0 * omega, self.n, self.fs)
+        c1, s1 = _sums(self.tau_w, e1)  # sum w tau^k cos(theta), sin(theta), k = 0, 1, 2
+        c2, s2 = _sums(self.tau_w, e2)  # ... of 2 theta
+        xc, xs = _sums(self.x_w, e1)  # sum w x tau^k cos, sin; k = 0, 1
         m0, m1, m2 = self.m
         cc = (self.m + c2) / 2.0  # sum w tau^k cos^2
         ss = (self.m - c2) / 2.0
@@ -170,12 +179,37 @@ class _Moments:
 
 
 def _expi(omega: float, n: int, fs: float) -> np.ndarray:
-    """exp(i omega tau) on the centred time grid, as an outer product of two short exps.
+    """(cos, sin) of omega tau on the centred time grid, (2, n), from two short tables.
 
-    Two exponentials of ~sqrt(N) points and one complex multiply per sample cost a tenth
-    of ``np.exp`` over N points, with the same accuracy.
+    cos(A + B) and sin(A + B) of ~sqrt(N) coarse and fine angles, written as real products
+    (numpy's complex multiply fuses them differently on different CPUs), cost a tenth of
+    the trigonometry over N points, with the same accuracy.
     """
     rows = -(-n // _BLOCK)
-    coarse = np.exp(1j * omega * (np.arange(rows) * _BLOCK - (n - 1) / 2.0) / fs)
-    fine = np.exp(1j * omega * np.arange(_BLOCK) / fs)
-    return np.outer(coarse, fine).ravel()[:n]
+    coarse = omega * (np.arange(rows) * _BLOCK - (n - 1) / 2.0) / fs
+    fine = omega * np.arange(_BLOCK) / fs
+    cc, sc = elementary.cos(coarse)[:, None], elementary.sin(coarse)[:, None]
+    cf, sf = elementary.cos(fine)[None, :], elementary.sin(fine)[None, :]
+    out = np.empty((2, rows, _BLOCK))
+    np.multiply(cc, cf, out=out[0])
+    out[0] -= sc * sf
+    np.multiply(sc, cf, out=out[1])
+    out[1] += cc * sf
+    return out.reshape(2, -1)[:, :n]
+
+
+def _sums(weights: np.ndarray, trig: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sum_n weights[k, n] cos_n and sin_n for each row k: numpy's pairwise sums along n."""
+    products = weights[:, None, :] * trig[None, :, :]
+    cos_sums, sin_sums = products.sum(axis=2).T
+    return cos_sums, sin_sums
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """Sum a_i b_i for short vectors, correctly rounded (math.fsum; no BLAS)."""
+    return math.fsum((np.asarray(a) * np.asarray(b)).tolist())
+
+
+def _matvec(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M v for a small matrix (no BLAS)."""
+    return np.array([_dot(row, v) for row in m])

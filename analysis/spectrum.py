@@ -9,6 +9,7 @@ a Hann window, and then, by default, refined with a Hann-weighted least-squares 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -177,7 +178,7 @@ def dominant_frequency(
     delta = _grandke(np.sqrt(power[k - 1 : k + 2]))
     # sinc(d)/(1-d^2) is the Hann kernel; it undoes the scalloping loss.
     # A periodic Hann window sums to N/2 and its squares to 3N/8.
-    gain = np.sinc(delta) / (1.0 - delta**2)
+    gain = (math.sin(math.pi * delta) / (math.pi * delta) if delta else 1.0) / (1.0 - delta**2)  # np.sinc
     amplitude = 2.0 * np.sqrt(power[k]) / (n / 2.0) / gain
     lo, hi = max(1, k - 2 - _NOISE_BINS), min(power.size, k + 3 + _NOISE_BINS)
     floor = lite.median(np.concatenate([power[lo : max(lo, k - 2)], power[k + 3 : hi]]))
@@ -188,7 +189,7 @@ def dominant_frequency(
     frequency, refined = f_fft, False
     # the local floor as the variance of an equivalent white noise: E|X_k|^2 = sigma^2 sum w^2
     # (3N/8 for Hann), and the median of an exponential variable is ln 2 times its mean
-    noise_var = floor / np.log(2.0) / (3.0 * n / 8.0)
+    noise_var = floor / math.log(2.0) / (3.0 * n / 8.0)
     sigma_f = frequency_crb(amplitude, noise_var, n, fs)
     if refine and line_to_noise >= LINE_TO_NOISE_MIN:
         # the fit needs the line, not the full band: fit block means (same record length,

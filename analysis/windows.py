@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dsp import elementary
+
 #: Cosine-sum coefficients a_k of w(n) = sum_k (-1)^k a_k cos(2 pi k n / N), by window name.
 COEFFICIENTS: dict[str, tuple[float, ...]] = {
     "uniform": (1.0,),
@@ -114,7 +116,7 @@ def window(name: str, n: int) -> np.ndarray:
     x = 2.0 * np.pi * np.arange(n) / n
     w = np.full(n, coefficients[0])
     for k, a in enumerate(coefficients[1:], start=1):
-        w += (-1) ** k * a * np.cos(k * x)
+        w += (-1) ** k * a * elementary.cos(k * x)  # numpy's cos varies with the CPU
     w.flags.writeable = False
     return w
 
@@ -124,6 +126,6 @@ def window_info(name: str, n: int) -> WindowInfo:
     """Corrections of window ``name`` at length ``n`` (see the module docstring), cached."""
     key = canonical(name)
     w = window(key, n)
-    s1, s2 = float(w.sum()), float(np.dot(w, w))
+    s1, s2 = float(w.sum()), float(np.sum(w * w))  # pairwise sums: a BLAS dot varies with the CPU
     return WindowInfo(name=key, pulse_name=PULSE_NAMES[key], n=n,
                       amplitude_correction=n / s1, noise_bandwidth_lines=n * s2 / s1**2)

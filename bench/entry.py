@@ -11,9 +11,25 @@ import sys
 
 INTERRUPT_CODES = (130, 143)
 
+#: The BLAS libraries' thread counts, read once when numpy loads its BLAS.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_blas_thread() -> None:
+    """One BLAS thread for this process, unless the user chose a number.
+
+    A command works in one process and its arithmetic stays out of BLAS where the numbers
+    matter (docs/runfile.md); what is left (the studies' small solves) gains nothing from a
+    second thread, which OpenBLAS would start and spin on every core. Sweep workers inherit it.
+    Set before numpy is imported: OpenBLAS reads it once, as it loads.
+    """
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
 
 def main() -> None:
     """Run the ``bench`` command line."""
+    one_blas_thread()
     try:
         from bench.cli import cli
     except KeyboardInterrupt:

@@ -84,7 +84,9 @@ def butter_lowpass(order: int, cutoff_hz: float, fs_hz: float) -> tuple[np.ndarr
     impulse = np.zeros(n)
     impulse[0] = 1.0
     h, _ = lite.lfilter(b, a, impulse, np.zeros(order))
-    return b, a, float(np.sqrt(np.dot(h, h)))
+    # numpy's pairwise sum, not np.dot: a BLAS dot's order (and so its last bit) depends on the CPU
+    # and on the number of threads
+    return b, a, float(np.sqrt(np.sum(h * h)))
 
 
 class AnalogueStage:

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from analysis.dsp import elementary
+
 from ._common import (
     AnalogueStage,
     NxAttributes,
@@ -138,7 +140,7 @@ class DisplacementProbe:
         if far is not None:
             head = self.saturation_v - s * hi
             assert g_far is not None
-            g[far] = s * hi + head * np.tanh(s * (g_far - hi) / head)
+            g[far] = s * hi + head * elementary.tanh(s * (g_far - hi) / head)
         if near is not None:
             assert g_near is not None
             g[near] = 0.5 * s * (lo + g_near * g_near / lo)
@@ -236,18 +238,19 @@ class ProbeStream:
         gap = lift + probe.gap_at_seat_m  # our own array from here on: the rest works in place
         work = None
         if probe.runout_m or probe.runout_2x_m:
-            # float32 trigonometry is 20x faster; its phase error (< 1e-3 rad for |theta| < 1e4 rad)
-            # moves the um-sized runout by picometres.
-            th = np.broadcast_to(np.asarray(theta_rad, dtype=np.float32), lift.shape)
-            work = np.empty(lift.shape, dtype=np.float32)
+            # float64 and elementary.cos, not numpy's cos: numpy's differs in the last bit between
+            # CPUs (float32: by SIMD level), and the record must not (docs/runfile.md)
+            th = np.asarray(theta_rad, dtype=np.float64)
             for k, amp, phase in ((1, probe.runout_m, probe.runout_phase_rad),
                                   (2, probe.runout_2x_m, probe.runout_2x_phase_rad)):
                 if amp:
-                    np.multiply(th, np.float32(k), out=work)
-                    work += np.float32(phase)
-                    np.cos(work, out=work)
-                    work *= np.float32(amp)
-                    gap += work
+                    assert phase is not None  # drawn when the stage was made
+                    arg = th * float(k)
+                    arg += phase
+                    runout = elementary.cos(arg)
+                    runout *= amp
+                    gap += runout
+            work = np.empty(lift.shape, dtype=np.float32)  # the noise's scratch
         if probe.nonlinear and gap.size:
             lo, hi = probe.linear_range_m
             self.over_range_count += int(np.count_nonzero((gap > hi) | (gap < lo)))

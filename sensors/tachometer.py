@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from analysis.dsp import elementary
+
 from ._common import (
     AnalogueStage,
     NxAttributes,
@@ -146,7 +148,7 @@ class AngularVelocitySensor:
         phase = rng.uniform(0.0, 2.0 * math.pi)
         gain = float(rng.uniform(-1.0, 1.0)) * self.gain_tolerance
         angles = np.arange(self.teeth) * self.pitch_rad
-        errs = pitch - pitch.mean() + self.eccentricity * np.sin(angles + phase)
+        errs = pitch - pitch.mean() + self.eccentricity * elementary.sin(angles + phase)
         return dataclasses.replace(
             self,
             tooth_errors_rad=self.tooth_errors_rad or tuple(float(e) for e in errs),

@@ -4,6 +4,14 @@ Known answers first (a Butterworth is -3 dB at its corner, a steady state stays 
 window's centre is 1), then each piece against scipy on hypothesis-drawn inputs with no
 tolerance: ``np.array_equal``. The recursive filters are checked on both of their paths,
 the Python loop and the numba-compiled one.
+
+Two steps differ from scipy on purpose, because scipy's own numbers there depend on the CPU
+(its BLAS and LAPACK kernels): a Butterworth's polynomials from its roots (np.convolve's BLAS
+dot products), within a few ulps of the coefficients' scale, and ``lfilter_zi``'s linear
+solve, done by the explicit formulas scipy's source gives. For the latter the test is the
+equation it solves, zi = A zi + B, to the rounding of one evaluation; everything scipy builds
+on it (``sosfilt_zi``, ``sosfiltfilt``) is compared bit for bit with scipy's function made to
+use lite's steady state.
 """
 
 from __future__ import annotations
@@ -103,13 +111,37 @@ def test_running_median_by_hand():
 
 # --- against scipy, bit for bit -----------------------------------------------------------
 
+EPS = np.finfo(np.float64).eps
+
+
+def _within_ulps(expected, actual, ulps):
+    """Equal to ``ulps`` units in the last place of the largest |value| (the scale rounding works at)."""
+    expected, actual = np.asarray(expected), np.asarray(actual)
+    return expected.shape == actual.shape and np.abs(expected - actual).max() <= ulps * EPS * np.abs(expected).max()
+
+
+def _steady_state_residual(b, a, zi):
+    """|zi - (A zi + B)| / (|zi| + |B|): how far ``zi`` is from lfilter_zi's equation, in units of its rounding."""
+    n = max(len(a), len(b))
+    a = np.concatenate((a, np.zeros(n - len(a)))) / a[0]
+    b = np.concatenate((b, np.zeros(n - len(b)))) / a[0]
+    rhs = b[1:] - a[1:] * b[0]
+    companion = np.zeros((n - 1, n - 1))
+    companion[0] = -a[1:]
+    companion[np.arange(1, n - 1), np.arange(0, n - 2)] = 1
+    residual = zi - (companion.T @ zi + rhs)
+    return np.abs(residual).max() / (np.abs(zi).max() + np.abs(rhs).max()) / EPS
+
+
 @SETTINGS
 @given(order=orders, corner=corners)
 def test_butter_is_scipys(order, corner):
     b, a = scipy.signal.butter(order, corner)
     b2, a2 = lite.butter(order, corner)
-    assert np.array_equal(b, b2) and np.array_equal(a, a2)
-    assert np.array_equal(scipy.signal.butter(order, corner, output="sos"), lite.butter(order, corner, output="sos"))
+    assert _within_ulps(b, b2, 8) and _within_ulps(a, a2, 8)
+    assert _within_ulps(scipy.signal.butter(order, corner, output="sos"), lite.butter(order, corner, output="sos"), 8)
+    if order <= 2:  # one or two roots: no dot product to differ in
+        assert np.array_equal(b, b2) and np.array_equal(a, a2)
 
 
 @SETTINGS
@@ -129,7 +161,7 @@ def test_lfilter_is_scipys(path, order, corner, n, seed):
     y, zf = scipy.signal.lfilter(b, a, x, zi=zi)
     y2, zf2 = lite.lfilter(b, a, x, zi)
     assert np.array_equal(y, y2) and np.array_equal(zf, zf2)
-    assert np.array_equal(scipy.signal.lfilter_zi(b, a), lite.lfilter_zi(b, a))
+    assert _steady_state_residual(b, a, lite.lfilter_zi(b, a)) <= 4
 
 
 @SETTINGS
@@ -146,7 +178,9 @@ def test_lfilter_in_pieces_is_lfilter_whole(path, cut, seed):
 
 @SETTINGS
 @given(order=orders, corner=corners, n=st.integers(50, 3000), seed=seeds)
-def test_sosfilt_and_sosfiltfilt_are_scipys(path, order, corner, n, seed):
+def test_sosfilt_and_sosfiltfilt_are_scipys(path, order, corner, n, seed, monkeypatch):
+    # scipy's sosfilt_zi and sosfiltfilt on lite's steady state (module docstring)
+    monkeypatch.setattr(scipy.signal._signaltools, "lfilter_zi", lite.lfilter_zi)
     rng = np.random.default_rng(seed)
     sos = scipy.signal.butter(order, corner, output="sos")
     x, zi = rng.standard_normal(n), rng.standard_normal((sos.shape[0], 2))

@@ -182,6 +182,9 @@ def _load_numba() -> ModuleType:
     loaded = _STATE["numba"]
     if loaded is not None:
         return loaded
+    # Intel's SVML (where the icc_rt package is installed) would replace the C library's
+    # functions in vectorised loops, with other last bits than on a machine without it
+    os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
     import numba
 
     made = {}

@@ -82,10 +82,12 @@ def butter(order: int, wn: float, *, fs: float | None = None, output: str = "ba"
     # analogue prototype (buttap)
     z = np.asarray([], dtype=np.float64)
     m = np.arange(-order + 1, order, 2, dtype=np.float64)
-    p = -np.exp(1j * np.pi * m / (2 * order))
+    # exp(1j pi m / (2 order)) as numpy evaluates it (cos + 1j sin), by the C library's scalar
+    # functions: numpy's own array loops differ between CPUs (module docstring)
+    p = -np.array([complex(math.cos(t), math.sin(t)) for t in (np.pi * m / (2 * order)).tolist()])
     k = 1.0
     # pre-warp, then low-pass to low-pass (lp2lp_zpk)
-    wo = float(2 * 2.0 * np.tan(np.pi * w / 2.0))
+    wo = float(2 * 2.0 * math.tan(float(np.pi * w / 2.0)))
     degree = p.shape[0] - z.shape[0]
     z, p, k = wo * z, wo * p, k * wo**degree
     # bilinear transform at fs = 2 (bilinear_zpk)
@@ -103,10 +105,13 @@ def _poly(zeros: np.ndarray) -> np.ndarray:
     zeros = np.atleast_1d(np.asarray(zeros))
     if zeros.shape[0] == 0:
         return np.asarray(1.0, dtype=np.real(zeros).dtype)
-    a = np.ones((1,), dtype=zeros.dtype)
-    one = np.ones_like(zeros[0])
-    for zero in zeros:
-        a = np.convolve(a, np.stack((one, -zero)), mode="full")
+    coefficients = [zeros.dtype.type(1)]
+    for zero in zeros.tolist():
+        # a(x) (x - zero), what np.convolve(a, [1, -zero]) computes, without its BLAS dot products
+        coefficients = [*coefficients, 0.0 * zero]
+        for i in range(len(coefficients) - 1, 0, -1):
+            coefficients[i] = coefficients[i] + coefficients[i - 1] * -zero
+    a = np.array(coefficients, dtype=zeros.dtype)
     if np.iscomplexobj(a):
         roots = np.asarray(zeros, dtype=np.complex128)
         if np.all(np.sort(np.imag(roots)) == np.sort(np.imag(np.conj(roots)))):
@@ -323,10 +328,17 @@ def lfilter_zi(b: Any, a: Any) -> np.ndarray:
     n = max(a.shape[0], b.shape[0])
     a = np.concatenate((a, np.zeros(n - a.shape[0])))
     b = np.concatenate((b, np.zeros(n - b.shape[0])))
-    companion = np.zeros((n - 1, n - 1))
-    companion[0] = -a[1:] / (1.0 * a[0])
-    companion[list(range(1, n - 1)), list(range(0, n - 2))] = 1
-    return np.linalg.solve(np.eye(n - 1) - companion.T, b[1:] - a[1:] * b[0])
+    # zi = A zi + B for the companion matrix A, solved by scipy's own explicit formulas (noted in
+    # scipy.signal.lfilter_zi) instead of its LAPACK solve, whose last bits vary with the CPU
+    zi = np.zeros(n - 1)
+    rhs = b[1:] - a[1:] * b[0]
+    zi[0] = math.fsum(rhs.tolist()) / math.fsum(a.tolist())
+    a_sum, c_sum = 1.0, 0.0
+    for k in range(1, n - 1):
+        a_sum += a[k]
+        c_sum += b[k] - a[k] * b[0]
+        zi[k] = a_sum * zi[0] - c_sum
+    return zi
 
 
 def _check_sos(sos: Any) -> np.ndarray:
@@ -508,11 +520,21 @@ def firwin(numtaps: int, cutoff: float, beta: float, *, fs: float = 2.0) -> np.n
     alpha = 0.5 * (numtaps - 1)
     m = np.arange(0, numtaps, dtype=np.float64) - alpha
     left, right = bands[0, 0], bands[0, 1]
-    h = 0 + right * np.sinc(right * m)
-    h -= left * np.sinc(left * m)
+    h = 0 + right * _sinc(right * m)
+    h -= left * _sinc(left * m)
     h *= kaiser(numtaps, beta)
-    h /= np.sum(h * np.cos(np.pi * m * 0.0))  # unit gain at DC, scipy's way
+    h /= np.sum(h)  # unit gain at DC: scipy's sum(h * cos(pi m 0)), each cosine 1 exactly
     return h
+
+
+def _sinc(x: np.ndarray) -> np.ndarray:
+    """sin(pi x) / (pi x) as ``np.sinc`` computes it, by the C library's sine.
+
+    numpy's array sine differs in the last bit between CPUs (on AVX-512 it is Intel's SVML);
+    the filters designed here must not.
+    """
+    y = np.pi * np.where(x == 0, 1.0e-20, x)
+    return np.array([math.sin(v) for v in y.tolist()]) / y
 
 
 def resample_poly(x: Any, up: int) -> np.ndarray:
@@ -674,3 +696,59 @@ def nanmedian(x: Any) -> float:
     """``np.nanmedian`` of a record: the median of its numbers, NaN if it has none."""
     a = np.asarray(x, dtype=np.float64).ravel()
     return median(a[~np.isnan(a)])
+
+
+def solve(a: Any, b: Any) -> np.ndarray:
+    """X with a x = b for a small square ``a`` (Gaussian elimination, partial pivoting), as np.linalg.solve.
+
+    Written out because LAPACK's last bits depend on the CPU's BLAS kernels; this is the same
+    arithmetic in the same order everywhere. For the few-unknown systems of the estimators
+    (5 x 5), where a Python loop costs microseconds.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        ``a`` is singular (a zero pivot) or not finite.
+    """
+    m = np.array(a, dtype=np.float64)
+    rhs = np.array(b, dtype=np.float64)
+    n = m.shape[0]
+    if m.shape != (n, n) or rhs.shape[:1] != (n,):
+        raise ValueError(f"need a square matrix and a right-hand side of its size, got {m.shape} and {rhs.shape}")
+    if not (np.all(np.isfinite(m)) and np.all(np.isfinite(rhs))):
+        raise np.linalg.LinAlgError("the system is not finite")
+    rows, values = m.tolist(), rhs.tolist()
+    for col in range(n):
+        pivot = max(range(col, n), key=lambda r: abs(rows[r][col]))
+        if rows[pivot][col] == 0.0:
+            raise np.linalg.LinAlgError("singular matrix")
+        rows[col], rows[pivot] = rows[pivot], rows[col]
+        values[col], values[pivot] = values[pivot], values[col]
+        head = rows[col]
+        for r in range(col + 1, n):
+            factor = rows[r][col] / head[col]
+            if factor != 0.0:
+                row = rows[r]
+                for c in range(col + 1, n):
+                    row[c] -= factor * head[c]
+                values[r] = _axpy(values[r], -factor, values[col])
+    x: list[Any] = [0.0] * n
+    for r in range(n - 1, -1, -1):
+        acc = values[r]
+        for c in range(r + 1, n):
+            acc = _axpy(acc, -rows[r][c], x[c])
+        x[r] = _divide(acc, rows[r][r])
+    return np.array(x, dtype=np.float64)
+
+
+def _axpy(y: Any, a: float, x: Any) -> Any:
+    """Y + a x for a number or a list of numbers (one right-hand side or several)."""
+    if isinstance(y, list):
+        return [yi + a * xi for yi, xi in zip(y, x, strict=True)]
+    return y + a * x
+
+
+def _divide(y: Any, d: float) -> Any:
+    if isinstance(y, list):
+        return [yi / d for yi in y]
+    return y / d

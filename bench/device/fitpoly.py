@@ -20,21 +20,42 @@ FIT_DEGREE = 16
 N_COEF = FIT_DEGREE + 1
 
 
+#: pi in extended precision (numpy's longdouble: the x87 format on x86-64).
+_PI = np.longdouble("3.141592653589793238462643383279502884")
+
+
+def _angles() -> np.ndarray:
+    """The nodes' angles theta_k = pi (k + 1/2) / N, k = 0..N-1, in extended precision."""
+    return _PI * (np.arange(N_COEF, dtype=np.longdouble) + np.longdouble(0.5)) / N_COEF
+
+
 def nodes() -> np.ndarray:
-    """The points of [-1, 1] (Chebyshev, first kind) where a fitted function is sampled."""
-    return np.cos(np.pi * (np.arange(N_COEF) + 0.5) / N_COEF)
+    """The points of [-1, 1] (Chebyshev, first kind) where a fitted function is sampled.
+
+    cos theta_k in extended precision rounded to double: numpy's double cosine differs in the
+    last bit between CPUs (docs/runfile.md); its extended-precision one is the C library's x87
+    code on every x86-64 machine.
+    """
+    return np.cos(_angles()).astype(np.float64)
 
 
 def monomials(values: np.ndarray) -> np.ndarray:
     """Coefficients in x, constant first, of the polynomial through ``values`` at :func:`nodes`.
 
     Monomials about the centre of [-1, 1] stay well conditioned for the smooth
-    factors fitted here (the sum of |coefficients| is ~1.5).
+    factors fitted here (the sum of |coefficients| is ~1.5). The interpolant's Chebyshev
+    coefficients come from the discrete cosine sums c_j = (2/N) sum_k f_k cos(j theta_k)
+    (c_0 halved), in extended precision: a least-squares solver would give the same polynomial
+    with last bits that depend on the machine's BLAS kernels.
     """
-    values = np.asarray(values, dtype=float)
+    values = np.asarray(values, dtype=np.longdouble)
     if values.shape != (N_COEF,):
         raise ValueError(f"need {N_COEF} values at the nodes, got shape {values.shape}")
-    return chebyshev.cheb2poly(chebyshev.chebfit(nodes(), values, FIT_DEGREE))
+    theta = _angles()
+    order = np.arange(N_COEF, dtype=np.longdouble)[:, None]
+    cheb = np.cos(order * theta[None, :]) @ values * (np.longdouble(2) / N_COEF)
+    cheb[0] /= 2
+    return chebyshev.cheb2poly(cheb).astype(np.float64)
 
 
 @intrinsic

@@ -1,0 +1,133 @@
+"""Cosine, sine, exponential, logarithm and tanh of arrays from + - * / alone: the same bits on every machine.
+
+Why: numpy picks its transcendental loops by the CPU it runs on. On a CPU with AVX-512 its
+float64 ``cos``, ``sin``, ``tan``, ``exp``, ``log`` and ``power`` run Intel's SVML or numpy's own
+AVX-512 code, elsewhere the C library's; its float32 ``cos`` and its ``tanh`` have one SIMD
+implementation per instruction-set level. Each is accurate to an ulp or so, but not the same ulp,
+and a self-excited oscillator with seat impacts grows a one-ulp difference in its instruments'
+input into a different record (docs/runfile.md, "What is reproduced where"). IEEE 754 defines
+addition, subtraction, multiplication, division, rounding to an integer and scaling by a power
+of two to the bit, whatever the vector width, so functions written from them alone, one numpy
+ufunc per operation (no fused multiply-adds), give every machine the same numbers.
+
+The algorithms are fdlibm's (Sun's freely distributable libm, the ancestor of most C libraries'
+double-precision functions): Cody-Waite reduction by pi/2 or ln 2 split in a head of few bits and
+a tail, and fdlibm's kernel polynomials; accurate to about an ulp for arguments up to 2^20 pi/2
+(1.6e6 rad), deterministic beyond that and slowly less accurate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# pi/2 as a 33-bit head (exact times any integer below 2^20) and the rest (fdlibm e_rem_pio2.c)
+_PIO2_HI = 1.57079632673412561417e00
+_PIO2_LO = 6.07710050650619224932e-11
+_TWO_OVER_PI = 6.36619772367581382433e-01
+
+# fdlibm k_sin.c and k_cos.c: sin r = r + r^3 S(r^2), cos r = 1 - r^2/2 + r^4 C(r^2) on |r| <= pi/4
+_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+# ln 2 as a head and a tail, and fdlibm e_exp.c's polynomial for exp on |r| <= ln(2)/2
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_INV_LN2 = 1.44269504088896338700e00
+_P = (1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05,
+      -1.65339022054652515390e-06, 4.13813679705723846039e-08)
+# fdlibm e_log.c: log(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)), s = f / (2 + f)
+_LG = (6.666666666666735130e-01, 3.999999999940941908e-01, 2.857142874366239149e-01, 2.222219843214978396e-01,
+       1.818357216161805012e-01, 1.531383769920937332e-01, 1.479819860511658591e-01)
+_SQRT_HALF = 7.07106781186547524401e-01
+#: Below this exp(x) is zero in double precision, above the next it overflows.
+_EXP_MIN, _EXP_MAX = -746.0, 709.78
+
+
+def _horner(z: np.ndarray, coefficients: tuple[float, ...]) -> np.ndarray:
+    """Sum c_k z^k (constant first) by Horner's rule, one rounding per operation."""
+    acc = np.full_like(z, coefficients[-1])
+    for c in coefficients[-2::-1]:
+        acc *= z
+        acc += c
+    return acc
+
+
+def _reduce(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(r, q)``: x = r + n pi/2 with |r| <= ~pi/4 and q = n mod 4 (int64)."""
+    n = np.rint(x * _TWO_OVER_PI)
+    r = x - n * _PIO2_HI
+    r -= n * _PIO2_LO
+    return r, np.mod(n, 4.0).astype(np.int64)
+
+
+def _sin_kernel(r: np.ndarray, z: np.ndarray) -> np.ndarray:
+    return r + r * z * _horner(z, _S)
+
+
+def _cos_kernel(z: np.ndarray) -> np.ndarray:
+    return 1.0 - 0.5 * z + z * z * _horner(z, _C)
+
+
+def _quadrant(q: np.ndarray, s: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """[c, -s, -c, s][q]: cos(r + q pi/2); sin(r + q pi/2) is this with q + 3."""
+    return np.choose(q, (c, -s, -c, s))
+
+
+def cos(x: np.ndarray) -> np.ndarray:
+    """Cosine of ``x`` [rad], elementwise, float64; the same bits on every machine."""
+    r, q = _reduce(np.asarray(x, dtype=np.float64))
+    z = r * r
+    return _quadrant(q, _sin_kernel(r, z), _cos_kernel(z))
+
+
+def sin(x: np.ndarray) -> np.ndarray:
+    """Sine of ``x`` [rad], elementwise, float64; the same bits on every machine."""
+    r, q = _reduce(np.asarray(x, dtype=np.float64))
+    z = r * r
+    return _quadrant((q + 3) % 4, _sin_kernel(r, z), _cos_kernel(z))
+
+
+def exp(x: np.ndarray) -> np.ndarray:
+    """e^x, elementwise, float64 (0 below -746, inf above 709.78); the same bits on every machine."""
+    x = np.asarray(x, dtype=np.float64)
+    clipped = np.clip(np.where(np.isnan(x), 0.0, x), _EXP_MIN, _EXP_MAX)
+    k = np.rint(clipped * _INV_LN2)
+    hi = clipped - k * _LN2_HI
+    lo = k * _LN2_LO
+    r = hi - lo
+    z = r * r
+    c = r - z * _horner(z, _P)
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    out = np.ldexp(y, k.astype(np.int64))
+    return np.where(x > _EXP_MAX, np.inf, np.where(np.isnan(x), np.nan, out))
+
+
+def tanh(x: np.ndarray) -> np.ndarray:
+    """Hyperbolic tangent, elementwise, float64, to 1e-16 absolute; the same bits on every machine.
+
+    (1 - t) / (1 + t) with t = exp(-2|x|): exact in sign and odd by construction.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    t = exp(-2.0 * np.abs(x))
+    return np.copysign((1.0 - t) / (1.0 + t), x)
+
+
+def log(x: np.ndarray) -> np.ndarray:
+    """Natural logarithm, elementwise, float64 (-inf at 0, nan below); the same bits on every machine."""
+    x = np.asarray(x, dtype=np.float64)
+    ok = np.isfinite(x) & (x > 0)
+    m, e = np.frexp(np.where(ok, x, 1.0))  # x = m 2^e, m in [1/2, 1): exact
+    low = m < _SQRT_HALF
+    m = np.where(low, 2.0 * m, m)  # m in [sqrt(1/2), sqrt(2)), k = e or e - 1: exact
+    k = (e - low).astype(np.float64)
+    f = m - 1.0  # exact (Sterbenz)
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    r = z * (_LG[0] + w * (_LG[2] + w * (_LG[4] + w * _LG[6]))) + w * (_LG[1] + w * (_LG[3] + w * _LG[5]))
+    hfsq = 0.5 * f * f
+    out = k * _LN2_HI - ((hfsq - (s * (hfsq + r) + k * _LN2_LO)) - f)
+    special = np.where(x == 0, -np.inf, np.where(x == np.inf, np.inf, np.nan))
+    return np.where(ok, out, special)

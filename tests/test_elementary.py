@@ -1,0 +1,83 @@
+"""analysis.dsp.elementary: fdlibm's algorithms from + - * / alone, against the C library (math).
+
+Known answers and special values first, then hypothesis-drawn arguments against ``math``
+(correctly rounded in nearly every case): cos and sin within 2.3e-16 (two ulps of one) below
+1e4 rad (the rotation angles of hours of spin), exp and log within 2 ulps, tanh within 3e-16.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from analysis.dsp import elementary, lite
+
+SETTINGS = settings(max_examples=60, deadline=None)
+
+
+def _ulps(actual: np.ndarray, expected: np.ndarray) -> float:
+    return float(np.max(np.abs(actual - expected) / np.spacing(np.maximum(np.abs(expected), np.finfo(float).tiny))))
+
+
+def test_known_answers():
+    x = np.array([0.0, math.pi / 2, math.pi, 3 * math.pi / 2, 2 * math.pi, -math.pi / 3])
+    assert np.allclose(elementary.cos(x), [1, 0, -1, 0, 1, 0.5], rtol=0, atol=3e-16)
+    assert np.allclose(elementary.sin(x), [0, 1, 0, -1, 0, -math.sqrt(3) / 2], rtol=0, atol=3e-16)
+    assert elementary.cos(np.array([0.0]))[0] == 1.0
+    assert np.array_equal(elementary.exp(np.array([0.0, -1000.0, 1000.0, -np.inf, np.inf])),
+                          [1.0, 0.0, np.inf, 0.0, np.inf])
+    assert abs(elementary.exp(np.array([1.0]))[0] - math.e) <= np.spacing(math.e)
+    assert np.isnan(elementary.exp(np.array([np.nan]))[0])
+    assert np.array_equal(elementary.log(np.array([1.0, 0.0, np.inf])), [0.0, -np.inf, np.inf])
+    assert abs(elementary.log(np.array([math.e]))[0] - 1.0) <= np.spacing(1.0)
+    assert np.all(np.isnan(elementary.log(np.array([-1.0, np.nan, -np.inf]))))
+    assert elementary.log(np.array([5e-324]))[0] == math.log(5e-324)  # a subnormal
+    t = elementary.tanh(np.array([0.0, 40.0, -40.0, np.inf, -np.inf]))
+    assert np.array_equal(t, [0.0, 1.0, -1.0, 1.0, -1.0])
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 200), elements=st.floats(-1e4, 1e4)))
+def test_cos_and_sin_are_the_c_librarys_to_two_ulps_of_one(x):
+    # absolute: near their zeros both are tiny and an ulp of the value means nothing
+    assert np.abs(elementary.cos(x) - np.array([math.cos(v) for v in x])).max() <= 2.3e-16
+    assert np.abs(elementary.sin(x) - np.array([math.sin(v) for v in x])).max() <= 2.3e-16
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 200), elements=st.floats(-745.0, 709.0)))
+def test_exp_is_the_c_librarys_to_two_ulps(x):
+    expected = np.array([math.exp(v) for v in x])
+    normal = expected > np.finfo(float).tiny
+    assert _ulps(elementary.exp(x)[normal], expected[normal]) <= 2
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 200), elements=st.floats(1e-300, 1e300)))
+def test_log_is_the_c_librarys_to_two_ulps(x):
+    assert _ulps(elementary.log(x), np.array([math.log(v) for v in x])) <= 2
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 200), elements=st.floats(-40.0, 40.0)))
+def test_tanh_is_the_c_librarys_to_3e_16(x):
+    y = elementary.tanh(x)
+    assert np.abs(y - np.array([math.tanh(v) for v in x])).max() <= 3e-16
+    assert np.array_equal(y, -elementary.tanh(-x))  # odd by construction
+
+
+@pytest.mark.parametrize("n", [1, 2, 5])
+def test_solve_is_numpys_to_rounding_and_refuses_a_singular_matrix(n):
+    rng = np.random.default_rng(n)
+    a = rng.standard_normal((n, n)) + n * np.eye(n)  # well conditioned
+    b = rng.standard_normal(n)
+    assert np.allclose(lite.solve(a, b), np.linalg.solve(a, b), rtol=1e-13, atol=1e-14)
+    with pytest.raises(np.linalg.LinAlgError):
+        lite.solve(np.zeros((n, n)), b)
+    with pytest.raises(np.linalg.LinAlgError):
+        lite.solve(np.full((n, n), np.nan), b)
