@@ -1,8 +1,9 @@
 """The same seed gives the same run as the code that wrote the committed fixture, bit for bit.
 
 ``tests/data/fixture-paper-0.25s-4096hz-seed20261217.h5`` was written by ``bench.stand.acquisition.simulate``
-and ``bench.stand.runfile.write_run`` before bench/ was split into subpackages (commit 5947ade, version
-0.2.0). The test runs the same settings through today's code and compares the arrays both files
+and ``bench.stand.runfile.write_run`` of version 0.6.0, the first whose numbers are the same on every
+x86-64-v3 machine (0.2.0 wrote the one before, on an AVX-512 machine; on an AMD one without AVX-512
+it failed from the first sample: docs/runfile.md, "What is reproduced where"). The test runs the same settings through today's code and compares the arrays both files
 hold: every channel, every truth dataset, the settings and the instruments' parameters. It compares
 datasets, not the file's layout or attributes, so a writer that adds groups or attributes still
 passes; one that changes a number does not. Regenerate the fixture only with a release whose

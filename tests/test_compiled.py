@@ -10,6 +10,7 @@ module is built again; two processes starting together build it once.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import subprocess
@@ -164,3 +165,32 @@ def test_once_numba_is_loaded_every_module_holds_the_dispatchers():
     for fn in (solver._advance, solver.rhs, model.rhs, model.flows):
         assert type(fn).__name__ == "CPUDispatcher", fn
     assert solver.rhs is model.rhs  # the name imported from another module is the same dispatcher
+
+
+def test_the_first_build_says_so_once_on_a_terminal(monkeypatch):
+    """One line before a build that takes a minute, on a terminal only, once per process."""
+
+    class Terminal:
+        def __init__(self):
+            self.text = ""
+
+        def isatty(self):
+            return True
+
+        def write(self, text):
+            self.text += text
+
+        def flush(self):
+            pass
+
+    terminal = Terminal()
+    monkeypatch.setattr(compiled, "_STATE", {**compiled._STATE, "announced": False})
+    monkeypatch.setattr(sys, "stderr", terminal)
+    compiled._announce_build()
+    compiled._announce_build()
+    assert terminal.text.count("\n") == 1 and "compiling" in terminal.text and "once" in terminal.text
+    monkeypatch.setattr(compiled, "_STATE", {**compiled._STATE, "announced": False})
+    piped = io.StringIO()  # a script's or a test's stderr
+    monkeypatch.setattr(sys, "stderr", piped)
+    compiled._announce_build()
+    assert piped.getvalue() == ""

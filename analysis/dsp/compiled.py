@@ -304,6 +304,7 @@ class KernelSet:
         if self._module is False:
             self._module = self._load()
             if self._module is None:
+                _announce_build()
                 for kernels in _SETS:
                     if kernels._module is False or kernels is self:
                         kernels._module = kernels._load() or kernels._build()
@@ -376,6 +377,19 @@ class KernelSet:
             cc.output_dir = tmp
             cc.compile()
             os.replace(Path(tmp) / cc.output_file, path)
+
+
+def _announce_build() -> None:
+    """Say on a terminal, before it starts, that the first build takes a while (once per process).
+
+    Only on a terminal: a script's or a test's stderr stays the command's own lines.
+    """
+    if _STATE.get("announced") or not (sys.stderr and sys.stderr.isatty()):
+        return
+    _STATE["announced"] = True
+    sys.stderr.write("vibrobench: compiling the model and the instruments for this machine, once "
+                     "(about a minute; later runs take a second)\n")
+    sys.stderr.flush()
 
 
 def _entry(name: str, n_args: int, target: Any) -> Callable[..., Any]:

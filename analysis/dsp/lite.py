@@ -7,8 +7,11 @@ the library for everything else: the tests compare every function here against
 scipy.signal / scipy.ndimage.
 
 Each piece follows scipy's algorithm step for step, with the same floating-point
-operations in the same order, so the numbers are scipy's bit for bit (a run file written
-with scipy's filters is reproduced exactly):
+operations in the same order, so the numbers are scipy's bit for bit, except where scipy's
+own last bits depend on the CPU (its BLAS and LAPACK kernels, numpy's SIMD loops): there the
+step is written so that every machine computes the same (a polynomial from its roots without
+np.convolve's dot products, ``lfilter_zi`` by scipy's explicit formulas instead of its solve,
+the design's trigonometry by the C library's scalar functions):
 
 - :func:`butter`: digital Butterworth low-pass, scipy's route (analogue prototype
   ``buttap``, ``lp2lp_zpk``, pre-warped ``bilinear_zpk``, then ``zpk2tf`` or ``zpk2sos``
