@@ -15,6 +15,15 @@ sweep's manifest and tables) goes through :func:`atomic_target`:
   lands during the rename lets it finish: then the file *was* written, and the exception
   says so). h5py swallows a KeyboardInterrupt raised inside its own clean-up; a deferred
   signal is never raised there;
+- without ``replace`` (a user's file without ``--force``) the last step never replaces a
+  file: it *links* the complete temporary under the final name (:func:`os.link` fails with
+  ``EEXIST`` if the name exists, atomically), so a target another process wrote while this
+  one worked is refused (:class:`TargetExists`) and the work of both is kept apart; with
+  ``replace`` the last writer wins, and says so on stderr when the file it replaced was
+  written by another process after the command checked it (:func:`expect`);
+- several files that belong together (a table and its figure) are written as a set
+  (:func:`atomic_targets`): all their content reaches the disk before the first rename, so a
+  failure leaves none of them;
 - a destination that is a symbolic link is written through (the link's target is
   replaced, the link stays);
 - temporary files of the same destination left by a process that no longer exists
@@ -32,6 +41,7 @@ import os
 import re
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 from collections.abc import Iterator
@@ -44,9 +54,9 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import h5py
 
-__all__ = ["Interrupted", "WriteError", "atomic_target", "checkpoint", "deferred_signals", "ensure_free_space",
-           "hdf5_target", "interrupt_handler", "is_temporary_of", "remove_stale_temporaries", "unhandled_signal",
-           "write_bytes"]
+__all__ = ["Interrupted", "TargetExists", "WriteError", "atomic_target", "atomic_targets", "checkpoint",
+           "deferred_signals", "ensure_free_space", "expect", "forget_expected", "hdf5_target", "interrupt_handler",
+           "is_temporary_of", "remove_stale_temporaries", "unhandled_signal", "write_bytes"]
 
 #: Signals deferred during a write, and the exit status of a command they end (128 + signal).
 DEFERRED = (signal.SIGINT, signal.SIGTERM)
@@ -100,6 +110,36 @@ class WriteError(OSError):
 
     def __str__(self) -> str:
         return str(self.args[1])
+
+    def __reduce__(self) -> tuple:
+        # a sweep's worker process sends it back pickled: OSError's own reduction would call
+        # WriteError(errno, message), which its signature refuses, and break the process pool
+        return type(self), (self.path, OSError(self.errno, self.reason))
+
+
+class TargetExists(FileExistsError):
+    """The target appeared while the work ran (another process wrote it): nothing was replaced.
+
+    Raised at the last step of a write without ``replace``; the temporary file is removed.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file that exists.
+    """
+
+    #: The reason, worded as the command line's check before the work words an existing file.
+    REASON = "file exists (written by another process while this one worked); use --force to replace it"
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(errno.EEXIST, self.REASON, str(path))
+        self.path = Path(path)
+
+    def __str__(self) -> str:
+        return f"{self.path}: {self.REASON}"
+
+    def __reduce__(self) -> tuple:
+        return type(self), (self.path,)
 
 
 @dataclass
@@ -234,8 +274,198 @@ def _is_write_failure(exc: OSError) -> bool:
     return exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG, errno.EROFS, errno.ENOMEM)
 
 
+#: A file's identity as :func:`os.stat` gives it: (device, inode, mtime [ns], size); None: absent.
+_Identity = tuple[int, int, int, int] | None
+#: What each output looked like when its command checked it before the work (:func:`expect`).
+_expected: dict[str, _Identity] = {}
+
+
+def _identity(path: Path) -> _Identity:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size
+
+
+def _key(path: Path) -> str:
+    return os.path.realpath(path)
+
+
+def expect(path: Path) -> None:
+    """Remember ``path`` as the check before the work saw it: absent, or this very file.
+
+    The write that follows (:func:`atomic_target` with ``replace``) compares: a target that
+    differs at the rename was written meanwhile by another process, and the writer says so
+    when it replaces it. The first check of a command counts (a later one may already see
+    the other writer's file).
+    """
+    _expected.setdefault(_key(path), _identity(path))
+
+
+def forget_expected() -> None:
+    """Forget every :func:`expect` (the command line does so when a command starts)."""
+    _expected.clear()
+
+
+def _report_replaced(path: Path) -> None:
+    """One line on stderr: a file another process wrote during this command was replaced."""
+    print(f"note: replaced {path}, written meanwhile by another process", file=sys.stderr, flush=True)
+
+
+#: ``os.link`` errors of a file system without hard links (FAT, some FUSE and network mounts).
+_NO_LINKS = {errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EMLINK, errno.ENOSYS, errno.EXDEV}
+
+
+def _link_new(tmp: Path, path: Path) -> None:
+    """Give ``tmp`` the name ``path`` only if no file has it: the last step without ``replace``.
+
+    :func:`os.link` creates the name or fails with ``EEXIST`` in one step of the kernel, so two
+    writers racing for one name cannot both succeed (the check before the work cannot promise
+    that: the other writer may finish in between). Where the file system has no hard links,
+    the name is claimed with ``O_CREAT | O_EXCL`` and the complete file renamed over the
+    empty claim (an empty file is visible under the name for that instant).
+
+    Raises
+    ------
+    TargetExists
+        ``path`` exists.
+    """
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise TargetExists(path) from None
+    except OSError as exc:
+        if exc.errno not in _NO_LINKS:
+            raise
+        try:
+            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        except FileExistsError:
+            raise TargetExists(path) from None
+        os.replace(tmp, path)
+        return
+    tmp.unlink()
+
+
+@dataclass
+class _Pending:
+    """One file of a write: its destination, its temporary, the mode it gets, what was expected."""
+
+    path: Path
+    tmp: Path
+    expected: _Identity
+    mode: int = 0o644
+
+
+def _make_temporary(path: Path) -> _Pending:
+    remove_stale_temporaries(path)
+    key = _key(path)
+    expected = _expected.pop(key) if key in _expected else _identity(path)
+    try:
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}-", suffix=".tmp")
+    except OSError as exc:
+        if _is_write_failure(exc):
+            raise WriteError(path, exc) from None
+        raise
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    return _Pending(path, Path(name), expected, 0o666 & ~umask)  # mkstemp makes 0600: the usual mode
+
+
+def _commit(pending: list[_Pending], replace: bool, state: _Deferral) -> list[Path]:
+    """Move every complete temporary into place; return the files that replaced another writer's.
+
+    All content is on disk (``fsync``) before the first rename. Without ``replace`` a name taken
+    meanwhile refuses the whole set: the files of the set linked before it are removed again
+    (they are this writer's own, new files).
+    """
+    for p in pending:
+        _fsync(p.tmp)
+        os.chmod(p.tmp, p.mode)
+    done: list[Path] = []
+    replaced: list[Path] = []
+    try:
+        for p in pending:
+            if replace:
+                if _identity(p.path) not in (None, p.expected):
+                    replaced.append(p.path)
+                os.replace(p.tmp, p.path)
+            else:
+                _link_new(p.tmp, p.path)
+            done.append(p.path)
+            if state.written is None:
+                state.written = p.path
+    except TargetExists:
+        for path in done:
+            path.unlink(missing_ok=True)
+        state.written = None
+        raise
+    return replaced
+
+
 @contextmanager
-def atomic_target(path: Path, *, copy_of: Path | None = None, defer_body: bool = False) -> Iterator[Path]:
+def atomic_targets(paths: list[Path], *, replace: bool = True, defer_body: bool = False,
+                   copy_of: Path | None = None) -> Iterator[list[Path]]:
+    """Yield temporary paths that replace ``paths`` together when the block ends without error.
+
+    Parameters
+    ----------
+    paths : list of pathlib.Path
+        The files to create or replace (a symbolic link: its target); one, or a set that
+        belongs together (a table and its figure): none appears unless all were written.
+    replace : bool
+        Replace existing files (the user's ``--force``; a folder the program owns). False: a
+        file that exists at the last step is refused (:class:`TargetExists`), whoever wrote it.
+    defer_body : bool
+        Defer SIGINT and SIGTERM during the block too (for blocks that call into libraries
+        that swallow KeyboardInterrupt, and stop at :func:`checkpoint`); the rename and the
+        clean-up are always deferred. A long block (a live stream to an .rrd file) leaves it
+        off, so that Ctrl-C stops it at once.
+    copy_of : pathlib.Path, optional
+        Start the (single) temporary file as a byte copy of this file (to modify a file safely).
+
+    Raises
+    ------
+    WriteError
+        The file system refused the data (full disk, quota, I/O error).
+    TargetExists
+        Without ``replace``: a file of the set exists at the last step; nothing was written.
+    Interrupted
+        SIGINT or SIGTERM arrived during a deferred part; ``written`` says whether a file was
+        put in place before it took effect.
+    """
+    targets = [_destination(Path(p)) for p in paths]
+    pending: list[_Pending] = []
+    committed = False
+    try:
+        for path in targets:
+            pending.append(_make_temporary(path))
+        with deferred_signals() if defer_body else nullcontext():
+            if copy_of is not None:
+                shutil.copyfile(copy_of, pending[0].tmp)
+                pending[0].mode = copy_of.stat().st_mode & 0o777
+            yield [p.tmp for p in pending]
+            checkpoint()
+        with deferred_signals() as state:  # a signal here takes effect after the renames: the files are there
+            replaced = _commit(pending, replace, state)
+            committed = True
+    except OSError as exc:
+        if _is_write_failure(exc) and not isinstance(exc, WriteError):
+            raise WriteError(next((p.path for p in pending if str(p.tmp) == exc.filename), targets[0]), exc) from None
+        raise
+    finally:
+        if not committed:
+            with deferred_signals():
+                for p in pending:
+                    p.tmp.unlink(missing_ok=True)
+    for path in replaced:
+        _report_replaced(path)
+
+
+@contextmanager
+def atomic_target(path: Path, *, copy_of: Path | None = None, defer_body: bool = False,
+                  replace: bool = True) -> Iterator[Path]:
     """Yield a temporary path that replaces ``path`` when the block ends without error.
 
     Parameters
@@ -245,55 +475,23 @@ def atomic_target(path: Path, *, copy_of: Path | None = None, defer_body: bool =
     copy_of : pathlib.Path, optional
         Start the temporary file as a byte copy of this file (to modify a file safely).
     defer_body : bool
-        Defer SIGINT and SIGTERM during the block too (for blocks that call into libraries
-        that swallow KeyboardInterrupt, and stop at :func:`checkpoint`); the rename and the
-        clean-up are always deferred. A long block (a live stream to an .rrd file) leaves it
-        off, so that Ctrl-C stops it at once.
+        As :func:`atomic_targets`.
+    replace : bool
+        Replace an existing ``path``. False (a file the user named, without ``--force``): a
+        file that appeared while the work ran is refused at the last step, not replaced.
 
     Raises
     ------
     WriteError
         The file system refused the data (full disk, quota, I/O error).
+    TargetExists
+        Without ``replace``: ``path`` exists at the last step; nothing was written.
     Interrupted
         SIGINT or SIGTERM arrived during a deferred part; ``written`` says whether ``path``
         was replaced before it took effect.
     """
-    path = _destination(Path(path))
-    remove_stale_temporaries(path)
-    try:
-        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}-", suffix=".tmp")
-    except OSError as exc:
-        if _is_write_failure(exc):
-            raise WriteError(path, exc) from None
-        raise
-    os.close(fd)
-    tmp = Path(name)
-    committed = False
-    try:
-        with deferred_signals() if defer_body else nullcontext():
-            if copy_of is not None:
-                shutil.copyfile(copy_of, tmp)
-                mode = copy_of.stat().st_mode & 0o777
-            else:
-                umask = os.umask(0)
-                os.umask(umask)
-                mode = 0o666 & ~umask  # mkstemp makes 0600; give the file the usual mode
-            yield tmp
-            checkpoint()
-        with deferred_signals() as state:  # a signal here takes effect after the rename: the file is there
-            _fsync(tmp)
-            os.chmod(tmp, mode)
-            os.replace(tmp, path)
-            committed = True
-            state.written = path
-    except OSError as exc:
-        if _is_write_failure(exc) and not isinstance(exc, WriteError):
-            raise WriteError(path, exc) from None
-        raise
-    finally:
-        if not committed:
-            with deferred_signals():
-                tmp.unlink(missing_ok=True)
+    with atomic_targets([path], replace=replace, defer_body=defer_body, copy_of=copy_of) as (tmp,):
+        yield tmp
 
 
 def _fsync(path: Path) -> None:
@@ -337,7 +535,7 @@ def write_bytes(tmp: Path, data: bytes | memoryview) -> None:
 
 
 @contextmanager
-def hdf5_target(path: Path, *, copy_of: Path | None = None) -> Iterator[h5py.File]:
+def hdf5_target(path: Path, *, copy_of: Path | None = None, replace: bool = True) -> Iterator[h5py.File]:
     """An HDF5 file built in memory that replaces ``path`` atomically when the block ends.
 
     Parameters
@@ -346,15 +544,17 @@ def hdf5_target(path: Path, *, copy_of: Path | None = None) -> Iterator[h5py.Fil
         The file to create or replace.
     copy_of : pathlib.Path, optional
         Open this file's content (in memory, read-write) instead of an empty file.
+    replace : bool
+        As :func:`atomic_target`: False refuses a ``path`` that exists at the last step.
 
     Raises
     ------
-    WriteError, Interrupted
+    WriteError, TargetExists, Interrupted
         As :func:`atomic_target`.
     """
     import h5py
 
-    with atomic_target(path, defer_body=True) as tmp:
+    with atomic_target(path, defer_body=True, replace=replace) as tmp:
         if copy_of is None:
             h5 = h5py.File(tmp.name, "w", driver="core", backing_store=False)
         else:

@@ -2,6 +2,7 @@
 
 Every message names the file, the part of it that is wrong and why, so that the command line
 can print it as a single line (``error: FILE: part: reason``) and go on with the next file.
+Every error pickles (a worker process sends it back to the sweep that ran it).
 """
 
 from __future__ import annotations
@@ -28,6 +29,11 @@ class FileError(ValueError):
         self.part = part
         self.reason = reason
         super().__init__(f"{self.path}: {part}: {reason}")
+
+    def __reduce__(self) -> tuple:
+        # a worker process (a sweep's, a calibration's) sends its error back pickled: the default,
+        # ValueError's, would rebuild it as cls(message) and break the pool in the parent
+        return type(self), (self.path, self.part, self.reason)
 
 
 class RunFileError(FileError):

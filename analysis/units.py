@@ -151,6 +151,10 @@ class UnitError(ValueError):
         super().__init__(message)
         self.attribute = attribute
 
+    def __reduce__(self) -> tuple:
+        # pickled (a worker process's error): rebuilt by this signature, not by ValueError(message)
+        return type(self), (self.attribute, str(self))
+
 
 def si_scale(measurement: str, unit: str, sensitivity: float | None = None) -> tuple[str, float]:
     """SI unit of a channel and the factor that turns its stored numbers into it.

@@ -85,10 +85,12 @@ class BenchGroup(click.Group):
         """Run the command; Ctrl-C in it is one line and exit status 130.
 
         A :class:`bench.errors.BenchError` that no command turned into its own message is one
-        line too, with the error's exit status (2 bad input, 1 failed work).
+        line too, with the error's exit status (2 bad input, 1 failed work); so is a file the
+        user named that another process wrote while the command worked (2, as the check before
+        the work says an existing file).
         """
         from analysis.atomic import Interrupted as Signalled
-        from analysis.atomic import WriteError
+        from analysis.atomic import TargetExists, WriteError
         from bench.errors import BenchError
 
         try:
@@ -101,6 +103,10 @@ class BenchGroup(click.Group):
             raise _Stopped(exc.message(), exc.exit_code) from None
         except WriteError as exc:  # a full disk, a quota: the work failed, nothing was left behind
             raise click.ClickException(str(exc)) from None
+        except TargetExists as exc:
+            from bench.cli.options import UserError
+
+            raise UserError(str(exc)) from None
         except MemoryError:
             raise click.ClickException("out of memory (try a shorter --duration or a lower --sample-rate)") from None
         except KeyboardInterrupt:
@@ -115,9 +121,10 @@ class BenchGroup(click.Group):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         from analysis.atomic import Interrupted as Signalled
-        from analysis.atomic import unhandled_signal
+        from analysis.atomic import forget_expected, unhandled_signal
 
         unhandled_signal(clear=True)
+        forget_expected()  # what an earlier command in this process checked is not this one's
         with _signals_as_interrupts():
             try:
                 # without standalone mode click returns a command's ctx.exit(code) instead of exiting
@@ -149,6 +156,9 @@ class _Stopped(click.ClickException):
     def __init__(self, message: str, exit_code: int) -> None:
         super().__init__(message)
         self.exit_code = exit_code  # type: ignore[misc]  # 130 or 143, per signal
+
+    def __reduce__(self) -> tuple:
+        return type(self), (self.message, self.exit_code)
 
 
 @contextmanager

@@ -50,6 +50,10 @@ class ApiError(Exception):
         super().__init__(message)
         self.status, self.message = status, message
 
+    def __reduce__(self) -> tuple:
+        # pickled: rebuilt by this signature, not by Exception(message)
+        return type(self), (self.status, self.message)
+
     def body(self) -> dict:
         """The JSON error body."""
         return {"error": {"status": self.status, "message": self.message}}
