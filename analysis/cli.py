@@ -130,14 +130,16 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
         "mass": (mass_kg, 1.0),
     }
     settings = {k: v * scale for k, (v, scale) in given.items() if v is not None}
-    from .atomic import WriteError
+    from .atomic import TargetExists, WriteError
 
     # run's exit codes: a bad output is bad input (2), a full disk failed work (1)
+    _check_output_folder(out)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
         written = import_file(src, out, fmt=fmt, force=force, settings=settings)
     except FileError as exc:
         _fail(f"{exc}")
+    except TargetExists:  # another process wrote it while the source was read and converted
+        _fail(f"{out}: file: {TargetExists.REASON}", 2)
     except FileExistsError:
         _fail(f"{out}: file: exists (use --force to replace it)", 2)
     except ValueError as exc:  # not .h5, or the source itself
@@ -147,6 +149,23 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
     except OSError as exc:  # an unwritable output folder
         _fail(f"{out}: file: {exc.strerror or exc}", 2)
     click.echo(f"{src} -> {written}")
+
+
+def _check_output_folder(out: Path) -> None:
+    """The folder of ``-o``, created if missing, must be writable: else bad input (2), as for ``run``.
+
+    Checked before the source is read: a read-only mount is the user's choice of place, not a
+    write that failed (which would be exit 1).
+    """
+    import os
+
+    parent = out.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _fail(f"-o {out}: cannot create folder {parent}: {exc.strerror or exc}", 2)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        _fail(f"-o {out}: folder {parent} is not writable", 2)
 
 
 def _fail(message: str | None = None, code: int = 1) -> None:

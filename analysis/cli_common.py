@@ -8,6 +8,8 @@ is :class:`BadInput`, exit status 2; a file that cannot be read is exit 1 (as fo
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -65,6 +67,29 @@ def target(option: str, path: Path, suffixes: tuple[str, ...], force: bool) -> P
         raise BadInput(f"{option} {path}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise BadInput(f"{option} {path}: folder {parent} is not writable")
+    from .atomic import expect
+
+    expect(path)  # the write's last step compares: a file written meanwhile is refused or reported
     if path.exists() and not force:
         raise BadInput(f"{option} {path}: file exists; use --force to replace it")
     return path
+
+
+@contextmanager
+def writing(option: str, path: Path) -> Iterator[None]:
+    """Turn a failed write of ``path`` (the user's ``option``) into its one line and status.
+
+    A name another process took while the work ran, or a folder that cannot hold the file,
+    is bad input (2, as the check before the work says it); a full disk is failed work (1),
+    its message said once.
+    """
+    from .atomic import TargetExists, WriteError
+
+    try:
+        yield
+    except WriteError as exc:
+        raise FailedFile(str(exc)) from None
+    except FileExistsError:  # past the check before the work: another process wrote it meanwhile
+        raise BadInput(f"{option} {path}: {TargetExists.REASON}") from None
+    except OSError as exc:
+        raise BadInput(f"{option} {path}: cannot write: {exc.strerror or exc}") from None

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from .cli_common import BadInput, load, pick, target
+from .cli_common import BadInput, load, pick, target, writing
 from .cli_spectrum import (
     compute_spectra,
     parse_trigger,
@@ -60,12 +60,11 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
                                           trigger=trigger, trigger_average=trigger_average)
         for note in notes:
             click.echo(note, err=True)
-    try:
-        written, notes = export_run(run, out, key, channels=chosen, spectra=computed, force=force)
-    except ValueError as exc:
-        raise BadInput(f"-o {out}: {exc}") from None
-    except OSError as exc:
-        raise BadInput(f"-o {out}: cannot write: {exc.strerror or exc}") from None
+    with writing("-o", out):
+        try:
+            written, notes = export_run(run, out, key, channels=chosen, spectra=computed, force=force)
+        except ValueError as exc:
+            raise BadInput(f"-o {out}: {exc}") from None
     for note in notes:
         click.echo(f"note: {note}", err=True)
     what = f"{len(computed)} spectra" if computed else f"{len(chosen or run.channels)} channels"

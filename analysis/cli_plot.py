@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from .atomic import atomic_target
-from .cli_common import BadInput, load, target
+from .cli_common import BadInput, load, target, writing
 
 
 @click.command("plot")
@@ -40,6 +40,6 @@ def plot(files: tuple[Path, ...], out: Path, channel: str | None, title: str | N
             raise BadInput(f"{path}: channel {channel!r} measures {run.channels[channel].measurement}, "
                            "not displacement (--channel)")
         items.append((run, analyze_run(run, channel=channel)))
-    with atomic_target(out) as tmp:
+    with writing("-o", out), atomic_target(out, replace=force) as tmp:
         plot_runs(items, tmp, channel=channel, title=title)
     click.echo(str(out))

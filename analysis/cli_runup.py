@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from .atomic import atomic_target
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target, writing
 
 
 @click.command("runup")
@@ -47,7 +47,7 @@ def runup(file: Path, channel: str | None, lines: str, window: str, overlap_pct:
         raise BadInput(f"{file}: channel {c.name!r}: {exc}") from None
     spins = run.by_measurement("angular_velocity")
     spin = gram.slice_means(spins[0].data, spins[0].sample_rate) if spins else None
-    with atomic_target(out) as tmp:
+    with writing("-o", out), atomic_target(out, replace=force) as tmp:
         if out.suffix.lower() == ".png":
             from .plots import plot_runup
 

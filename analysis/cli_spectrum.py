@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target, writing
 
 if TYPE_CHECKING:  # numpy and scipy behind these: imported when the command runs, not for --help
     import numpy as np
@@ -281,27 +281,37 @@ def spectrum(file: Path, channels: tuple[str, ...], lines: str | None, span_hz: 
         click.echo(note, err=True)
     measurements = {name: c.measurement for name, c in run.channels.items()}
     if out is not None:
-        write_spectra_out(run, spectra, out, measurements, db=db)
+        write_spectra_out(run, spectra, out, measurements, db=db, force=force)
     for line in summary(spectra, measurements, db):
         click.echo(line)
     if out is not None:
         click.echo(f"-> {out}")
 
 
-def write_spectra_out(run: Run, spectra: list, out: Path, measurements: dict[str, str], *, db: bool) -> None:
-    """Write spectra to ``out`` by its suffix (atomically)."""
+def write_spectra_out(run: Run, spectra: list, out: Path, measurements: dict[str, str], *, db: bool,
+                      force: bool = False) -> None:
+    """Write spectra to ``out`` by its suffix (atomically; an existing file only with ``force``).
+
+    Raises
+    ------
+    BadInput
+        Nothing to write, or ``out`` appeared meanwhile (without ``force``) or cannot be written.
+    FailedFile
+        The disk is full (or another write failure); nothing was written.
+    """
     from .atomic import atomic_target
 
     suffix = out.suffix.lower()
-    if suffix == ".png":
-        from .plots import plot_spectra
+    with writing("--out", out):
+        if suffix == ".png":
+            from .plots import plot_spectra
 
-        with atomic_target(out) as tmp:
-            plot_spectra(spectra, tmp, measurements=measurements, db=db, title=Path(run.path).name)
-        return
-    from .exporters import export_run
+            with atomic_target(out, replace=force) as tmp:
+                plot_spectra(spectra, tmp, measurements=measurements, db=db, title=Path(run.path).name)
+            return
+        from .exporters import export_run
 
-    try:
-        export_run(run, out, "csv" if suffix == ".csv" else "uff58", spectra=spectra, force=True)
-    except ValueError as exc:
-        raise BadInput(f"--out {out}: {exc}") from None
+        try:
+            export_run(run, out, "csv" if suffix == ".csv" else "uff58", spectra=spectra, force=force)
+        except ValueError as exc:
+            raise BadInput(f"--out {out}: {exc}") from None

@@ -3,9 +3,11 @@
 It writes what the contract requires (root and entry attributes, mode, start time, settings,
 one NXsensor per channel, the channels) plus whatever the caller hands it: extra channel
 attributes and sensor fields, further settings and entry fields, instrument collections, and
-groups only a simulation has (its truth, through ``extend``). Writing is atomic: the file is built under a
-temporary name in the destination folder and moved into place with :func:`os.replace`, so
-a crash or an error never leaves a half-written run file behind.
+groups only a simulation has (its truth, through ``extend``). Writing is atomic
+(:func:`analysis.atomic.hdf5_target`): the file is built in memory, written under a temporary
+name in the destination folder and moved into place at the end, so a crash or an error never
+leaves a half-written run file behind; without ``force`` the last step refuses a file another
+process wrote meanwhile instead of replacing it.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .atomic import checkpoint, hdf5_target
+from .atomic import checkpoint, expect, hdf5_target
 from .reader import MODES, SETTINGS_SI_UNITS
 from .units import SI_UNIT_OF_MEASUREMENT, to_si
 
@@ -170,7 +172,8 @@ def write_run(
     creator : str
         Root ``@creator``.
     force : bool
-        Replace an existing file; without it an existing file is an error.
+        Replace an existing file; without it an existing file is an error, before the work
+        and again at the last step (a file another process wrote meanwhile is never replaced).
     compress : bool
         Store channels gzip-compressed (level 1, byte-shuffled, 64 Ki-sample chunks), as
         the simulator does: most of the gain of higher levels at a fraction of the time.
@@ -193,7 +196,10 @@ def write_run(
     Raises
     ------
     FileExistsError
-        ``path`` exists and ``force`` is false.
+        ``path`` exists and ``force`` is false (:class:`analysis.atomic.TargetExists` when it
+        appeared while the file was built).
+    analysis.atomic.WriteError
+        The disk is full (or another write failure); nothing was written.
     ValueError
         Bad mode, no channels, duplicate names, unknown settings.
     """
@@ -209,10 +215,11 @@ def write_run(
     unknown = set(settings) - set(SETTINGS_SI_UNITS)
     if unknown:
         raise ValueError(f"unknown settings {sorted(unknown)}; valid: {sorted(SETTINGS_SI_UNITS)}")
+    expect(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists (use force to replace it)")
     now = datetime.now(UTC).isoformat(timespec="seconds")
-    with hdf5_target(path) as h5:
+    with hdf5_target(path, replace=force) as h5:
         h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
         entry = h5.create_group("entry")
         entry.attrs["NX_class"] = "NXentry"

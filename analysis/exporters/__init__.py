@@ -9,7 +9,8 @@
   the layout :mod:`analysis.importers.csv` reads.
 
 Every export is written atomically (:func:`analysis.atomic.atomic_target`): a failure leaves
-no file, and an existing file is replaced only when asked.
+no file, and an existing file is replaced only when asked (a file another process wrote
+while the export worked is refused at the last step, without ``force``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from collections.abc import Callable, Sequence
 from os import PathLike
 from pathlib import Path
 
-from ..atomic import atomic_target
+from ..atomic import atomic_target, expect
 from ..fft_analyser import CrossSpectra, Spectrum
 from ..reader import Channel, Run
 from . import csv, pulse_mat, uff58
@@ -67,16 +68,20 @@ def export_run(
     Raises
     ------
     FileExistsError
-        ``path`` exists and ``force`` is false.
+        ``path`` exists and ``force`` is false (:class:`analysis.atomic.TargetExists`: it
+        appeared while the export was written).
+    analysis.atomic.WriteError
+        The disk is full (or another write failure); nothing was written.
     ValueError
         Nothing to write.
     """
     path = Path(path)
     write_time, write_spectra, _ = FORMATS[fmt]
+    expect(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists")
     chosen = list(run.channels.values()) if channels is None else list(channels)
-    with atomic_target(path) as tmp:
+    with atomic_target(path, replace=force) as tmp:
         if spectra:
             notes = write_spectra(tmp, run, list(spectra))
         else:

@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping
 from os import PathLike
 from pathlib import Path
 
+from ..atomic import TargetExists, expect
 from ..errors import SourceFileError
 from ..runfile_writer import write_run
 from . import csv, pulse_mat, uff
@@ -78,7 +79,8 @@ def import_file(
     SourceFileError
         ``src`` cannot be converted.
     FileExistsError
-        ``dst`` exists and ``force`` is false.
+        ``dst`` exists and ``force`` is false, before the work or at its last step
+        (:class:`analysis.atomic.TargetExists`: another process wrote it meanwhile).
     """
     dst = Path(dst)
     if not Path(src).is_file():
@@ -87,9 +89,15 @@ def import_file(
         raise ValueError(f"{dst}: is the source itself; an import never writes over its source")
     if dst.suffix.lower() not in RUN_FILE_SUFFIXES:
         raise ValueError(f"{dst}: a run file ends in .h5 (or .hdf5, .nxs)")
+    expect(dst)  # the writer's last step compares: a file written meanwhile is never lost unsaid
     if dst.exists() and not force:  # before reading: a large source should not be wasted
         raise FileExistsError(f"{dst} exists (use force to replace it)")
     recording = read_source(src, fmt)
-    return write_run(dst, recording.channels, mode="measured", start_time=recording.start_time,
-                     settings=settings, creator=f"vibrobench import ({recording.source_format})",
-                     force=force, compress=True)
+    try:
+        return write_run(dst, recording.channels, mode="measured", start_time=recording.start_time,
+                         settings=settings, creator=f"vibrobench import ({recording.source_format})",
+                         force=force, compress=True)
+    except FileExistsError as exc:  # not there when checked above: another process wrote it meanwhile
+        if isinstance(exc, TargetExists):
+            raise
+        raise TargetExists(dst) from None

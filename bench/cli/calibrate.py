@@ -94,7 +94,8 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     settings and measured peak-to-peak amplitude, frequency and (optionally) angular
     velocity, e.g. bench/studies/data/table2.csv (its lab columns exp_A_mm, exp_f_hz).
     """
-    from analysis.atomic import atomic_target
+    from analysis.atomic import atomic_targets
+    from analysis.cli_common import writing
     from bench.device import profiles
     from bench.stand.acquisition import constant_names
     from bench.studies.calibration.calibrate import (
@@ -152,13 +153,10 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
         raise click.ClickException("calibration failed: non-finite fitted values; nothing written")
     text = profile_toml(result, base, name=out.stem, command=command)
     _check_loads(text, result, base)
-    try:
-        with atomic_target(out) as tmp:
-            tmp.write_text(text)
-        with atomic_target(report_path) as tmp:
-            tmp.write_text(report_markdown(result, command=command, skipped=skipped))
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
+    # the profile and its report as one set: a full disk leaves neither, never a profile without its report
+    with writing("--out", out), atomic_targets([out, report_path], replace=force) as (tmp, tmp_report):
+        tmp.write_text(text)
+        tmp_report.write_text(report_markdown(result, command=command, skipped=skipped))
     for line in summary_lines(result):
         click.echo(line)
     click.echo(str(out))

@@ -75,6 +75,9 @@ def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, 
         raise UserError(f"{option} {path}: cannot create folder {parent}: {exc.strerror or exc}") from None
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{option} {path}: folder {parent} is not writable")
+    from analysis.atomic import expect
+
+    expect(path)  # the write's last step compares: a file written meanwhile is refused or reported
     if path.exists() and not force:
         raise UserError(f"{option} {path}: file exists; use --force to replace it")
     return path

@@ -86,11 +86,12 @@ def rrd_guarded(blocks: Any, rrd: Path | None) -> Any:
 
 
 @contextmanager
-def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterator[Any]:
+def live_session(*, view: bool, connect: str | None, rrd: Path | None, force: bool = False) -> Iterator[Any]:
     """The open recording for the block (None when nothing is to be streamed).
 
     Sinks are checked and the viewer spawned on entry, before any work; the recording is
-    flushed and closed on exit, and the .rrd file appears only if everything went well.
+    flushed and closed on exit, and the .rrd file appears only if everything went well (and,
+    without ``force``, if no other process wrote it meanwhile: refused, exit 2).
     """
     if not (view or connect or rrd):
         yield None
@@ -107,7 +108,8 @@ def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterat
         except LiveError as exc:
             raise UserError(f"--connect {connect}: {exc}") from None
     with ExitStack() as stack:
-        tmp = stack.enter_context(atomic_target(rrd)) if rrd else None
+        stack.enter_context(_refused_if_taken(rrd))
+        tmp = stack.enter_context(atomic_target(rrd, replace=force)) if rrd else None
         try:
             rec = open_recording(rrd=tmp, connect=connect, spawn=view)
         except ViewerUnavailable as exc:
@@ -127,6 +129,17 @@ def live_session(*, view: bool, connect: str | None, rrd: Path | None) -> Iterat
             close_recording(rec, rrd=rrd)
         except LiveError as exc:
             raise click.ClickException(f"live view: {exc}") from None
+
+
+@contextmanager
+def _refused_if_taken(rrd: Path | None) -> Iterator[None]:
+    """A recording whose name another process took while streaming: ``--rrd``'s bad input (2)."""
+    from analysis.atomic import TargetExists
+
+    try:
+        yield
+    except TargetExists:
+        raise UserError(f"--rrd {rrd}: {TargetExists.REASON}") from None
 
 
 def live_report(stats, rrd: Path | None) -> str:
@@ -154,7 +167,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     import signal
 
     from analysis.atomic import Interrupted as SignalInterrupt
-    from analysis.atomic import WriteError
+    from analysis.atomic import TargetExists, WriteError
     from bench.device.solver import SolverError
     from bench.stand.acquisition import Acquisition, simulate
     from bench.stand.runfile import write_run
@@ -167,7 +180,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     streaming = bool(view or connect or rrd)
     if not streaming and (realtime or truth or block_size):
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
-    with live_session(view=view, connect=connect, rrd=rrd) as rec:
+    with live_session(view=view, connect=connect, rrd=rrd, force=force) as rec:
         try:
             if rec is None:
                 result = simulate(settings)
@@ -188,6 +201,8 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             write_run(result, path, force=force, truth=keep_truth)
         except WriteError:
             raise  # a full disk: the group's one line, exit 1
+        except FileExistsError:  # past the check before the work: another process wrote it meanwhile
+            raise UserError(f"--out {path}: {TargetExists.REASON}") from None
         except OSError as exc:
             raise UserError(f"--out {path}: cannot write: {exc.strerror or exc}") from None
         try:
@@ -223,7 +238,7 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
 
         channels = read_run(file).channels.values()
         rrd_output(rrd, True, n_samples=sum(c.data.size for c in channels) * (4 if truth else 1))
-    with live_session(view=not (rrd or connect), connect=connect, rrd=rrd) as rec:
+    with live_session(view=not (rrd or connect), connect=connect, rrd=rrd, force=force) as rec:
         try:
             stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
         except KeyboardInterrupt:

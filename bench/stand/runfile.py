@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import h5py
 
-from analysis.atomic import checkpoint
+from analysis.atomic import checkpoint, expect
 from analysis.reader import SETTINGS_SI_UNITS
 from analysis.runfile_writer import ChannelSpec, write_dataset, write_scalar
 from analysis.runfile_writer import write_run as write_runfile
@@ -79,12 +79,14 @@ def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decima
     Raises
     ------
     FileExistsError
-        ``path`` exists and ``force`` is false.
+        ``path`` exists and ``force`` is false (:class:`analysis.atomic.TargetExists`: it
+        appeared while the file was built).
     ValueError
         ``truth`` is not one of :data:`TRUTH_CHOICES`.
     """
     kept, step = truth, truth_step(truth, run.truth_rate)
     path = Path(path)
+    expect(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists; use --force to replace it")
     from bench import __version__
