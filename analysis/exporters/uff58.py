@@ -129,9 +129,36 @@ def _dataset(*, binary: bool, id1: str, id2: str, id3: str, id4: str, id5: str, 
 
 
 def _write(path: Path, sets: list[dict]) -> None:
+    """Write ``sets`` to ``path`` with pyuff; a failed write raises its own ``OSError``.
+
+    pyuff turns any error inside a dataset's writer into ``Exception('Error writing data-set
+    #58')``: a full disk would be a bare Exception (a traceback) instead of the ``ENOSPC`` that
+    :func:`analysis.atomic.atomic_target` reports in one line. The ``OSError`` behind it is
+    raised instead.
+    """
     path.unlink(missing_ok=True)  # the atomic temporary: pyuff appends to an existing file
     uff = pyuff.UFF(str(path))
-    uff.write_sets(sets, mode="add")
+    try:
+        uff.write_sets(sets, mode="add")
+    except OSError:
+        raise
+    except Exception as exc:
+        cause = _os_error_behind(exc)
+        if cause is None:
+            raise
+        raise cause from None
+
+
+def _os_error_behind(exc: BaseException) -> OSError | None:
+    """The ``OSError`` a library's own exception was raised while handling, if any."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, OSError):
+            return cur
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return None
 
 
 def _nodes(run: Run) -> dict[str, int]:
