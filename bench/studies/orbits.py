@@ -643,21 +643,37 @@ def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str)
     ax2.set(xlabel=label, ylabel="float growth rate [1/s]")
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(png, dpi=90)
-    plt.close(fig)
+    try:
+        fig.savefig(png, dpi=90, format="png")  # the format said: the name may be a temporary's
+    finally:
+        plt.close(fig)
 
 
 def continuation_diagram(s: Setting, name: str, lo: float, hi: float, step: float, folder: Path, *, label: str,
                          per_unit: float) -> tuple[Path, Path]:
-    """:func:`diagram`, drawn to ``folder``/bifurcation-<name>.png and tabulated to .csv."""
+    """:func:`diagram`, drawn to ``folder``/bifurcation-<name>.png and tabulated to .csv.
+
+    The figure and its table are one set (:func:`analysis.atomic.atomic_targets`): both are
+    complete on disk before either takes its name, so a full disk leaves neither, never a table
+    without its figure. They replace the folder's earlier diagram of the same parameter.
+
+    Raises
+    ------
+    analysis.atomic.WriteError
+        The disk is full (or another write failure); neither file was written.
+    """
+    from analysis.atomic import atomic_targets
+
     d = diagram(s, name, lo, hi, step)
     unit = label.split("[")[-1].rstrip("]") if "[" in label else "SI"
     png = folder / f"bifurcation-{name}.png"
     csv_path = folder / f"bifurcation-{name}.csv"
-    write_csv(d, csv_path, per_unit, unit)
     fixed = {"supply_pressure": f"P1 {s.op.supply_pressure / 1e5:.2f} bar",
              "tightening": f"H_z {s.op.tightening * 1e3:.2f} mm",
              "hole_radius": f"r_h {s.device.geometry.hole_radius * 1e3:.2f} mm"}
     others = ", ".join(v for k, v in fixed.items() if k != name)
-    plot_diagram(d, png, per_unit, label, f"{s.device.name}: cycles and float over {name.replace('_', ' ')} ({others})")
+    with atomic_targets([png, csv_path]) as (png_tmp, csv_tmp):
+        write_csv(d, csv_tmp, per_unit, unit)
+        plot_diagram(d, png_tmp, per_unit, label,
+                     f"{s.device.name}: cycles and float over {name.replace('_', ' ')} ({others})")
     return png, csv_path
