@@ -20,6 +20,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -403,13 +404,44 @@ def _pool_map(fn, tasks, workers: int) -> Iterator[dict]:
     try:
         futures = [pool.submit(fn, t) for t in tasks]
         for fut in as_completed(futures):
-            yield fut.result()
+            try:
+                result = fut.result()
+            except BrokenProcessPool:
+                raise RunFailed(_broken_pool_message(pool)) from None
+            yield result
         clean = True
     finally:
         if clean:
             pool.shutdown(wait=True)
         else:
             _stop_pool(pool)
+
+
+def _broken_pool_message(pool: ProcessPoolExecutor) -> str:
+    """One line for a pool whose worker died (a kill, the out-of-memory killer, a crash).
+
+    The pool then ends its other workers with SIGTERM: the first other cause found is the
+    culprit's. The runs journalled before are kept: the same command again finishes the sweep
+    (the command line says so).
+    """
+    import signal
+
+    processes = list(dict(getattr(pool, "_processes", None) or {}).values())
+    # the pool sees the dead worker's pipe close an instant before the worker is reaped, and
+    # its own thread reaps it (this thread's wait then finds no child): wait for the status it records
+    deadline = time.monotonic() + STOP_GRACE_S
+    while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    codes = [p.exitcode for p in processes]
+    culprit = next((c for c in codes if c and c != -signal.SIGTERM), None)
+    if culprit is None:
+        how = "ended unexpectedly"
+    elif culprit < 0:
+        how = f"was killed by {signal.Signals(-culprit).name}" if -culprit in signal.valid_signals() \
+            else f"was killed by signal {-culprit}"
+    else:
+        how = f"exited with status {culprit}"
+    return f"a worker process {how} (out of memory, or killed?)"
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -562,7 +594,12 @@ def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
             raise FolderError(f"{folder} holds files that are not this sweep's ({shown}); "
                               f"use --force to sweep there anyway (they are left alone) or another --out")
         remove_own_temporaries(folder, own)
-        return _run_locked(tasks, folder, executor, progress)
+        try:
+            return _run_locked(tasks, folder, executor, progress)
+        finally:
+            # a worker killed mid-write (SIGKILL after the stop's grace, the out-of-memory killer)
+            # leaves its temporary: its writer is gone now, so the sweep removes it, as a resume would
+            remove_own_temporaries(folder, own)
 
 
 def _run_locked(tasks, folder, executor, progress):
