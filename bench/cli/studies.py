@@ -171,6 +171,14 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
     click.echo(f"{len(frame)} runs ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
 
 
+def _write_csv(frame, path: Path) -> None:
+    """A table of the command's own folder, atomically (a full disk leaves the old one or none)."""
+    from analysis.atomic import atomic_target
+
+    with atomic_target(path) as tmp:
+        frame.to_csv(tmp, index=False)
+
+
 @click.command()
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=Path("runs/paper"), show_default=True,
               help="Folder for the report, tables, figures and their run files; created if missing.")
@@ -191,9 +199,9 @@ def paper(out, profiles_, seed, executor, workers, scheduler, no_progress):
     first = profiles_[0]
     with make_executor(executor, workers, scheduler, n_tasks=20) as ex:
         t2 = pp.compare_table2(out, profiles_, ex, seed, progress)
-        t2.to_csv(out / "table2.csv", index=False)
+        _write_csv(t2, out / "table2.csv")
         curve_frame = pp.curves(out, first, ex, seed, progress)
-    curve_frame.to_csv(out / "curves.csv", index=False)
+    _write_csv(curve_frame, out / "curves.csv")
     run3 = out / t2[(t2["test"] == 3) & (t2["profile"] == first)]["file"].iloc[0]
     figures = {"run": out / "fig4_run.png", "amplitude": out / "fig6_amplitude.png", "w": out / "fig9_w.png"}
     pp.plot_run(run3, figures["run"], f"Table 2 test 3 (P1 = 1.8, H_z = 0.5 mm), profile {first}", profile=first)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.atomic import atomic_target
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, make_tasks, run_sweep
 
@@ -89,7 +90,8 @@ def plot_run(path: Path, png: Path, title: str, profile: str | None = None) -> N
 
     run = read_run(path)
     label = f"bench, profile {profile}" if profile else f"bench, {Path(path).name}"
-    plot_runs([(run, analyze_run(run))], png, labels=[label], title=f"{title}: measured channels")
+    with atomic_target(png) as tmp:
+        plot_runs([(run, analyze_run(run))], tmp, labels=[label], title=f"{title}: measured channels")
 
 
 def plot_curves(frame, lab: list[dict], png_amp: Path, png_w: Path, profile: str | None = None) -> None:
@@ -146,8 +148,11 @@ def plot_curves(frame, lab: list[dict], png_amp: Path, png_w: Path, profile: str
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(png, dpi=90)
-        plt.close(fig)
+        try:
+            with atomic_target(png) as tmp:  # the folder's own figure: replaced whole, never half-written
+                fig.savefig(tmp, dpi=90, format="png")
+        finally:
+            plt.close(fig)
 
 
 def _md_table(frame, columns: list[str]) -> str:
@@ -176,5 +181,6 @@ def write_report(out: Path, t2, curve_frame, figures: dict[str, Path]) -> Path:
             "## Fig. 9: angular velocity against supply pressure", "", f"![w]({figures['w'].name})", "",
             "The numbers are those of the run files under `runs/`, analysed as `bench analyze` does.", ""]
     path = out / "report.md"
-    path.write_text("\n".join(text))
+    with atomic_target(path) as tmp:
+        tmp.write_text("\n".join(text))
     return path

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.atomic import atomic_target
 from bench.studies.sweep import AXES
 
 REGIMES = ("none", "decaying", "sustained")
@@ -58,5 +59,8 @@ def plot_map(frame, x_axis: str, y_axis: str, png: Path, title: str) -> None:
     axes[0].set_ylabel(f"{y_axis} [{AXES[y_axis][2]}]")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(png, dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_target(png) as tmp:  # the folder's own figure: replaced whole, never half-written
+            fig.savefig(tmp, dpi=90, format="png")
+    finally:
+        plt.close(fig)

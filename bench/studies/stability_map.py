@@ -138,15 +138,24 @@ def plot_stability_map(frame, table, x_axis: str, y_axis: str, profile: str, png
     ax.set(title="float mode growth rate (blank: seated)", xlabel=f"{x_axis} [{AXES[x_axis][2]}]")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(png, dpi=90)
-    plt.close(fig)
+    try:
+        fig.savefig(png, dpi=90, format="png")  # the format said: the name may be a temporary's
+    finally:
+        plt.close(fig)
 
 
 def write_overlay(frame, x_axis: str, y_axis: str, profile: str, folder: Path, title: str) -> tuple[Path, Path, int]:
-    """stability.csv and map-stability.png in ``folder``; returns them and the number of disagreeing cells."""
+    """stability.csv and map-stability.png in ``folder``; returns them and the number of disagreeing cells.
+
+    The table and its figure are one set (:func:`analysis.atomic.atomic_targets`): a full disk
+    leaves neither.
+    """
+    from analysis.atomic import atomic_targets
+
     table = stability_frame(frame, x_axis, y_axis, profile)
     csv_path = folder / "stability.csv"
-    table.to_csv(csv_path, index=False)
     png = folder / "map-stability.png"
-    plot_stability_map(frame, table, x_axis, y_axis, profile, png, title)
+    with atomic_targets([csv_path, png]) as (csv_tmp, png_tmp):
+        table.to_csv(csv_tmp, index=False)
+        plot_stability_map(frame, table, x_axis, y_axis, profile, png_tmp, title)
     return png, csv_path, int((~table["agrees"]).sum())
