@@ -322,7 +322,11 @@ def _link_new(tmp: Path, path: Path) -> None:
 
     :func:`os.link` creates the name or fails with ``EEXIST`` in one step of the kernel, so two
     writers racing for one name cannot both succeed (the check before the work cannot promise
-    that: the other writer may finish in between). Where the file system has no hard links,
+    that: the other writer may finish in between). Chosen over claiming the name when the work
+    starts (an ``O_EXCL`` placeholder, a lock file): those show an empty file under the name for
+    the whole work, and a SIGKILL leaves the placeholder or lock behind, where the link is made
+    only once the file is complete and a killed writer leaves at most its temporary (which the
+    next write of the name removes). Where the file system has no hard links,
     the name is claimed with ``O_CREAT | O_EXCL`` and the complete file renamed over the
     empty claim (an empty file is visible under the name for that instant).
 
