@@ -27,6 +27,8 @@ def _check_positive(obj, *, allow_zero: tuple[str, ...] = (), signed: tuple[str,
         value = getattr(obj, f.name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             continue
+        if isinstance(value, int) and abs(value) > 2**1023:  # an int beyond any float: isfinite would overflow
+            raise ValueError(f"{type(obj).__name__}.{f.name} is an integer too large to be finite")
         if f.name in signed:
             if not math.isfinite(value):
                 raise ValueError(f"{type(obj).__name__}.{f.name}={value!r} must be finite")
@@ -205,6 +207,8 @@ class Device:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mass) and self.mass > 0):
             raise ValueError(f"{self.mass=} must be a positive mass [kg]")
+        for name, constants in _DERIVED.items():
+            _check_derived(self, name, constants)
 
     @property
     def inertia(self) -> float:
@@ -247,6 +251,44 @@ class Device:
         """Chamber volume with the lid seated, eq. 5 at z = 0 [m^3]."""
         g = self.geometry
         return math.pi * (g.chamber_radius**2 * g.chamber_height + g.lid_chamber_radius**2 * g.lid_chamber_height)
+
+
+#: The quantities the model computes from the constants once, with the constants each comes
+#: from: constants that are each finite can still overflow (a radius of 1e300 m squared).
+_DERIVED = {
+    "inertia": ("mass", "geometry.gyration_radius"),
+    "pressure_area": ("geometry.lid_chamber_radius", "geometry.chamber_radius"),
+    "land_area": ("geometry.lid_chamber_radius", "geometry.chamber_radius"),
+    "squeeze_coefficient": ("geometry.chamber_radius", "geometry.body_radius", "gas.viscosity"),
+    "dead_volume": ("geometry.chamber_radius", "geometry.chamber_height", "geometry.lid_chamber_radius",
+                    "geometry.lid_chamber_height"),
+}
+
+
+def _check_derived(device: Device, name: str, constants: tuple[str, ...]) -> None:
+    """Refuse a device whose derived quantity ``name`` is not a finite number, naming the constant at fault.
+
+    The constant named is the one of ``constants`` farthest from 1 in orders of magnitude (SI
+    units): the absurd one, when the others are a vibroactuator's.
+    """
+    try:
+        value = getattr(device, name)
+    except (OverflowError, ZeroDivisionError, ValueError):
+        value = math.nan
+    if math.isfinite(value):
+        return
+    values = {c: _constant(device, c) for c in constants}
+    worst = max(values, key=lambda c: abs(math.log10(abs(values[c]))) if values[c] else 0.0)
+    raise ValueError(f"{worst} = {values[worst]:g} makes Device.{name} (from {', '.join(constants)}) "
+                     f"not a finite number")
+
+
+def _constant(device: Device, dotted: str) -> float:
+    """The device constant named ``"group.name"`` (or ``"mass"``) [SI]."""
+    obj: object = device
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return float(obj)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, kw_only=True)

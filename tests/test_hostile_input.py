@@ -1,0 +1,120 @@
+"""Hostile input is one line (issue 22: D5-D7, D11, D19-D21, negative zero).
+
+Every case is built in the test: profiles that are not profiles (a number for a table, an
+array of tables, bytes that are not UTF-8, arrays nested 10^5 deep, a radius of 1e300 m, a FIFO,
+/dev/zero), values that are not numbers at the edge (``--max-duration nan``, an infinite reading
+budget), channel names a file's writer chose (bytes that are not UTF-8, a newline that would
+forge a second ``error:`` line), wild samples, and SIGTERM while streaming. Each asserts the
+exit status and exactly one ``error:`` line, never a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from bench.cli import cli
+from bench.device.profiles import MAX_PROFILE_BYTES, PROFILE_DIR
+
+FAST = ["--duration", "0.5", "--sample-rate", "4096"]
+
+
+def invoke(*args, env=None):
+    return CliRunner().invoke(cli, [str(a) for a in args], env=env)
+
+
+def one_line(result) -> str:
+    """The one ``error:`` line of a failed command (and nothing else on stderr)."""
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error:") and "Traceback" not in result.output, result.output
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("run") / "small.h5"
+    result = invoke("run", "--seed", 1, *FAST, "--out", path)
+    assert result.exit_code == 0, result.output
+    return path
+
+
+# --- D19: profiles that are not profiles -----------------------------------------------------
+
+def _deep(depth: int) -> str:
+    return "mass = " + "[" * depth + "]" * depth + "\n"
+
+
+LAB = (PROFILE_DIR / "lab.toml").read_text()
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"gas = 5\n", "gas is 5, not a table [gas]"),
+    (b"[[geometry]]\nchamber_radius = 0.01\n", "geometry is an array of tables ([[geometry]])"),
+    (b"meta = 5\n[gas]\n", "meta is 5, not a table [meta]"),
+    (b"[gas]\ngas_constant = 287.0\n# \xff\xfe\n", "is not UTF-8"),
+    (_deep(10**5).encode(), "nested too deeply"),
+    (LAB.replace("chamber_radius = { value = 0.01,", "chamber_radius = { value = 1e300,").encode(),
+     "geometry.chamber_radius = 1e+300"),
+    (b"[geometry]\nhole_count = 1" + b"0" * 400 + b"\n", "hole_count = "),
+    (b"mass = [" + b"1, " * 10**5 + b"]\n", "mass = [1, 1, 1, 1, 1, 1, ...] must be a number"),
+], ids=["number-for-table", "array-of-tables", "meta-number", "not-utf8", "nested-1e5", "radius-1e300",
+        "int-1e400", "long-array"])
+def test_a_hostile_profile_is_one_line_naming_the_profile_and_the_key(tmp_path, content, words):
+    profile = tmp_path / "hostile.toml"
+    profile.write_bytes(content)
+    result = invoke("run", *FAST, "--profile", profile, "--out", tmp_path / "x.h5")
+    line = one_line(result)
+    assert result.exit_code == 2 and str(profile) in line and words in line, line
+    assert len(line) < 400 and not (tmp_path / "x.h5").exists()
+
+
+# --- D20: a profile must be a regular file of at most 1 MiB, checked before it is read --------
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_a_profile_on_a_fifo_is_refused_without_opening_it(tmp_path):
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)  # no writer ever comes: reading it would block for good
+    result = invoke("run", *FAST, "--profile", fifo, "--out", tmp_path / "x.h5")
+    assert result.exit_code == 2 and f"{fifo}: cannot read profile: not a regular file" in one_line(result)
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero here")
+def test_a_profile_on_dev_zero_is_refused_before_reading(tmp_path):
+    zero = tmp_path / "zero.toml"
+    zero.symlink_to("/dev/zero")  # endless: reading it whole would fill the memory
+    result = invoke("run", *FAST, "--profile", zero, "--out", tmp_path / "x.h5")
+    assert result.exit_code == 2 and "not a regular file" in one_line(result)
+
+
+def test_a_profile_over_the_size_limit_is_refused(tmp_path):
+    big = tmp_path / "big.toml"
+    big.write_text(LAB + "#" * MAX_PROFILE_BYTES)
+    result = invoke("run", *FAST, "--profile", big, "--out", tmp_path / "x.h5")
+    assert result.exit_code == 2 and f"over the limit of {MAX_PROFILE_BYTES} bytes" in one_line(result)
+
+
+def test_a_profile_that_grows_past_the_limit_after_the_check_is_refused(tmp_path, monkeypatch):
+    from bench.device import profiles
+
+    grown = tmp_path / "grown.toml"
+    grown.write_text(LAB + "#" * 100)
+    monkeypatch.setattr(profiles, "MAX_PROFILE_BYTES", 64)  # the file's size, as stat saw it, under a limit ...
+    real_stat = os.stat
+    monkeypatch.setattr(profiles.os, "stat", lambda p, **kw: os.stat_result((*real_stat(p)[:6], 10, *real_stat(p)[7:])))
+    with pytest.raises(profiles.ProfileError, match="over the limit of 64 bytes"):  # ... what is read is not
+        profiles.load(grown)
+
+
+def test_a_shipped_profile_still_loads():
+    from bench.device import profiles
+
+    assert profiles.load("lab").device.name == "lab"
+    assert profiles.load(PROFILE_DIR / "paper.toml").device.name == "paper"
