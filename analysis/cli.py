@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import click
 
 from .errors import FileError
+from .text import format_number, printable
 from .units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
 if TYPE_CHECKING:
@@ -70,15 +71,15 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
             if write:
                 write_back(path, result)
         except MemoryError:
-            click.echo(f"error: {path}: analysis: out of memory", err=True)
+            click.echo(f"error: {printable(path)}: analysis: out of memory", err=True)
             failed = True
             continue
         except FileError as exc:
-            click.echo(f"error: {exc}", err=True)
+            click.echo(f"error: {printable(exc)}", err=True)
             failed = True
             continue
         except Exception as exc:  # noqa: BLE001 - one file's bug must not cost the others
-            click.echo(f"error: {path}: analysis: {type(exc).__name__}: {exc}", err=True)
+            click.echo(f"error: {printable(path)}: analysis: {type(exc).__name__}: {printable(exc)}", err=True)
             failed = True
             continue
         results.append(result)
@@ -156,7 +157,7 @@ def _fail(message: str | None = None, code: int = 1) -> None:
     (as ``bench``'s is) gets ctx.exit's code as a return value and may drop it.
     """
     if message is not None:
-        click.echo(f"error: {message}", err=True)
+        click.echo(f"error: {printable(message)}", err=True)
     raise SystemExit(code)
 
 
@@ -176,24 +177,25 @@ def _table(results: list[RunAnalysis]) -> str:
             # a spin that has not settled is never shown as final
             spin = [key for _, key, _ in _COLUMNS].index("angular_velocity_rpm")
             cells[spin] += f", {status}"
-        rows.append([str(d["file"]), *cells])
+        rows.append([printable(d["file"]), *cells])
     text = _aligned(rows)
     for r in results:  # a record longer than --max-duration: say that only its end was analysed
         if r.record_cut:
             longest = max(r.channels.values(), key=lambda c: (c.samples_recorded or 0) / c.sample_rate_hz)
-            text += (f"\nnote: {r.file}: only the last {r.max_duration_s:g} s of its "
+            text += (f"\nnote: {printable(r.file)}: only the last {r.max_duration_s:g} s of its "
                      f"{(longest.samples_recorded or 0) / longest.sample_rate_hz:g} s record analysed (--max-duration)")
     per_channel = [["file", "channel", "measurement", "oscillation", "f [Hz]", "amplitude", "mean", "units"]]
     for r in results:
         if r.displacement_channel is not None:
             continue
         for name, c in r.to_dict()["channels"].items():
-            per_channel.append([str(r.file), name, c["measurement"], _cell(c.get("oscillation"), "{}"),
+            per_channel.append([printable(r.file), printable(name), printable(c["measurement"]),
+                                _cell(c.get("oscillation"), "{}"),
                                 _cell(c["dominant_frequency_hz"], "{:.4f}"),
                                 # an overloaded channel swung at least this much
                                 (">=" if c["overload"] and c["amplitude"] is not None else "")
                                 + _cell(c["amplitude"], "{:.5g}"),
-                                _cell(c["mean"], "{:.5g}"), c["units"]])
+                                _cell(c["mean"], "{:.5g}"), printable(c["units"])])
     if len(per_channel) > 1:
         text += "\n\nno displacement channel: per channel (SI units)\n" + _aligned(per_channel)
     return text
@@ -207,4 +209,8 @@ def _aligned(rows: list[list[str]]) -> str:
 def _cell(value, fmt: str) -> str:
     if isinstance(value, dict):  # the channels entry: how many
         value = len(value)
-    return "-" if value is None else fmt.format(value)
+    if value is None:
+        return "-"
+    if isinstance(value, float):  # never "-0.00": a value that rounds to zero has no sign
+        return format_number(value, fmt[2:-1] if fmt.startswith("{:") else "")
+    return printable(fmt.format(value))

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import click
 
 from .errors import FileError
+from .text import printable
 
 if TYPE_CHECKING:  # the reader imports h5py and numpy: not for --help
     from .reader import Channel, Run
@@ -52,7 +53,7 @@ def pick(run: Run, names: tuple[str, ...] | list[str]) -> list[Channel]:
     missing = [n for n in names if n not in run.channels]
     if missing:
         raise BadInput(f"{run.path}: channel {missing[0]!r} does not exist "
-                       f"(channels: {', '.join(run.channels)})")
+                       f"(channels: {', '.join(printable(n) for n in run.channels)})")
     return [run.channels[n] for n in names]
 
 

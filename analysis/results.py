@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from .spectrum import FftSetup
+from .text import name_text
 from .units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 
 ANALYSIS_VERSION = "1"
@@ -160,9 +161,10 @@ class RunAnalysis:
             "frequency_hz": _num(self.frequency_hz),
             "angular_velocity_rpm": _num(w, RPM_PER_RAD_S),
             "angular_velocity_rad_s": _num(w),
-            "channels": {name: c.to_dict() for name, c in self.channels.items()},
+            # a name that is not UTF-8 (bytes from h5py) as a str: JSON keys must be text
+            "channels": {name_text(name): c.to_dict() for name, c in self.channels.items()},
             "angular_velocity_settled": self.angular_velocity_settled,
-            "displacement_channel": self.displacement_channel,
+            "displacement_channel": None if self.displacement_channel is None else name_text(self.displacement_channel),
             "steady_start_s": _num(self.steady_start_s),
             "fft": None if self.fft is None else {
                 "span_hz": self.fft.span_hz,

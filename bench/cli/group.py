@@ -116,6 +116,7 @@ class BenchGroup(click.Group):
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         from analysis.atomic import Interrupted as Signalled
         from analysis.atomic import unhandled_signal
+        from analysis.text import printable
 
         unhandled_signal(clear=True)
         with _signals_as_interrupts():
@@ -125,7 +126,8 @@ class BenchGroup(click.Group):
             except click.exceptions.Exit as exc:
                 sys.exit(exc.exit_code)
             except click.ClickException as exc:
-                click.echo(f"error: {exc.format_message()}", err=True)
+                # a file's or a user's text inside the message prints on this one line (analysis.text)
+                click.echo(f"error: {printable(exc.format_message())}", err=True)
                 sys.exit(exc.exit_code)
             except (click.Abort, KeyboardInterrupt) as exc:
                 # a signal outside a command (while the group parses): its own status, if it was SIGTERM

@@ -235,6 +235,7 @@ def summary_line(path: Path) -> str:
     """One line of what the analysis pipeline reads from the file (which this process has just written)."""
     from analysis.pipeline import analyze_run
     from analysis.reader import read_run
+    from analysis.text import format_number
 
     r = analyze_run(read_run(path, probe_first=False)).to_dict()  # the contract's JSON object
     bounds = set(r.get("lower_bounds", ()))
@@ -243,7 +244,7 @@ def summary_line(path: Path) -> str:
         value = r[key]
         if value is None:
             return "n/a"
-        return (">= " if key in bounds else "") + format(value, spec)
+        return (">= " if key in bounds else "") + format_number(value, spec)  # never "-0.0 rpm"
 
     note = " (an instrument was at its output limit: >= marks a lower bound)" if bounds else ""
     status = r.get("angular_velocity_status")

@@ -1,0 +1,95 @@
+"""Text from files and users made safe to print: one line, no control characters, no negative zero.
+
+A channel's name, a path, a profile's key come from whoever wrote the file. Printed as they
+are, a newline in one splits an ``error:`` line in two (and can forge a second one), an escape
+sequence drives the terminal, and a name that is not UTF-8 (h5py hands it over as bytes) stops
+a table with a TypeError. :func:`printable` is the one place that makes such text safe; every
+message and table that shows a file's or a user's string goes through it.
+"""
+
+from __future__ import annotations
+
+__all__ = ["format_number", "name_text", "printable"]
+
+#: Escapes Python's repr uses, kept so an escaped name reads as the reader expects.
+_SHORT = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+#: The code points ``surrogateescape`` gives undecodable bytes 0x80-0xff.
+_ESCAPED_BYTES = range(0xDC80, 0xDD00)
+
+
+def _escaped(ch: str) -> str:
+    """One character as it may be printed: itself if printable, else a repr-like escape."""
+    if ch.isprintable():
+        return ch
+    code = ord(ch)
+    if ch in _SHORT:
+        return _SHORT[ch]
+    if code in _ESCAPED_BYTES:  # an undecodable byte, as the byte it was
+        return f"\\x{code - 0xDC00:02x}"
+    if code <= 0xFF:
+        return f"\\x{code:02x}"
+    return f"\\u{code:04x}" if code <= 0xFFFF else f"\\U{code:08x}"
+
+
+def printable(value: object) -> str:
+    """``value`` as text that prints on one line and cannot drive a terminal.
+
+    Control characters (newline, carriage return, escape ...), other non-printable code
+    points (line and paragraph separators, lone surrogates) and bytes that are not UTF-8
+    are written as Python's repr writes them (``\\n``, ``\\x1b``, ``\\xff``, ``\\u2028``);
+    everything printable, non-ASCII letters included, is kept as it is.
+
+    Parameters
+    ----------
+    value : object
+        A str, bytes (decoded as UTF-8 where it is), or anything else (its ``str``).
+
+    Returns
+    -------
+    str
+        The text, safe to print inside one line.
+
+    Examples
+    --------
+    >>> printable("x\\nerror: forged")
+    'x\\\\nerror: forged'
+    >>> printable(b"dis\\xffp")
+    'dis\\\\xffp'
+    """
+    text = name_text(value) if isinstance(value, bytes) else str(value)
+    if text.isprintable():  # the common case, in one pass
+        return text
+    return "".join(_escaped(ch) for ch in text)
+
+
+def name_text(name: str | bytes) -> str:
+    """A name from a file as a str: bytes that are not UTF-8 become ``\\xNN`` escapes.
+
+    h5py gives a link name it cannot decode as bytes; JSON keys, comparisons with a
+    ``--channel`` and messages need a str.
+    """
+    if isinstance(name, str):
+        return name
+    return name.decode("utf-8", "backslashreplace")
+
+
+def format_number(value: float, spec: str) -> str:
+    """``format(value, spec)``, but never a negative zero (``-0.0`` reads as a direction).
+
+    A small negative value that rounds to zero at the format's precision prints as zero.
+
+    Examples
+    --------
+    >>> format_number(-0.04, ".1f")
+    '0.0'
+    >>> format_number(-0.05, ".1f")
+    '-0.1'
+    """
+    text = format(value, spec)
+    if text.startswith("-"):
+        try:
+            if float(text) == 0.0:
+                return text[1:]
+        except ValueError:  # a format float() does not read back (a thousands separator): as it is
+            return text
+    return text
