@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from .cli_common import FiniteFloatRange
 from .errors import FileError
 from .text import format_number, printable
 from .units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
@@ -48,7 +49,7 @@ _COLUMNS = (  # header, JSON key, format
 @click.option("--json", "as_json", is_flag=True, help="Print the contract JSON (an array for several files).")
 @click.option("--channel", metavar="NAME", help="Displacement channel to use when there are several.")
 @click.option("--write-back", "write", is_flag=True, help="Store the results in each file as /entry/analysis.")
-@click.option("--max-duration", "max_duration_s", type=click.FloatRange(min=0.0, min_open=True), default=None,
+@click.option("--max-duration", "max_duration_s", type=FiniteFloatRange(min=0.0, min_open=True), default=None,
               help="Read and analyse only the last S seconds of each channel (the steady state is at the "
                    "end) [s]; a longer record is reported as cut  [default: the whole record]")
 def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: bool,
@@ -103,15 +104,15 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
 @click.option("--format", "fmt", type=click.Choice(FORMAT_NAMES),
               help="Source format (default: from the file extension).")
 # the same names and units as bench run's options; the older unit-suffixed spellings still work
-@click.option("--pressure", "--supply-pressure-bar", "supply_pressure_bar", type=click.FloatRange(min=0.0, min_open=True),
+@click.option("--pressure", "--supply-pressure-bar", "supply_pressure_bar", type=FiniteFloatRange(min=0.0, min_open=True),
               help="Nominal supply pressure [bar (absolute)]  [default: unknown, NaN]")
-@click.option("--tightening", "--tightening-mm", "tightening_mm", type=float,
+@click.option("--tightening", "--tightening-mm", "tightening_mm", type=FiniteFloatRange(),
               help="Nominal tightening H_z [mm]  [default: unknown, NaN]")
-@click.option("--hole-angle", "--hole-angle-deg", "hole_angle_deg", type=float,
+@click.option("--hole-angle", "--hole-angle-deg", "hole_angle_deg", type=FiniteFloatRange(),
               help="Nominal hole angle gamma [deg]  [default: unknown, NaN]")
-@click.option("--hole-radius", "--hole-radius-mm", "hole_radius_mm", type=click.FloatRange(min=0.0, min_open=True),
+@click.option("--hole-radius", "--hole-radius-mm", "hole_radius_mm", type=FiniteFloatRange(min=0.0, min_open=True),
               help="Hole radius r_h [mm]  [default: unknown, NaN]")
-@click.option("--mass", "--mass-kg", "mass_kg", type=click.FloatRange(min=0.0, min_open=True),
+@click.option("--mass", "--mass-kg", "mass_kg", type=FiniteFloatRange(min=0.0, min_open=True),
               help="Lid mass M [kg]  [default: unknown, NaN]")
 def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressure_bar,
                tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg) -> None:

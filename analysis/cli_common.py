@@ -26,6 +26,24 @@ LINE_CHOICES = tuple(str(100 * 2**k) for k in range(10))
 WINDOW_CHOICES = ("flattop", "hann", "kaiser-bessel", "uniform")
 
 
+class FiniteFloatRange(click.FloatRange):
+    """:class:`click.FloatRange` that also refuses ``nan`` and ``inf``: bad input, exit 2.
+
+    click reads both as floats and a range check lets them through (``nan`` compares false
+    with every bound, ``inf`` passes a range open above); further in they are failed reads
+    (an OverflowError) rather than the bad option they are.
+    """
+
+    def convert(self, value, param, ctx):  # type: ignore[no-untyped-def]  # click's own signature
+        """The option's value as a finite float within the range, or click's one-line failure."""
+        import math
+
+        number = click.FLOAT.convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return super().convert(number, param, ctx)
+
+
 class BadInput(click.ClickException):
     """Bad input found after parsing: one line on stderr, exit status 2."""
 

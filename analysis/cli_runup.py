@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from .atomic import atomic_target
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target
 
 
 @click.command("runup")
@@ -19,7 +19,7 @@ from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, targ
 @click.option("--lines", type=click.Choice(LINE_CHOICES), default=None,
               help="Lines per time slice (slice = 2.56 x lines samples)  [default: slices of at most 1/16 of the record]")
 @click.option("--window", type=click.Choice(WINDOW_CHOICES), default="hann", show_default=True)
-@click.option("--overlap", "overlap_pct", type=click.FloatRange(0.0, 75.0), default=75.0, show_default=True,
+@click.option("--overlap", "overlap_pct", type=FiniteFloatRange(0.0, 75.0), default=75.0, show_default=True,
               help="Slice overlap [%].")
 @click.option("-o", "--output", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
               help="runup.csv (one row per slice) or runup.png (spectrogram and build-up).")

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target
 
 if TYPE_CHECKING:  # numpy and scipy behind these: imported when the command runs, not for --help
     import numpy as np
@@ -34,11 +34,11 @@ def spectrum_options(command: Callable) -> Callable:
                      help="Channel to analyse (repeat for several)  [default: every channel the set-up fits]"),
         click.option("--lines", type=click.Choice(LINE_CHOICES), default=None,
                      help="FFT lines (record = 2.56 x lines samples)  [default: 6400, or the most that fit]"),
-        click.option("--span", "span_hz", type=float, default=None,
+        click.option("--span", "span_hz", type=FiniteFloatRange(), default=None,
                      help="Frequency span [Hz]: fs/2.56 or that over 2^k (decimation)  [default: fs/2.56]"),
         click.option("--window", type=click.Choice(WINDOW_CHOICES), default="hann", show_default=True,
                      help="Time window (amplitude and noise-bandwidth corrected)."),
-        click.option("--overlap", "overlap_pct", type=click.FloatRange(0.0, 75.0), default=50.0, show_default=True,
+        click.option("--overlap", "overlap_pct", type=FiniteFloatRange(0.0, 75.0), default=50.0, show_default=True,
                      help="Record overlap [%]."),
         click.option("--averages", default="all", show_default=True, metavar="N|exp:N|peak|all",
                      help="Linear over N records (all: every record that fits), exponential with "
@@ -49,7 +49,7 @@ def spectrum_options(command: Callable) -> Callable:
                      help="Level trigger on channel CH at LEVEL [the channel's SI unit]: records start at triggers."),
         click.option("--pretrigger", default="0", show_default=True, metavar="SAMPLES|P%",
                      help="Samples recorded before each trigger, or a percentage of the record."),
-        click.option("--hysteresis", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+        click.option("--hysteresis", type=FiniteFloatRange(min=0.0), default=0.0, show_default=True,
                      help="Trigger re-arming band [the trigger channel's SI unit]."),
         click.option("--trigger-average", type=click.Choice(["frequency", "time"]), default="frequency",
                      show_default=True, help="Average triggered records' spectra, or the records themselves."),

@@ -118,3 +118,107 @@ def test_a_shipped_profile_still_loads():
 
     assert profiles.load("lab").device.name == "lab"
     assert profiles.load(PROFILE_DIR / "paper.toml").device.name == "paper"
+
+
+# --- D21: values that are not finite numbers are bad input at the edge ------------------------
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "1e400"])
+def test_a_max_duration_that_is_not_finite_is_bad_input(small_run, value):
+    result = invoke("analyze", "--max-duration", value, small_run)
+    line = one_line(result)
+    assert result.exit_code == 2 and "--max-duration" in line and "not a finite number" in line
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "-1", "0", "many"])
+def test_a_reading_budget_that_is_not_a_finite_positive_number_is_bad_input(small_run, value):
+    result = invoke("analyze", small_run, env={"VIBROBENCH_READ_BUDGET_MB": value})
+    line = one_line(result)
+    assert result.exit_code == 2 and f"VIBROBENCH_READ_BUDGET_MB={value!r}" in line and "Overflow" not in line
+
+
+def test_a_finite_reading_budget_still_reads(small_run):
+    assert invoke("analyze", small_run, env={"VIBROBENCH_READ_BUDGET_MB": "64"}).exit_code == 0
+
+
+def test_nan_for_a_setting_is_bad_input_naming_the_option(tmp_path):
+    result = invoke("run", *FAST, "--pressure", "nan", "--out", tmp_path / "x.h5")
+    assert result.exit_code == 2 and "'--pressure': 'nan' is not a finite number" in one_line(result)
+
+
+# --- D5, D6: channel names a file's writer chose ------------------------------------------------
+
+def _renamed(src: Path, dst: Path, name: str | bytes, *, measurement: str | None = None,
+             nan: bool = False) -> Path:
+    """``src`` with its displacement channel renamed ``name`` (optionally another measurement, a NaN)."""
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as h5:
+        channels = h5["entry/channels"]
+        channels.move("displacement", name)
+        if measurement is not None:
+            channels[name].attrs["measurement"] = measurement
+        if nan:
+            channels[name][10] = np.nan
+    return dst
+
+
+FORGED = "x\nerror: forged"
+
+
+@pytest.mark.parametrize("name", [b"dis\xffp", FORGED], ids=["not-utf8", "newline"])
+def test_a_channel_name_from_the_file_prints_on_its_own_line_in_the_tables(small_run, tmp_path, name):
+    path = _renamed(small_run, tmp_path / "renamed.h5", name, measurement="acceleration")
+    result = invoke("analyze", path)
+    assert result.exit_code == 0 and result.stderr == "", result.output
+    rows = [line for line in result.stdout.splitlines() if "acceleration" in line]
+    shown = "dis\\xffp" if isinstance(name, bytes) else "x\\nerror: forged"
+    assert len(rows) == 1 and shown in rows[0], result.stdout
+    assert not any(line.startswith("error:") for line in result.stdout.splitlines())
+
+
+def test_a_channel_name_that_is_not_utf8_is_a_json_key(small_run, tmp_path):
+    import json
+
+    path = _renamed(small_run, tmp_path / "renamed.h5", b"dis\xffp")
+    result = invoke("analyze", "--json", path)
+    assert result.exit_code == 0, result.output
+    got = json.loads(result.stdout)
+    assert "dis\\xffp" in got["channels"] and got["displacement_channel"] == "dis\\xffp"
+
+
+def test_a_newline_in_a_channel_name_cannot_forge_an_error_line(small_run, tmp_path):
+    path = _renamed(small_run, tmp_path / "renamed.h5", FORGED, nan=True)  # refused: its name is in the message
+    result = invoke("analyze", path)
+    line = one_line(result)
+    assert result.exit_code == 1 and "x\\nerror: forged" in line
+
+
+def test_a_missing_channel_lists_names_that_are_not_utf8(small_run, tmp_path):
+    path = _renamed(small_run, tmp_path / "renamed.h5", b"dis\xffp")
+    result = invoke("spectrum", path, "--channel", "nope")
+    assert result.exit_code == 2 and "dis\\xffp" in one_line(result)
+
+
+def test_printable_escapes_what_would_break_a_line_and_keeps_the_rest():
+    from analysis.text import printable
+
+    assert printable("Druck ü 40 Hz") == "Druck ü 40 Hz"
+    assert printable("a\nb\rc\td\x1b[31m\u2028") == "a\\nb\\rc\\td\\x1b[31m\\u2028"
+    assert printable(b"\xff\xfeok") == "\\xff\\xfeok"
+    assert printable("dis\udcffp") == "dis\\xffp"  # an undecodable byte, as surrogateescape carries it
+
+
+# --- negative zero ------------------------------------------------------------------------------
+
+def test_a_short_run_never_prints_a_negative_zero(tmp_path):
+    result = invoke("run", "--seed", 1, "--duration", "0.5", "--sample-rate", "2048", "--out", tmp_path / "r.h5")
+    assert result.exit_code == 0, result.output
+    assert "-0.0 " not in result.stdout, result.stdout
+    table = invoke("analyze", tmp_path / "r.h5")
+    assert table.exit_code == 0 and " -0.00 " not in table.stdout, table.stdout
+
+
+def test_format_number_drops_the_sign_of_a_zero_only():
+    from analysis.text import format_number
+
+    assert format_number(-0.004, ".1f") == "0.0" and format_number(-0.0, ".2f") == "0.00"
+    assert format_number(-0.06, ".1f") == "-0.1" and format_number(-1e-30, ".3g") == "-1e-30"

@@ -89,10 +89,16 @@ class BenchGroup(click.Group):
         """
         from analysis.atomic import Interrupted as Signalled
         from analysis.atomic import WriteError
+        from analysis.environment import EnvironmentValueError, check_environment
         from bench.errors import BenchError
 
         try:
+            check_environment()  # a variable set to garbage is bad input before any work, as an option is
             return super().invoke(ctx)
+        except EnvironmentValueError as exc:
+            from bench.cli.options import UserError
+
+            raise UserError(str(exc)) from None
         except BenchError as exc:
             from bench.cli.options import UserError
 

@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 import click
 
+from analysis.cli_common import FiniteFloatRange
 from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 from bench.errors import BenchError
 from bench.stand.limits import LIMITS
@@ -50,9 +51,9 @@ def executor_options(default: str = "auto") -> Callable[[F], F]:
 
 
 def _range(name: str, per_unit: float) -> click.FloatRange:
-    """The stand's limit for a setting, in the option's unit (1 unit = ``per_unit`` SI)."""
+    """The stand's limit for a setting, in the option's unit (1 unit = ``per_unit`` SI); never nan."""
     lo, hi = LIMITS[name]
-    return click.FloatRange(round(lo / per_unit, 9), round(hi / per_unit, 9))
+    return FiniteFloatRange(round(lo / per_unit, 9), round(hi / per_unit, 9))
 
 
 class UserError(click.ClickException):
