@@ -57,13 +57,16 @@ class FailedFile(click.ClickException):
 
 
 def load(path: Path) -> Run:
-    """Read a run file, or fail with its one-line error (exit 1)."""
+    """Read a run file, or fail with its one-line error (exit 1); a damaged sample is such an error."""
+    from .pipeline import check_samples
     from .reader import read_run
 
     try:
-        return read_run(path)
+        run = read_run(path)
+        check_samples(run)  # a 1e308 sample would overflow every spectrum computed from it
     except FileError as exc:
         raise FailedFile(str(exc)) from None
+    return run
 
 
 def pick(run: Run, names: tuple[str, ...] | list[str]) -> list[Channel]:

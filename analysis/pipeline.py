@@ -23,6 +23,10 @@ from .rotation import steady_mean
 SEATED_SPAN_M = 50e-6
 #: Below this mean rate a lid without oscillation counts as not turning [rad/s] (0.1 rpm).
 STILL_RAD_S = 0.01
+#: A sample beyond this magnitude [SI units] is no instrument's reading but a damaged value: it
+#: is refused. Below it nothing the estimators compute overflows (a record's FFT power is at most
+#: (N max|x|)^2, 1e248 for 2^40 samples); above it one sample turns every spectral line to inf/inf.
+WILD_SAMPLE_SI = 1e100
 
 
 def analyze(source: Run | str | PathLike[str], *, channel: str | None = None,
@@ -78,9 +82,47 @@ def analyze_file(path: str | PathLike[str], *, channel: str | None = None,
 
 
 def analyze_run(run: Run, *, channel: str | None = None, max_duration: float | None = None) -> RunAnalysis:
-    """Analyse a run already read by :func:`analysis.reader.read_run` (see :func:`analyze_file`)."""
+    """Analyse a run already read by :func:`analysis.reader.read_run` (see :func:`analyze_file`).
+
+    Raises
+    ------
+    RunFileError
+        ``channel`` is not one of the run's displacement channels, or a channel holds a sample
+        beyond :data:`WILD_SAMPLE_SI` (a damaged value).
+    """
     if max_duration is not None:  # a run read whole, cut as read_run(max_duration=...) would read it
         run = dataclasses.replace(run, channels={n: c.last(max_duration) for n, c in run.channels.items()})
+    check_samples(run)
+    # an estimate that is undefined (a flat record's 0/0) comes out NaN and is reported as such
+    # (None, '-'): numpy's warnings about it would only be noise on the terminal
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+        return _analyze(run, channel, max_duration)
+
+
+def check_samples(run: Run) -> None:
+    """Refuse a run with a channel holding a sample beyond :data:`WILD_SAMPLE_SI` (a damaged value).
+
+    Two passes over each channel (its maximum and minimum), no copy. Every command that
+    computes from a run's samples checks them first (:func:`analysis.cli_common.load`).
+
+    Raises
+    ------
+    RunFileError
+        Naming the channel, the sample and its value.
+    """
+    for c in run.channels.values():
+        if c.data.size and max(float(c.data.max()), -float(c.data.min())) > WILD_SAMPLE_SI:
+            _refuse_wild(run, c)
+
+
+def _refuse_wild(run: Run, c: Channel) -> None:
+    i = int(np.flatnonzero(~(np.abs(c.data) <= WILD_SAMPLE_SI))[0])
+    raise RunFileError(run.path, f"entry/channels/{c.name}",
+                       f"sample {i + c.skipped} is {c.data[i]:.3g} {c.units}, beyond any instrument's reading "
+                       f"(|x| > {WILD_SAMPLE_SI:g} {c.units}): a damaged value")
+
+
+def _analyze(run: Run, channel: str | None, max_duration: float | None) -> RunAnalysis:
     disp = _displacement(run, channel)
     oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
     channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}

@@ -222,3 +222,40 @@ def test_format_number_drops_the_sign_of_a_zero_only():
 
     assert format_number(-0.004, ".1f") == "0.0" and format_number(-0.0, ".2f") == "0.00"
     assert format_number(-0.06, ".1f") == "-0.1" and format_number(-1e-30, ".3g") == "-1e-30"
+
+
+# --- D7: a wild sample is refused in one line; no numpy warning reaches the terminal ------------
+
+def _wild(src: Path, dst: Path, value: float) -> Path:
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as h5:
+        h5["entry/channels/displacement"][500] = value  # volts, as the analyser stored them
+    return dst
+
+
+def _quietly(*args):
+    """``invoke(*args)`` and the warnings it raised (pytest would otherwise keep them off stderr)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = invoke(*args)
+    return result, [str(w.message) for w in caught]
+
+
+@pytest.mark.parametrize("value", [1e308, 1e200, -1e120])
+@pytest.mark.parametrize("command", [["analyze"], ["spectrum"], ["plot", "-o", "{tmp}/p.png"],
+                                     ["runup", "-o", "{tmp}/r.csv"]], ids=lambda c: c[0])
+def test_a_wild_sample_is_one_line_and_no_warning(small_run, tmp_path, value, command):
+    path = _wild(small_run, tmp_path / "wild.h5", value)
+    args = [command[0], path, *(a.format(tmp=tmp_path) for a in command[1:])]
+    result, warned = _quietly(*args)
+    line = one_line(result)
+    assert result.exit_code == 1 and "entry/channels/displacement: sample 500 is" in line, line
+    assert "a damaged value" in line and warned == []
+
+
+def test_a_large_but_possible_sample_is_analysed_without_warnings(small_run, tmp_path):
+    path = _wild(small_run, tmp_path / "spike.h5", 30.0)  # a glitch within the analyser's range
+    result, warned = _quietly("analyze", path)
+    assert result.exit_code == 0 and warned == [], (result.output, warned)
