@@ -12,13 +12,17 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from interrupt import default_sigint, start_marked_bench
 
 from bench.cli import cli
 from bench.device.profiles import MAX_PROFILE_BYTES, PROFILE_DIR
@@ -259,3 +263,36 @@ def test_a_large_but_possible_sample_is_analysed_without_warnings(small_run, tmp
     path = _wild(small_run, tmp_path / "spike.h5", 30.0)  # a glitch within the analyser's range
     result, warned = _quietly("analyze", path)
     assert result.exit_code == 0 and warned == [], (result.output, warned)
+
+
+# --- D11: a signal while streaming exits by its own status --------------------------------------
+
+def _stopped_by_sigterm(proc: subprocess.Popen, *files: Path) -> str:
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.count("\n") == 1 and err.startswith("error: stopped by SIGTERM") and "Traceback" not in err, err
+    assert not any(f.exists() for f in files)
+    return err
+
+
+def test_sigterm_while_streaming_a_run_in_real_time_exits_143(tmp_path):
+    out, rrd = tmp_path / "long.h5", tmp_path / "long.rrd"
+    proc = start_marked_bench("run", "--duration", "60", "--sample-rate", "2048", "--seed", "1", "--out", str(out),
+                              "--rrd", str(rrd), "--realtime")
+    err = _stopped_by_sigterm(proc, out, rrd)
+    assert "while streaming the run; no file written" in err
+
+
+def test_sigterm_while_viewing_a_file_in_real_time_exits_143(tmp_path):
+    from analysis.synth import simulated_style_run
+
+    run = simulated_style_run(tmp_path / "long.h5", fs=2048.0, duration_s=60.0, truth=False)
+    rrd = tmp_path / "long.rrd"
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "view", str(run), "--rrd", str(rrd), "--realtime"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
+    deadline = time.monotonic() + 120
+    while not any(p.stat().st_size > 0 for p in tmp_path.glob(".long.rrd.*.tmp")):  # blocks arrive: streaming
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.02)
+    _stopped_by_sigterm(proc, rrd)

@@ -109,11 +109,11 @@ class BenchGroup(click.Group):
             raise click.ClickException(str(exc)) from None
         except MemoryError:
             raise click.ClickException("out of memory (try a shorter --duration or a lower --sample-rate)") from None
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             # else click prints an empty line before re-raising it as Abort: two lines, not one
             from bench.cli.options import Interrupted
 
-            raise Interrupted("interrupted; no file written") from None
+            raise Interrupted.of(exc, "; no file written") from None
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
@@ -137,8 +137,9 @@ class BenchGroup(click.Group):
                 sys.exit(exc.exit_code)
             except (click.Abort, KeyboardInterrupt) as exc:
                 # a signal outside a command (while the group parses): its own status, if it was SIGTERM
-                signum = getattr(exc, "signum", None) or getattr(exc.__context__, "signum", None) or 2
-                click.echo("error: interrupted; no file written", err=True)
+                signum = (getattr(exc, "signum", None) or getattr(exc.__context__, "signum", None)
+                          or unhandled_signal() or 2)
+                click.echo(f"error: {Signalled(signum).what}; no file written", err=True)
                 sys.exit(128 + int(signum))
             finally:
                 lost = unhandled_signal(clear=True)

@@ -82,9 +82,36 @@ def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, 
 
 
 class Interrupted(click.ClickException):
-    """Ctrl-C while streaming (exit 130, as for any interrupt)."""
+    """A signal while streaming: exit 130 for SIGINT (Ctrl-C), 143 for SIGTERM, as for any command.
+
+    Parameters
+    ----------
+    message : str
+        The line, saying what stopped and what was left.
+    signum : int
+        The signal that stopped the work.
+    """
 
     exit_code = 130
+
+    def __init__(self, message: str, signum: int = 2) -> None:
+        super().__init__(message)
+        self.exit_code = 128 + int(signum)
+
+    @classmethod
+    def of(cls, exc: BaseException, rest: str) -> Interrupted:
+        """The error for ``exc``, a KeyboardInterrupt: ``"interrupted"`` or ``"stopped by SIGTERM"``, then ``rest``.
+
+        The signal is the exception's own (:class:`analysis.atomic.Interrupted` carries it), or
+        the one the command line's handler recorded: a library that catches the exception and
+        raises a plain KeyboardInterrupt (or ends a stream with one) loses it on the way.
+        """
+        from analysis.atomic import Interrupted as Signalled
+        from analysis.atomic import unhandled_signal
+
+        signum = getattr(exc, "signum", None) or unhandled_signal() or 2
+        unhandled_signal(clear=True)  # reported here: not again as "interrupted as the work finished"
+        return cls(f"{Signalled(signum).what}{rest}", signum)
 
 
 def settings_options(command: F) -> F:

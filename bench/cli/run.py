@@ -179,8 +179,8 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
                 blocks = blocks_from_acquisition(acquisition, truth=truth, name=path.stem)
                 try:
                     stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
-                except KeyboardInterrupt:
-                    raise Interrupted("interrupted while streaming the run; no file written") from None
+                except KeyboardInterrupt as exc:  # SIGINT or SIGTERM: the status says which
+                    raise Interrupted.of(exc, " while streaming the run; no file written") from None
                 result = acquisition.run()
         except SolverError as exc:
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
@@ -226,8 +226,8 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     with live_session(view=not (rrd or connect), connect=connect, rrd=rrd) as rec:
         try:
             stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
-        except KeyboardInterrupt:
-            raise Interrupted("interrupted while streaming; the recording is not complete") from None
+        except KeyboardInterrupt as exc:  # SIGINT or SIGTERM: the status says which
+            raise Interrupted.of(exc, " while streaming; the recording is not complete") from None
     click.echo(live_report(stats, rrd))
 
 
