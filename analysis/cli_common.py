@@ -34,7 +34,7 @@ class FiniteFloatRange(click.FloatRange):
     (an OverflowError) rather than the bad option they are.
     """
 
-    def convert(self, value, param, ctx):  # type: ignore[no-untyped-def]  # click's own signature
+    def convert(self, value, param, ctx):  # click's own signature
         """The option's value as a finite float within the range, or click's one-line failure."""
         import math
 

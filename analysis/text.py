@@ -32,11 +32,11 @@ def _escaped(ch: str) -> str:
 
 
 def printable(value: object) -> str:
-    """``value`` as text that prints on one line and cannot drive a terminal.
+    r"""``value`` as text that prints on one line and cannot drive a terminal.
 
     Control characters (newline, carriage return, escape ...), other non-printable code
     points (line and paragraph separators, lone surrogates) and bytes that are not UTF-8
-    are written as Python's repr writes them (``\\n``, ``\\x1b``, ``\\xff``, ``\\u2028``);
+    are written as Python's repr writes them (``\n``, ``\x1b``, ``\xff``, ``\u2028``);
     everything printable, non-ASCII letters included, is kept as it is.
 
     Parameters
@@ -51,10 +51,10 @@ def printable(value: object) -> str:
 
     Examples
     --------
-    >>> printable("x\\nerror: forged")
-    'x\\\\nerror: forged'
-    >>> printable(b"dis\\xffp")
-    'dis\\\\xffp'
+    >>> printable("x\nerror: forged")
+    'x\\nerror: forged'
+    >>> printable(b"dis\xffp")
+    'dis\\xffp'
     """
     text = name_text(value) if isinstance(value, bytes) else str(value)
     if text.isprintable():  # the common case, in one pass
@@ -63,7 +63,7 @@ def printable(value: object) -> str:
 
 
 def name_text(name: str | bytes) -> str:
-    """A name from a file as a str: bytes that are not UTF-8 become ``\\xNN`` escapes.
+    r"""A name from a file as a str: bytes that are not UTF-8 become ``\xNN`` escapes.
 
     h5py gives a link name it cannot decode as bytes; JSON keys, comparisons with a
     ``--channel`` and messages need a str.

@@ -96,7 +96,7 @@ class Interrupted(click.ClickException):
 
     def __init__(self, message: str, signum: int = 2) -> None:
         super().__init__(message)
-        self.exit_code = 128 + int(signum)
+        self.exit_code = 128 + int(signum)  # type: ignore[misc]  # 130 or 143, per signal
 
     @classmethod
     def of(cls, exc: BaseException, rest: str) -> Interrupted:

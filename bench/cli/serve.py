@@ -39,30 +39,40 @@ def _say(line: str) -> None:
 @click.option("--record", type=click.Path(path_type=Path, dir_okay=False), default=None,
               help="Also write each measurement that runs to its end as a run file: RUN.h5, then RUN-2.h5 ...")
 @click.option("--force", is_flag=True, help="Replace existing --record files.")
+@click.option("--token", default=None, envvar="VIBROBENCH_SERVE_TOKEN", metavar="TOKEN",
+              help="Every REST call must carry TOKEN ('Authorization: Bearer TOKEN' or '?token=TOKEN'); for a "
+                   "--host others can reach  [env: VIBROBENCH_SERVE_TOKEN; default: none]")
 def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s,
-          sample_rate_hz, profile, seed, ideal, realtime, block_size, record, force) -> None:
+          sample_rate_hz, profile, seed, ideal, realtime, block_size, record, force, token) -> None:
     """Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream.
 
     Point a LAN-XI script at http://HOST:PORT; each measurement it starts runs the stand
     with these settings (PUT /vibrobench/settings changes them between measurements).
     Ctrl-C stops the server.
     """
+    from bench.frontend.access import format_host, is_loopback
     from bench.frontend.module import Module, warm_up
     from bench.frontend.server import FrontendServer
     from bench.frontend.server import serve as run_server
     from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
+    if token is not None and not token.strip():
+        raise UserError("--token: an empty token would let anyone in; give a non-empty one or none")
     settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
                                      duration_s, sample_rate_hz, profile, seed, ideal)
     if record is not None:
         record = check_output("--record", record, (".h5", ".hdf5", ".nxs"), "a run file", force)
     warm_up(settings)  # a module is ready when it says so: its first block is not late
     server = FrontendServer(Module(settings), realtime=realtime, block_size=block_size or DEFAULT_BLOCK_SIZE,
-                            record=record, force=force, log=_say)
+                            record=record, force=force, log=_say, token=token)
 
     def ready(s: FrontendServer) -> None:
         _say(f"serving a virtual LAN-XI module at {s.url} (stream on TCP port {s.stream_port}), "
              f"seed {settings.seed}; Ctrl-C stops it")
+        if token is None and not is_loopback(host):
+            # the vendor's unmodified scripts cannot send a token: allowed, but said
+            _say(f"note: {host} can be reached from other machines and no --token is set: anyone who reaches "
+                 f"port {s.http_port} can drive the stand")
 
     async def main() -> None:
         stop = asyncio.Event()
@@ -78,7 +88,7 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
     except KeyboardInterrupt:
         pass
     except OSError as exc:
-        raise UserError(f"cannot listen on {host}:{port} / stream port {stream_port}: "
+        raise UserError(f"cannot listen on {format_host(host)}:{port} / stream port {stream_port}: "
                         f"{exc.strerror or exc}") from None
     finally:
         signal.signal(signal.SIGINT, previous)

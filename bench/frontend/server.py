@@ -24,12 +24,20 @@ from pathlib import Path
 
 from aiohttp import web
 
+from analysis.text import printable
+from bench.frontend.access import Access, format_host
 from bench.frontend.module import ApiError, MeasurementPlan, Module, StreamEncoder
 from bench.stand.lab_units import lab_message, settings_from_lab, settings_to_lab
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
 #: The bench's own resource: under a path no LAN-XI module uses.
 SETTINGS_PATH = "/vibrobench/settings"
+#: The longest a client may take to send a request's head (from connecting, or from the last
+#: answer on a kept-alive connection) and, separately, its body [s]: a half-open request is
+#: dropped then instead of holding a connection for good. A script sends either at once.
+REQUEST_TIMEOUT_S = 15.0
+#: The largest request body [bytes]: a channel setup is under 4 KiB.
+MAX_BODY_BYTES = 1 << 20
 
 
 @dataclass(eq=False)
@@ -64,16 +72,27 @@ class FrontendServer:
         Replace existing record files.
     log : callable
         Where the one-line event reports go.
+    token : str, optional
+        Every REST call must carry it (:mod:`bench.frontend.access`); default none asked.
+    request_timeout_s : float
+        The longest a request's head, and then its body, may take to arrive [s].
     """
 
     def __init__(self, module: Module, *, realtime: bool = True, block_size: int = DEFAULT_BLOCK_SIZE,
-                 record: Path | None = None, force: bool = False, log: Callable[[str], None] = print) -> None:
+                 record: Path | None = None, force: bool = False, log: Callable[[str], None] = print,
+                 token: str | None = None, request_timeout_s: float = REQUEST_TIMEOUT_S) -> None:
         self.module, self.realtime, self.block_size = module, realtime, block_size
         self.record, self.force, self.log = record, force, log
+        self.token, self.request_timeout_s = token, request_timeout_s
+        self.access = Access("127.0.0.1", token)
+        #: The profiles PUT /vibrobench/settings may choose: the shipped ones and the server's own.
+        self.profiles = _offered_profiles(module.settings.profile)
+        self._silent: set[asyncio.BaseProtocol] = set()  # connections that have not sent a request head yet
         self.http_port = 0
         self.stream_port = 0
         self.host = ""
         self._runner: web.AppRunner | None = None
+        self._http: asyncio.base_events.Server | None = None
         self._stream: asyncio.base_events.Server | None = None
         self._measurement: _Measurement | None = None
         self._client: asyncio.StreamWriter | None = None
@@ -85,18 +104,23 @@ class FrontendServer:
     # --- life ---------------------------------------------------------------------------------
     async def start(self, host: str, port: int, stream_port: int) -> None:
         """Listen: REST on ``port``, the stream on ``stream_port`` (0: a free one); OSError if it cannot."""
-        app = web.Application(middlewares=[self._errors], client_max_size=1 << 20)
+        self.access = Access.for_host(host, self.token)
+        app = web.Application(middlewares=[self._errors, self._guard], client_max_size=MAX_BODY_BYTES)
         self._routes(app)
         self._stream = await asyncio.start_server(self._on_stream, host, stream_port)
-        self._runner = web.AppRunner(app, access_log=None, handle_signals=False)
+        # keepalive_timeout: an idle kept-alive connection (or a head begun on one and never ended)
+        # is closed after it; a new connection's first head is timed by _timed_protocol
+        self._runner = web.AppRunner(app, access_log=None, handle_signals=False,
+                                     keepalive_timeout=self.request_timeout_s)
         await self._runner.setup()
         try:
-            await web.TCPSite(self._runner, host, port).start()
+            loop = asyncio.get_running_loop()
+            self._http = await loop.create_server(self._timed_protocol, host, port)
         except OSError:
             await self.close()
             raise
         self.host = host
-        self.http_port = self._runner.addresses[0][1]
+        self.http_port = self._http.sockets[0].getsockname()[1]
         self.stream_port = self._stream.sockets[0].getsockname()[1]
 
     async def close(self) -> None:
@@ -106,6 +130,8 @@ class FrontendServer:
             self._drop_client(self._client)
         if self._stream is not None:
             self._stream.close()
+        if self._http is not None:
+            self._http.close()
         if self._runner is not None:
             await self._runner.cleanup()
         # the stream handlers end when their connection does (closed above), a record when it is written;
@@ -117,8 +143,25 @@ class FrontendServer:
 
     @property
     def url(self) -> str:
-        """The REST base URL, ``http://HOST:PORT``."""
-        return f"http://{self.host}:{self.http_port}"
+        """The REST base URL, ``http://HOST:PORT`` (an IPv6 address in brackets)."""
+        return f"http://{format_host(self.host)}:{self.http_port}"
+
+    def _timed_protocol(self) -> asyncio.BaseProtocol:
+        """The protocol aiohttp gives a new connection, closed if no request head arrives in time.
+
+        aiohttp (before 3.14) times only idle kept-alive connections: one that connects and
+        never finishes its first head was held for good.
+        """
+        assert self._runner is not None and self._runner.server is not None
+        protocol = self._runner.server()
+        self._silent.add(protocol)
+        asyncio.get_running_loop().call_later(self.request_timeout_s, self._drop_if_silent, protocol)
+        return protocol
+
+    def _drop_if_silent(self, protocol: asyncio.BaseProtocol) -> None:
+        if protocol in self._silent:
+            self._silent.discard(protocol)
+            protocol.force_close()  # type: ignore[attr-defined]  # aiohttp's RequestHandler
 
     # --- REST ---------------------------------------------------------------------------------
     def _routes(self, app: web.Application) -> None:
@@ -146,6 +189,14 @@ class FrontendServer:
         app.router.add_put(SETTINGS_PATH, self._put_settings)
 
     @web.middleware
+    async def _guard(self, request: web.Request, handler: Callable[[web.Request], Awaitable[web.StreamResponse]]
+                     ) -> web.StreamResponse:
+        """A head has arrived (its connection is no longer silent); then Host, Origin and token are checked."""
+        self._silent.discard(request.protocol)
+        self.access.check(request.headers, request.query)
+        return await handler(request)
+
+    @web.middleware
     async def _errors(self, request: web.Request, handler: Callable[[web.Request], Awaitable[web.StreamResponse]]
                       ) -> web.StreamResponse:
         """Every refusal as the module's JSON error; an unexpected fault is a 500, and the server goes on."""
@@ -159,18 +210,19 @@ class FrontendServer:
             message = f"{request.method} {request.path}: {exc.reason}"
             return web.json_response(ApiError(exc.status, message).body(), status=exc.status)
         except Exception as exc:  # noqa: BLE001 - one bad call must not stop the module
-            self.log(f"error: {request.method} {request.path}: {type(exc).__name__}: {exc}")
+            # the path is the client's: it may hold a newline (%0A) that would forge a log line
+            self.log(printable(f"error: {request.method} {request.path}: {type(exc).__name__}: {exc}"))
             return web.json_response(ApiError(500, f"internal error: {type(exc).__name__}: {exc}").body(), status=500)
 
     async def _put_setup(self, request: web.Request) -> web.StreamResponse:
-        self.module.put_setup(await _json(request))
+        self.module.put_setup(await _json(request, self.request_timeout_s))
         return _answer(None)
 
     async def _put_settings(self, request: web.Request) -> web.StreamResponse:
         from bench.device.profiles import ProfileError
         from bench.stand.acquisition import SettingsError
 
-        body = await _json(request)
+        body = await _json(request, self.request_timeout_s)
         if not isinstance(body, dict):
             raise ApiError(400, f"{SETTINGS_PATH} takes a JSON object of settings, lab units (pressure_bar, ...)")
         if "sample_rate_hz" in body:
@@ -178,6 +230,10 @@ class FrontendServer:
                                 "bandwidth fs / 2.56")
         if self.module.state == "RecordingMeasuring":
             raise ApiError(409, "cannot change the stand's settings while a measurement runs; stop it first")
+        if "profile" in body and body["profile"] not in self.profiles:
+            # decided on the name alone: the answer tells a client nothing of the server's files
+            raise ApiError(400, f"profile={_shown(body['profile'])} is not one this module offers; valid: "
+                                f"{', '.join(self.profiles)} (bench serve --profile PATH offers another)")
         try:
             settings = settings_from_lab(body, base=self.module.settings)
             settings.device()
@@ -336,11 +392,34 @@ def _answer(value: object) -> web.StreamResponse:
     return web.Response(status=200) if value is None else web.json_response(value)
 
 
-async def _json(request: web.Request) -> object:
+def _offered_profiles(own: str) -> tuple[str, ...]:
+    """The shipped profiles' names, and ``own`` (the one the server was started with) if it is another."""
+    from bench.device.profiles import available
+
+    shipped = available()
+    return shipped if own in shipped else (*shipped, own)
+
+
+def _shown(value: object) -> str:
+    """A client's value in a message: its repr, shortened."""
+    import reprlib
+
+    return reprlib.repr(value)
+
+
+async def _json(request: web.Request, timeout_s: float = REQUEST_TIMEOUT_S) -> object:
+    """The request's JSON body; 400 if it is not JSON, 408 if it does not arrive within ``timeout_s``."""
     try:
-        return await request.json()
+        async with asyncio.timeout(timeout_s):
+            raw = await request.read()
+    except TimeoutError:
+        raise ApiError(408, f"the body did not arrive within {timeout_s:g} s") from None
+    try:
+        return json.loads(raw)
     except (ValueError, UnicodeDecodeError) as exc:
         raise ApiError(400, f"the body is not JSON: {exc}") from None
+    except RecursionError:  # arrays nested thousands deep: no setup is
+        raise ApiError(400, "the body is not usable JSON: nested too deeply") from None
 
 
 async def serve(server: FrontendServer, host: str, port: int, stream_port: int,
