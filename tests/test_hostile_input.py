@@ -296,3 +296,32 @@ def test_sigterm_while_viewing_a_file_in_real_time_exits_143(tmp_path):
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.02)
     _stopped_by_sigterm(proc, rrd)
+
+
+# --- D23: a signal outside the command's handler still ends in one line, by its status ----------
+
+_OUTSIDE = """
+import os, signal, sys
+import bench.cli
+from analysis.atomic import Interrupted
+
+def cli():
+    if sys.argv[1] == "raise":  # as if the signal landed before the command line's handler was set
+        raise Interrupted(signal.SIGTERM)
+    import atexit
+    atexit.register(os.kill, os.getpid(), signal.SIGINT)  # the command ended well; Ctrl-C in the teardown
+    raise SystemExit(0)
+
+bench.cli.cli = cli
+from bench.entry import main
+main()
+"""
+
+
+@pytest.mark.parametrize("case, status, words", [("raise", 143, "stopped by SIGTERM; no file written"),
+                                                  ("late", 130, "interrupted as the work finished")])
+def test_a_signal_outside_the_commands_handler_is_one_line_and_its_status(case, status, words):
+    proc = subprocess.run([sys.executable, "-c", _OUTSIDE, case], capture_output=True, text=True, timeout=120,
+                          preexec_fn=default_sigint, check=False)
+    assert proc.returncode == status, proc
+    assert proc.stderr.count("\n") == 1 and words in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
