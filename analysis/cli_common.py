@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import click
 
 from .errors import FileError
+from .text import printable
 
 if TYPE_CHECKING:  # the reader imports h5py and numpy: not for --help
     from .reader import Channel, Run
@@ -25,6 +26,24 @@ if TYPE_CHECKING:  # the reader imports h5py and numpy: not for --help
 #: imports no numerical library.
 LINE_CHOICES = tuple(str(100 * 2**k) for k in range(10))
 WINDOW_CHOICES = ("flattop", "hann", "kaiser-bessel", "uniform")
+
+
+class FiniteFloatRange(click.FloatRange):
+    """:class:`click.FloatRange` that also refuses ``nan`` and ``inf``: bad input, exit 2.
+
+    click reads both as floats and a range check lets them through (``nan`` compares false
+    with every bound, ``inf`` passes a range open above); further in they are failed reads
+    (an OverflowError) rather than the bad option they are.
+    """
+
+    def convert(self, value, param, ctx):  # click's own signature
+        """The option's value as a finite float within the range, or click's one-line failure."""
+        import math
+
+        number = click.FLOAT.convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return super().convert(number, param, ctx)
 
 
 class BadInput(click.ClickException):
@@ -40,13 +59,16 @@ class FailedFile(click.ClickException):
 
 
 def load(path: Path) -> Run:
-    """Read a run file, or fail with its one-line error (exit 1)."""
+    """Read a run file, or fail with its one-line error (exit 1); a damaged sample is such an error."""
+    from .pipeline import check_samples
     from .reader import read_run
 
     try:
-        return read_run(path)
+        run = read_run(path)
+        check_samples(run)  # a 1e308 sample would overflow every spectrum computed from it
     except FileError as exc:
         raise FailedFile(str(exc)) from None
+    return run
 
 
 def pick(run: Run, names: tuple[str, ...] | list[str]) -> list[Channel]:
@@ -54,7 +76,7 @@ def pick(run: Run, names: tuple[str, ...] | list[str]) -> list[Channel]:
     missing = [n for n in names if n not in run.channels]
     if missing:
         raise BadInput(f"{run.path}: channel {missing[0]!r} does not exist "
-                       f"(channels: {', '.join(run.channels)})")
+                       f"(channels: {', '.join(printable(n) for n in run.channels)})")
     return [run.channels[n] for n in names]
 
 

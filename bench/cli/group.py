@@ -91,10 +91,16 @@ class BenchGroup(click.Group):
         """
         from analysis.atomic import Interrupted as Signalled
         from analysis.atomic import TargetExists, WriteError
+        from analysis.environment import EnvironmentValueError, check_environment
         from bench.errors import BenchError
 
         try:
+            check_environment()  # a variable set to garbage is bad input before any work, as an option is
             return super().invoke(ctx)
+        except EnvironmentValueError as exc:
+            from bench.cli.options import UserError
+
+            raise UserError(str(exc)) from None
         except BenchError as exc:
             from bench.cli.options import UserError
 
@@ -109,11 +115,11 @@ class BenchGroup(click.Group):
             raise UserError(str(exc)) from None
         except MemoryError:
             raise click.ClickException("out of memory (try a shorter --duration or a lower --sample-rate)") from None
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             # else click prints an empty line before re-raising it as Abort: two lines, not one
             from bench.cli.options import Interrupted
 
-            raise Interrupted("interrupted; no file written") from None
+            raise Interrupted.of(exc, "; no file written") from None
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
@@ -122,6 +128,7 @@ class BenchGroup(click.Group):
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         from analysis.atomic import Interrupted as Signalled
         from analysis.atomic import forget_expected, unhandled_signal
+        from analysis.text import printable
 
         unhandled_signal(clear=True)
         forget_expected()  # what an earlier command in this process checked is not this one's
@@ -132,12 +139,14 @@ class BenchGroup(click.Group):
             except click.exceptions.Exit as exc:
                 sys.exit(exc.exit_code)
             except click.ClickException as exc:
-                click.echo(f"error: {exc.format_message()}", err=True)
+                # a file's or a user's text inside the message prints on this one line (analysis.text)
+                click.echo(f"error: {printable(exc.format_message())}", err=True)
                 sys.exit(exc.exit_code)
             except (click.Abort, KeyboardInterrupt) as exc:
                 # a signal outside a command (while the group parses): its own status, if it was SIGTERM
-                signum = getattr(exc, "signum", None) or getattr(exc.__context__, "signum", None) or 2
-                click.echo("error: interrupted; no file written", err=True)
+                signum = (getattr(exc, "signum", None) or getattr(exc.__context__, "signum", None)
+                          or unhandled_signal() or 2)
+                click.echo(f"error: {Signalled(signum).what}; no file written", err=True)
                 sys.exit(128 + int(signum))
             finally:
                 lost = unhandled_signal(clear=True)

@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 import click
 
+from analysis.cli_common import FiniteFloatRange
 from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 from bench.errors import BenchError
 from bench.stand.limits import LIMITS
@@ -50,9 +51,9 @@ def executor_options(default: str = "auto") -> Callable[[F], F]:
 
 
 def _range(name: str, per_unit: float) -> click.FloatRange:
-    """The stand's limit for a setting, in the option's unit (1 unit = ``per_unit`` SI)."""
+    """The stand's limit for a setting, in the option's unit (1 unit = ``per_unit`` SI); never nan."""
     lo, hi = LIMITS[name]
-    return click.FloatRange(round(lo / per_unit, 9), round(hi / per_unit, 9))
+    return FiniteFloatRange(round(lo / per_unit, 9), round(hi / per_unit, 9))
 
 
 class UserError(click.ClickException):
@@ -84,9 +85,36 @@ def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, 
 
 
 class Interrupted(click.ClickException):
-    """Ctrl-C while streaming (exit 130, as for any interrupt)."""
+    """A signal while streaming: exit 130 for SIGINT (Ctrl-C), 143 for SIGTERM, as for any command.
+
+    Parameters
+    ----------
+    message : str
+        The line, saying what stopped and what was left.
+    signum : int
+        The signal that stopped the work.
+    """
 
     exit_code = 130
+
+    def __init__(self, message: str, signum: int = 2) -> None:
+        super().__init__(message)
+        self.exit_code = 128 + int(signum)  # type: ignore[misc]  # 130 or 143, per signal
+
+    @classmethod
+    def of(cls, exc: BaseException, rest: str) -> Interrupted:
+        """The error for ``exc``, a KeyboardInterrupt: ``"interrupted"`` or ``"stopped by SIGTERM"``, then ``rest``.
+
+        The signal is the exception's own (:class:`analysis.atomic.Interrupted` carries it), or
+        the one the command line's handler recorded: a library that catches the exception and
+        raises a plain KeyboardInterrupt (or ends a stream with one) loses it on the way.
+        """
+        from analysis.atomic import Interrupted as Signalled
+        from analysis.atomic import unhandled_signal
+
+        signum = getattr(exc, "signum", None) or unhandled_signal() or 2
+        unhandled_signal(clear=True)  # reported here: not again as "interrupted as the work finished"
+        return cls(f"{Signalled(signum).what}{rest}", signum)
 
 
 def settings_options(command: F) -> F:

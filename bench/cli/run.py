@@ -192,8 +192,8 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
                 blocks = blocks_from_acquisition(acquisition, truth=truth, name=path.stem)
                 try:
                     stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
-                except KeyboardInterrupt:
-                    raise Interrupted("interrupted while streaming the run; no file written") from None
+                except KeyboardInterrupt as exc:  # SIGINT or SIGTERM: the status says which
+                    raise Interrupted.of(exc, " while streaming the run; no file written") from None
                 result = acquisition.run()
         except SolverError as exc:
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
@@ -241,8 +241,8 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     with live_session(view=not (rrd or connect), connect=connect, rrd=rrd, force=force) as rec:
         try:
             stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
-        except KeyboardInterrupt:
-            raise Interrupted("interrupted while streaming; the recording is not complete") from None
+        except KeyboardInterrupt as exc:  # SIGINT or SIGTERM: the status says which
+            raise Interrupted.of(exc, " while streaming; the recording is not complete") from None
     click.echo(live_report(stats, rrd))
 
 
@@ -250,6 +250,7 @@ def summary_line(path: Path) -> str:
     """One line of what the analysis pipeline reads from the file (which this process has just written)."""
     from analysis.pipeline import analyze_run
     from analysis.reader import read_run
+    from analysis.text import format_number
 
     r = analyze_run(read_run(path, probe_first=False)).to_dict()  # the contract's JSON object
     bounds = set(r.get("lower_bounds", ()))
@@ -258,7 +259,7 @@ def summary_line(path: Path) -> str:
         value = r[key]
         if value is None:
             return "n/a"
-        return (">= " if key in bounds else "") + format(value, spec)
+        return (">= " if key in bounds else "") + format_number(value, spec)  # never "-0.0 rpm"
 
     note = " (an instrument was at its output limit: >= marks a lower bound)" if bounds else ""
     status = r.get("angular_velocity_status")
