@@ -10,11 +10,7 @@ from pathlib import Path
 import click
 
 from .atomic import atomic_target
-<<<<<<< HEAD
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target, writing
-=======
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target
->>>>>>> errors-serve
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target, writing
 
 
 @click.command("runup")

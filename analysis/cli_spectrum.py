@@ -14,11 +14,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-<<<<<<< HEAD
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, load, pick, target, writing
-=======
-from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target
->>>>>>> errors-serve
+from .cli_common import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target, writing
 
 if TYPE_CHECKING:  # numpy and scipy behind these: imported when the command runs, not for --help
     import numpy as np
