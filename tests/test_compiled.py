@@ -10,6 +10,7 @@ module is built again; two processes starting together build it once.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -86,7 +87,8 @@ def _expected_total() -> str:
 
 
 def _modules(toy: Path) -> list[Path]:
-    return sorted((toy / "cache" / "compiled").glob("_vibrobench_toy_*"))
+    """The set's files in the cache: its module (or its ``.failed`` log), not the module's digest."""
+    return sorted(p for p in (toy / "cache" / "compiled").glob("_vibrobench_toy_*") if p.suffix != ".sha256")
 
 
 @pytest.mark.slow
@@ -103,6 +105,18 @@ def test_the_second_process_runs_the_first_ones_module_without_numba(toy):
     module.write_bytes(b"not an extension module")  # damaged: built again, same numbers
     assert _probe(toy) == first
     assert _probe(toy) == second
+
+    # cut short (a crash mid-write): mapped, it would end every later run by SIGBUS; its digest
+    # tells, and it is built again with one line
+    whole = module.read_bytes()
+    module.write_bytes(whole[: len(whole) // 2])
+    proc = subprocess.run([sys.executable, "-c", PROBE], env=_env(toy), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == first
+    assert [line for line in proc.stderr.splitlines() if "vibrobench" in line] == [
+        f"vibrobench: the compiled module {module.name} is damaged; building it again"]
+    assert module.read_bytes() != whole[: len(whole) // 2] and _probe(toy) == second
+    assert module.with_name(module.name + ".sha256").read_text() == hashlib.sha256(module.read_bytes()).hexdigest()
 
 
 @pytest.mark.slow
@@ -194,3 +208,41 @@ def test_the_first_build_says_so_once_on_a_terminal(monkeypatch):
     monkeypatch.setattr(sys, "stderr", piped)
     compiled._announce_build()
     assert piped.getvalue() == ""
+
+
+_FULL_DISK = """
+import errno, shutil
+from collections import namedtuple
+import numba.core.caching as caching
+
+def no_room(*args, **kwargs):
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+caching.IndexDataCacheFile._save_data = no_room  # numba's cache writer on a full disk
+shutil.disk_usage = lambda path: namedtuple("usage", "total used free")(1 << 30, 1 << 30, 1 << 20)
+""" + PROBE
+
+
+@pytest.mark.slow
+def test_a_full_cache_folder_runs_by_numba_without_caching(toy):
+    """No room for the module (it is not tried) nor for numba's cache (numba compiles on): the same numbers."""
+    proc = subprocess.run([sys.executable, "-c", _FULL_DISK], env=_env(toy), capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["numba"] and result["total"] == _expected_total()
+    assert proc.stderr == "" and _modules(toy) == []
+
+
+@pytest.mark.slow
+def test_a_failing_compilers_output_goes_to_the_log_not_the_terminal(toy):
+    """The compiler's and linker's own lines (a nearly full disk printed six per run) land in ``.failed``."""
+    noisy = toy / "cc"
+    noisy.write_text("#!/bin/sh\necho 'ld: final link failed: No space left on device' >&2\nexit 1\n")
+    noisy.chmod(0o755)
+    proc = subprocess.run([sys.executable, "-c", PROBE], env=_env(toy, CC=str(noisy), CXX=str(noisy)),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "ld:" not in proc.stderr and "ld:" not in proc.stdout
+    [failed] = _modules(toy)
+    assert "No space left on device" in failed.read_text()

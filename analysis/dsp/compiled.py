@@ -31,6 +31,7 @@ import importlib.machinery
 import importlib.util
 import os
 import pickle
+import shutil
 import sys
 import threading
 import warnings
@@ -45,6 +46,9 @@ CACHE_ENV = "VIBROBENCH_CACHE"
 #: Failed builds of one source version before its set is left to numba for good (a first failure
 #: may be an interrupted compiler; a second is the toolchain). Deleting ``<name>.failed`` resets it.
 BUILD_ATTEMPTS = 2
+
+#: Free space a build needs in the cache folder [bytes]; with less the set runs by numba.
+BUILD_SPACE = 64 * 2**20
 
 #: Signature shorthands for :meth:`KernelSet.njit`'s ``export``: C-contiguous float64 vectors and
 #: matrices, int64 vectors.
@@ -187,6 +191,8 @@ def _load_numba() -> ModuleType:
     os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
     import numba
 
+    _cache_failures_are_not_errors()
+
     made = {}
     for lazy in _REGISTRY:
         lazy.compiled = lazy.make(numba)
@@ -200,6 +206,27 @@ def _load_numba() -> ModuleType:
             if isinstance(value, _Lazy) and id(value) in made:
                 names[key] = made[id(value)]
     return numba
+
+
+def _cache_failures_are_not_errors() -> None:
+    """Let numba compile on when it cannot write its disk cache (full disk, read-only folder).
+
+    numba raises the OSError from its cache writer out of the compilation, so a full cache folder
+    made every run fail with a 75-line traceback; its cache only saves the next process's compile.
+    """
+    from numba.core import caching
+
+    save = caching.Cache.save_overload
+    if getattr(save, "_vibrobench", False):
+        return
+
+    @functools.wraps(save)
+    def save_overload(self: Any, sig: Any, data: Any) -> None:
+        with contextlib.suppress(OSError):
+            save(self, sig, data)
+
+    save_overload._vibrobench = True  # type: ignore[attr-defined]
+    caching.Cache.save_overload = save_overload  # type: ignore[method-assign]
 
 
 @functools.cache
@@ -314,6 +341,11 @@ class KernelSet:
         path = self.path()
         if not path.exists():
             return None
+        if not _intact(path):
+            # a module cut short (a crash mid-write, a full disk) would be mapped and crash the
+            # process with SIGBUS on every later run: built again under the lock instead
+            _say_once(path, f"vibrobench: the compiled module {path.name} is damaged; building it again")
+            return None
         try:
             loader = importlib.machinery.ExtensionFileLoader(self.module_name, str(path))
             spec = importlib.util.spec_from_file_location(self.module_name, path, loader=loader)
@@ -334,6 +366,8 @@ class KernelSet:
                 return None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
+            if shutil.disk_usage(path.parent).free < BUILD_SPACE:
+                return None  # a build would fail at its end, a minute later, on every run: numba instead
             with _locked(path.parent / ".lock"):
                 module = self._load()  # another process may have built it while this one waited
                 if module is None:
@@ -355,13 +389,28 @@ class KernelSet:
             importlib.import_module(name)
         import tempfile
 
-        from numba.core import sigutils
-
-        with warnings.catch_warnings():
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp, warnings.catch_warnings():
             # "pending deprecation" since numba 0.57, with no replacement yet; should it go, the
             # build fails and the set runs by numba (docs/performance.md)
             warnings.simplefilter("ignore")
-            from numba.pycc import CC
+            # numba's ahead-of-time compiler tries the C compiler as it starts: its output too
+            with _compiler_output(Path(tmp) / "compiler.log"):
+                cc = self._compiler(tmp)
+                cc.compile()
+            built = Path(tmp) / cc.output_file
+            _fsync(built)
+            # the digest first, then the module, each renamed into place only once on disk
+            digest = Path(tmp) / "digest"
+            digest.write_text(_sha256(built))
+            _fsync(digest)
+            os.replace(digest, _digest_path(path))
+            os.replace(built, path)
+            _fsync(path.parent)
+
+    def _compiler(self, output_dir: str) -> Any:
+        """The ahead-of-time compiler (``numba.pycc.CC``) set up for the set's exports."""
+        from numba.core import sigutils
+        from numba.pycc import CC
 
         cc = CC(self.module_name)
         cc.use_nrt = self.use_nrt
@@ -372,11 +421,71 @@ class KernelSet:
         for name, lazy in self.exports.items():
             args, _ = sigutils.normalize_signature(lazy.export)
             cc.export(name, lazy.export)(_entry(name, len(args), lazy.dispatcher()))
-        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp, warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cc.output_dir = tmp
-            cc.compile()
-            os.replace(Path(tmp) / cc.output_file, path)
+        cc.output_dir = output_dir
+        return cc
+
+
+def _digest_path(path: Path) -> Path:
+    """Where the SHA-256 of a built module is kept (beside it)."""
+    return path.with_name(path.name + ".sha256")
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _intact(path: Path) -> bool:
+    """Whether the module at ``path`` is the one its build wrote (its digest matches; ~1 ms)."""
+    try:
+        return _digest_path(path).read_text().strip() == _sha256(path)
+    except OSError:
+        return False
+
+
+def _fsync(path: Path) -> None:
+    """Flush a file's (or a folder's) data to disk before it is renamed into place."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+_SAID: set[str] = set()
+
+
+def _say_once(path: Path, line: str) -> None:
+    """One line on stderr about ``path``, once per process."""
+    if str(path) not in _SAID:
+        _SAID.add(str(path))
+        sys.stderr.write(line + "\n")
+
+
+@contextlib.contextmanager
+def _compiler_output(log: Path) -> Iterator[None]:
+    """The C compiler's and linker's output (its own processes write to fds 1 and 2) into ``log``.
+
+    A failed build's reason goes to ``<module>.failed`` (the exception, with the log's last
+    lines); a run's terminal shows none of it.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with open(log, "wb") as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        except OSError:
+            raise  # the folder (no room, no permission), not the toolchain: not counted as a failure
+        except Exception as exc:
+            tail = " | ".join(log.read_text(errors="replace").strip().splitlines()[-3:])
+            raise RuntimeError(f"{type(exc).__name__}: {exc}" + (f" ({tail})" if tail else "")) from exc
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
 
 
 def _announce_build() -> None:
