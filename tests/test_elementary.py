@@ -81,3 +81,17 @@ def test_solve_is_numpys_to_rounding_and_refuses_a_singular_matrix(n):
         lite.solve(np.zeros((n, n)), b)
     with pytest.raises(np.linalg.LinAlgError):
         lite.solve(np.full((n, n), np.nan), b)
+
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 400), elements=st.floats(allow_nan=True, allow_infinity=True)))
+def test_the_compiled_cosine_is_the_numpy_one_bit_for_bit(x):
+    """Long arrays take the compiled loop, short ones numpy's passes: the same bits (NaN where x is not finite)."""
+    compiled_out = np.empty_like(x)
+    elementary._cos_compiled(x.copy(), compiled_out)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(elementary, "COMPILED_FROM", 10**12)
+        numpy_out = elementary.cos(x)
+    assert np.array_equal(compiled_out, numpy_out, equal_nan=True)
+    assert np.array_equal(np.isnan(numpy_out), ~np.isfinite(x))

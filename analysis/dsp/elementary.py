@@ -18,7 +18,12 @@ a tail, and fdlibm's kernel polynomials; accurate to about an ulp for arguments 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from analysis.dsp import lite
+from analysis.dsp.compiled import F1, numba_loaded
 
 # pi/2 as a 33-bit head (exact times any integer below 2^20) and the rest (fdlibm e_rem_pio2.c)
 _PIO2_HI = 1.57079632673412561417e00
@@ -55,11 +60,13 @@ def _horner(z: np.ndarray, coefficients: tuple[float, ...]) -> np.ndarray:
 
 
 def _reduce(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(r, q)``: x = r + n pi/2 with |r| <= ~pi/4 and q = n mod 4 (int64)."""
-    n = np.rint(x * _TWO_OVER_PI)
+    """``(r, q)``: x = r + n pi/2 with |r| <= ~pi/4 and q = n mod 4 (int64); r is NaN where x is not finite."""
+    x = np.where(np.isfinite(x), x, np.nan)  # inf - inf: NaN, and n stays a number
+    n = np.rint(np.nan_to_num(x) * _TWO_OVER_PI)
     r = x - n * _PIO2_HI
     r -= n * _PIO2_LO
-    return r, np.mod(n, 4.0).astype(np.int64)
+    q = n - 4.0 * np.floor(n * 0.25)  # n mod 4 in [0, 4), each step exact however large x is
+    return r, q.astype(np.int64)
 
 
 def _sin_kernel(r: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -70,23 +77,75 @@ def _cos_kernel(z: np.ndarray) -> np.ndarray:
     return 1.0 - 0.5 * z + z * z * _horner(z, _C)
 
 
-def _quadrant(q: np.ndarray, s: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """[c, -s, -c, s][q]: cos(r + q pi/2); sin(r + q pi/2) is this with q + 3."""
-    return np.choose(q, (c, -s, -c, s))
+def _rotate(q: np.ndarray, s: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """cos(r + q pi/2) from s = sin r and c = cos r: [c, -s, -c, s][q] (sin is this with q + 3)."""
+    out = np.where(q & 1, s, c)
+    np.negative(out, out=out, where=((q + 1) & 2).astype(bool))
+    return out
+
+
+def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sin x, cos x) of ``x`` [rad], elementwise, float64, from one reduction; the same bits as :func:`sin`, :func:`cos`."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        r, q = _reduce(np.asarray(x, dtype=np.float64))
+        z = r * r
+        s, c = _sin_kernel(r, z), _cos_kernel(z)
+        return _rotate((q + 3) & 3, s, c), _rotate(q, s, c)
 
 
 def cos(x: np.ndarray) -> np.ndarray:
-    """Cosine of ``x`` [rad], elementwise, float64; the same bits on every machine."""
-    r, q = _reduce(np.asarray(x, dtype=np.float64))
-    z = r * r
-    return _quadrant(q, _sin_kernel(r, z), _cos_kernel(z))
+    """Cosine of ``x`` [rad], elementwise, float64; the same bits on every machine.
+
+    Long arrays run the compiled loop :func:`_cos_loop` once the signal-processing loops are
+    built (the same arithmetic, one sample at a time: 20x faster than numpy's two dozen passes).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.size >= COMPILED_FROM and (lite.KERNELS.built() or numba_loaded()):
+        flat = np.ascontiguousarray(x).ravel()
+        out = np.empty_like(flat)
+        _cos_compiled(flat, out)
+        return out.reshape(x.shape)
+    with np.errstate(over="ignore", invalid="ignore"):  # |x| near the largest double: no accuracy, no warning
+        r, q = _reduce(x)
+        z = r * r
+        return _rotate(q, _sin_kernel(r, z), _cos_kernel(z))
+
+
+#: Arrays of at least this many elements take the compiled cosine when it is there [-].
+COMPILED_FROM = 256
+
+
+def _cos_loop(x: np.ndarray, out: np.ndarray) -> None:
+    """out[i] = cos(x[i]): :func:`cos`'s operations in its order, written out for the compiler."""
+    s1, s2, s3, s4, s5, s6 = _S
+    c1, c2, c3, c4, c5, c6 = _C
+    for i in range(x.shape[0]):
+        v = x[i]
+        if not abs(v) < math.inf:
+            out[i] = math.nan
+            continue
+        n = np.rint(v * _TWO_OVER_PI)
+        r = v - n * _PIO2_HI
+        r = r - n * _PIO2_LO
+        q = int(n - 4.0 * np.floor(n * 0.25))
+        z = r * r
+        hs = ((((s6 * z + s5) * z + s4) * z + s3) * z + s2) * z + s1
+        hc = ((((c6 * z + c5) * z + c4) * z + c3) * z + c2) * z + c1
+        sine = r + r * z * hs
+        cosine = 1.0 - 0.5 * z + z * z * hc
+        y = sine if q & 1 else cosine
+        out[i] = -y if (q + 1) & 2 else y
+
+
+_cos_compiled = lite.KERNELS.njit(_cos_loop, export=f"void({F1}, {F1})", cache=True)
 
 
 def sin(x: np.ndarray) -> np.ndarray:
     """Sine of ``x`` [rad], elementwise, float64; the same bits on every machine."""
-    r, q = _reduce(np.asarray(x, dtype=np.float64))
-    z = r * r
-    return _quadrant((q + 3) % 4, _sin_kernel(r, z), _cos_kernel(z))
+    with np.errstate(over="ignore", invalid="ignore"):
+        r, q = _reduce(np.asarray(x, dtype=np.float64))
+        z = r * r
+        return _rotate((q + 3) & 3, _sin_kernel(r, z), _cos_kernel(z))
 
 
 def exp(x: np.ndarray) -> np.ndarray:

@@ -274,7 +274,9 @@ def _compiles(n: int) -> bool:
 
 
 #: The loops compiled (the plain functions above stay the Python route, on Python floats).
-KERNELS = KernelSet("dsp", [Path(__file__)], [__name__], use_nrt=False)
+#: (analysis.dsp.elementary's cosine loop is in the set too: one module for the signal-processing loops)
+KERNELS = KernelSet("dsp", [Path(__file__), Path(__file__).with_name("elementary.py")],
+                    [__name__, "analysis.dsp.elementary"], use_nrt=False)
 _df2t_compiled = KERNELS.njit(_df2t_loop, export=f"void({F1}, {F1}, {F1}, {F1}, {F1})", cache=True)
 _section_compiled = KERNELS.njit(_section_loop, export=f"void({F1}, {F1}, {F1}, float64, float64, {F1}, {F1})",
                                  cache=True)
