@@ -226,3 +226,25 @@ def test_a_real_recording_through_spectrum_frf_and_export(bench, real_dir, tmp_p
     uff = pyuff.UFF(str(out))
     for i, c in enumerate(read_run(run_file).channels.values()):
         np.testing.assert_array_equal(uff.read_sets(i)["data"], c.data)
+
+
+def test_a_csv_export_is_formatted_in_chunks_a_signal_can_fall_between(bench, sim, tmp_path, monkeypatch):
+    """pandas formats a chunk in one C call that no signal interrupts: a 2 s run in one call held a
+    Ctrl-C for 10 s (issue 22, D23). In chunks, the file is the same, and a signal waits one chunk."""
+    import pandas as pd
+
+    from analysis.exporters import csv as csv_export
+
+    whole, chunked = tmp_path / "whole.csv", tmp_path / "chunked.csv"
+    assert _invoke(bench, "export", sim, "--to", "csv", "-o", chunked).exit_code == 0
+    seen = []
+    to_csv = pd.DataFrame.to_csv
+
+    def spy(self, *args, **kwargs):
+        seen.append(kwargs.get("chunksize"))
+        return to_csv(self, *args, **{**kwargs, "chunksize": None})
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", spy)
+    assert _invoke(bench, "export", sim, "--to", "csv", "-o", whole).exit_code == 0
+    assert seen == [csv_export.CHUNK_ROWS] and csv_export.CHUNK_ROWS <= 10_000
+    assert chunked.read_bytes() == whole.read_bytes()

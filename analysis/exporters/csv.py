@@ -17,6 +17,10 @@ import pandas as pd
 from ..fft_analyser import CrossSpectra, Spectrum
 from ..reader import Channel, Run
 
+#: Rows pandas formats in one call [-]: a signal is heeded between calls, so a Ctrl-C waits at most
+#: one chunk (~0.1 s; one call for a 2 s run's 131 072 rows held SIGINT for 10 s under load).
+CHUNK_ROWS = 8192
+
 
 def write_time(path: Path, run: Run, channels: list[Channel]) -> list[str]:
     """The fastest channels (and their common start offset) as one table."""
@@ -31,7 +35,7 @@ def write_time(path: Path, run: Run, channels: list[Channel]) -> list[str]:
                          "a CSV has one time column")
     columns = {"time [s]": offsets.pop() + np.arange(n) / rate}
     columns.update({f"{c.name} [{c.units}]": c.data[:n] for c in chosen})
-    pd.DataFrame(columns).to_csv(path, index=False, float_format="%.17g")
+    pd.DataFrame(columns).to_csv(path, index=False, float_format="%.17g", chunksize=CHUNK_ROWS)
     return notes
 
 
@@ -49,5 +53,5 @@ def write_spectra(path: Path, run: Run, spectra: list) -> list[str]:
             columns[f"H1 {name} magnitude [{s.frf_units}]"] = np.abs(s.h1)
             columns[f"H1 {name} phase [deg]"] = np.degrees(np.angle(s.h1))
             columns[f"coherence {name} [1]"] = s.coherence
-    pd.DataFrame(columns).to_csv(path, index=False, float_format="%.17g")
+    pd.DataFrame(columns).to_csv(path, index=False, float_format="%.17g", chunksize=CHUNK_ROWS)
     return []
