@@ -44,3 +44,30 @@ def test_the_reader_and_the_in_memory_run_see_the_same_numbers(tmp_path):
         ds = h5["entry/channels/displacement"]
         _, samples = si_samples(ds[()], ds.attrs["measurement"], ds.attrs["units"], ds.attrs["sensitivity"])
     assert np.array_equal(samples, from_file.channels["displacement"].data)
+
+
+@pytest.mark.parametrize("profile", ["lab", "lab-linear", "paper", "paper-literal"])
+def test_every_numeric_constant_of_every_profile_has_its_unit_in_the_run_file(profile, tmp_path):
+    """The unit stated once, in the field's metadata (bench.device.params), labels the truth's model group;
+    0.5.0 labelled ``lab``'s coil-contact lengths (metres) as pure numbers."""
+    path = tmp_path / "run.h5"
+    write_run(simulate(RunSettings(duration=0.2, sample_rate=2048.0, profile=profile, seed=1)), path)
+    with h5py.File(path, "r") as h5:
+        model = h5["entry/truth/model"]
+        numeric = {k: v for k, v in model.items() if isinstance(v, h5py.Dataset) and v.dtype.kind in "fiu"}
+        assert numeric
+        missing = sorted(k for k, v in numeric.items() if not v.attrs.get("units"))
+        assert not missing, missing
+        assert model["coefficients.spring_contact"].attrs["units"] == "m"
+        assert model["coefficients.spring_progression"].attrs["units"] == "m"
+        assert model["coefficients.guide_friction"].attrs["units"] == "1"
+        assert model["geometry.hole_count"].attrs["units"] == "1"
+
+
+def test_the_calibrations_units_are_the_fields():
+    from bench.device.units import CONSTANT_UNITS
+    from bench.studies.calibration.free_constants import PHYSICAL_RANGES
+
+    for name, rng in PHYSICAL_RANGES.items():
+        field_unit = CONSTANT_UNITS[name]
+        assert rng.unit == ("-" if field_unit == "1" else "N m s2" if name == "coefficients.drag" else field_unit), name

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import TypeVar
+
+_Number = TypeVar("_Number", int, float)
 
 #: Choices for each closure the paper leaves open (docs/model.md explains each).
 CLOSURE_CHOICES: dict[str, tuple[str, ...]] = {
@@ -20,6 +23,21 @@ CLOSURE_CHOICES: dict[str, tuple[str, ...]] = {
     "drag": ("quadratic", "linear"),
     "damping": ("constant", "squeeze"),
 }
+
+
+#: The unit a field's ``metadata`` gives the drag coefficient: it follows its closure (:data:`DRAG_UNITS`).
+DRAG_UNIT = "by closure"
+#: The drag coefficient's unit for each closure: torque b w^2 or b w.
+DRAG_UNITS = {"quadratic": "N m s2", "linear": "N m s"}
+
+
+def _si(default: _Number, unit: str) -> _Number:
+    """A device constant with its unit (UDUNITS spelling, "1" a pure number) in the field's metadata.
+
+    The one place a constant's unit is stated: the run file's labels (:mod:`bench.device.units`)
+    and the calibration's free constants read it from here.
+    """
+    return field(default=default, metadata={"unit": unit})
 
 
 def _check_positive(obj, *, allow_zero: tuple[str, ...] = (), signed: tuple[str, ...] = ()) -> None:
@@ -59,13 +77,12 @@ class Gas:
         Dynamic viscosity of air [Pa s] (squeeze-film damping).
     """
 
-    gas_constant: float = 287.0
-    temperature: float = 293.0
-    heat_capacity_ratio: float = 1.405
-    atmospheric_pressure: float = 1.0e5
-    polytropic_index: float = 1.0
-    viscosity: float = 1.81e-5
-
+    gas_constant: float = _si(287.0, "J/(kg K)")
+    temperature: float = _si(293.0, "K")
+    heat_capacity_ratio: float = _si(1.405, "1")
+    atmospheric_pressure: float = _si(1.0e5, "Pa")
+    polytropic_index: float = _si(1.0, "1")
+    viscosity: float = _si(1.81e-5, "Pa s")
     def __post_init__(self) -> None:
         _check_positive(self)
         if not 1.0 < self.heat_capacity_ratio < 2.0:
@@ -91,23 +108,22 @@ class Geometry:
     for z < 0); 0 keeps it at ``leak_height`` below the seat.
     """
 
-    chamber_radius: float = 10.0e-3
-    chamber_height: float = 20.0e-3
-    lid_chamber_radius: float = 15.5e-3
-    lid_chamber_height: float = 11.0e-3
-    body_radius: float = 15.0e-3
-    supply_radius: float = 1.5e-3
-    hole_radius: float = 1.0e-3
-    hole_count: int = 8
-    seat_radius: float = 10.0e-3
-    skirt_clearance: float = 0.5e-3
-    leak_height: float = 15.0e-6
-    hole_cover: float = 0.0
-    moment_arm: float = 15.5e-3
-    gyration_radius: float = 10.96e-3
-    land_relief_height: float = 0.0
-    film_floor: float = 0.0
-
+    chamber_radius: float = _si(10.0e-3, "m")
+    chamber_height: float = _si(20.0e-3, "m")
+    lid_chamber_radius: float = _si(15.5e-3, "m")
+    lid_chamber_height: float = _si(11.0e-3, "m")
+    body_radius: float = _si(15.0e-3, "m")
+    supply_radius: float = _si(1.5e-3, "m")
+    hole_radius: float = _si(1.0e-3, "m")
+    hole_count: int = _si(8, "1")
+    seat_radius: float = _si(10.0e-3, "m")
+    skirt_clearance: float = _si(0.5e-3, "m")
+    leak_height: float = _si(15.0e-6, "m")
+    hole_cover: float = _si(0.0, "m")
+    moment_arm: float = _si(15.5e-3, "m")
+    gyration_radius: float = _si(10.96e-3, "m")
+    land_relief_height: float = _si(0.0, "m")
+    film_floor: float = _si(0.0, "m")
     def __post_init__(self) -> None:
         _check_positive(self, allow_zero=("land_relief_height", "film_floor"), signed=("hole_cover",))
         if int(self.hole_count) != self.hole_count:
@@ -146,20 +162,19 @@ class Coefficients:
         load grows with its compression); 0 is a frictionless guide.
     """
 
-    mu_supply: float = 0.9
-    mu_gap: float = 0.6
-    mu_holes: float = 0.9
-    mu_skirt: float = 0.7
-    damping: float = 38.2
-    residual_damping: float = 0.0
-    spring_rate: float = 14.7e3
-    restitution: float = 0.95
-    contact_stiffness: float = 1.0e8
-    drag: float = 2.6e-5
-    spring_contact: float = 0.0
-    spring_progression: float = 0.0
-    guide_friction: float = 0.0
-
+    mu_supply: float = _si(0.9, "1")
+    mu_gap: float = _si(0.6, "1")
+    mu_holes: float = _si(0.9, "1")
+    mu_skirt: float = _si(0.7, "1")
+    damping: float = _si(38.2, "kg/s")
+    residual_damping: float = _si(0.0, "kg/s")
+    spring_rate: float = _si(14.7e3, "N/m")
+    restitution: float = _si(0.95, "1")
+    contact_stiffness: float = _si(1.0e8, "N/m")
+    drag: float = _si(2.6e-5, DRAG_UNIT)
+    spring_contact: float = _si(0.0, "m")
+    spring_progression: float = _si(0.0, "m")
+    guide_friction: float = _si(0.0, "1")
     def __post_init__(self) -> None:
         _check_positive(self, allow_zero=("damping", "residual_damping", "spring_contact", "spring_progression",
                                           "guide_friction"))
@@ -198,7 +213,7 @@ class Device:
     """
 
     name: str = "custom"
-    mass: float = 1.45
+    mass: float = _si(1.45, "kg")
     gas: Gas = field(default_factory=Gas)
     geometry: Geometry = field(default_factory=Geometry)
     coefficients: Coefficients = field(default_factory=Coefficients)
