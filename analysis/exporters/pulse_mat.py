@@ -18,8 +18,7 @@ import scipy.io
 
 from ..fft_analyser import CrossSpectra, Spectrum
 from ..reader import Channel, Run
-
-PA_PER_BAR = 1e5
+from ..units import PA_PER_BAR
 
 
 def write_time(path: Path, run: Run, channels: list[Channel]) -> list[str]:

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import brentq
 
+from analysis.units import PA_PER_BAR
 from bench.device.jit import njit
 from bench.device.model import (
     DAMP_SQUEEZE,
@@ -546,9 +547,9 @@ class StabilityAnalysis:
         """One sentence: what the linear analysis predicts and the term that decides it."""
         eq = self.equilibria
         if eq.seated_holds:
-            return (f"seated: the chamber settles at {eq.seated.chamber_pressure / 1e5:.4f} bar, "
+            return (f"seated: the chamber settles at {eq.seated.chamber_pressure / PA_PER_BAR:.4f} bar, "
                     f"{eq.seated.margin:.0f} Pa below the lift-off pressure "
-                    f"{eq.seated.lift_pressure / 1e5:.4f} bar; nothing lifts")
+                    f"{eq.seated.lift_pressure / PA_PER_BAR:.4f} bar; nothing lifts")
         if not self.floats:
             return "no steady state: the lid cannot float and the seat does not hold"
         lin = self.floats[0]
