@@ -704,7 +704,7 @@ def nanmedian(x: Any) -> float:
 
 
 def solve(a: Any, b: Any) -> np.ndarray:
-    """X with a x = b for a small square ``a`` (Gaussian elimination, partial pivoting), as np.linalg.solve.
+    """The solution x of a x = b for a small square ``a`` (Gaussian elimination, partial pivoting), as np.linalg.solve.
 
     Written out because LAPACK's last bits depend on the CPU's BLAS kernels; this is the same
     arithmetic in the same order everywhere. For the few-unknown systems of the estimators
@@ -747,7 +747,7 @@ def solve(a: Any, b: Any) -> np.ndarray:
 
 
 def _axpy(y: Any, a: float, x: Any) -> Any:
-    """Y + a x for a number or a list of numbers (one right-hand side or several)."""
+    """The sum y + a x, of numbers or of lists of numbers (one right-hand side or several)."""
     if isinstance(y, list):
         return [yi + a * xi for yi, xi in zip(y, x, strict=True)]
     return y + a * x
