@@ -33,6 +33,8 @@ def child(group: h5py.Group, name: str, path: Path, kind: type) -> h5py.HLObject
 
 def text(ds: h5py.Dataset, path: Path, part: str) -> str:
     """A scalar string dataset's value (variable- or fixed-length, bytes decoded as UTF-8)."""
+    if ds.shape != ():  # read whole, an array's values could be any size
+        raise RunFileError(path, part, f"must be one string, is an array of shape {ds.shape}")
     try:
         value = ds[()]
     except OSError as exc:

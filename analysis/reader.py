@@ -22,6 +22,7 @@ import numpy as np
 
 from ._hdf5 import attr, child, number, text
 from .errors import RunFileError
+from .hdf5_limits import check_file, check_stored
 from .hdf5_probe import probe
 from .units import UnitError, si_scale, to_si
 
@@ -37,9 +38,6 @@ MODES = ("simulated", "measured")
 #: Memory the channels of one file may take once read (float64) [bytes]: 1 GiB, about 34 min
 #: of two channels at 65536 Hz. ``VIBROBENCH_READ_BUDGET_MB`` sets another budget.
 READ_BUDGET_BYTES = 1 << 30
-#: deflate cannot shrink data by more than 1032:1; a channel whose declared size exceeds its
-#: stored bytes by more than this is not real data (unwritten chunks, a forged shape)
-MAX_COMPRESSION_RATIO = 1100
 #: Samples read at a time: a long channel never needs a second full-size copy.
 READ_CHUNK = 1 << 20
 
@@ -167,8 +165,10 @@ def read_run(path: str | PathLike[str], *, max_duration: float | None = None, pr
         they count against the reading budget. Default: the whole record.
     probe_first : bool
         Read the file's metadata first in a forked child under a deadline
-        (:func:`analysis.hdf5_probe.probe`: libhdf5 can loop forever on a damaged file). False
-        only for a file the calling process has just written itself (``bench run``'s summary).
+        (:func:`analysis.hdf5_probe.probe`: libhdf5 can loop forever on a damaged file), and
+        check what the file may reach (:func:`analysis.hdf5_limits.check_file`: nothing outside
+        itself, nothing it does not hold). False only for a file the calling process has just
+        written itself (``bench run``'s summary).
 
     Returns
     -------
@@ -179,22 +179,26 @@ def read_run(path: str | PathLike[str], *, max_duration: float | None = None, pr
     ------
     RunFileError
         For any breach of the contract: not a file, not HDF5, truncated, a required part
-        missing, an unknown unit, a channel empty, not 1-D or not finite. The message names
-        the file and the part.
+        missing, an unknown unit, a channel empty, not 1-D or not finite; a link, a storage or
+        a filter leading outside the file; a size the file does not hold or over the reading
+        budget. The message names the file and the part.
     """
     path = Path(path)
     if path.is_dir():
         raise RunFileError(path, "file", "is a folder, not a run file")
     if not path.is_file():
         raise RunFileError(path, "file", "no such file")
-    if probe_first:
-        probe(path)  # libhdf5 can loop forever on a damaged file: its metadata is read first under a deadline
+    # libhdf5 can loop forever on a damaged file: its metadata is read first under a deadline, and
+    # the child checks the file's limits on the way (checked: no need to walk it again here)
+    checked = bool(probe(path)) if probe_first else False
     try:
         h5 = h5py.File(path, "r")
     except OSError as exc:  # h5py's one answer to empty, truncated or foreign files
         raise RunFileError(path, "file", f"not a readable HDF5 file ({exc})") from None
     with h5:
         try:
+            if probe_first and not checked:  # on metadata alone, before any value is read
+                check_file(h5.id, path, budget=read_budget_bytes())
             mode, start_time, settings, channels = _read_entry(h5, path, max_duration)
         except RunFileError:
             raise
@@ -227,7 +231,8 @@ def _read_entry(h5: h5py.File, path: Path,
     datasets = {n: child(group, n, path, h5py.Dataset) for n in names}
     declared = 0
     for n, ds in datasets.items():
-        _check_size(ds, f"entry/channels/{n}", path, file_size)
+        if ds.ndim == 1 and ds.dtype.kind in "fiu":  # else _read_channel names the problem
+            check_stored(ds.id, f"entry/channels/{n}", path, file_size, what="samples")
         declared += _to_read(ds, max_duration) * 8
     if declared > budget:
         raise RunFileError(path, "entry/channels",
@@ -245,23 +250,6 @@ def _to_read(ds: h5py.Dataset, max_duration: float | None) -> int:
     return samples_to_read(int(ds.size), float(rate), max_duration)
 
 
-def _check_size(ds: h5py.Dataset, part: str, path: Path, file_size: int) -> None:
-    """Refuse a channel whose declared size the file cannot hold, before reading any of it."""
-    if ds.ndim != 1 or ds.dtype.kind not in "fiu":
-        return  # _read_channel names the problem
-    try:
-        nbytes = int(ds.size) * ds.dtype.itemsize
-        stored = int(ds.id.get_storage_size())
-        filtered = ds.id.get_create_plist().get_nfilters() > 0
-    except (OSError, RuntimeError, ValueError) as exc:
-        raise RunFileError(path, part, f"unreadable ({exc})") from None
-    limit = min(stored, file_size) * (MAX_COMPRESSION_RATIO if filtered else 1)
-    if nbytes > limit:
-        how = "compressed into" if filtered else "in"
-        raise RunFileError(path, part, f"declares {ds.size} samples ({nbytes} bytes) {how} {stored} stored bytes "
-                           f"of a {file_size}-byte file: truncated or forged")
-
-
 def _read_settings(group: h5py.Group, path: Path) -> dict[str, float]:
     settings = {}
     for name, si_unit in SETTINGS_SI_UNITS.items():
@@ -272,7 +260,8 @@ def _read_settings(group: h5py.Group, path: Path) -> dict[str, float]:
             raise RunFileError(path, f"{part}/@units", "missing")
         try:
             unit_si, factor = to_si(unit)
-            value = float(np.asarray(ds[()]).reshape(-1)[0])
+            # its first value only: a setting is one number, whatever shape the file declares
+            value = float(np.asarray(ds[(0,) * ds.ndim] if ds.ndim else ds[()]).reshape(-1)[0])
         except KeyError as exc:
             raise RunFileError(path, f"{part}/@units", exc.args[0]) from None
         except (OSError, TypeError, ValueError, IndexError) as exc:

@@ -181,7 +181,7 @@ def test_a_damaged_heap_is_refused_in_one_line_and_the_child_reaped(which, reque
         probe(path, deadline=SHORT)
     message = str(caught.value)
     assert "\n" not in message
-    assert message == (f"{path}: file: reading its metadata did not finish within {SHORT:g} s: the file is "
+    assert message == (f"{path}: file: reading its metadata made no progress for {SHORT:g} s: the file is "
                        "damaged (HDF5 loops or stalls on it)")
     assert_reaped(forks)
 
@@ -190,7 +190,7 @@ def test_a_damaged_heap_is_refused_in_one_line_and_the_child_reaped(which, reque
 def test_an_injected_hang_is_killed_and_reaped(valid, forks, monkeypatch, pidfd):
     if not pidfd:  # a system without pidfd_open: the wait polls
         monkeypatch.delattr(os, "pidfd_open", raising=False)
-    with pytest.raises(RunFileError, match="did not finish within"):
+    with pytest.raises(RunFileError, match="made no progress for"):
         probe(valid, deadline=SHORT, work=_hang)
     assert len(forks) == 1
     assert_reaped(forks)

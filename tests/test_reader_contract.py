@@ -167,11 +167,10 @@ def test_truth_deleted_gives_identical_results(tmp_path):
 @pytest.mark.parametrize(
     "broken",
     [
-        lambda h5: h5.__setitem__("entry/truth", h5py.ExternalLink("nowhere.h5", "/truth")),
         lambda h5: h5.__setitem__("entry/truth", h5py.SoftLink("/does/not/exist")),
         lambda h5: h5.create_dataset("entry/truth", data=np.full(3, np.nan)),
     ],
-    ids=["external-link-to-missing-file", "dangling-soft-link", "garbage-dataset"],
+    ids=["dangling-soft-link", "garbage-dataset"],  # an external link is refused anywhere: test_reader_limits
 )
 def test_an_unreadable_truth_is_never_opened(tmp_path, broken):
     path = simulated_style_run(tmp_path / "sim.h5")

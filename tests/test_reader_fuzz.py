@@ -173,7 +173,7 @@ def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
     except subprocess.TimeoutExpired:
         pytest.fail("bench analyze was still reading after 30 s")
     assert done.returncode == 1 and done.stderr.count("\n") == 1
-    assert done.stderr == f"error: {path}: file: reading its metadata did not finish within 10 s: the file is damaged " \
+    assert done.stderr == f"error: {path}: file: reading its metadata made no progress for 10 s: the file is damaged " \
                           "(HDF5 loops or stalls on it)\n"
 
 
