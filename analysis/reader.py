@@ -40,6 +40,11 @@ MODES = ("simulated", "measured")
 READ_BUDGET_BYTES = 1 << 30
 #: Samples read at a time: a long channel never needs a second full-size copy.
 READ_CHUNK = 1 << 20
+#: The sampling rates a record may have [Hz]: from a reading every 1000 s (a slow logger) to
+#: 10 MHz, the fastest vibration front ends (the analyser here tops at 65536 Hz, PULSE's at
+#: 262144 Hz). Beyond it no sample has a time of its own on the viewer's 1 ns clock, and a
+#: forged 1e300 Hz makes block-wise work (``bench view``) loop for ever.
+SAMPLE_RATE_RANGE_HZ = (1e-3, 1e7)
 
 
 def samples_to_read(n_samples: int, sample_rate: float, max_duration: float | None) -> int:
@@ -62,6 +67,22 @@ def samples_to_read(n_samples: int, sample_rate: float, max_duration: float | No
     if max_duration is None:
         return n_samples
     return max(1, min(n_samples, math.ceil(max_duration * sample_rate - 1e-9)))
+
+
+def sample_rate_problem(sample_rate: float) -> str | None:
+    """Why ``sample_rate`` [Hz] is no record's sampling rate, or None when it is one.
+
+    >>> sample_rate_problem(65536.0) is None
+    True
+    >>> sample_rate_problem(1e300)
+    '1e+300 Hz is outside 0.001-1e+07 Hz (SAMPLE_RATE_RANGE_HZ): not a physical sampling rate'
+    """
+    lo, hi = SAMPLE_RATE_RANGE_HZ
+    if not (math.isfinite(sample_rate) and sample_rate > 0):
+        return f"{sample_rate:g} Hz must be > 0 and finite"
+    if not lo <= sample_rate <= hi:
+        return f"{sample_rate:g} Hz is outside {lo:g}-{hi:g} Hz (SAMPLE_RATE_RANGE_HZ): not a physical sampling rate"
+    return None
 
 
 def read_budget_bytes() -> int:
@@ -245,7 +266,7 @@ def _read_entry(h5: h5py.File, path: Path,
 def _to_read(ds: h5py.Dataset, max_duration: float | None) -> int:
     """Samples of ``ds`` a read will take (its size when the rate is not yet known good)."""
     rate = attr(ds, "sample_rate")
-    if max_duration is None or not isinstance(rate, int | float) or not rate > 0 or not math.isfinite(rate):
+    if max_duration is None or not isinstance(rate, int | float) or sample_rate_problem(rate) is not None:
         return int(ds.size)  # _read_channel refuses a bad rate
     return samples_to_read(int(ds.size), float(rate), max_duration)
 
@@ -288,8 +309,9 @@ def _read_channel(group: h5py.Group, name: str, path: Path, max_duration: float 
     if not isinstance(unit, str) or not unit.strip():
         raise RunFileError(path, f"{part}/@units", "missing")
     sample_rate = number(ds, "sample_rate", path, part)
-    if sample_rate <= 0:
-        raise RunFileError(path, f"{part}/@sample_rate", f"{sample_rate=} must be > 0")
+    problem = sample_rate_problem(sample_rate)
+    if problem is not None:
+        raise RunFileError(path, f"{part}/@sample_rate", f"{sample_rate=}: {problem}")
     start_offset = number(ds, "start_offset", path, part, default=0.0)
     si_unit, scale = _si_scale(ds, measurement, unit.strip(), path, part)
     skipped = ds.size - samples_to_read(ds.size, sample_rate, max_duration)  # the steady end is kept

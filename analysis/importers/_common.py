@@ -50,6 +50,8 @@ def snap_sample_rate(fs: float, rel_tol: float = SNAP_REL_TOL) -> float:
     >>> snap_sample_rate(1234.5)
     1234.5
     """
+    if not math.isfinite(fs):
+        return fs  # 1 / 1e-320: no rate, which the importer refuses
     best = min(STANDARD_RATES_HZ, key=lambda c: abs(fs - c))
     if abs(fs - best) <= rel_tol * best:
         return best
@@ -104,5 +106,11 @@ def iso_time(text: str | None, formats: tuple[str, ...], fallback: Path) -> str:
 
 
 def finite_rate(fs: float) -> bool:
-    """True for a usable sampling rate [Hz]."""
+    """True for a sampling rate [Hz] stated at all (its range: :func:`analysis.reader.sample_rate_problem`)."""
     return math.isfinite(fs) and fs > 0
+
+
+def over_budget(nbytes: int, budget: int) -> str:
+    """The end of an import's refusal: ``nbytes`` [bytes] against the reading ``budget`` [bytes]."""
+    return (f"{nbytes / 2**30:.2f} GiB once read, over the reading budget of {budget / 2**30:.2f} GiB "
+            "(VIBROBENCH_READ_BUDGET_MB sets another)")

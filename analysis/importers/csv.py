@@ -25,12 +25,18 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SourceFileError
+from ..reader import read_budget_bytes, sample_rate_problem
 from ..runfile_writer import ChannelSpec
 from ..units import measurement_of_unit, to_si
-from ._common import Recording, iso_time, snap_sample_rate, unique_names
+from ._common import Recording, iso_time, over_budget, snap_sample_rate, unique_names
 
 #: The widest CSV an import takes (a time column and channels): wider is refused before parsing.
 MAX_COLUMNS = 1024
+#: The longest header line read [characters]: 1024 columns of long labels fit many times over.
+MAX_HEADER_CHARS = 1 << 20
+#: Rows parsed at a time: pandas holds each cell of a chunk as a Python string (some 60 bytes),
+#: so the text never stands whole in memory beside the numbers [-].
+CHUNK_ROWS = 1 << 16
 _LABEL = re.compile(r"^\s*(?P<name>.*?)\s*(?:[\[(]\s*(?P<unit>[^\])]*?)\s*[\])])?\s*$")
 
 
@@ -48,13 +54,16 @@ def read(path: Path) -> Recording:
     ------
     SourceFileError
         No header, fewer than two columns, a non-number cell, a column without a unit or
-        with an unknown one, uneven time steps.
+        with an unknown one, uneven time steps; more rows and columns than the reading budget
+        holds as float64 (counted before parsing).
     """
     try:
         with open(path, encoding="utf-8-sig", errors="replace") as fh:
-            head = [fh.readline(), fh.readline()]
+            head = [fh.readline(MAX_HEADER_CHARS), fh.readline(MAX_HEADER_CHARS)]
     except OSError as exc:
         raise SourceFileError(path, "file", exc.strerror or str(exc)) from None
+    if len(head[0]) >= MAX_HEADER_CHARS:
+        raise SourceFileError(path, "header", f"longer than {MAX_HEADER_CHARS} characters")
     if not head[0].strip():
         raise SourceFileError(path, "header", "missing (first line is empty)")
     sep = max([",", ";", "\t"], key=head[0].count)
@@ -68,22 +77,50 @@ def read(path: Path) -> Recording:
         raise SourceFileError(path, "header", f"needs a time column and a channel (separator {sep!r})")
     if len(labels) > MAX_COLUMNS:
         raise SourceFileError(path, "header", f"{len(labels)} columns, more than an import takes ({MAX_COLUMNS})")
-    try:
-        table = pd.read_csv(path, sep=sep, decimal=decimal, header=None,
-                            skiprows=2 if units_row else 1, skipinitialspace=True,
-                            encoding="utf-8-sig", dtype=str, engine="c")
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeError) as exc:
-        raise SourceFileError(path, "data", f"unreadable ({exc})".splitlines()[0]) from None
-    if table.shape[1] != len(labels):
-        raise SourceFileError(path, "data", f"{table.shape[1]} columns under {len(labels)} headers")
-    if len(table) < 2:
-        raise SourceFileError(path, "data", f"{len(table)} rows: need at least two samples")
-    columns = [_column(path, table.iloc[:, i], labels[i]["name"], decimal) for i in range(len(labels))]
+    rows = _lines(path)
+    budget = read_budget_bytes()
+    if rows * len(labels) * 8 > budget:  # as float64, before parsing a cell
+        raise SourceFileError(path, "data", f"{rows} rows of {len(labels)} columns: {over_budget(rows * len(labels) * 8, budget)}")
+    columns = _columns(path, labels, sep, decimal, skip=2 if units_row else 1)
     fs, offset = _time_axis(path, columns[0], labels[0]["unit"] or "s")
     names = unique_names([label["name"] or f"column_{i + 1}" for i, label in enumerate(labels)])
     channels = [_channel(path, data, names[i], labels[i]["unit"], fs, offset)
                 for i, data in enumerate(columns) if i > 0]
     return Recording(channels=channels, start_time=iso_time(None, (), path), source_format="csv")
+
+
+def _lines(path: Path) -> int:
+    """Lines of a file (its newlines, and a last line without one) [-], counted piece by piece."""
+    count, last = 0, b"\n"
+    with open(path, "rb") as fh:
+        while piece := fh.read(1 << 20):
+            count += piece.count(b"\n")
+            last = piece[-1:]
+    return count + (last != b"\n")
+
+
+def _columns(path: Path, labels: list[dict[str, Any]], sep: str, decimal: str, skip: int) -> list[np.ndarray]:
+    """Every column as float64, parsed :data:`CHUNK_ROWS` rows at a time.
+
+    ``compression=None``: a file is read as the bytes it holds, never inflated (pandas would
+    decompress a ``.gz`` it is given with ``--format csv``).
+    """
+    pieces: list[list[np.ndarray]] = [[] for _ in labels]
+    row = 0
+    try:
+        for table in pd.read_csv(path, sep=sep, decimal=decimal, header=None, skiprows=skip,
+                                 skipinitialspace=True, encoding="utf-8-sig", dtype=str, engine="c",
+                                 compression=None, chunksize=CHUNK_ROWS):
+            if table.shape[1] != len(labels):
+                raise SourceFileError(path, "data", f"{table.shape[1]} columns under {len(labels)} headers")
+            for i, label in enumerate(labels):
+                pieces[i].append(_column(path, table.iloc[:, i], label["name"], decimal, row))
+            row += len(table)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeError) as exc:
+        raise SourceFileError(path, "data", f"unreadable ({exc})".splitlines()[0]) from None
+    if row < 2:
+        raise SourceFileError(path, "data", f"{row} rows: need at least two samples")
+    return [np.concatenate(p) for p in pieces]
 
 
 def _numeric_row(line: str, sep: str, decimal: str) -> bool:
@@ -94,7 +131,8 @@ def _numeric_row(line: str, sep: str, decimal: str) -> bool:
     return True
 
 
-def _column(path: Path, cells: pd.Series, name: str, decimal: str) -> np.ndarray:
+def _column(path: Path, cells: pd.Series, name: str, decimal: str, first: int = 0) -> np.ndarray:
+    """One chunk of a column as float64; ``first`` is the chunk's first data row [-]."""
     text = cells.str.strip()
     if decimal != ".":
         text = text.str.replace(decimal, ".", regex=False)
@@ -102,7 +140,7 @@ def _column(path: Path, cells: pd.Series, name: str, decimal: str) -> np.ndarray
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
         raise SourceFileError(path, f"column {name!r}",
-                              f"row {bad[0] + 2}: {cells.iloc[bad[0]]!r} is not a number")
+                              f"row {first + bad[0] + 2}: {cells.iloc[bad[0]]!r} is not a number")
     return values
 
 
@@ -123,7 +161,11 @@ def _time_axis(path: Path, t: np.ndarray, unit: str) -> tuple[float, float]:
     off_line = np.max(np.abs(t - (start + step * index)))
     if off_line > 0.5 * step or np.max(np.abs(np.diff(t) - step)) > 0.5 * step:
         raise SourceFileError(path, "column 1 (time)", "uneven time steps: need uniform sampling")
-    return snap_sample_rate(1.0 / step), float(start)
+    fs = snap_sample_rate(1.0 / step)
+    problem = sample_rate_problem(fs)
+    if problem is not None:
+        raise SourceFileError(path, "column 1 (time)", f"a step of {step:g} s gives {problem}")
+    return fs, float(start)
 
 
 def _channel(path: Path, data: np.ndarray, name: str, unit: str | None, fs: float,

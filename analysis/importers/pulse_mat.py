@@ -19,15 +19,19 @@ The export holds a ``File_Header`` struct and, per channel N, ``Channel_N_Header
 from __future__ import annotations
 
 import re
+import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
 import scipy.io
 
 from ..errors import SourceFileError
+from ..reader import read_budget_bytes, sample_rate_problem
 from ..runfile_writer import ChannelSpec
 from ..units import measurement_of_unit, to_si
-from ._common import Recording, finite_rate, iso_time, parse_number, snap_sample_rate, unique_names
+from ._common import Recording, finite_rate, iso_time, over_budget, parse_number, snap_sample_rate, unique_names
+from .mat_sizes import TooLarge, declared_sizes
 
 _RATE_KEYS = ("SampleFrequency", "SampleRate", "SamplingFrequency", "Fs")
 _STEP_KEYS = ("Delta", "DeltaX", "XDelta", "SampleInterval", "dt", "Increment")
@@ -41,8 +45,10 @@ def read(path: Path) -> Recording:
     Raises
     ------
     SourceFileError
-        Not a MAT file, no ``Channel_N_Data``, no sampling rate, unknown unit.
+        Not a MAT file, no ``Channel_N_Data``, no sampling rate, unknown unit; arrays declared
+        or decompressing past the reading budget (:func:`_check_sizes`, before loadmat).
     """
+    _check_sizes(path)
     try:
         mat = scipy.io.loadmat(str(path), simplify_cells=True)
     except NotImplementedError:
@@ -67,6 +73,9 @@ def read(path: Path) -> Recording:
         fs = _rate(header, file_header, time_axes)
         if not finite_rate(fs):
             raise SourceFileError(path, f"Channel_{n}_Header", "no sampling rate in any header")
+        problem = sample_rate_problem(fs)
+        if problem is not None:
+            raise SourceFileError(path, f"Channel_{n}_Header", f"its sampling rate: {problem}")
         unit = str(header.get("Unit", "")).strip()
         if not unit:
             raise SourceFileError(path, f"Channel_{n}_Header/Unit", "missing")
@@ -88,6 +97,35 @@ def read(path: Path) -> Recording:
     when = " ".join(str(file_header.get(k, "")).strip() for k in ("Date", "Time")).strip()
     return Recording(channels=channels, start_time=iso_time(when, _TIME_FORMATS, path),
                      source_format="pulse-mat")
+
+
+def _check_sizes(path: Path) -> None:
+    """Refuse a file whose arrays (as float64) or decompressed bytes pass the reading budget.
+
+    Before :func:`scipy.io.loadmat`, which allocates what a header declares and decompresses a
+    variable whole (:mod:`analysis.importers.mat_sizes`). A file whose tags do not parse is
+    left to loadmat, which refuses it.
+    """
+    budget = read_budget_bytes()
+    try:
+        major, _ = scipy.io.matlab.matfile_version(str(path))
+    except Exception:  # noqa: BLE001 - not a MAT file: loadmat says so
+        return
+    if major == 0:  # MAT v4: never compressed; at worst one byte per element, 8 once read
+        size = path.stat().st_size
+        if size * 8 > budget:
+            raise SourceFileError(path, "file", f"a MAT v4 file of {size} bytes: up to {over_budget(size * 8, budget)}")
+        return
+    if major != 1:
+        return  # v7.3 (HDF5): refused by loadmat
+    try:
+        declared_sizes(path, budget)
+    except TooLarge as exc:
+        name, nbytes, how = exc.args
+        what = "declares" if how == "declared" else "decompresses to"
+        raise SourceFileError(path, str(name), f"{what} {over_budget(nbytes, budget)}") from None
+    except (ValueError, struct.error, zlib.error, OSError):
+        return  # tags that do not parse: loadmat refuses the file
 
 
 def _header(mat: dict, n: int) -> dict:

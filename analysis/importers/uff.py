@@ -16,15 +16,17 @@ Mapping (pyuff keys):
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pyuff
 
 from ..errors import SourceFileError
+from ..reader import read_budget_bytes, sample_rate_problem
 from ..runfile_writer import ChannelSpec
 from ..units import SI_UNIT_OF_MEASUREMENT, measurement_of_unit, to_si
-from ._common import Recording, finite_rate, iso_time, snap_sample_rate, unique_names
+from ._common import Recording, finite_rate, iso_time, over_budget, snap_sample_rate, unique_names
 
 SPEC_DATA_TYPES = {
     8: "displacement",
@@ -46,16 +48,23 @@ def read(path: Path) -> Recording:
     Raises
     ------
     SourceFileError
-        Not UFF, no time-response dataset 58, complex or uneven data, unknown unit.
+        Not UFF, no time-response dataset 58, complex or uneven data, unknown unit; a file or
+        datasets over the reading budget (before pyuff parses any data).
     """
+    budget = read_budget_bytes()
+    size = path.stat().st_size
+    if size > budget:  # pyuff reads the whole file into memory to find its datasets
+        raise SourceFileError(path, "file", f"a UFF file of {size} bytes, read whole: {over_budget(size, budget)}")
     try:
         uff = pyuff.UFF(str(path))
         types = [int(t) for t in uff.get_set_types()]
+        binary = any(int(f) == 1 for f in uff.get_set_formats())
     except Exception as exc:  # noqa: BLE001 - pyuff raises bare Exception on bad files
         raise SourceFileError(path, "file", f"not a readable UFF file ({exc})") from None
     wanted = [i for i, t in enumerate(types) if t == 58]
     if not wanted:
         raise SourceFileError(path, "file", f"no dataset 58 (found types {types or 'none'})")
+    _check_sizes(path, uff, wanted, size, binary, budget)
     sets = []
     for i in wanted:
         try:
@@ -72,6 +81,27 @@ def read(path: Path) -> Recording:
         start_time=iso_time(str(sets[0][1].get("id3", "")), _TIME_FORMATS, path),
         source_format="uff",
     )
+
+
+def _check_sizes(path: Path, uff: pyuff.UFF, wanted: list[int], size: int, binary: bool, budget: int) -> None:
+    """Refuse, from the datasets' headers alone, what would pass the reading budget once read.
+
+    Both the points the headers declare and the points the file's bytes can hold count (at
+    least 4 bytes a value in binary, 13 in ASCII: pyuff parses all the bytes whatever a header
+    says), as float64.
+    """
+    declared = 0
+    for i in wanted:
+        try:
+            header = uff.read_sets(i, header_only=True)
+            declared += max(0, int(header.get("num_pts", 0)))
+        except Exception:  # noqa: BLE001 - read() names an unreadable dataset
+            continue
+    held = size // (4 if binary else 13)
+    points = max(declared, held)
+    if points * 8 > budget:
+        what = "declare" if declared >= held else "can hold"
+        raise SourceFileError(path, "file", f"its datasets 58 {what} {points} points: {over_budget(points * 8, budget)}")
 
 
 def _label(s: dict) -> str:
@@ -96,9 +126,12 @@ def _channel(path: Path, i: int, s: dict, name: str) -> ChannelSpec:
     if int(s.get("abscissa_spacing", 1)) != 1:
         raise SourceFileError(path, part, "uneven abscissa: the contract needs uniform sampling")
     dt = float(s.get("abscissa_inc", 0.0))
-    fs = snap_sample_rate(1.0 / dt) if dt > 0 else float("nan")
+    fs = snap_sample_rate(1.0 / dt) if dt > 0 and math.isfinite(dt) else float("nan")
     if not finite_rate(fs):
         raise SourceFileError(path, part, f"abscissa_inc={dt} gives no sampling rate")
+    problem = sample_rate_problem(fs)
+    if problem is not None:
+        raise SourceFileError(path, f"{part} abscissa_inc", f"{dt:g} s gives {problem}")
     measurement, unit = _quantity(path, part, s)
     si_unit, factor = to_si(unit)
     return ChannelSpec(
