@@ -219,6 +219,23 @@ def test_an_attribute_over_the_budget_is_refused(tmp_path, monkeypatch):
         read_run(path)
 
 
+def test_the_truth_bench_view_reads_is_held_to_the_budget(tmp_path, monkeypatch):
+    """2^21 compressed zeros under /entry/truth: 16 MiB once read, over 8 MiB; the channels alone read."""
+    from bench.live.blocks import blocks_from_file
+
+    def change(h5: h5py.File, folder: Path) -> None:
+        truth = h5.create_group("entry/truth")
+        truth["sample_rate"] = 1024.0
+        truth.create_dataset("z", data=np.zeros(1 << 21), chunks=(1 << 18,), compression="gzip").attrs["units"] = "m"
+        truth.create_dataset("v", data=np.zeros(8)).attrs.update(units="m/s", dt=0.0)  # no rate: left out
+    path = hostile(tmp_path, change)
+    assert [s.name for s in next(iter(blocks_from_file(path, truth=True))).truth] == ["z"]
+    monkeypatch.setenv("VIBROBENCH_READ_BUDGET_MB", "8")
+    assert blocks_from_file(path).info.mode == "measured"
+    with pytest.raises(RunFileError, match="entry/truth: 0.02 GiB of truth once read, over the reading budget"):
+        blocks_from_file(path, truth=True)
+
+
 def test_a_scalar_setting_reads_in_its_first_value_only(tmp_path):
     """A setting stored as an array (allowed as before) is read in its first value, not whole."""
     def change(h5: h5py.File, folder: Path) -> None:

@@ -23,7 +23,8 @@ from typing import TYPE_CHECKING
 import h5py
 import numpy as np
 
-from analysis.reader import SETTINGS_SI_UNITS, read_run
+from analysis.hdf5_limits import check_budget
+from analysis.reader import SETTINGS_SI_UNITS, read_budget_bytes, read_run, sample_rate_problem
 from analysis.units import si_samples
 from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
@@ -218,7 +219,9 @@ def blocks_from_file(path: str | PathLike[str], block_size: int = DEFAULT_BLOCK_
     signals = [Signal(kind=MEASURED, name=c.name, measurement=c.measurement, units=c.units,
                       sample_rate=c.sample_rate, start_offset=c.start_offset, data=c.data)
                for c in run.channels.values()]
-    states = _file_truth(Path(path)) if truth else ()
+    # the truth shares the reading budget with the channels it accompanies
+    room = read_budget_bytes() - sum(c.data.nbytes for c in run.channels.values())
+    states = _file_truth(Path(path), room) if truth else ()
     info = RunInfo(name=Path(path).stem, mode=run.mode, start_time=run.start_time,
                    settings=tuple((k, v, SETTINGS_SI_UNITS[k]) for k, v in run.settings.items()),
                    source=str(path))
@@ -230,22 +233,28 @@ def _truth_signal(name: str, units: str, data: np.ndarray, rate: float) -> Signa
                   sample_rate=float(rate), start_offset=0.0, data=np.ascontiguousarray(data, dtype=np.float64))
 
 
-def _file_truth(path: Path) -> tuple[Signal, ...]:
-    """The 1-D states under /entry/truth with a unit and a known rate (@dt, or truth/sample_rate)."""
+def _file_truth(path: Path, budget: int) -> tuple[Signal, ...]:
+    """The 1-D states under /entry/truth with a unit and a physical rate (@dt, or truth/sample_rate).
+
+    Refused (:class:`analysis.errors.RunFileError`) when they take more than ``budget`` [bytes]
+    once read as float64, before any is read (the reader has checked that they are backed).
+    """
     with h5py.File(path, "r") as h5:
         group = h5.get("entry/truth")
         if not isinstance(group, h5py.Group):
             return ()
         rate = group.get("sample_rate")
         rate = float(rate[()]) if isinstance(rate, h5py.Dataset) and rate.ndim == 0 else None
+        kept = [(name, ds) for name, ds in group.items()
+                if isinstance(ds, h5py.Dataset) and ds.ndim == 1 and ds.size and ds.dtype.kind == "f"]
+        check_budget(sum(ds.size for _, ds in kept) * 8, "entry/truth", path, budget, "truth")
         states = []
-        for name, ds in group.items():
-            if not (isinstance(ds, h5py.Dataset) and ds.ndim == 1 and ds.size and ds.dtype.kind == "f"):
-                continue
+        for name, ds in kept:
             units = ds.attrs.get("units")
-            fs = 1.0 / float(ds.attrs["dt"]) if "dt" in ds.attrs else rate
-            if units is None or fs is None:
-                continue
+            dt = float(ds.attrs["dt"]) if "dt" in ds.attrs else None
+            fs = (1.0 / dt if dt else math.nan) if dt is not None else rate
+            if units is None or fs is None or sample_rate_problem(fs) is not None:
+                continue  # a state without a physical rate is left out, as one without a rate
             units = units.decode() if isinstance(units, bytes) else str(units)
             states.append(_truth_signal(name, units, ds[()], fs))
     return tuple(states)
