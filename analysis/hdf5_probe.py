@@ -103,7 +103,8 @@ def read_metadata(path: Path) -> None:
                 continue
         if isinstance(obj, h5d.DatasetID):
             try:
-                _read_values(obj)
+                if obj.dtype.kind not in "biufc":  # h5py's cached dtype: numbers are stored in place
+                    _read_values(obj)
             except Exception:  # noqa: BLE001 - as above
                 pass
 
