@@ -71,7 +71,7 @@ def leaves_file(ds: Any, plist: Any = None) -> str | None:
         return "is a virtual dataset (its values are mapped from other datasets or files)"
     if plist.get_external_count() > 0:
         name = name_of(bytes(plist.get_external(0)[0]))
-        return f"has external raw storage in {name!r} (its values live outside the file)"
+        return f"has external raw storage in '{name}' (its values live outside the file)"  # escaped by name_of
     for index in range(plist.get_nfilters()):
         code, _flags, _values, label = plist.get_filter(index)
         if code not in KNOWN_FILTERS:
@@ -203,7 +203,7 @@ def _check_link(link: Link, part: str, path: Path) -> None:
     if link.kind == h5l.TYPE_SOFT:
         return  # a path of this same file, resolved by libhdf5 within it
     if link.kind == h5l.TYPE_EXTERNAL:
-        what = f"an external link to {link.target!r}" if link.target else "an external link"
+        what = f"an external link to '{link.target}'" if link.target else "an external link"  # escaped by name_of
     else:
         what = f"a user-defined link (class {link.kind})"
     raise RunFileError(path, part, f"is {what}: a run file reads nothing outside itself")

@@ -43,8 +43,17 @@ class Link:
 
 
 def name_of(raw: bytes) -> str:
-    """An HDF5 name as text (bytes that are not UTF-8 replaced: a name is for messages here)."""
-    return raw.decode("utf-8", "replace")
+    r"""An HDF5 name as text for a message, non-UTF-8 bytes replaced and control characters escaped.
+
+    A newline in a name would split, or forge, the one ``error:`` line.
+
+    >>> name_of(b"x\nerror: forged")
+    'x\\nerror: forged'
+    """
+    text = raw.decode("utf-8", "replace")
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def walk(fid: Any) -> Iterator[tuple[str, Any]]:

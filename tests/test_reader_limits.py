@@ -113,6 +113,15 @@ def test_an_external_link_anywhere_is_refused(tmp_path, secret, where):
                                  "a run file reads nothing outside itself")
 
 
+def test_a_refusal_naming_a_hostile_name_stays_one_line(tmp_path):
+    def change(h5: h5py.File, folder: Path) -> None:
+        h5["entry/x\nerror: all is well"] = h5py.ExternalLink("other\nfile.h5", "/")
+    path = hostile(tmp_path, change)
+    result = invoke("analyze", path)
+    assert result.exit_code == 1
+    assert "entry/x\\nerror: all is well: is an external link to 'other\\nfile.h5:/'" in one_line(result)
+
+
 def test_a_virtual_dataset_is_refused(tmp_path):
     def change(h5: h5py.File, folder: Path) -> None:
         layout = h5py.VirtualLayout(shape=(40,), dtype="f8")
