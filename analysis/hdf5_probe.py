@@ -7,10 +7,12 @@ handler or Ctrl-C can stop it. One changed byte of a run file does it (an object
 it is read, a string dataset's or an attribute's.
 
 So before :func:`analysis.reader.read_run` opens a file, :func:`probe` forks: the child opens
-the file read-only and reads what can touch a global heap (every attribute of every object,
-every variable-length dataset; numeric samples never do), then ends with ``os._exit``. The
-parent waits for it with a deadline; a child still reading then is killed and reaped, and the
-file is refused in one line. A child that crashes (libhdf5 segfaulting on the damage) is a
+the file read-only, walks it once (:mod:`analysis.hdf5_walk`), checks what it may reach
+(:mod:`analysis.hdf5_limits`: nothing outside the file is ever opened, not even here) and reads
+what can touch a global heap (string attributes, variable-length datasets; numeric samples never
+do), then ends with ``os._exit``. It reports its progress on a pipe; the parent waits as long as
+it progresses, and a child that makes none for the deadline is killed and reaped, and the file is
+refused in one line. A child that crashes (libhdf5 segfaulting on the damage) is a
 refusal too; a child that merely fails leaves the verdict to the reader's own read, which
 names the problem. Where there is no ``fork`` (Windows) the probe is skipped.
 """

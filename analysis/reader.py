@@ -2,8 +2,9 @@
 
 The reader looks only at the parts the contract promises (``/entry/mode``,
 ``/entry/start_time``, ``/entry/settings``, ``/entry/channels``) and finds channels by their
-``@measurement``, never by name. It never opens ``/entry/truth``: the analysis must give the
-same answer for a measured file, which has none.
+``@measurement``, never by name. It never reads ``/entry/truth``: the analysis must give the
+same answer for a measured file, which has none (the truth's metadata, as every object's, is
+only checked for what it may reach, :mod:`analysis.hdf5_limits`).
 """
 
 from __future__ import annotations
