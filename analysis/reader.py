@@ -87,16 +87,18 @@ def sample_rate_problem(sample_rate: float) -> str | None:
 
 
 def read_budget_bytes() -> int:
-    """The memory budget of one file's channels [bytes] (see :data:`READ_BUDGET_BYTES`)."""
-    import os
+    """The memory budget of one file's channels [bytes] (see :data:`READ_BUDGET_BYTES`).
 
-    text = os.environ.get("VIBROBENCH_READ_BUDGET_MB")
-    if text:
-        try:
-            return max(1, int(float(text) * (1 << 20)))
-        except ValueError:
-            pass
-    return READ_BUDGET_BYTES
+    Raises
+    ------
+    analysis.environment.EnvironmentValueError
+        ``VIBROBENCH_READ_BUDGET_MB`` is set to something that is not a finite number above 0
+        (the command line says so before any work; a caller of the API hears it here).
+    """
+    from .environment import read_budget_mb
+
+    mb = read_budget_mb()
+    return READ_BUDGET_BYTES if mb is None else max(1, int(mb * (1 << 20)))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -261,7 +263,7 @@ def _read_entry(h5: h5py.File, path: Path,
                            f"{declared / 2**30:.2f} GiB of samples once read, over the reading budget of "
                            f"{budget / 2**30:.2f} GiB (VIBROBENCH_READ_BUDGET_MB sets another; "
                            f"analyze --max-duration S reads only the last S seconds)")
-    return mode, start_time, settings, {n: _read_channel(group, n, path, max_duration) for n in names}
+    return mode, start_time, settings, {channel_name(n): _read_channel(group, n, path, max_duration) for n in names}
 
 
 def _to_read(ds: h5py.Dataset, max_duration: float | None) -> int:
@@ -294,8 +296,17 @@ def _read_settings(group: h5py.Group, path: Path) -> dict[str, float]:
     return settings
 
 
-def _read_channel(group: h5py.Group, name: str, path: Path, max_duration: float | None) -> Channel:
-    part = f"entry/channels/{name}"
+def channel_name(name: str | bytes) -> str:
+    r"""A dataset's name as text, as every message prints it.
+
+    h5py hands over a name that is not UTF-8 as bytes; those bytes become ``\xNN`` escapes, so
+    ``--channel`` can name the channel the way the tables show it.
+    """
+    return name if isinstance(name, str) else name.decode("utf-8", "backslashreplace")
+
+
+def _read_channel(group: h5py.Group, name: str | bytes, path: Path, max_duration: float | None) -> Channel:
+    part = f"entry/channels/{channel_name(name)}"
     ds = child(group, name, path, h5py.Dataset)
     if ds.ndim != 1:
         raise RunFileError(path, part, f"must be 1-D, has shape {ds.shape}")
@@ -334,7 +345,7 @@ def _read_channel(group: h5py.Group, name: str, path: Path, max_duration: float 
     overload = attr(ds, "overload")
     count: Any = attr(ds, "overload_count")
     return Channel(
-        name=name,
+        name=channel_name(name),
         measurement=measurement,
         units=si_unit,
         stored_units=unit.strip(),

@@ -140,6 +140,21 @@ def test_a_reading_budget_that_is_not_a_finite_positive_number_is_bad_input(smal
     assert result.exit_code == 2 and f"VIBROBENCH_READ_BUDGET_MB={value!r}" in line and "Overflow" not in line
 
 
+@pytest.mark.parametrize("value", ["inf", "many"])
+def test_the_api_hears_a_bad_reading_budget_too(monkeypatch, value):
+    """Not an OverflowError (inf) nor a silent default (garbage): the environment's own error, naming it."""
+    from analysis.environment import EnvironmentValueError
+    from analysis.reader import READ_BUDGET_BYTES, read_budget_bytes
+
+    monkeypatch.setenv("VIBROBENCH_READ_BUDGET_MB", value)
+    with pytest.raises(EnvironmentValueError, match="VIBROBENCH_READ_BUDGET_MB"):
+        read_budget_bytes()
+    monkeypatch.setenv("VIBROBENCH_READ_BUDGET_MB", "2")
+    assert read_budget_bytes() == 2 << 20
+    monkeypatch.delenv("VIBROBENCH_READ_BUDGET_MB")
+    assert read_budget_bytes() == READ_BUDGET_BYTES
+
+
 def test_a_finite_reading_budget_still_reads(small_run):
     assert invoke("analyze", small_run, env={"VIBROBENCH_READ_BUDGET_MB": "64"}).exit_code == 0
 
@@ -187,6 +202,12 @@ def test_a_channel_name_that_is_not_utf8_is_a_json_key(small_run, tmp_path):
     assert result.exit_code == 0, result.output
     got = json.loads(result.stdout)
     assert "dis\\xffp" in got["channels"] and got["displacement_channel"] == "dis\\xffp"
+
+
+def test_a_channel_name_that_is_not_utf8_can_be_chosen_as_it_prints(small_run, tmp_path):
+    path = _renamed(small_run, tmp_path / "renamed.h5", b"dis\xffp")
+    result = invoke("analyze", "--json", "--channel", "dis\\xffp", path)
+    assert result.exit_code == 0, result.output
 
 
 def test_a_newline_in_a_channel_name_cannot_forge_an_error_line(small_run, tmp_path):
