@@ -17,9 +17,18 @@ import numpy as np
 from .errors import RunFileError
 
 
-def child(group: h5py.Group, name: str, path: Path, kind: type) -> h5py.HLObject:
-    """``group[name]``, which must exist and be a ``kind`` (h5py.Group or h5py.Dataset)."""
-    part = f"{group.name.lstrip('/')}/{name}".lstrip("/")
+def name_text(name: str | bytes) -> str:
+    r"""An object's name as text, as every message prints it.
+
+    h5py hands over a name that is not UTF-8 as bytes; those bytes become ``\xNN`` escapes, so
+    ``--channel`` can name a channel the way the tables show it.
+    """
+    return name if isinstance(name, str) else name.decode("utf-8", "backslashreplace")
+
+
+def child(group: h5py.Group, name: str | bytes, path: Path, kind: type) -> h5py.HLObject:
+    """``group[name]``, which must exist and be a ``kind`` (h5py.Group or h5py.Dataset); ``name`` as h5py lists it."""
+    part = f"{group.name.lstrip('/')}/{name_text(name)}".lstrip("/")
     try:
         obj = group.get(name)
     except (OSError, KeyError, RuntimeError) as exc:  # damaged object header or link

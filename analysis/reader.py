@@ -21,7 +21,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from ._hdf5 import attr, child, number, text
+from ._hdf5 import attr, child, name_text, number, text
 from .errors import RunFileError
 from .hdf5_limits import check_file, check_stored
 from .hdf5_probe import probe
@@ -263,7 +263,7 @@ def _read_entry(h5: h5py.File, path: Path,
                            f"{declared / 2**30:.2f} GiB of samples once read, over the reading budget of "
                            f"{budget / 2**30:.2f} GiB (VIBROBENCH_READ_BUDGET_MB sets another; "
                            f"analyze --max-duration S reads only the last S seconds)")
-    return mode, start_time, settings, {channel_name(n): _read_channel(group, n, path, max_duration) for n in names}
+    return mode, start_time, settings, {name_text(n): _read_channel(group, n, path, max_duration) for n in names}
 
 
 def _to_read(ds: h5py.Dataset, max_duration: float | None) -> int:
@@ -296,17 +296,8 @@ def _read_settings(group: h5py.Group, path: Path) -> dict[str, float]:
     return settings
 
 
-def channel_name(name: str | bytes) -> str:
-    r"""A dataset's name as text, as every message prints it.
-
-    h5py hands over a name that is not UTF-8 as bytes; those bytes become ``\xNN`` escapes, so
-    ``--channel`` can name the channel the way the tables show it.
-    """
-    return name if isinstance(name, str) else name.decode("utf-8", "backslashreplace")
-
-
 def _read_channel(group: h5py.Group, name: str | bytes, path: Path, max_duration: float | None) -> Channel:
-    part = f"entry/channels/{channel_name(name)}"
+    part = f"entry/channels/{name_text(name)}"
     ds = child(group, name, path, h5py.Dataset)
     if ds.ndim != 1:
         raise RunFileError(path, part, f"must be 1-D, has shape {ds.shape}")
@@ -345,7 +336,7 @@ def _read_channel(group: h5py.Group, name: str | bytes, path: Path, max_duration
     overload = attr(ds, "overload")
     count: Any = attr(ds, "overload_count")
     return Channel(
-        name=channel_name(name),
+        name=name_text(name),
         measurement=measurement,
         units=si_unit,
         stored_units=unit.strip(),
