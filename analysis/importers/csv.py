@@ -47,6 +47,17 @@ def _label(cell: str) -> dict[str, Any]:
     return match.groupdict()
 
 
+def _header_columns(path: Path, sep: str) -> int:
+    """Columns of a header line too long to hold: its separators counted chunk by chunk, never held whole."""
+    count = 1
+    with open(path, encoding="utf-8-sig", errors="replace") as fh:
+        while chunk := fh.readline(MAX_HEADER_CHARS):
+            count += chunk.count(sep)
+            if chunk.endswith("\n"):
+                break
+    return count
+
+
 def read(path: Path) -> Recording:
     """Read a CSV recording (see the module docstring for the layout).
 
@@ -63,6 +74,9 @@ def read(path: Path) -> Recording:
     except OSError as exc:
         raise SourceFileError(path, "file", exc.strerror or str(exc)) from None
     if len(head[0]) >= MAX_HEADER_CHARS:
+        n = _header_columns(path, max([",", ";", "\t"], key=head[0].count))
+        if n > MAX_COLUMNS:
+            raise SourceFileError(path, "header", f"{n} columns, more than an import takes ({MAX_COLUMNS})")
         raise SourceFileError(path, "header", f"longer than {MAX_HEADER_CHARS} characters")
     if not head[0].strip():
         raise SourceFileError(path, "header", "missing (first line is empty)")
