@@ -105,7 +105,8 @@ def test_a_long_block_is_split_into_messages_each_timed_at_its_first_value():
     messages = StreamEncoder(plan, start_ticks=1000).block_messages(block)
     assert len(messages) == 3
     got, first = [], 65536
-    for message in messages:
+    assert {slot for slot, _ in messages} == {0}  # one socket
+    for _, message in messages:
         decoded = read_message(_Bytes(message))
         assert decoded.time_count == 1000 + first * 5  # 5 ticks per sample at 65536 Hz
         (_, values), = parse_signal_data(decoded.content)

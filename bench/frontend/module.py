@@ -35,10 +35,22 @@ from sensors.analyser import SAMPLE_RATES
 
 MODULE_TYPE = "vibrobench virtual LAN-XI (Open API subset)"
 MODULE_SERIAL = "SIM-LANXI-0001"
-#: The recorder's states, as ``moduleState`` reports them.
-IDLE, OPENED, CONFIGURING, MEASURING = "Idle", "RecorderOpened", "RecordingConfiguring", "RecordingMeasuring"
+#: The recorder's states, as ``moduleState`` reports them (the names the vendor's tested clients wait for).
+IDLE, OPENED, CONFIGURING = "Idle", "RecorderOpened", "RecorderConfiguring"
+STREAMING, RECORDING = "RecorderStreaming", "RecorderRecording"
 SETUP_KEYS = frozenset({"channel", "name", "enabled", "destinations", "bandwidth", "range", "filter", "ccld",
                         "transducer"})
+#: Setup keys a LAN-XI module's channels may carry that none of the stand's channels uses: accepted
+#: with any value and ignored (the stand's inputs are single-ended voltage inputs with no bridge,
+#: no polarisation voltage and no connector choice; docs/frontend.md says why each is moot).
+IGNORED_KEYS = frozenset({"floating", "polvolt", "ConnectorSelect", "bridgeCompletion",
+                          "bridgeQuarterCompletionImpedance", "bridgeExcCurrent", "bridgeExcOn", "bridgeExcVoltage",
+                          "bridgeRemoteSenseWiring", "bridgeShunt", "bridgeSingleEnd", "bridgeSupplyType",
+                          "bridgeNulling", "bridgeNullingVoltage"})
+#: Why a measurement ended without the client's stop.
+RUN_OVER, DROPPED = "the run is over", "its stream connection dropped"
+#: The destinations an enabled channel may stream to: one socket for every signal, or one per channel.
+SOCKET, MULTI_SOCKET = "socket", "multiSocket"
 ANALYSER_CHANNELS = ("displacement", "angular_velocity")
 GAUGE_CHANNEL = "supply_pressure"
 
@@ -192,6 +204,16 @@ class MeasurementPlan:
     settings: RunSettings
     signals: tuple[StreamSignal, ...]
     family: TimeFamily
+    #: each signal on its own TCP connection (``["multiSocket"]`` destinations), else all on one
+    multi_socket: bool = False
+
+    def slots(self) -> tuple[int, ...]:
+        """The stream connections the measurement sends to: 0 for the one socket, else each channel's number."""
+        return tuple(s.channel.number for s in self.signals) if self.multi_socket else (0,)
+
+    def slot_of(self, signal: StreamSignal) -> int:
+        """The connection a signal travels on."""
+        return signal.channel.number if self.multi_socket else 0
 
 
 class StreamEncoder:
@@ -208,35 +230,35 @@ class StreamEncoder:
     def __init__(self, plan: MeasurementPlan, start_ticks: int) -> None:
         self.plan, self.start_ticks = plan, start_ticks
 
-    def interpretations(self) -> bytes:
-        """The interpretation message of every signal (sent before any data)."""
-        return interpretation_message([s.interpretation for s in self.plan.signals], self.plan.family,
-                                      self.start_ticks)
+    def interpretations(self) -> dict[int, bytes]:
+        """Per stream connection (:meth:`MeasurementPlan.slots`), the interpretation message of its signals.
 
-    def block_messages(self, block: StandBlock) -> list[bytes]:
-        """The signal-data messages of one stand block.
-
-        The analyser's signals share their sample instants and travel together; the gauge's
-        readings, on another clock, travel in messages of their own, so one header time
-        holds for every signal of a message.
+        Sent on each connection before any data: the one socket describes every signal, a
+        channel's own socket (multi-socket) only its own.
         """
-        family = self.plan.family
-        fast = [s for s in self.plan.signals if s.channel.fixed_rate_hz is None]
-        slow = [s for s in self.plan.signals if s.channel.fixed_rate_hz is not None]
+        plan = self.plan
+        return {slot: interpretation_message([s.interpretation for s in plan.signals if plan.slot_of(s) == slot],
+                                             plan.family, self.start_ticks)
+                for slot in plan.slots()}
+
+    def block_messages(self, block: StandBlock) -> list[tuple[int, bytes]]:
+        """The signal-data messages of one stand block, each with the connection it goes to.
+
+        One signal per message, in the order of the signal ids (a module sends each
+        signal's block as its own message; the vendor's C# readers file all of a
+        message's values under its first signal id). A block longer than a message can
+        hold (:data:`MAX_VALUES`) is split, each part timed at its first value.
+        """
+        plan, family = self.plan, self.plan.family
         messages = []
-        groups = [fast] + [[s] for s in slow]
-        for group in groups:
-            if not group:
-                continue
-            first = block.first[group[0].channel.name]
-            raws = [(s.signal_id, raw_values(s.channel, block.data[s.channel.name])) for s in group]
-            count = len(raws[0][1])
-            period = group[0].interpretation.period
-            offset = group[0].channel.start_offset
-            for lo in range(0, count, MAX_VALUES):
-                t = offset + (first + lo) * period
-                messages.append(signal_data_message(family, self.start_ticks + family.ticks(t),
-                                                    [(i, raw[lo:lo + MAX_VALUES]) for i, raw in raws]))
+        for signal in plan.signals:
+            channel = signal.channel
+            raw = raw_values(channel, block.data[channel.name])
+            first, period = block.first[channel.name], signal.interpretation.period
+            for lo in range(0, len(raw), MAX_VALUES):
+                t = channel.start_offset + (first + lo) * period
+                messages.append((plan.slot_of(signal), signal_data_message(
+                    family, self.start_ticks + family.ticks(t), [(signal.signal_id, raw[lo:lo + MAX_VALUES])])))
         return messages
 
 
@@ -278,6 +300,11 @@ class Module:
         self.plan: MeasurementPlan | None = None
         self.measurements = 0
         self.update_tag = 0
+        #: why the last measurement ended without the client's stop (its run was over, its stream
+        #: connection dropped), until the client's next call that changes the state; None otherwise
+        self.ended_by_module: str | None = None
+        #: the last ``PUT /rest/rec/syncmode`` body accepted (the module is its own time master)
+        self.sync: dict = {"synchronization": {"mode": "stand-alone"}}
         self.family = time_family_for([Fraction(1) / Fraction(r) for r in SAMPLE_RATES]
                                       + [c.start_offset for c in self.channels if c.start_offset]
                                       + [Fraction(1) / Fraction(c.fixed_rate_hz) for c in self.channels
@@ -287,27 +314,59 @@ class Module:
     def _changed(self, state: str | None = None) -> None:
         if state is not None:
             self.state = state
+            self.ended_by_module = None
         self.update_tag += 1
 
     def _need(self, *states: str, doing: str) -> None:
         if self.state not in states:
             hint = {IDLE: "open the recorder first (PUT /rest/rec/open)",
                     OPENED: "create a recording first (PUT /rest/rec/create)",
-                    CONFIGURING: "set the channels up (PUT /rest/rec/channels/input) and start a measurement",
-                    MEASURING: "stop the measurement first (PUT /rest/rec/measurements/stop)"}[self.state]
+                    CONFIGURING: "set the channels up (PUT /rest/rec/channels/input)",
+                    STREAMING: "start a measurement (POST /rest/rec/measurements) or finish the recording "
+                               "(PUT /rest/rec/finish)",
+                    RECORDING: "stop the measurement first (PUT /rest/rec/measurements/stop)"}[self.state]
             raise ApiError(409, f"cannot {doing} in state {self.state}: {hint}")
 
-    def open(self) -> None:
-        """``PUT /rest/rec/open``: open the recorder."""
-        if self.state != IDLE:
+    def open(self) -> bool:
+        """``PUT /rest/rec/open``: open the recorder; True if it took over an abandoned recording.
+
+        A recording whose measurement the module ended (its stream connection dropped, as
+        when a script is killed, or its run was over) may have lost its client: until that
+        client's next call, an open takes the recording over, as a new client starts clean
+        (the recording and its setup are dropped). Otherwise a second open is a 409.
+        """
+        abandoned = self.state == STREAMING and self.ended_by_module is not None
+        if self.state != IDLE and not abandoned:
             raise ApiError(409, f"the recorder is already open (state {self.state})")
+        self.setup, self.plan = None, None
         self._changed(OPENED)
+        return abandoned
 
     def close(self) -> None:
         """Close the recorder from any open state (a running measurement is stopped, the recording dropped)."""
-        self._need(OPENED, CONFIGURING, MEASURING, doing="close the recorder")
+        self._need(OPENED, CONFIGURING, STREAMING, RECORDING, doing="close the recorder")
         self.setup, self.plan = None, None
         self._changed(IDLE)
+
+    def syncmode(self, body: object) -> dict:
+        """``PUT /rest/rec/syncmode``: accepted; one module is its own time master (nothing to synchronise).
+
+        The vendor's PTP body (``{"synchronization": {"mode": "ptp", "domain": 11,
+        "preferredMaster": true}}``) is kept and echoed; the stream's times stay the
+        server's wall clock. Refused only while a measurement runs and for a body that is
+        not a JSON object (a client that starts afresh sends it first, whatever the state).
+        """
+        if self.state == RECORDING:
+            raise ApiError(409, "cannot change the synchronisation mode while a measurement runs; stop it first")
+        if not isinstance(body, dict):
+            raise ApiError(400, 'the sync mode is a JSON object such as {"synchronization": {"mode": "ptp"}}')
+        self.sync = body
+        self._changed()
+        return self.sync_status()
+
+    def sync_status(self) -> dict:
+        """``GET /rest/rec/syncmode``: the mode asked for, and that this module is the master of its own clock."""
+        return {**self.sync, "ptpStatus": "Locked", "master": True, "modules": 1}
 
     def info(self) -> dict:
         """``GET /rest/rec/module/info``: what the module is and supports."""
@@ -319,20 +378,26 @@ class Module:
                 "supportedFilters": ["DC"], "destinations": ["socket"]}
 
     def onchange(self) -> dict:
-        """``GET /rest/rec/onchange``: the module's state now."""
+        """``GET /rest/rec/onchange``: the module's state now.
+
+        ``inputStatus`` is ``"Sampling"`` while the recorder is open (a module's inputs sample
+        from then on), ``"Idle"`` before; ``ptpStatus`` ``"Locked"``: a single module is its own
+        time master.
+        """
         return {"moduleState": self.state, "transducerDetectionActive": False,
-                "recordingState": "Recording" if self.state == MEASURING else "Idle",
-                "inputStatus": "Ok", "lastUpdateTag": self.update_tag}
+                "recordingState": "Recording" if self.state == RECORDING else "Idle",
+                "inputStatus": "Idle" if self.state == IDLE else "Sampling", "ptpStatus": "Locked",
+                "lastUpdateTag": self.update_tag}
 
     def detect(self) -> None:
         """``POST /rest/rec/channels/input/all/transducers/detect``: complete at once."""
         # the stand's transducers are known: detection completes at once
-        self._need(OPENED, CONFIGURING, doing="detect transducers")
+        self._need(OPENED, CONFIGURING, STREAMING, doing="detect transducers")
         self._changed()
 
     def transducers(self) -> list[dict | None]:
         """Per channel, the detected transducer's record, None where none is detected (the digital gauge)."""
-        self._need(OPENED, CONFIGURING, MEASURING, doing="read the transducers")
+        self._need(OPENED, CONFIGURING, STREAMING, RECORDING, doing="read the transducers")
         return [_record(c) if c.detected else None for c in self.channels]
 
     def create(self) -> None:
@@ -342,13 +407,13 @@ class Module:
 
     def finish(self) -> None:
         """``PUT /rest/rec/finish``: end the recording (its setup is dropped)."""
-        self._need(CONFIGURING, doing="finish the recording")
+        self._need(CONFIGURING, STREAMING, doing="finish the recording")
         self.setup, self.plan = None, None
         self._changed(OPENED)
 
     def default_setup(self) -> dict:
         """``GET /rest/rec/channels/input/default``: the setup to edit and PUT back."""
-        self._need(OPENED, CONFIGURING, MEASURING, doing="read the default setup")
+        self._need(OPENED, CONFIGURING, STREAMING, RECORDING, doing="read the default setup")
         rate = self.settings.sample_rate
         return {"channels": [{"channel": c.number, "name": c.name, "enabled": True, "destinations": ["sd"],
                               "bandwidth": c.bandwidth(rate), "range": c.range_text(), "filter": "DC",
@@ -357,11 +422,25 @@ class Module:
 
     # --- the setup --------------------------------------------------------------------------
     def put_setup(self, body: object) -> None:
-        """Accept a channel setup (the default one, edited) or refuse it with a 400 naming the setting."""
-        self._need(CONFIGURING, doing="set the channels up")
+        """Accept a channel setup (the default one, edited) or refuse it with a 400 naming the setting.
+
+        Accepted, the module samples (``RecorderStreaming``); a new setup may replace it
+        there, before a measurement starts.
+        """
+        self._need(CONFIGURING, STREAMING, doing="set the channels up")
         self.plan = self._plan(body)
         self.setup = body if isinstance(body, dict) else None
-        self._changed()
+        self._changed(STREAMING)
+
+    def bridge_nulling(self, body: object) -> dict:
+        """``PUT /rest/rec/channels/input/bridgeNulling``: no channel has a bridge, so each is null already (0 V)."""
+        self._need(CONFIGURING, STREAMING, doing="null the bridges")
+        asked = body.get("channels") if isinstance(body, dict) else None
+        numbers = [c.get("channel") for c in asked if isinstance(c, dict)] if isinstance(asked, list) else []
+        numbers = [n for n in numbers if isinstance(n, int) and 1 <= n <= len(self.channels)] or \
+            [c.number for c in self.channels]
+        return {"channels": [{"channel": n, "nullingVoltage": 0.0, "nullingStatus": "NotApplicable"}
+                             for n in numbers]}
 
     def _plan(self, body: object) -> MeasurementPlan:
         def bad(message: str) -> ApiError:
@@ -372,18 +451,21 @@ class Module:
         entries = body["channels"]
         if len(entries) != len(self.channels):
             raise bad(f"the setup has {len(entries)} channels; the module has {len(self.channels)}")
-        rates, enabled = set(), []
+        rates, enabled, kinds = set(), [], set()
         for channel, entry in zip(self.channels, entries, strict=True):
             where = f"channel {channel.number} ({channel.name})"
             if not isinstance(entry, dict):
                 raise bad(f"{where}: each channel's setup is a JSON object")
-            unknown = sorted(set(entry) - SETUP_KEYS)
-            if unknown:
-                raise bad(f"{where}: unsupported setting(s) {', '.join(unknown)}; supported: {', '.join(sorted(SETUP_KEYS))}")
             if entry.get("channel", channel.number) != channel.number:
                 raise bad(f"{where}: 'channel' is {entry['channel']!r}; the setup lists the channels in order")
             if not isinstance(entry.get("enabled"), bool):
                 raise bad(f"{where}: 'enabled' must be true or false")
+            if not entry["enabled"]:
+                continue  # a disabled channel's settings are not used, so not checked
+            unknown = sorted(set(entry) - SETUP_KEYS - IGNORED_KEYS)
+            if unknown:
+                raise bad(f"{where}: unsupported setting(s) {', '.join(unknown)}; supported: "
+                          f"{', '.join(sorted(SETUP_KEYS))} (ignored: {', '.join(sorted(IGNORED_KEYS))})")
             if entry.get("ccld", False) is not False:
                 raise bad(f"{where}: ccld must be false: the stand's transducers are not CCLD (they have their own supply)")
             if entry.get("filter", "DC") != "DC":
@@ -412,11 +494,10 @@ class Module:
                 if rate is None:
                     supported = ", ".join(format_bandwidth(bandwidth_of_rate(r)) for r in SAMPLE_RATES)
                     raise bad(f"{where}: bandwidth {entry['bandwidth']!r} is not supported; supported: {supported}")
-            if not entry["enabled"]:
-                continue
-            if destinations != ["socket"]:
+            if destinations not in ([SOCKET], [MULTI_SOCKET]):
                 raise bad(f"{where}: destinations {destinations!r} are not supported; the virtual module has no "
-                          "SD card and streams to ['socket']")
+                          "SD card and streams to ['socket'] (one connection) or ['multiSocket'] (one per channel)")
+            kinds.add(destinations[0])
             scale, unit = self._scaling(channel, entry.get("transducer"), where)
             if rate is not None:
                 rates.add(rate)
@@ -426,13 +507,17 @@ class Module:
         if len(rates) > 1:
             raise bad(f"the analyser's channels run at one rate; the setup asks for bandwidths "
                       f"{', '.join(format_bandwidth(bandwidth_of_rate(r)) for r in sorted(rates))}")
+        if len(kinds) > 1:
+            raise bad("the enabled channels stream either all to ['socket'] or all to ['multiSocket'], not some "
+                      "to each")
         rate = rates.pop() if rates else self.settings.sample_rate
         signals = tuple(
             StreamSignal(channel=channel, interpretation=SignalInterpretation(
                 signal_id=i, scale_factor=scale, unit=unit,
                 period=Fraction(1) / Fraction(channel.fixed_rate_hz or rate)))
             for i, (channel, scale, unit) in enumerate(enabled, start=1))
-        return MeasurementPlan(settings=replace(self.settings, sample_rate=rate), signals=signals, family=self.family)
+        return MeasurementPlan(settings=replace(self.settings, sample_rate=rate), signals=signals, family=self.family,
+                               multi_socket=kinds == {MULTI_SOCKET})
 
     @staticmethod
     def _scaling(channel: InputChannel, transducer: object, where: str) -> tuple[float, str]:
@@ -455,23 +540,39 @@ class Module:
     # --- measurements -------------------------------------------------------------------------
     def start(self) -> MeasurementPlan:
         """Start a measurement with the accepted setup; the caller streams it."""
-        if self.state == CONFIGURING and self.plan is None:
+        if self.state == CONFIGURING:
             raise ApiError(409, "no channel setup: PUT /rest/rec/channels/input before starting a measurement")
-        self._need(CONFIGURING, doing="start a measurement")
+        self._need(STREAMING, doing="start a measurement")
         assert self.plan is not None
         self.measurements += 1
-        self._changed(MEASURING)
+        self._changed(RECORDING)
         return self.plan
 
-    def stop(self) -> None:
-        """``PUT /rest/rec/measurements/stop``: stop the measurement (the setup stays)."""
-        self._need(MEASURING, doing="stop a measurement")
-        self._changed(CONFIGURING)
+    def stop(self) -> str | None:
+        """``PUT /rest/rec/measurements/stop``: stop the measurement (the setup stays).
+
+        A measurement the module has ended already (its run was over, its stream connection
+        dropped) is stopped once more without a complaint, so a client that did not see it
+        end goes on; the reason it ended is returned (None: the client's stop ended it).
+        """
+        ended = self.ended_by_module
+        if self.state == STREAMING and ended is not None:
+            self._changed(STREAMING)
+            return ended
+        self._need(RECORDING, doing="stop a measurement")
+        self._changed(STREAMING)
+        return None
+
+    def measurement_ended(self, why: str) -> None:
+        """The module ended the running measurement itself (``why``: :data:`RUN_OVER` or :data:`DROPPED`)."""
+        if self.state == RECORDING:
+            self._changed(STREAMING)
+            self.ended_by_module = why
 
     # --- the bench's own settings ---------------------------------------------------------------
     def change_settings(self, settings: RunSettings) -> None:
         """New stand settings for the next measurements (not while one runs); the setup is to be made again."""
-        if self.state == MEASURING:
+        if self.state == RECORDING:
             raise ApiError(409, "cannot change the stand's settings while a measurement runs; stop it first")
         channels = input_channels(settings)
         self.settings, self.channels = settings, channels

@@ -1,12 +1,14 @@
-"""``bench serve``'s server: the virtual module's REST calls on aiohttp, its data stream on a TCP port.
+"""``bench serve``'s server: the virtual module's REST calls on aiohttp, its data stream on TCP ports.
 
 One asyncio loop holds both: aiohttp's web server answers the Open API subset
 (:class:`bench.frontend.Module` decides each answer) and the bench's own
-``/vibrobench/settings`` resource; ``asyncio.start_server`` accepts the stream's client
-on the port ``GET /rest/rec/destination/socket`` reports. A measurement runs the stand
-block by block (:class:`bench.stand.Acquisition`, in a worker thread so the REST calls
+``/vibrobench/settings`` resource; ``asyncio.start_server`` accepts the stream's clients,
+on the port ``GET /rest/rec/destination/socket`` reports (every signal on one
+connection) or on one port per channel (``GET /rest/rec/destination/sockets``, a
+multi-socket setup). A measurement runs the stand block by block (taken from
+:func:`bench.frontend.source.stand_source` only, in a worker thread so the REST calls
 are answered meanwhile), paced to the wall clock unless asked otherwise; each block's
-messages go to the stream's client, or wait for it until it connects.
+messages go to their connection's client, or wait for it until it connects.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import json
 import statistics
 import threading
 import time
+from collections import deque
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from functools import partial
@@ -26,7 +29,17 @@ from aiohttp import web
 
 from analysis.text import printable
 from bench.frontend.access import Access, format_host
-from bench.frontend.module import ApiError, MeasurementPlan, Module, StreamEncoder
+from bench.frontend.module import (
+    DROPPED,
+    RECORDING,
+    RUN_OVER,
+    STREAMING,
+    ApiError,
+    MeasurementPlan,
+    Module,
+    StreamEncoder,
+)
+from bench.frontend.source import MAX_BLOCK_S, block_size_for, stand_source
 from bench.stand.lab_units import lab_message, settings_from_lab, settings_to_lab
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
@@ -40,19 +53,42 @@ REQUEST_TIMEOUT_S = 15.0
 MAX_BODY_BYTES = 1 << 20
 
 
+#: A paced block that leaves more than this after it was due makes the stream late [s]; it is on
+#: time again when a block leaves within half of it.
+LATE_S = MAX_BLOCK_S
+#: Blocks whose latency the median of a measurement's report is taken over (the latest ones).
+LATENCY_WINDOW = 4096
+
+
+class _Dropped(Exception):
+    """A stream connection of the running measurement failed while it was written to."""
+
+
 @dataclass(eq=False)
 class _Measurement:
     number: int
     plan: MeasurementPlan
-    interpretations: bytes | None = None
-    backlog: list[bytes] | None = field(default_factory=list)  # held for the first client, then None
+    #: per connection slot (0: the one socket, else a channel number), its interpretation message
+    interpretations: dict[int, bytes] | None = None
+    #: per slot, what was made before its client connected (sent after the interpretation)
+    backlog: dict[int, list[bytes]] = field(default_factory=dict)
+    #: per slot, the connection that got the measurement's start and takes its data
+    connected: dict[int, asyncio.StreamWriter] = field(default_factory=dict)
+    everyone: asyncio.Event = field(default_factory=asyncio.Event)  # every slot's client connected
     task: asyncio.Task | None = None
     blocks: int = 0
     data_s: float = 0.0
     started: float = field(default_factory=time.monotonic)
-    #: per block, from "made (or due, when paced)" to "handed to the client's socket" [s]
-    latency_s: list[float] = field(default_factory=list)
+    #: the latest blocks' latency [s]: paced, from when the block was due (its last sample's time on
+    #: the wall clock from the measurement's start) to when it was handed to the sockets; unpaced,
+    #: from when it was made
+    latency_s: deque = field(default_factory=lambda: deque(maxlen=LATENCY_WINDOW))
+    max_latency_s: float = 0.0
     wall_s: float = 0.0  # from the start to the last block sent [s]
+    late_since: float | None = None  # run time [s] at which the current late episode began
+    late_blocks: int = 0
+    late_max_s: float = 0.0
+    late_episodes: int = 0
 
 
 class FrontendServer:
@@ -93,10 +129,12 @@ class FrontendServer:
         self.host = ""
         self._runner: web.AppRunner | None = None
         self._http: asyncio.base_events.Server | None = None
-        self._stream: asyncio.base_events.Server | None = None
+        #: the stream's listeners by slot: 0 the one socket, 1, 2, ... each channel's (multi-socket)
+        self._streams: dict[int, asyncio.base_events.Server] = {}
+        #: the multi-socket ports by channel number
+        self.channel_ports: dict[int, int] = {}
         self._measurement: _Measurement | None = None
-        self._client: asyncio.StreamWriter | None = None
-        self._client_measurement: int | None = None  # the measurement whose start the client got
+        self._clients: dict[int, asyncio.StreamWriter] = {}  # by slot, one connection each
         self._tasks: set[asyncio.Task] = set()
         #: the last measurement that ran to its end (its blocks, data_s, wall_s, latency_s)
         self.last_measurement: _Measurement | None = None
@@ -107,7 +145,10 @@ class FrontendServer:
         self.access = Access.for_host(host, self.token)
         app = web.Application(middlewares=[self._errors, self._guard], client_max_size=MAX_BODY_BYTES)
         self._routes(app)
-        self._stream = await asyncio.start_server(self._on_stream, host, stream_port)
+        self._streams[0] = await asyncio.start_server(partial(self._on_stream, 0), host, stream_port)
+        for channel in self.module.channels:
+            self._streams[channel.number] = await asyncio.start_server(
+                partial(self._on_stream, channel.number), host, 0)
         # keepalive_timeout: an idle kept-alive connection (or a head begun on one and never ended)
         # is closed after it; a new connection's first head is timed by _timed_protocol
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False,
@@ -121,15 +162,17 @@ class FrontendServer:
             raise
         self.host = host
         self.http_port = self._http.sockets[0].getsockname()[1]
-        self.stream_port = self._stream.sockets[0].getsockname()[1]
+        self.stream_port = self._streams[0].sockets[0].getsockname()[1]
+        self.channel_ports = {slot: server.sockets[0].getsockname()[1] for slot, server in self._streams.items()
+                              if slot}
 
     async def close(self) -> None:
         """Stop the measurement, drop the stream's client, stop listening."""
         await self._end_measurement()
-        if self._client is not None:
-            self._drop_client(self._client)
-        if self._stream is not None:
-            self._stream.close()
+        for writer in list(self._clients.values()):
+            self._drop_client(writer)
+        for listener in self._streams.values():
+            listener.close()
         if self._http is not None:
             self._http.close()
         if self._runner is not None:
@@ -172,7 +215,11 @@ class FrontendServer:
                 return _answer(method())
             return handler
 
-        app.router.add_put("/rest/rec/open", call(m.open))
+        app.router.add_put("/rest/rec/open", self._open)
+        app.router.add_put("/rest/rec/syncmode", self._syncmode)
+        app.router.add_get("/rest/rec/syncmode", call(m.sync_status))
+        app.router.add_put("/rest/rec/channels/input/bridgeNulling", self._bridge_nulling)
+        app.router.add_get("/rest/rec/destination/sockets", call(self._sockets))
         app.router.add_put("/rest/rec/close", self._close_recorder)
         app.router.add_get("/rest/rec/module/info", call(m.info))
         app.router.add_post("/rest/rec/channels/input/all/transducers/detect", call(m.detect))
@@ -214,6 +261,27 @@ class FrontendServer:
             self.log(printable(f"error: {request.method} {request.path}: {type(exc).__name__}: {exc}"))
             return web.json_response(ApiError(500, f"internal error: {type(exc).__name__}: {exc}").body(), status=500)
 
+    async def _open(self, request: web.Request) -> web.StreamResponse:
+        if self.module.open():
+            self.log("open: the recording whose measurement the module ended is dropped; the recorder starts afresh")
+        return _answer(None)
+
+    async def _syncmode(self, request: web.Request) -> web.StreamResponse:
+        # the vendor's InputStreaming sends its PTP body with one closing brace too many, and a module
+        # takes it: the first JSON value of the body is the mode, what follows it is ignored
+        return _answer(self.module.syncmode(await _json(request, self.request_timeout_s, first_value=True)))
+
+    async def _bridge_nulling(self, request: web.Request) -> web.StreamResponse:
+        return _answer(self.module.bridge_nulling(await _json(request, self.request_timeout_s)))
+
+    def _sockets(self) -> dict:
+        """``GET /rest/rec/destination/sockets``: one TCP port per enabled channel, in signal order."""
+        plan = self.module.plan
+        if plan is None or not plan.multi_socket:
+            raise ApiError(409, "no multi-socket setup: set the enabled channels' destinations to ['multiSocket'] "
+                                "(PUT /rest/rec/channels/input); one socket: GET /rest/rec/destination/socket")
+        return {"tcpPorts": [self.channel_ports[slot] for slot in plan.slots()]}
+
     async def _put_setup(self, request: web.Request) -> web.StreamResponse:
         self.module.put_setup(await _json(request, self.request_timeout_s))
         return _answer(None)
@@ -228,7 +296,7 @@ class FrontendServer:
         if "sample_rate_hz" in body:
             raise ApiError(400, "sample_rate_hz is the channel setup's: PUT /rest/rec/channels/input with the "
                                 "bandwidth fs / 2.56")
-        if self.module.state == "RecordingMeasuring":
+        if self.module.state == RECORDING:
             raise ApiError(409, "cannot change the stand's settings while a measurement runs; stop it first")
         if "profile" in body and body["profile"] not in self.profiles:
             # decided on the name alone: the answer tells a client nothing of the server's files
@@ -251,7 +319,9 @@ class FrontendServer:
         return _answer(None)
 
     async def _stop_measurement(self, request: web.Request) -> web.StreamResponse:
-        self.module.stop()
+        ended = self.module.stop()
+        if ended is not None:
+            self.log(f"stop: measurement {self.module.measurements} had ended already ({ended})")
         await self._end_measurement()
         return _answer(None)
 
@@ -263,43 +333,56 @@ class FrontendServer:
     # --- the measurement ----------------------------------------------------------------------
     async def _run(self, m: _Measurement) -> None:
         from bench.device.solver import SolverError
-        from bench.stand.acquisition import Acquisition
 
         loop = asyncio.get_running_loop()
         settings = m.plan.settings
+        block_size = block_size_for(settings.sample_rate, self.block_size)
         try:
-            acquisition = await loop.run_in_executor(None, partial(Acquisition, settings, block_size=self.block_size))
+            source = await loop.run_in_executor(None, partial(stand_source, settings, block_size))
             family = m.plan.family
-            encoder = StreamEncoder(m.plan, int(time.time() * family.ticks_per_s))
+            # the measurement's start: its sample 0 in the stream's times, and the wall clock its blocks are due by
+            t0, wall0 = loop.time(), time.time()
+            encoder = StreamEncoder(m.plan, int(wall0 * family.ticks_per_s))
             m.interpretations = encoder.interpretations()
-            if self._client is not None and self._client_measurement is None:
-                self._send_start(m, self._client)
+            m.backlog = {slot: [] for slot in m.plan.slots()}
+            for slot in m.plan.slots():
+                if slot in self._clients:
+                    self._send_start(m, slot, self._clients[slot])
             self.log(f"measurement {m.number}: {settings.sample_rate:g} Hz, signals "
-                     f"{', '.join(s.channel.name for s in m.plan.signals)}, {settings.duration:g} s, seed {settings.seed}")
-            blocks = iter(acquisition)
-            t0 = loop.time()
+                     f"{', '.join(s.channel.name for s in m.plan.signals)}"
+                     f"{' (one connection each)' if m.plan.multi_socket else ''}, {settings.duration:g} s, "
+                     f"seed {settings.seed}, blocks of {block_size} samples")
+            blocks = iter(source)
             coming = loop.run_in_executor(None, next, blocks, None)
             while (block := await coming) is not None:
                 # the stand makes the next block while this one is encoded and sent
                 coming = loop.run_in_executor(None, next, blocks, None)
                 made = loop.time()
                 messages = encoder.block_messages(block)
-                if self.realtime and (delay := t0 + block.end - loop.time()) > 0:
+                due = t0 + block.end
+                if self.realtime and (delay := due - loop.time()) > 0:
                     await asyncio.sleep(delay)
-                    made = t0 + block.end
                 await self._emit(m, messages)
-                m.latency_s.append(loop.time() - made)
+                latency = loop.time() - (due if self.realtime else made)
+                m.latency_s.append(latency)
+                m.max_latency_s = max(m.max_latency_s, latency)
                 m.blocks, m.data_s = m.blocks + 1, block.end
+                if self.realtime:
+                    self._check_late(m, block.end, latency)
             m.wall_s = time.monotonic() - m.started
             self.last_measurement = m
             self.log(f"measurement {m.number}: {m.data_s:.2f} s of run streamed in {m.wall_s:.2f} s, block "
-                     f"made-to-sent median {statistics.median(m.latency_s) * 1e3:.1f} ms, max "
-                     f"{max(m.latency_s) * 1e3:.1f} ms; the stream is quiet until the client stops it")
+                     f"{'due' if self.realtime else 'made'}-to-sent median "
+                     f"{statistics.median(m.latency_s) * 1e3:.1f} ms, max {m.max_latency_s * 1e3:.1f} ms"
+                     f"{f', late {m.late_episodes} time(s)' if m.late_episodes else ''}")
             if self.record is not None:
                 # its own task: a stop after the last block does not lose the file being written
-                task = asyncio.create_task(self._record(m, acquisition))
+                task = asyncio.create_task(self._record(m, source))
                 self._tasks.add(task)
                 task.add_done_callback(self._tasks.discard)
+            await self._run_over(m)
+        except _Dropped:
+            self._dropped(m)
         except SolverError as exc:
             self.log(f"measurement {m.number} failed: {exc}")
         except asyncio.CancelledError:
@@ -308,14 +391,64 @@ class FrontendServer:
         except Exception as exc:  # noqa: BLE001 - one line, and the module goes on
             self.log(f"error: measurement {m.number}: {type(exc).__name__}: {exc}")
 
-    async def _record(self, m: _Measurement, acquisition: object) -> None:
+    def _check_late(self, m: _Measurement, run_s: float, latency: float) -> None:
+        """Say in the log when a paced stream falls behind its due times, once per episode, and when it catches up."""
+        if latency > LATE_S:
+            if m.late_since is None:
+                m.late_since, m.late_blocks, m.late_max_s = run_s, 0, 0.0
+                m.late_episodes += 1
+                self.log(f"measurement {m.number}: the stream is late: the block due at {run_s:.2f} s of run left "
+                         f"{latency * 1e3:.0f} ms after it was due (the stand runs slower than real time here); "
+                         "said once until it catches up")
+            m.late_blocks += 1
+            m.late_max_s = max(m.late_max_s, latency)
+        elif m.late_since is not None and latency <= LATE_S / 2:
+            self.log(f"measurement {m.number}: the stream is on time again at {run_s:.2f} s of run, after "
+                     f"{m.late_blocks} late block(s) from {m.late_since:.2f} s, at most {m.late_max_s * 1e3:.0f} ms late")
+            m.late_since = None
+
+    async def _run_over(self, m: _Measurement) -> None:
+        """The stand's run is over: once every connection has its data, the measurement ends.
+
+        Until the running stand replaces today's (built for ``--duration``), a measurement
+        cannot go on past its run without restarting the device from rest, which a client
+        would take for data: it ends instead, its stream connections closed (the client
+        sees the stream's end) and the recorder back in ``RecorderStreaming``.
+        """
+        if not m.everyone.is_set():
+            self.log(f"measurement {m.number}: the run is over; its data wait for the stream's client")
+            await m.everyone.wait()
+        for writer in list(m.connected.values()):
+            with contextlib.suppress(ConnectionError, OSError):
+                await writer.drain()
+        if self._measurement is not m:
+            return
+        self._measurement = None
+        self.module.measurement_ended(RUN_OVER)
+        for writer in list(m.connected.values()):
+            self._drop_client(writer)
+        self.log(f"measurement {m.number}: ended: the run's {m.data_s:.2f} s are over (the stand has a fixed "
+                 f"duration, --duration); its stream is closed, the recorder is in {STREAMING}")
+
+    def _dropped(self, m: _Measurement) -> None:
+        """A stream connection of ``m`` dropped (its client was killed, or went away): the measurement ends."""
+        if self._measurement is not m:
+            return
+        self._measurement = None
+        self.module.measurement_ended(DROPPED)
+        for writer in list(m.connected.values()):
+            self._drop_client(writer)
+        self.log(f"measurement {m.number}: ended after {m.data_s:.2f} s of run: a stream connection dropped; "
+                 f"the recorder is in {STREAMING} (a stop is answered, the next open starts afresh)")
+
+    async def _record(self, m: _Measurement, source: object) -> None:
         from bench.stand.runfile import write_run
 
         assert self.record is not None
         path = self.record if m.number == 1 else self.record.with_name(f"{self.record.stem}-{m.number}{self.record.suffix}")
         loop = asyncio.get_running_loop()
         try:
-            run = await loop.run_in_executor(None, acquisition.run)  # type: ignore[attr-defined]
+            run = await loop.run_in_executor(None, source.run)  # type: ignore[attr-defined]
             await loop.run_in_executor(None, partial(write_run, run, path, force=self.force))
         except (OSError, FileExistsError) as exc:
             self.log(f"measurement {m.number}: not recorded: {exc}")
@@ -323,69 +456,92 @@ class FrontendServer:
         self.log(f"measurement {m.number}: recorded {path}")
 
     async def _end_measurement(self) -> None:
-        """Stop the running measurement's task and end its stream (the client sees the stream's end)."""
+        """Stop the running measurement's task and end its streams (the client sees the stream's end)."""
         m, self._measurement = self._measurement, None
         if m is None:
             return
-        if m.task is not None and not m.task.done():
+        if m.task is not None and not m.task.done() and m.task is not asyncio.current_task():
             m.task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await m.task
-        if self._client is not None:
-            self._drop_client(self._client)
+        for slot in m.plan.slots():
+            if (writer := self._clients.get(slot)) is not None:
+                self._drop_client(writer)
 
     # --- the stream ---------------------------------------------------------------------------
-    def _send_start(self, m: _Measurement, writer: asyncio.StreamWriter) -> None:
-        """The measurement's interpretations, then what it has produced (to its first client only)."""
+    def _send_start(self, m: _Measurement, slot: int, writer: asyncio.StreamWriter) -> None:
+        """The measurement's interpretations, then what it has produced, to the slot's client."""
         assert m.interpretations is not None
-        writer.write(m.interpretations)
-        for message in m.backlog or ():
+        writer.write(m.interpretations[slot])
+        for message in m.backlog.pop(slot, ()):
             writer.write(message)
-        m.backlog = None
-        self._client_measurement = m.number
+        m.connected[slot] = writer
+        if set(m.connected) == set(m.plan.slots()):
+            m.everyone.set()
 
-    async def _emit(self, m: _Measurement, messages: list[bytes]) -> None:
-        writer = self._client
-        if writer is not None and self._client_measurement == m.number:
-            try:
-                for message in messages:
-                    writer.write(message)
+    async def _emit(self, m: _Measurement, messages: list[tuple[int, bytes]]) -> None:
+        """A block's messages to their connections, or to the backlog of a slot not connected yet.
+
+        Raises
+        ------
+        _Dropped
+            A connection failed: its client went away.
+        """
+        written = set()
+        for slot, message in messages:
+            if (writer := m.connected.get(slot)) is not None:
+                writer.write(message)
+                written.add(writer)
+            else:
+                m.backlog[slot].append(message)
+        try:
+            for writer in written:
                 await writer.drain()
-            except (ConnectionError, OSError):
-                self.log(f"stream: the client went away during measurement {m.number}; the measurement goes on")
-                self._drop_client(writer)
-        elif m.backlog is not None:
-            m.backlog.extend(messages)
+        except (ConnectionError, OSError):
+            raise _Dropped from None
 
     def _drop_client(self, writer: asyncio.StreamWriter) -> None:
-        if self._client is writer:
-            self._client, self._client_measurement = None, None
+        for slot, known in list(self._clients.items()):
+            if known is writer:
+                del self._clients[slot]
         writer.close()
 
-    async def _on_stream(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+    async def _on_stream(self, slot: int, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         task = asyncio.current_task()
         if task is not None:
             self._tasks.add(task)
         try:
-            if self._client is not None:
-                self.log("stream: a second connection refused (one stream client at a time)")
+            if slot in self._clients:
+                self.log(f"stream: a second connection to port {self._port_of(slot)} refused (one client each)")
                 writer.close()
                 return
-            self._client, self._client_measurement = writer, None
+            self._clients[slot] = writer
             m = self._measurement
-            if m is not None and m.interpretations is not None:
-                self._send_start(m, writer)
+            if m is not None and m.interpretations is not None and slot in m.plan.slots():
+                self._send_start(m, slot, writer)
             with contextlib.suppress(ConnectionError, OSError):
                 while await reader.read(1 << 16):  # the client sends nothing; b"" is its end
                     pass
-            if self._client is writer:
+            m = self._measurement
+            if self._clients.get(slot) is writer:
                 self._drop_client(writer)
+                if m is not None and m.connected.get(slot) is writer:
+                    # its client is gone (killed, or it closed the connection): the measurement ends
+                    # rather than running on for nobody, so the next client starts clean
+                    self._dropped(m)
+                    if m.task is not None and not m.task.done():
+                        m.task.cancel()
+                        with contextlib.suppress(asyncio.CancelledError):
+                            await m.task
         except asyncio.CancelledError:
             # shutting down: end quietly (asyncio's stream callback reports a cancelled handler as an error)
             writer.close()
         finally:
             if task is not None:
                 self._tasks.discard(task)
+
+    def _port_of(self, slot: int) -> int:
+        return self.channel_ports[slot] if slot else self.stream_port
 
 
 def _answer(value: object) -> web.StreamResponse:
@@ -407,14 +563,19 @@ def _shown(value: object) -> str:
     return reprlib.repr(value)
 
 
-async def _json(request: web.Request, timeout_s: float = REQUEST_TIMEOUT_S) -> object:
-    """The request's JSON body; 400 if it is not JSON, 408 if it does not arrive within ``timeout_s``."""
+async def _json(request: web.Request, timeout_s: float = REQUEST_TIMEOUT_S, *, first_value: bool = False) -> object:
+    """The request's JSON body; 400 if it is not JSON, 408 if it does not arrive within ``timeout_s``.
+
+    ``first_value``: the body's first JSON value, what follows it ignored.
+    """
     try:
         async with asyncio.timeout(timeout_s):
             raw = await request.read()
     except TimeoutError:
         raise ApiError(408, f"the body did not arrive within {timeout_s:g} s") from None
     try:
+        if first_value:
+            return json.JSONDecoder().raw_decode(raw.decode("utf-8").lstrip())[0]
         return json.loads(raw)
     except (ValueError, UnicodeDecodeError) as exc:
         raise ApiError(400, f"the body is not JSON: {exc}") from None

@@ -1,0 +1,54 @@
+"""Where a measurement's blocks come from: the one place ``bench serve`` asks the stand for them.
+
+The server's measurement loop takes its :class:`bench.stand.StandBlock` s from
+:func:`stand_source` and from nothing else, so pointing the server at another stand (the
+running stand without a fixed end, being built in ``bench/stand``) changes this module
+only. Today's stand, :class:`bench.stand.Acquisition`, is built for ``settings.duration``
+and runs out after it; the server ends the measurement then (docs/frontend.md, "A
+measurement's end").
+"""
+
+from __future__ import annotations
+
+from bench.stand.acquisition import Acquisition, RunSettings
+
+#: The longest a block may span [s]: a module's blocks leave at least this often, at any rate.
+MAX_BLOCK_S = 0.1
+
+
+def block_size_for(sample_rate_hz: float, block_size: int) -> int:
+    """Analyser samples per stand block: ``block_size``, cut to :data:`MAX_BLOCK_S` of samples.
+
+    Parameters
+    ----------
+    sample_rate_hz : float
+        The analyser's rate [Hz].
+    block_size : int
+        The block size asked for (``--block-size``) [samples].
+
+    Returns
+    -------
+    int
+        At most ``block_size`` and at most ``MAX_BLOCK_S * sample_rate_hz`` samples, at least 1
+        (6553 at 65536 Hz, 204 at 2048 Hz: 99.6 ms).
+    """
+    return max(1, min(int(block_size), int(sample_rate_hz * MAX_BLOCK_S)))
+
+
+def stand_source(settings: RunSettings, block_size: int) -> Acquisition:
+    """The stand a measurement streams: iterate it for its blocks, ``.run()`` for the record.
+
+    Parameters
+    ----------
+    settings : RunSettings
+        The stand's settings, the setup's sample rate in them.
+    block_size : int
+        Analyser samples per block (:func:`block_size_for` has cut it already) [samples].
+
+    Returns
+    -------
+    Acquisition
+        Built for ``settings.duration``: its blocks run out after that (a fixed end, until
+        the running stand replaces it here).
+    """
+    return Acquisition(settings, block_size=block_size)
