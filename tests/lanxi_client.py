@@ -7,8 +7,10 @@ against its own encoder.
 
 from __future__ import annotations
 
+import json
 import socket
 import struct
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -160,3 +162,67 @@ class Rest:
         self.call("PUT", "/rest/rec/measurements/stop")
         self.call("PUT", "/rest/rec/finish")
         self.call("PUT", "/rest/rec/close")
+
+
+# --- a client as the vendor's tested C# examples run the sequence ----------------------------------
+
+#: The PTP body the vendor's C# InputStreaming sends first, as it sends it: with one closing brace too many.
+VENDOR_SYNC_BODY = '{"synchronization": {\r\n"mode": "ptp",\r\n"domain": 11,"preferredMaster": true } } }'
+#: Keys the vendor's setups carry for a module with bridge inputs; a module whose channels have none accepts them.
+VENDOR_EXTRA_KEYS = {"floating": False, "polvolt": False, "ConnectorSelect": "Bridge", "bridgeCompletion": "None",
+                     "bridgeQuarterCompletionImpedance": "350 Ohm", "bridgeExcCurrent": 0.0, "bridgeExcOn": True,
+                     "bridgeExcVoltage": 4.0, "bridgeRemoteSenseWiring": "None", "bridgeShunt": False,
+                     "bridgeSingleEnd": False, "bridgeSupplyType": "DC Voltage"}
+#: The transducer record the vendor's setup gives each channel: 1 V per V, with the keys it carries.
+VENDOR_TRANSDUCER = {"requires200V": False, "requiresCcld": False, "sensitivity": 1, "serialNumber": 0,
+                     "type": {"model": "", "number": "None", "prefix": "", "variant": ""}, "unit": "V"}
+#: How many times a state is polled before the client gives up (the C# examples poll for 255 s).
+STATE_POLLS = 2000
+
+
+class StateClient(Rest):
+    """REST calls followed, as the C# examples do, by polling ``GET /rest/rec/onchange`` for a state."""
+
+    def wait_for(self, state: str, key: str = "moduleState") -> dict:
+        """Poll until ``key`` is ``state``; a bounded loop (:data:`STATE_POLLS` polls, a short wait between)."""
+        seen = None
+        for _ in range(STATE_POLLS):
+            answer = self.call("GET", "/rest/rec/onchange").json()
+            seen = answer[key]
+            if seen == state:
+                return answer
+            time.sleep(0.01)
+        raise AssertionError(f"waited for {key} {state}, got {seen}")
+
+    def put(self, path: str, body: object | None = None, state: str | None = None) -> requests.Response:
+        data = body if body is None or isinstance(body, str) else json.dumps(body)
+        response = self.call("PUT", path, data=data, headers={"Content-Type": "application/json"})
+        if state is not None:
+            self.wait_for(state)
+        return response
+
+
+def read_one_signal_per_message(sock: socket.socket, until) -> Decoded:
+    """Read as the C# readers do: of a signal-data message, the first signal id and its values only.
+
+    Checks that every message holds exactly one signal (what such a reader needs);
+    interpretations are kept for the test's own checks.
+    """
+    decoded = Decoded()
+    while not until(decoded):
+        msg = read_message(sock)
+        if msg.message_type == 8:
+            for signal_id, descriptor, value in parse_interpretation(msg.content):
+                decoded.interpretations.setdefault(signal_id, {})[descriptor] = value
+        elif msg.message_type == 1:
+            number_of_signals, _, signal_id, n = struct.unpack_from("<HhHH", msg.content, 0)
+            assert number_of_signals == 1, f"a signal-data message holds {number_of_signals} signals"
+            b = np.frombuffer(msg.content, dtype=np.uint8, count=3 * n, offset=8).reshape(-1, 3).astype(np.int64)
+            values = b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)
+            values = np.where(values >= 1 << 23, values - (1 << 24), values)
+            assert 8 + 3 * n == len(msg.content)
+            if signal_id not in decoded.interpretations:
+                decoded.order_ok = False
+            decoded.raw.setdefault(signal_id, []).append(values)
+            decoded.times.setdefault(signal_id, []).append((msg.time_count, values.size, msg.family))
+    return decoded
