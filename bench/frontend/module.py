@@ -375,7 +375,7 @@ class Module:
                 "supportedSampleRates": [int(r) for r in SAMPLE_RATES],
                 "supportedBandwidths": [format_bandwidth(bandwidth_of_rate(r)) for r in SAMPLE_RATES],
                 "supportedRanges": sorted({c.range_text() for c in self.channels}),
-                "supportedFilters": ["DC"], "destinations": ["socket"]}
+                "supportedFilters": ["DC"], "destinations": [SOCKET, MULTI_SOCKET]}
 
     def onchange(self) -> dict:
         """``GET /rest/rec/onchange``: the module's state now.
