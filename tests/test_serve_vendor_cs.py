@@ -46,21 +46,38 @@ until grep -q serving "$WORK/serve.log"; do
   kill -0 $server 2>/dev/null || exit 99
   sleep 0.1
 done
-cd "$WORK" && timeout 300 mono "$WORK/example.exe" 127.0.0.1 "$WORK/LANXI.out" {args} > "$WORK/client.log" 2>&1
+cd "$WORK"
+if [ -n "{kill_first}" ]; then
+  # a first client, killed once it streams: the next one must start clean
+  mono "$WORK/example.exe" 127.0.0.1 "$WORK/killed.out" {args} > "$WORK/killed.log" 2>&1 &
+  first=$!
+  n=0
+  until grep -q "{kill_first}" "$WORK/killed.log"; do
+    n=$((n + 1))
+    if [ $n -gt 1200 ]; then kill $server; exit 98; fi
+    sleep 0.1
+  done
+  kill -9 $first
+fi
+timeout 300 mono "$WORK/example.exe" 127.0.0.1 "$WORK/LANXI.out" {args} > "$WORK/client.log" 2>&1
 rc=$?
 kill -INT $server; wait $server
 exit $rc
 """
 
 
-def compile_and_run(tmp_path: Path, name: str, *args: str) -> tuple[int, str, str]:
-    """The example ``name`` compiled as its README says, run in a namespace; (exit status, its output, the server's)."""
+def compile_and_run(tmp_path: Path, name: str, *args: str, kill_first: str = "") -> tuple[int, str, str]:
+    """The example ``name`` compiled as its README says, run in a namespace; (exit status, its output, the server's).
+
+    ``kill_first``: run it once before, killed (SIGKILL) when its output shows this text.
+    """
     folder = EXAMPLES / name
     built = subprocess.run(["mcs", "-r:System.Web.Extensions", "-r:Microsoft.CSharp", f"-out:{tmp_path / 'example.exe'}",
                             str(folder / f"Program_{name}.cs"), *map(str, sorted((EXAMPLES / "Shared").glob("*.cs")))],
                            capture_output=True, text=True, timeout=300, check=False)
     assert built.returncode == 0, built.stdout + built.stderr
-    script = SCRIPT.format(python=sys.executable, seed=SEED, duration=DURATION_S, args=" ".join(args))
+    script = SCRIPT.format(python=sys.executable, seed=SEED, duration=DURATION_S, args=" ".join(args),
+                           kill_first=kill_first)
     env = dict(os.environ, WORK=str(tmp_path), PYTHONPATH=str(ROOT))
     done = subprocess.run(["unshare", "-rn", "sh", "-c", script], cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=600, check=False)
@@ -70,9 +87,12 @@ def compile_and_run(tmp_path: Path, name: str, *args: str) -> tuple[int, str, st
     return done.returncode, (tmp_path / "client.log").read_text(), (tmp_path / "serve.log").read_text()
 
 
-def test_input_streaming_multi_socket_runs_unmodified_to_its_end(tmp_path):
-    rc, out, served = compile_and_run(tmp_path, "InputStreamingMultiSocket")
+@pytest.mark.parametrize("kill_first", ["", "Streaming data"], ids=["alone", "after-a-killed-client"])
+def test_input_streaming_multi_socket_runs_unmodified_to_its_end(tmp_path, kill_first):
+    rc, out, served = compile_and_run(tmp_path, "InputStreamingMultiSocket", kill_first=kill_first)
     assert rc == 0, out + served
+    if kill_first:
+        assert "a stream connection dropped" in served and "open: the recording" in served, served
     for state in ("RecorderOpened", "RecorderConfiguring", "RecorderStreaming", "RecorderRecording", "Idle"):
         assert f"{state}, got {state}" in out
     assert "(one connection each)" in served

@@ -89,6 +89,7 @@ class _Measurement:
     late_blocks: int = 0
     late_max_s: float = 0.0
     late_episodes: int = 0
+    ended: bool = False  # the module ended it (a dropped connection): its cancellation says nothing more
 
 
 class FrontendServer:
@@ -386,7 +387,8 @@ class FrontendServer:
         except SolverError as exc:
             self.log(f"measurement {m.number} failed: {exc}")
         except asyncio.CancelledError:
-            self.log(f"measurement {m.number}: stopped after {m.data_s:.2f} s of run")
+            if not m.ended:
+                self.log(f"measurement {m.number}: stopped after {m.data_s:.2f} s of run")
             raise
         except Exception as exc:  # noqa: BLE001 - one line, and the module goes on
             self.log(f"error: measurement {m.number}: {type(exc).__name__}: {exc}")
@@ -434,7 +436,7 @@ class FrontendServer:
         """A stream connection of ``m`` dropped (its client was killed, or went away): the measurement ends."""
         if self._measurement is not m:
             return
-        self._measurement = None
+        self._measurement, m.ended = None, True
         self.module.measurement_ended(DROPPED)
         for writer in list(m.connected.values()):
             self._drop_client(writer)
