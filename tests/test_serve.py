@@ -402,7 +402,9 @@ def test_record_writes_the_streamed_run_as_a_run_file(tmp_path, processes):
     rest = Rest(url)
     all_enabled(rest)
     rest.call("POST", "/rest/rec/measurements")
-    read_whole_run(rest, int(0.4 * 8192), 3)
+    with socket.create_connection(("127.0.0.1", rest.port()), timeout=60) as sock, pytest.raises(EOFError):
+        # to the stream's end: the run is over (a client that leaves before ends the measurement unrecorded)
+        read_stream(sock, lambda d: False)
     deadline = time.monotonic() + START_TIMEOUT_S
     while not record.exists():  # written atomically once the run is over
         assert time.monotonic() < deadline and proc.poll() is None
