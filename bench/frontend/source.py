@@ -17,7 +17,10 @@ MAX_BLOCK_S = 0.1
 
 
 def block_size_for(sample_rate_hz: float, block_size: int) -> int:
-    """Analyser samples per stand block: ``block_size``, cut to :data:`MAX_BLOCK_S` of samples.
+    """Analyser samples per stand block: ``block_size``, cut to a power of two within :data:`MAX_BLOCK_S`.
+
+    A power of two, as a module's blocks are: scripts count on it (the vendor's
+    ``streaming.py`` takes an FFT of the whole blocks it collected, and fails on an odd count).
 
     Parameters
     ----------
@@ -29,10 +32,12 @@ def block_size_for(sample_rate_hz: float, block_size: int) -> int:
     Returns
     -------
     int
-        At most ``block_size`` and at most ``MAX_BLOCK_S * sample_rate_hz`` samples, at least 1
-        (6553 at 65536 Hz, 204 at 2048 Hz: 99.6 ms).
+        The smaller of ``block_size`` and the largest power of two of at most
+        ``MAX_BLOCK_S * sample_rate_hz`` samples (4096 at 65536 Hz, 128 at 2048 Hz: 62.5 ms
+        at every analyser rate).
     """
-    return max(1, min(int(block_size), int(sample_rate_hz * MAX_BLOCK_S)))
+    longest = int(sample_rate_hz * MAX_BLOCK_S)
+    return max(1, min(int(block_size), 1 << (max(longest, 1).bit_length() - 1)))
 
 
 def stand_source(settings: RunSettings, block_size: int) -> Acquisition:
