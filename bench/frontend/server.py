@@ -518,6 +518,7 @@ class FrontendServer:
                 writer.close()
                 return
             self._clients[slot] = writer
+            self.log(f"stream: a client connected to port {self._port_of(slot)}")
             m = self._measurement
             if m is not None and m.interpretations is not None and slot in m.plan.slots():
                 self._send_start(m, slot, writer)
