@@ -35,8 +35,8 @@ def _say(line: str) -> None:
               help="Pace the stream to the wall clock (1 s of run per 1 s), as a module delivers it, or send "
                    "each block as soon as the stand has made it.")
 @click.option("--block-size", type=click.IntRange(256, 1 << 20), default=None,
-              help="Analyser samples per stand block, at most 100 ms of them (a block leaves at least every "
-                   "100 ms at any rate) [samples]  [default: 8192]")
+              help="Analyser samples per stand block, cut to the largest power of two within 100 ms (a block "
+                   "leaves at least every 100 ms at any rate) [samples]  [default: 8192]")
 @click.option("--record", type=click.Path(path_type=Path, dir_okay=False), default=None,
               help="Also write each measurement that runs to its end as a run file: RUN.h5, then RUN-2.h5 ...")
 @click.option("--force", is_flag=True, help="Replace existing --record files.")
