@@ -6,6 +6,13 @@ running stand without a fixed end, being built in ``bench/stand``) changes this 
 only. Today's stand, :class:`bench.stand.Acquisition`, is built for ``settings.duration``
 and runs out after it; the server ends the measurement then (docs/frontend.md, "A
 measurement's end").
+
+What the server asks of a source: iterating it gives the blocks in order (each a
+:class:`bench.stand.StandBlock` with ``end``, ``data`` and ``first``), made in a worker
+thread one block ahead of the one being sent; ``run()`` gives the finished run for
+``--record``, called only after the blocks ran out. A source without an end needs a
+bounded backlog for a client that never connects (today's is at most 60 s of run) and a
+record written as it goes: both are the server's to add when it lands.
 """
 
 from __future__ import annotations
