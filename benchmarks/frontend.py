@@ -125,7 +125,7 @@ def serve_once() -> tuple[float, int, tuple[float, float]]:
         requests.put(url + "/rest/rec/create", timeout=30).raise_for_status()
         setup = requests.get(url + "/rest/rec/channels/input/default", timeout=30).json()
         teds = requests.get(url + "/rest/rec/channels/input/all/transducers", timeout=30).json()
-        for channel, record in zip(setup["channels"], teds):
+        for channel, record in zip(setup["channels"], teds, strict=True):
             channel.update(destinations=["socket"], enabled=True)
             if record is not None:
                 channel["transducer"] = record

@@ -91,7 +91,7 @@ def start_server(folder: Path):
         except OSError:
             if time.monotonic() > deadline or proc.poll() is not None:
                 proc.kill()
-                raise SystemExit("rerun server did not start")
+                raise SystemExit("rerun server did not start") from None
             time.sleep(0.05)
     return proc, f"rerun+http://127.0.0.1:{port}/proxy", saved
 

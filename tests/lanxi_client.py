@@ -138,7 +138,7 @@ class Rest:
         return response
 
     def prepare(self, *, transducers: bool = True) -> tuple[dict, list, dict]:
-        """open -> info -> detect -> transducers -> create -> default -> setup; (info, transducers, setup)."""
+        """Open -> info -> detect -> transducers -> create -> default -> setup; (info, transducers, setup)."""
         self.call("PUT", "/rest/rec/open")
         info = self.call("GET", "/rest/rec/module/info").json()
         self.call("POST", "/rest/rec/channels/input/all/transducers/detect")
@@ -147,7 +147,7 @@ class Rest:
         teds = self.call("GET", "/rest/rec/channels/input/all/transducers").json()
         self.call("PUT", "/rest/rec/create")
         setup = self.call("GET", "/rest/rec/channels/input/default").json()
-        for channel, record in zip(setup["channels"], teds):
+        for channel, record in zip(setup["channels"], teds, strict=True):
             channel["destinations"] = ["socket"]
             channel["enabled"] = record is not None
             channel["transducer"] = record if transducers else None

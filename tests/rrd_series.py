@@ -65,7 +65,7 @@ def static_components(path: Path, store=None) -> dict[str, dict[str, object]]:
     out: dict[str, dict[str, object]] = defaultdict(dict)
     for chunk in RrdReader(path).stream(store=store):
         if chunk.is_static:
-            for name, column in zip(chunk.to_record_batch().schema.names, chunk.to_record_batch().columns):
+            for name, column in zip(chunk.to_record_batch().schema.names, chunk.to_record_batch().columns, strict=True):
                 if not name.startswith("rerun.controls"):
                     out[chunk.entity_path][name] = column.to_pylist()[0]
     return out

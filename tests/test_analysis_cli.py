@@ -98,7 +98,7 @@ def test_bad_files_get_one_line_each_and_the_others_are_analysed(bench, sim, tmp
     assert result.exit_code == 1
     errors = result.stderr.strip().splitlines()
     assert len(errors) == len(bad)
-    for line, path in zip(errors, bad):
+    for line, path in zip(errors, bad, strict=True):
         assert line.startswith(f"error: {path}: ")
         assert line.count(": ") >= 3  # error: FILE: part: reason
     assert "Traceback" not in result.output
@@ -113,7 +113,7 @@ def test_one_bad_file_alone_exits_1_with_nothing_on_stdout(bench, tmp_path):
 
 
 def test_exit_status_survives_a_group_run_without_standalone_mode(bench, tmp_path):
-    """bench's own group runs click with standalone_mode=False, where ctx.exit codes are lost."""
+    """Bench's own group runs click with standalone_mode=False, where ctx.exit codes are lost."""
     with pytest.raises(SystemExit) as info:
         bench.main(["analyze", str(tmp_path / "absent.h5")], standalone_mode=False)
     assert info.value.code == 1

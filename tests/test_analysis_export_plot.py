@@ -92,7 +92,7 @@ def test_pyuff_reads_every_exported_dataset(bench, sim, tmp_path, binary):
     run = read_run(sim)
     sets = [uff.read_sets(i) for i in range(len(uff.get_set_types()))]
     assert [s["id1"] for s in sets] == list(run.channels)
-    for s, c in zip(sets, run.channels.values()):
+    for s, c in zip(sets, run.channels.values(), strict=True):
         assert s["func_type"] == 1 and s["abscissa_axis_units_lab"] == "s"
         assert s["ordinate_axis_units_lab"] == c.units
         np.testing.assert_allclose(s["data"], c.data, rtol=0 if binary else 1e-11)
@@ -229,8 +229,9 @@ def test_a_real_recording_through_spectrum_frf_and_export(bench, real_dir, tmp_p
 
 
 def test_a_csv_export_is_formatted_in_chunks_a_signal_can_fall_between(bench, sim, tmp_path, monkeypatch):
-    """pandas formats a chunk in one C call that no signal interrupts: a 2 s run in one call held a
-    Ctrl-C for 10 s (issue 22, D23). In chunks, the file is the same, and a signal waits one chunk."""
+    """Pandas formats a chunk in one C call that no signal interrupts: a 2 s run in one call held a
+    Ctrl-C for 10 s (issue 22, D23). In chunks, the file is the same, and a signal waits one chunk.
+    """
     import pandas as pd
 
     from analysis.exporters import csv as csv_export

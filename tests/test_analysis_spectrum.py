@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.sinefit import fit_sine
 from analysis.harmonics import harmonic_extent
+from analysis.sinefit import fit_sine
 from analysis.spectrum import dominant_frequency, fft_setup
 from analysis.synth import add_noise, bouncing, tone
 

@@ -11,15 +11,24 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bench.device import profiles
-from bench.studies.calibration.calibrate import (PHYSICAL_RANGES, CalibrationError, Prediction, Weights, covariance,
-                             identifiability, parse_free, residual_terms, residuals)
 from bench.cli import cli
-from bench.studies.calibration.fit_stats import regime_changes
-from bench.stand.runfile import write_run
+from bench.device import profiles
 from bench.stand.acquisition import RunSettings, constant_names, simulate
-from bench.studies.sweep import Task, run_task
+from bench.stand.runfile import write_run
+from bench.studies.calibration.calibrate import (
+    PHYSICAL_RANGES,
+    CalibrationError,
+    Prediction,
+    Weights,
+    covariance,
+    identifiability,
+    parse_free,
+    residual_terms,
+    residuals,
+)
+from bench.studies.calibration.fit_stats import regime_changes
 from bench.studies.calibration.targets import Target, TargetError, load_targets, targets_from_csv
+from bench.studies.sweep import Task, run_task
 
 NAMES = constant_names()
 TABLE2 = Path(__file__).resolve().parents[1] / "bench" / "studies" / "data" / "table2.csv"

@@ -1,5 +1,6 @@
 """The command line's edges agree: option names and units across commands, folders created,
-per-channel rows for recordings without displacement, no progress bar off a terminal."""
+per-channel rows for recordings without displacement, no progress bar off a terminal.
+"""
 
 import numpy as np
 import pytest

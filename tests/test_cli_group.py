@@ -1,5 +1,6 @@
 """The ``bench`` group is lazy: it lists every command with its one-line help without importing
-it, and no command's ``--help`` imports a numerical library."""
+it, and no command's ``--help`` imports a numerical library.
+"""
 
 from __future__ import annotations
 

@@ -10,11 +10,11 @@ import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from interrupt import start_marked_bench
 
 from analysis.pipeline import analyze_file
 from analysis.reader import read_run
 from bench.cli import cli
-from interrupt import start_marked_bench
 
 SHORT = ["--duration", "0.4", "--sample-rate", "8192"]
 

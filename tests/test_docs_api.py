@@ -1,5 +1,6 @@
 """docs/api.md runs as it stands: its Python blocks are one session, executed in order; then the
-command line with the same settings must give the numbers the in-memory analysis gave."""
+command line with the same settings must give the numbers the in-memory analysis gave.
+"""
 
 import json
 import re

@@ -5,8 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from bench.device.gas import (LINEAR_DP, critical_ratio, flow_coefficients, jet_thrust, jet_thrust_fit, mass_flux,
-                       mass_flux_fit, psi, psi_fit)
+from bench.device.gas import (
+    LINEAR_DP,
+    critical_ratio,
+    flow_coefficients,
+    jet_thrust,
+    jet_thrust_fit,
+    mass_flux,
+    mass_flux_fit,
+    psi,
+    psi_fit,
+)
 
 BETA = 1.405
 RC = critical_ratio(BETA)
@@ -66,7 +75,7 @@ FIT_BETAS = (1.3, 1.4, BETA, 1.67)
 
 
 def _psi_exact(u, beta):
-    """psi and the subsonic jet's exit speed / sqrt(R T) at r = 1 - u, in extended precision."""
+    """Psi and the subsonic jet's exit speed / sqrt(R T) at r = 1 - u, in extended precision."""
     u = np.asarray(u, dtype=np.longdouble)
     b = np.longdouble(beta)
     drop = -np.expm1((b - 1) / b * np.log1p(-u))  # 1 - r^((b-1)/b)

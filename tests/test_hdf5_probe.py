@@ -88,7 +88,8 @@ def damaged_attribute(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def crashing_root_attribute(valid, tmp_path_factory) -> Path:
     """The run file with its root's @NX_class type byte flipped (string -> class 15), as fuzzing found:
-    h5py segfaults reading that attribute; the reader never reads it."""
+    h5py segfaults reading that attribute; the reader never reads it.
+    """
     data = bytearray(valid.read_bytes())
     at = data.find(b"NX_class\x00")
     kind = data.find(b"\x19\x01", at)  # the datatype message: version 1, variable-length; a string

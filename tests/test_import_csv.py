@@ -19,7 +19,7 @@ def test_header_units_and_a_rate_from_rounded_times(tmp_path):
     fs = 8192.0
     t = np.arange(16384) / fs
     z = 1.5 + bouncing(t, 48.0, 0.9)  # mm
-    rows = [(f"{a:.6f}", f"{b:.6f}", "1.80") for a, b in zip(t, z)]  # times to 1 us: jittery
+    rows = [(f"{a:.6f}", f"{b:.6f}", "1.80") for a, b in zip(t, z, strict=True)]  # times to 1 us: jittery
     src = _write(tmp_path / "rec.csv", "time [s],z [mm],p_supply [bar]", rows)
     result = analyze_file(import_file(src, tmp_path / "run.h5")).to_dict()
     assert result["mode"] == "measured"

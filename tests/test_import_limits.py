@@ -49,7 +49,8 @@ def a_run(path: Path, n: int = 4096, rate: float = 1024.0) -> Path:
 
 def uff_with_increment(tmp_path: Path, increment: str, points: int = 4096) -> Path:
     """A UFF58 export of a valid run with its abscissa increment (record 7, field 5) set to
-    ``increment`` and its number of points (field 2) to ``points``."""
+    ``increment`` and its number of points (field 2) to ``points``.
+    """
     run = read_run(a_run(tmp_path / "valid.h5"))
     path = tmp_path / "forged.uff"
     write_time(path, run, list(run.channels.values()))
@@ -173,7 +174,7 @@ def test_a_csv_read_in_chunks_names_the_row_of_a_bad_cell(tmp_path, monkeypatch)
 
 
 def test_a_csv_is_read_as_its_bytes_whatever_its_name(tmp_path):
-    """pandas would take a ``.gz`` name for gzip and inflate it (or fail on plain text with a traceback)."""
+    """Pandas would take a ``.gz`` name for gzip and inflate it (or fail on plain text with a traceback)."""
     src = tmp_path / "plain.csv.gz"
     src.write_text("time [s],x [mm]\n" + "".join(f"{i / 1024:.6f},{i % 7}\n" for i in range(100)))
     assert read_source(src, "csv").channels[0].data.size == 100

@@ -11,19 +11,21 @@ import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rerun.chunk import RrdReader
+from rrd_series import expected_times_ns, free_port, run_bench, scalar_series, static_components
 
 import bench
 from analysis.pipeline import analyze_file
 from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run as write_measured
+from analysis.runfile_writer import ChannelSpec
+from analysis.runfile_writer import write_run as write_measured
+from bench.cli import cli
 from bench.live import blueprint
 from bench.live import stream as live
-from bench.cli import cli
-from bench.stand.runfile import write_run
 from bench.stand.acquisition import Acquisition, RunSettings, simulate
-from rrd_series import expected_times_ns, free_port, run_bench, scalar_series, static_components
+from bench.stand.runfile import write_run
 
 NO_DISPLAY = "error: cannot start the rerun viewer (no display); use --rrd PATH to save a recording\n"
 
@@ -129,7 +131,7 @@ def _last_spectrum(path: Path, entity: str) -> tuple[int, np.ndarray, np.ndarray
         if chunk.entity_path == entity:
             batch = chunk.to_record_batch()
             rows += zip(batch.column("time").cast("int64").to_pylist(), batch.column("BarChart:abscissa").to_pylist(),
-                        batch.column("BarChart:values").to_pylist())
+                        batch.column("BarChart:values").to_pylist(), strict=True)
     _, abscissa, values = max(rows, key=lambda row: row[0])
     return len(rows), np.asarray(abscissa[0]["buffer"]), np.asarray(values[0]["buffer"])  # tensors: shape + buffer
 
@@ -152,7 +154,7 @@ def test_view_replays_a_file_through_the_same_path_with_truth_labelled(recorded,
     assert result.exit_code == 0, result.output
     first, second = scalar_series(rrd), scalar_series(again)
     for name in ("displacement", "angular_velocity", "supply_pressure"):
-        for a, b in zip(first[f"/measured/{name}"], second[f"/measured/{name}"]):
+        for a, b in zip(first[f"/measured/{name}"], second[f"/measured/{name}"], strict=True):
             np.testing.assert_array_equal(a, b)
     with h5py.File(h5) as f:
         lift, fs = f["entry/truth/lift"][()], float(f["entry/truth/sample_rate"][()])
@@ -182,7 +184,7 @@ def test_blocks_from_the_running_stand_equal_blocks_from_its_file(simulated):
     from_file = list(live.blocks_from_file(path, 4096, truth=True))
     assert len(live_blocks) == len(from_file) == 4  # 0.25 s at 65536 Hz
     whole = {}
-    for a, b in zip(live_blocks, from_file):
+    for a, b in zip(live_blocks, from_file, strict=True):
         assert (a.start, a.end) == (b.start, b.end)
         for kind in ("signals", "truth"):  # the file lists channels by name, the stand in its order
             mine, theirs = getattr(a, kind), {(s.kind, s.name): s for s in getattr(b, kind)}
@@ -240,7 +242,7 @@ def test_every_sample_is_in_exactly_one_block_in_order(spec, block_size):
         pieces = [b.signals[i] for b in blocks]
         np.testing.assert_array_equal(np.concatenate([p.data for p in pieces]), s.data)
         assert [p.first for p in pieces] == list(np.cumsum([0] + [p.data.size for p in pieces[:-1]]))
-        for b, p in zip(blocks[1:], pieces[1:]):
+        for b, p in zip(blocks[1:], pieces[1:], strict=True):
             assert np.all(p.times_ns() >= round(b.start * 1e9) - 1)
     assert [b.index for b in blocks] == list(range(len(blocks)))
 

@@ -25,7 +25,6 @@ import subprocess
 import sys
 
 import pytest
-
 from test_behaviour_fixture import SETTINGS
 
 #: Prints one digest per part: the run's truth and channels, the model's fitted polynomials,

@@ -1,6 +1,7 @@
 """The mechanisms of docs/model.md, Mechanisms (coil contact, guide friction, land relief) and the
 paper's printed closures ("The paper's regimes"): known answers, the limits where each reduces to the old
-model, and the paper profile untouched."""
+model, and the paper profile untouched.
+"""
 
 import math
 from dataclasses import replace
@@ -93,7 +94,7 @@ def test_coil_contact_reduces_to_the_linear_spring_as_the_progression_grows():
     diffs = [abs(accel(with_(PAPER, **{"coefficients.spring_progression": s_p}), state(z))[1] - base)
              for s_p in (1e-3, 1e-1, 1e1, 1e3)]
     # the extra force falls as 1 / s_p: a hundredfold longer progression, a hundredth of it
-    assert [a / b for a, b in zip(diffs, diffs[1:])] == pytest.approx([100.0] * 3, rel=1e-6)
+    assert [a / b for a, b in zip(diffs, diffs[1:], strict=False)] == pytest.approx([100.0] * 3, rel=1e-6)
     assert diffs[-1] * PAPER.mass < 1e-4
 
 

@@ -5,16 +5,29 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from truth_metrics import steady, sustained
 
 from bench.device import profiles
 from bench.device.bounds import free_flight_frequency, lift_off_pressure
 from bench.device.gas import critical_ratio, jet_thrust, mass_flux
-from bench.device.model import (GRAVITY, N_PARAM, N_STATE, P_TAB_RATE, _port_fraction_exact, ideal_supply_column,
-                         initial_state, pack, port_coefficients, port_fraction, port_fraction_fit, rhs, table_value,
-                         SupplyLine)
+from bench.device.model import (
+    GRAVITY,
+    N_PARAM,
+    N_STATE,
+    P_TAB_RATE,
+    SupplyLine,
+    _port_fraction_exact,
+    ideal_supply_column,
+    initial_state,
+    pack,
+    port_coefficients,
+    port_fraction,
+    port_fraction_fit,
+    rhs,
+    table_value,
+)
 from bench.device.params import CLOSURE_CHOICES, OperatingPoint
 from bench.device.solver import solve
-from truth_metrics import steady, sustained
 
 PAPER = profiles.load("paper").device
 FS = 8192.0
@@ -22,7 +35,10 @@ FS = 8192.0
 TABLE2 = [(1.3, 0.5, 12), (1.5, 0.5, 14), (1.8, 0.5, 16), (1.9, 0.5, 17), (1.9, 1.0, 18), (2.2, 1.0, 21)]
 
 
-def run(p1_bar, hz_mm, device=PAPER, duration=2.0, line=SupplyLine()):
+SUPPLY_LINE = SupplyLine()
+
+
+def run(p1_bar, hz_mm, device=PAPER, duration=2.0, line=SUPPLY_LINE):
     op = OperatingPoint(supply_pressure=p1_bar * 1e5, tightening=hz_mm * 1e-3)
     table = np.full(2, op.supply_pressure)
     return solve(initial_state(device, op.supply_pressure), pack(device, op, line), table, duration, FS)

@@ -65,7 +65,8 @@ def test_the_leading_multiplier_is_the_rate_a_perturbed_cycle_returns_at(test3):
 
 def test_a_stable_cycle_coexists_with_the_seated_lid_below_lift_off():
     """Hysteresis: at 1.27 bar the seat holds (a run from rest never lifts), yet a lid that is already
-    flying keeps a stable impacting cycle (the branch folds back to ~1.25 bar)."""
+    flying keeps a stable impacting cycle (the branch folds back to ~1.25 bar).
+    """
     s130 = setting(1.30e5, 0.5e-3)
     x130 = shoot(s130, settle(s130)).x
     s127 = with_param(s130, "supply_pressure", 1.27e5)

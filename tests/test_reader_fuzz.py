@@ -154,7 +154,8 @@ def test_a_flipped_byte_anywhere(valid, tmp_path, offset, byte):
 def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
     """One byte of the file's global heap (an object's size, 4 -> 12) found by fuzzing: h5py's read of
     /entry/mode never returns. The promise is one line and an exit status, never a stuck process: the
-    reader's probe (analysis.hdf5_probe) meets the loop in a child it kills at its deadline."""
+    reader's probe (analysis.hdf5_probe) meets the loop in a child it kills at its deadline.
+    """
     import subprocess
     import sys
 
@@ -179,7 +180,8 @@ def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
 
 def test_a_string_that_is_not_utf8_reads_with_a_replacement_character(valid, tmp_path):
     """A flipped byte inside a heap string (found by the byte-flip fuzz): h5py hands back a lone
-    surrogate, which a UTF-8 stdout cannot print (a traceback); the reader makes it U+FFFD."""
+    surrogate, which a UTF-8 stdout cannot print (a traceback); the reader makes it U+FFFD.
+    """
     data = bytearray(valid.read_bytes())
     heap = data.find(b"GCOL")
     spots = [i for i in range(heap, len(data)) if data.startswith((12).to_bytes(8, "little") + b"displacement", i)]

@@ -1,5 +1,6 @@
 """Run files as generic NeXus readers see them: a default NXdata plot of the displacement against
-time, units on every number, UTF-8 strings; imported files the same shape; the truth kept as asked."""
+time, units on every number, UTF-8 strings; imported files the same shape; the truth kept as asked.
+"""
 
 from pathlib import Path
 
@@ -9,7 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run as write_imported
+from analysis.runfile_writer import ChannelSpec
+from analysis.runfile_writer import write_run as write_imported
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.runfile import DECIMATED_TRUTH_RATE, TRUTH_CHOICES, write_run

@@ -183,6 +183,6 @@ def test_a_channel_fed_in_chunks_is_the_channel_acquired_whole(cuts, ideal, seed
     whole = analyser.acquire(x, FS_IN, 0.7071, np.random.default_rng(seed))
     stream = analyser.stream(0.7071, np.random.default_rng(seed))
     edges = [0, *sorted(cuts), x.size]
-    parts = [stream.push(x[a:b]) for a, b in zip(edges[:-1], edges[1:])] + [stream.finish()]
+    parts = [stream.push(x[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)] + [stream.finish()]
     np.testing.assert_array_equal(np.concatenate(parts), whole.samples)
     assert stream.overload_count == whole.overload_count > 0

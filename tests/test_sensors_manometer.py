@@ -47,7 +47,7 @@ def test_each_reading_is_the_mean_of_its_interval():
     p = 1.8e5 + 2e4 * t + 5e3 * np.sin(2 * np.pi * 45.0 * t)  # drift plus 45 Hz chamber ripple
     reading = Manometer.ideal().read(p, fs, np.random.default_rng(0))
     bounds = np.round(np.arange(31) * fs / 10).astype(int)
-    expected = [p[a:b].mean() for a, b in zip(bounds[:-1], bounds[1:])]
+    expected = [p[a:b].mean() for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
     np.testing.assert_allclose(reading.values_pa, expected, rtol=1e-12)
     # No aliasing: 45 Hz over 4.5 cycles leaves at most A / (pi f T) = 354 Pa of the 5000 Pa ripple.
     ramp_at_centres = 1.8e5 + 2e4 * (np.arange(30) + 0.5) / 10
@@ -122,6 +122,6 @@ def test_a_record_read_in_chunks_gives_the_readings_of_the_record_read_whole(cut
     whole = Manometer().read(p, fs, np.random.default_rng(seed))
     stream = Manometer().stream(fs, np.random.default_rng(seed))
     edges = [0, *sorted(cuts), p.size]
-    got = np.concatenate([stream.push(p[a:b]) for a, b in zip(edges[:-1], edges[1:])])
+    got = np.concatenate([stream.push(p[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
     np.testing.assert_array_equal(got, whole.values_pa)
     assert stream.over_range_count == whole.over_range_count

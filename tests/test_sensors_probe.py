@@ -178,5 +178,5 @@ def test_a_record_fed_in_chunks_is_the_record_output_whole(cuts, seed):
     whole = DisplacementProbe().output(lift, theta, fs, np.random.default_rng(seed))
     stream = DisplacementProbe().stream(fs, np.random.default_rng(seed))
     edges = [0, *sorted(cuts), lift.size]
-    got = np.concatenate([stream.push(lift[a:b], theta[a:b]) for a, b in zip(edges[:-1], edges[1:])])
+    got = np.concatenate([stream.push(lift[a:b], theta[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
     np.testing.assert_array_equal(got, whole)

@@ -168,7 +168,7 @@ def push_in_pieces(stream, theta, w, cuts):
     """Push ``theta``, ``w`` cut at ``cuts`` (sorted, repeats make empty chunks); check the lag."""
     bounds = [0, *cuts, theta.size]
     parts = []
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
         parts.append(stream.push(theta[a:b], w[a:b]))
         assert sum(p.size for p in parts) == max(0, b - stream.lag)
     parts.append(stream.finish())

@@ -53,14 +53,14 @@ def serve():
 
 
 def all_enabled(rest: Rest, *, transducers: bool = True) -> dict:
-    """open ... create, then a setup with every channel on the socket (the gauge too: its record is in the default)."""
+    """Open ... create, then a setup with every channel on the socket (the gauge too: its record is in the default)."""
     rest.call("PUT", "/rest/rec/open")
     rest.call("GET", "/rest/rec/module/info")
     rest.call("POST", "/rest/rec/channels/input/all/transducers/detect")
     teds = rest.call("GET", "/rest/rec/channels/input/all/transducers").json()
     rest.call("PUT", "/rest/rec/create")
     setup = rest.call("GET", "/rest/rec/channels/input/default").json()
-    for channel, record in zip(setup["channels"], teds):
+    for channel, record in zip(setup["channels"], teds, strict=True):
         channel.update(destinations=["socket"], enabled=True)
         if record is not None:
             channel["transducer"] = record if transducers else None
@@ -70,7 +70,8 @@ def all_enabled(rest: Rest, *, transducers: bool = True) -> dict:
 
 def read_whole_run(rest: Rest, n_fast: int, n_slow: int, signals=(1, 2, 3)) -> Decoded:
     """Read until the analyser's signals hold ``n_fast`` values and the gauge's ``n_slow`` (a record's last
-    reading interval may be cut short: ask for one fewer than duration x 10 Hz)."""
+    reading interval may be cut short: ask for one fewer than duration x 10 Hz).
+    """
     with socket.create_connection(("127.0.0.1", rest.port()), timeout=60) as sock:
         return read_stream(sock, lambda d: all(d.values(i).size >= (n_slow if i == 3 else n_fast) for i in signals))
 
@@ -85,7 +86,7 @@ def bench_run(tmp_path: Path, *args: str) -> Path:
 def check_times(decoded: Decoded, signal_id: int, rate: float, offset: float) -> None:
     """Each message's time is the run's start plus its first value's time, in the header's family."""
     times = decoded.times[signal_id]
-    tick = 1.0 / np.prod([p**e for p, e in zip((2, 3, 5, 7), times[0][2])])
+    tick = 1.0 / np.prod([p**e for p, e in zip((2, 3, 5, 7), times[0][2], strict=True)])
     t0_ticks = times[0][0] - round(offset / tick)
     first = 0
     for time_count, n, _family in times:
@@ -166,7 +167,7 @@ def test_the_setup_selects_the_rate_and_the_channels(serve, tmp_path):
     rest.end()
     assert set(decoded.raw) == {1}  # the one enabled channel is signal 1
     (family, period) = decoded.interpretations[1][4]
-    assert period / np.prod([p**e for p, e in zip((2, 3, 5, 7), family)]) == 1 / 4096
+    assert period / np.prod([p**e for p, e in zip((2, 3, 5, 7), family, strict=True)]) == 1 / 4096
     expected = bench_run(tmp_path, "--seed", "3", "--duration", "0.5", "--sample-rate", "4096")
     with h5py.File(expected) as h5:
         np.testing.assert_array_equal(decoded.physical(1), h5["entry/channels/angular_velocity"][()])

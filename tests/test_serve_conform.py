@@ -54,7 +54,7 @@ def bench_run(tmp_path, *args: str):
 
 
 def open_and_create(rest: StateClient) -> dict:
-    """syncmode (the vendor's PTP body) -> open -> create, each followed by the state the examples wait for."""
+    """Syncmode (the vendor's PTP body) -> open -> create, each followed by the state the examples wait for."""
     sync = rest.put("/rest/rec/syncmode", VENDOR_SYNC_BODY).json()
     assert isinstance(sync, dict) and sync["synchronization"]["mode"] == "ptp"
     rest.put("/rest/rec/open")
@@ -139,7 +139,7 @@ def test_mixed_destinations_are_refused(serve):
     server = serve(RunSettings(seed=1, duration=0.2))
     rest = StateClient(server.url)
     setup = open_and_create(rest)
-    for channel, kind in zip(setup["channels"], ("socket", "multiSocket", "socket")):
+    for channel, kind in zip(setup["channels"], ("socket", "multiSocket", "socket"), strict=True):
         channel["destinations"] = [kind]
     refused = rest.call("PUT", "/rest/rec/channels/input", status=400, json=setup)
     assert "multiSocket" in refused.json()["error"]["message"]
@@ -226,7 +226,7 @@ def test_at_2048_hz_blocks_span_at_most_100_ms(serve):
     rest.end()
     for signal_id in (1, 2):
         times = decoded.times[signal_id]
-        tick = 1.0 / np.prod([p**e for p, e in zip((2, 3, 5, 7), times[0][2])])
+        tick = 1.0 / np.prod([p**e for p, e in zip((2, 3, 5, 7), times[0][2], strict=True)])
         starts = np.array([t for t, _, _ in times]) * tick
         counts = np.array([n for _, n, _ in times])
         assert counts.sum() == 4096 and counts.max() <= 0.1 * 2048  # each message at most 100 ms of samples

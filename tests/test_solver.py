@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from truth_metrics import steady
 
 from bench.device import profiles
 from bench.device.model import initial_state, pack, rhs_py
 from bench.device.params import OperatingPoint
 from bench.device.solver import Integrator, SolverError, solve, solve_reference
-from truth_metrics import steady
 
 PAPER = profiles.load("paper").device
 FS = 8192.0

@@ -124,7 +124,8 @@ def test_the_seated_margin_is_the_lift_off_pressure_minus_the_seated_chamber():
 @pytest.mark.parametrize("tightening", [0.5e-3, 1.5e-3, 2.4e-3])
 def test_the_lift_off_pressure_balances_the_lid_on_its_seat_with_the_coil_contact(tightening):
     """On ``lab`` the coil contact adds C (H_z - s_b)^2 / (2 s_p) beyond s_b = 0.74 mm: at the lift-off
-    pressure the model's lid on its seat feels no net force, just above it rises, just below it stays."""
+    pressure the model's lid on its seat feels no net force, just above it rises, just below it stays.
+    """
     s = setting(2.5e5, tightening, profile="lab")
     eq = equilibria(s)
     lift_p = eq.seated.lift_pressure
@@ -143,7 +144,8 @@ def test_the_lift_off_pressure_balances_the_lid_on_its_seat_with_the_coil_contac
 
 def _analytic_lift_jacobian(s, eq):
     """The (z, v, P_K) Jacobian from the closures' closed forms (curtain gap, port gating, orifice
-    law, isothermal chamber, squeeze film), at a float with the supply ideal: d/dy of rhs."""
+    law, isothermal chamber, squeeze film), at a float with the supply ideal: d/dy of rhs.
+    """
     from bench.device.gas import psi
 
     dev, g, c = s.device, s.device.geometry, s.device.coefficients

@@ -18,7 +18,7 @@ def channel(run, name):
 
 def test_same_seed_gives_bit_identical_channels():
     a, b = simulate(RunSettings(seed=7, **SHORT)), simulate(RunSettings(seed=7, **SHORT))
-    for ca, cb in zip(a.channels, b.channels):
+    for ca, cb in zip(a.channels, b.channels, strict=True):
         np.testing.assert_array_equal(ca.data, cb.data)
 
 

@@ -14,8 +14,17 @@ from click.testing import CliRunner
 from analysis.reader import read_run
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings
-from bench.studies.sweep import (Executor, SweepError, grid, make_tasks, parse_values, read_journal, read_settings_csv,
-                         run_seed, run_sweep)
+from bench.studies.sweep import (
+    Executor,
+    SweepError,
+    grid,
+    make_tasks,
+    parse_values,
+    read_journal,
+    read_settings_csv,
+    run_seed,
+    run_sweep,
+)
 
 FAST = RunSettings(duration=0.3, sample_rate=2048.0)
 

@@ -1,5 +1,6 @@
 """Ctrl-C stops a sweep at any moment: within 2 s, no worker left, the journal whole, and the
-rerun finishes it with the table an uninterrupted sweep gives."""
+rerun finishes it with the table an uninterrupted sweep gives.
+"""
 
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from interrupt import default_sigint
 
 from bench.studies.sweep import read_journal
-from interrupt import default_sigint
 
 #: The promise: a sweep has stopped this long after Ctrl-C [s].
 STOP_WITHIN_S = 2.0
@@ -79,7 +80,8 @@ def test_ctrl_c_stops_a_sweep_at_random_moments_and_the_rerun_completes_it(tmp_p
         # a random moment: some runs into this attempt (0 means during start-up), then part of a run
         # (from the moment the sweep has begun: before that the interpreter itself is starting)
         target = _lines(journal) + rng.randint(0, 3)
-        _wait(lambda: _holder(out) == proc.pid and _lines(journal) >= target or proc.poll() is not None)
+        _wait(lambda proc=proc, target=target: _holder(out) == proc.pid and _lines(journal) >= target
+              or proc.poll() is not None)
         time.sleep(rng.uniform(0.0, 0.5))
         workers = _children(proc.pid)
         if proc.poll() is not None:
@@ -93,7 +95,7 @@ def test_ctrl_c_stops_a_sweep_at_random_moments_and_the_rerun_completes_it(tmp_p
         assert proc.returncode == 130, stderr
         lines = stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: interrupted") and "Traceback" not in stderr, stderr
-        assert _wait(lambda: all(_gone(w) for w in workers), timeout_s=10), "a worker outlived its sweep"
+        assert _wait(lambda workers=workers: all(_gone(w) for w in workers), timeout_s=10), "a worker outlived its sweep"
         read_journal(out) if out.exists() else None  # every line whole: raises on a damaged one
     assert interrupted >= 3, f"only {interrupted} interrupts landed"
     assert max(stops) < STOP_WITHIN_S, f"stop times {[round(s, 2) for s in stops]} s"

@@ -1,7 +1,8 @@
 """The refitted lab profile against the lab's Table 2 columns (issue target: peak-to-peak within
 15 %, frequency within 5 %), through the stand and the analysis as bench calibrate runs them (8192 Hz,
 the fit's seeds). Where the target is not met the test is a strict xfail naming the figure reached and
-the term that limits it (docs/model.md, Mechanisms)."""
+the term that limits it (docs/model.md, Mechanisms).
+"""
 
 import pytest
 

@@ -49,7 +49,8 @@ def test_the_reader_and_the_in_memory_run_see_the_same_numbers(tmp_path):
 @pytest.mark.parametrize("profile", ["lab", "lab-linear", "paper", "paper-literal"])
 def test_every_numeric_constant_of_every_profile_has_its_unit_in_the_run_file(profile, tmp_path):
     """The unit stated once, in the field's metadata (bench.device.params), labels the truth's model group;
-    0.5.0 labelled ``lab``'s coil-contact lengths (metres) as pure numbers."""
+    0.5.0 labelled ``lab``'s coil-contact lengths (metres) as pure numbers.
+    """
     path = tmp_path / "run.h5"
     write_run(simulate(RunSettings(duration=0.2, sample_rate=2048.0, profile=profile, seed=1)), path)
     with h5py.File(path, "r") as h5:
