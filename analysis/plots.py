@@ -143,6 +143,98 @@ def plot_runs(
     return _save(fig, png)
 
 
+#: Measurements at most a figure of every channel shows (one row each).
+MAX_CHANNEL_ROWS = 8
+#: What the stand measures of the device, shown in the lab's units (mm, rpm, bar).
+_DEVICE_MEASUREMENTS = ("displacement", "angular_velocity", "pressure")
+
+
+def plottable_channels(run: Run, channel: str | None = None) -> list[Channel]:
+    """The channels :func:`plot_channels` draws for ``run``: ``channel`` alone, or all, by measurement."""
+    if channel is not None:
+        return [run.channels[channel]]
+    return sorted(run.channels.values(), key=lambda c: (c.measurement, c.name))
+
+
+def plot_channels(
+    items: Sequence[tuple[Run, RunAnalysis]],
+    png: str | PathLike[str],
+    *,
+    channel: str | None = None,
+    labels: Sequence[str] | None = None,
+    title: str | None = None,
+) -> Path:
+    """Every recorded channel, whatever it measures: its time history and its autospectrum, a row each.
+
+    For recordings without a displacement channel (an accelerometer, a microphone, a pressure
+    transducer), which :func:`plot_runs` has nothing to draw for. Rows are grouped by measurement
+    across the files; each channel's dominant line (the analysis of that channel) is marked and
+    labelled.
+
+    Parameters
+    ----------
+    items : sequence of (Run, RunAnalysis)
+        Runs and their analyses.
+    png : str or path-like
+        Figure to write (PNG).
+    channel : str, optional
+        The one channel to draw of each file.
+    labels : sequence of str, optional
+        Legend label per file (default: its name).
+    title : str, optional
+        Figure title (default: what the files hold).
+
+    Raises
+    ------
+    ValueError
+        No channel to draw (every channel of every file is shorter than 2 samples).
+    """
+    rows: dict[tuple[str, str], list[tuple[int, str, Channel, RunAnalysis]]] = {}
+    for i, (run, result) in enumerate(items):
+        name = labels[i] if labels else Path(run.path).name
+        for c in plottable_channels(run, channel):
+            if c.data.size >= 2:
+                rows.setdefault((c.measurement, c.units), []).append((i, name, c, result))
+    if not rows:
+        raise ValueError("no channel with two samples or more to draw")
+    keys = sorted(rows)[:MAX_CHANNEL_ROWS]
+    plt = _pyplot()
+    height = 2.6 * len(keys) + 1.0  # [in]
+    fig, ax = plt.subplots(len(keys), 2, figsize=(12, height), squeeze=False)
+    for (a_time, a_spec), key in zip(ax, keys, strict=True):
+        measurement, si_unit = key
+        # the lab's units for the device's own quantities; a microphone's pascals stay pascals
+        unit, scale = lab_units(si_unit) if measurement in _DEVICE_MEASUREMENTS else (si_unit, 1.0)
+        for k, (_, name, c, result) in enumerate(rows[key]):
+            color = f"C{k % 10}"
+            t = c.start_offset + np.arange(c.data.size) / c.sample_rate
+            summary = result.channels.get(c.name)
+            f0 = summary.dominant_frequency_hz if summary is not None else None
+            text = f"{name}: {c.name}" + (f", {f0:.2f} Hz" if f0 else "")
+            a_time.plot(*_envelope(t, c.data * scale), lw=0.6, color=color, label=text)
+            if c.data.size >= 256:
+                spec = autospectrum(c.data, c.sample_rate, window="hann")
+                a_spec.plot(spec.frequency_hz, np.sqrt(spec.values) * scale, lw=0.7, color=color, label=text)
+                if f0:
+                    a_spec.axvline(f0, color=color, ls=":", lw=0.8)
+        a_time.set(xlabel="t [s]", ylabel=f"[{unit}]", title=f"{measurement} [{unit}]")
+        a_spec.set(xlabel="f [Hz]", ylabel=f"[{unit} rms]", yscale="log",
+                   title=f"autospectrum of {measurement} [{unit} rms per line], Hanning")
+        for a in (a_time, a_spec):
+            a.grid(alpha=0.3)
+            a.legend(fontsize=7, loc="upper right")
+    left_out = sorted(rows)[MAX_CHANNEL_ROWS:]
+    caption = title or ", ".join(f"{Path(r.path).name} ({r.mode}, {len(r.channels)} "
+                                 f"{'channel' if len(r.channels) == 1 else 'channels'})" for r, _ in items)
+    if left_out:
+        caption += f"; {len(left_out)} more measurements not shown"
+    fig.suptitle(caption, fontsize=10)
+    # margins in inches (a title above, axis labels below), whatever the number of rows
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.55 / height, top=1 - 0.6 / height, wspace=0.2,
+                        hspace=0.6)
+    return _save(fig, png)
+
+
 def _displacement(run: Run, result: RunAnalysis, channel: str | None) -> Channel | None:
     name = channel or result.displacement_channel
     if name and name in run.channels:

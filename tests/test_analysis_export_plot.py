@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import click
 import numpy as np
@@ -190,8 +191,10 @@ def test_plot_overlays_files_and_runup_writes_csv_and_png(bench, sim, tmp_path):
     assert result.exit_code == 0, result.output
     assert png.read_bytes().startswith(PNG)
     assert _invoke(bench, "plot", sim, "-o", png).exit_code == 2  # exists
-    bad = _invoke(bench, "plot", sim, "--channel", "angular_velocity", "-o", tmp_path / "b.png")
-    assert bad.exit_code == 2 and "not displacement" in bad.stderr
+    # another measurement is drawn channel by channel (issue 25), a missing channel is bad input
+    assert _invoke(bench, "plot", sim, "--channel", "angular_velocity", "-o", tmp_path / "b.png").exit_code == 0
+    bad = _invoke(bench, "plot", sim, "--channel", "nosuch", "-o", tmp_path / "c.png")
+    assert bad.exit_code == 2 and "does not exist" in bad.stderr
     csv = tmp_path / "runup.csv"
     result = _invoke(bench, "runup", sim, "-o", csv)
     assert result.exit_code == 0, result.output
@@ -249,3 +252,55 @@ def test_a_csv_export_is_formatted_in_chunks_a_signal_can_fall_between(bench, si
     assert _invoke(bench, "export", sim, "--to", "csv", "-o", whole).exit_code == 0
     assert seen == [csv_export.CHUNK_ROWS] and csv_export.CHUNK_ROWS <= 10_000
     assert chunked.read_bytes() == whole.read_bytes()
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The figures bench plot writes, kept: for each, every axes' lines (their y data)."""
+    from analysis import plots
+
+    figures = []
+    save = plots._save
+
+    def keep(fig, png):
+        figures.append([[line.get_ydata() for line in a.get_lines()] for a in fig.axes])
+        return save(fig, png)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    return figures
+
+
+def _accelerometer_csv(path, n=4096, fs=2048.0):
+    rows = ["time [s],acc x [m/s^2],acc y [m/s^2],mic [Pa]"]
+    for ti in (np.arange(n) / fs).tolist():
+        rows.append(f"{ti!r},{math.sin(2 * math.pi * 120 * ti)!r},{0.5 * math.cos(2 * math.pi * 80 * ti)!r},"
+                    f"{0.02 * math.sin(2 * math.pi * 440 * ti)!r}")
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_a_recording_without_displacement_is_plotted_channel_by_channel(bench, tmp_path, drawn):
+    """An accelerometer and a microphone (issue 25: four empty axes, exit 0): every axes has its lines."""
+    run_file = tmp_path / "acc.h5"
+    assert _invoke(bench, "import", _accelerometer_csv(tmp_path / "acc.csv"), "-o", run_file).exit_code == 0
+    out = tmp_path / "acc.png"
+    result = _invoke(bench, "plot", run_file, "-o", out)
+    assert result.exit_code == 0, result.output
+    assert out.read_bytes().startswith(PNG)
+    [axes] = drawn
+    assert len(axes) == 4  # two measurements (acceleration, sound pressure): time and spectrum each
+    assert all(lines and all(np.isfinite(np.asarray(y, dtype=float)).any() for y in lines) for lines in axes)
+    assert [len(lines) for lines in axes[:2]] == [2, 4]  # both accelerations; in the spectrum each one's line marked
+    # --channel with an acceleration channel draws that one (0.5.0 refused it)
+    result = _invoke(bench, "plot", run_file, "--channel", "acc y", "-o", tmp_path / "y.png")
+    assert result.exit_code == 0, result.output
+    assert len(drawn[1]) == 2 and len(drawn[1][0]) == 1
+
+
+def test_the_real_recordings_are_plotted(bench, real_dir, tmp_path, drawn):
+    for name in ("MPSTD_Set001_2024_10_08_10_27_07.uff", "Sample_UFF58_ascii.uff"):
+        run_file = tmp_path / f"{name}.h5"
+        assert _invoke(bench, "import", real_dir / name, "-o", run_file).exit_code == 0
+        result = _invoke(bench, "plot", run_file, "-o", tmp_path / f"{name}.png")
+        assert result.exit_code == 0, result.output
+        assert all(lines for lines in drawn[-1]), name
