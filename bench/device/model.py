@@ -50,7 +50,10 @@ P_PORT = P_FLOW + N_FLOW
 # spring force [-], the land's area [m^2] and relief height [m], the closing seat film's floor [m].
 (P_MECH, P_SPRING_CONTACT, P_SPRING_PROG, P_GUIDE_MU, P_LAND_A, P_LAND_H,
  P_FILM_FLOOR) = range(P_PORT + N_COEF, P_PORT + N_COEF + 7)
-N_PARAM = P_PORT + N_COEF + 7
+# The set-point table's first entry's index [-] (a float holding an integer): 0 for a table
+# that starts at t = 0; a running stand keeps only a window of its table (bench.stand.running).
+P_TAB_FIRST = P_PORT + N_COEF + 7
+N_PARAM = P_TAB_FIRST + 1
 #: Velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2)) [m/s].
 FRICTION_VELOCITY = 1.0e-3
 
@@ -172,15 +175,20 @@ def initial_state(device: Device, supply_pressure: float) -> np.ndarray:
 
 
 @njit(inline=True)
-def table_value(table: np.ndarray, rate: float, t: float) -> float:
-    """Linear interpolation in a table sampled at ``rate`` [1/s] from t = 0, held at its ends."""
+def table_value(table: np.ndarray, rate: float, t: float, first: float = 0.0) -> float:
+    """Linear interpolation in a table sampled at ``rate`` [1/s] from t = 0, held at its ends.
+
+    ``table[0]`` is the entry of index ``first`` (a window of a longer table): the index and the
+    fraction are those of the whole table, so a window gives the whole table's numbers.
+    """
     x = t * rate
     if x <= 0.0:
         return table[0]
     i = int(x)
+    f = x - i
+    i -= int(first)
     if i >= table.shape[0] - 1:
         return table[table.shape[0] - 1]
-    f = x - i
     return table[i] * (1.0 - f) + table[i + 1] * f
 
 
@@ -344,7 +352,7 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
     v = y[1]
     w = y[3]
     pk = y[4]
-    p_set = table_value(table, p[P_TAB_RATE], t)
+    p_set = table_value(table, p[P_TAB_RATE], t, p[P_TAB_FIRST])
     g_line = p[P_LINE_G]
     p1 = y[5] if g_line > 0.0 else p_set
     w1, w2, w3, torque = flows(y, p, p1)
@@ -390,20 +398,21 @@ def ideal_supply_column(first: int, n: int, fs: float, p: np.ndarray, table: np.
     if p[P_LINE_G] > 0.0:
         return None
     out = np.empty(n)
-    _fill_table(out, first, 1.0 / fs, table, p[P_TAB_RATE])
+    _fill_table(out, first, 1.0 / fs, table, p[P_TAB_RATE], int(p[P_TAB_FIRST]))
     return out
 
 
-@njit(export=f"void({F1}, int64, float64, {F1}, float64)")
-def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, rate: float) -> None:
+@njit(export=f"void({F1}, int64, float64, {F1}, float64, int64)")
+def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, rate: float, entry0: int) -> None:
     """:func:`table_value` at t = (first + k) dt_out for every k, bit for bit, one table interval at a time.
 
     Within an interval the samples need no branch and no indexed load, so the loop
     vectorises (with the rate instead of a division per sample; docs/model.md §9 has the
     figures); the interval's ends are found with the very expression table_value evaluates.
+    ``table[0]`` is the whole table's entry ``entry0`` (a window, as in :func:`table_value`).
     """
     n = out.shape[0]
-    last = table.shape[0] - 1
+    last = table.shape[0] - 1 + entry0
     k = 0
     while k < n and (first + k) * dt_out * rate <= 0.0:  # t = 0 reads the first entry
         out[k] = table[0]
@@ -420,15 +429,15 @@ def _fill_table(out: np.ndarray, first: int, dt_out: float, table: np.ndarray, r
             k_end -= 1
         while k_end < n and (first + k_end) * dt_out * rate < i + 1:
             k_end += 1
-        a = table[i]
-        b = table[i + 1]
+        a = table[i - entry0]
+        b = table[i + 1 - entry0]
         for kk in range(k, k_end):
             f = (first + kk) * dt_out * rate - i
             out[kk] = a * (1.0 - f) + b * f
         k = k_end
         i += 1
     for kk in range(k, n):
-        out[kk] = table[last]
+        out[kk] = table[last - entry0]
 
 
 def rhs_py(device: Device, op: OperatingPoint, table: np.ndarray, line: SupplyLine = SupplyLine(),

@@ -15,7 +15,7 @@ import numpy as np
 
 from analysis.dsp.compiled import F1, F2, I1
 from bench.device.jit import njit
-from bench.device.model import N_STATE, ideal_supply_column, rhs
+from bench.device.model import N_STATE, P_TAB_FIRST, ideal_supply_column, rhs
 from bench.errors import BenchError
 
 # Dormand-Prince 5(4): the tableau is written out in _advance; this is its dense-output
@@ -271,7 +271,8 @@ class Integrator:
     table : ndarray
         Regulator set-point samples [Pa].
     t_end : float
-        Duration [s].
+        Duration [s]; ``math.inf`` for a run without an end (a running stand), whose table is a
+        window moved on by :meth:`set_table` and whose step budget counts per :meth:`advance`.
     fs : float
         Output rate [Hz]; sample k is at k / fs.
     rtol : float
@@ -281,14 +282,14 @@ class Integrator:
     h_max : float
         Largest step [s].
     max_steps : int
-        Step budget for the whole run.
+        Step budget for the whole run (per :meth:`advance` without an end).
     """
 
     def __init__(self, y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: float, *,
                  rtol: float = 1e-6, atol: np.ndarray = DEFAULT_ATOL, h_max: float = 1e-3,
                  max_steps: int = 5_000_000) -> None:
-        if not (t_end > 0 and np.isfinite(t_end)):
-            raise ValueError(f"{t_end=} must be a positive duration [s]")
+        if not (t_end > 0 and (np.isfinite(t_end) or t_end == np.inf)):
+            raise ValueError(f"{t_end=} must be a positive duration [s] or inf")
         if not (fs > 0 and np.isfinite(fs)):
             raise ValueError(f"{fs=} must be a positive rate [Hz]")
         self.p = np.ascontiguousarray(p, dtype=np.float64)
@@ -297,7 +298,7 @@ class Integrator:
         self.rtol, self.atol = float(rtol), np.ascontiguousarray(atol, dtype=np.float64)
         self.h_max, self.max_steps = float(h_max), int(max_steps)
         #: Grid points of the whole run.
-        self.n_samples = int(np.floor(self.t_end * self.fs + 1e-9))
+        self.n_samples = int(np.floor(self.t_end * self.fs + 1e-9)) if np.isfinite(self.t_end) else 2**62
         self.y = np.array(y0, dtype=np.float64)
         n = self.y.shape[0]
         self._k = np.zeros((7, n))
@@ -306,6 +307,21 @@ class Integrator:
         self._st = np.zeros(5)
         self._ist = np.zeros(6, dtype=np.int64)
         _start(self.y, self.p, self.table, self._k, self._st, self._ist, self.rtol, self.atol, self.h_max)
+
+    def set_table(self, table: np.ndarray, first: int) -> None:
+        """Replace the set-point table by a window whose first entry is the whole table's entry ``first``.
+
+        The window must hold every entry the steps still to come read: from the current step's
+        start to a step's length (``h_max``) beyond the next segment's end. The numbers are
+        those of the whole table (:func:`bench.device.model.table_value`).
+        """
+        self.table = np.ascontiguousarray(table, dtype=np.float64)
+        self.p[P_TAB_FIRST] = float(first)
+
+    @property
+    def time(self) -> float:
+        """Where the integration stands [s]: the start of the next step."""
+        return float(self._st[_T])
 
     @property
     def position(self) -> int:
@@ -337,8 +353,11 @@ class Integrator:
         column = ideal_supply_column(j0, stop - j0, self.fs, self.p, self.table)
         # the ideal supply's P_1 is the set-point: its row is the column, not the interpolant
         n_fill = N_STATE - 1 if column is not None else N_STATE
+        budget = self.max_steps
+        if not np.isfinite(self.t_end):  # a run without an end: the budget is per segment
+            budget += int(self._ist[_STEPS] + self._ist[_REJECTED])
         code = _advance(self.y, self._k, self._y_pend, self._k_pend, self._st, self._ist, self.p, self.table,
-                        self.t_end, 1.0 / self.fs, self.rtol, self.atol, self.h_max, self.max_steps, out, j0, stop,
+                        self.t_end, 1.0 / self.fs, self.rtol, self.atol, self.h_max, budget, out, j0, stop,
                         n_fill)
         if code != OK:
             raise SolverError(f"integration failed at t = {self._st[_T]:.6g} s: {_MESSAGES[code]}")

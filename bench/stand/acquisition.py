@@ -23,7 +23,9 @@ from bench.device.params import Device, OperatingPoint
 from bench.device.solver import Integrator
 from bench.errors import BadInput
 from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
-from bench.stand.supply import AirSupply
+from bench.stand.running import SET_POINT_DT
+from bench.stand.schedule import Schedule
+from bench.stand.supply import AirSupply, SetPointStream, table_length
 from sensors.analyser import SAMPLE_RATES, Analyser
 from sensors.manometer import Manometer
 from sensors.probe import DisplacementProbe
@@ -33,7 +35,7 @@ from sensors.tachometer import AngularVelocitySensor
 STREAMS = {"supply": 1, "probe": 2, "tachometer": 3, "manometer": 4, "analyser_displacement": 5,
            "analyser_angular_velocity": 6}
 
-_SET_POINT_DT = 2.5e-4  # s: resolves the regulator noise band (200 Hz) with margin
+_SET_POINT_DT = SET_POINT_DT  # s: resolves the regulator noise band (200 Hz) with margin
 #: The analogue world is simulated at least this fast [Hz] whatever the analyser's rate,
 #: so the probe's 10 kHz bandwidth and the impacts' harmonics exist before the
 #: anti-aliasing filter removes them.
@@ -286,6 +288,7 @@ class Run:
     start_time: str
     solver_stats: dict
     timings: dict
+    schedule: Schedule | None = None
 
 
 def _range_for(analyser: Analyser, full_scale_v: float) -> float:
@@ -315,6 +318,14 @@ class StandBlock:
         The true state at the analyser's instants in [start, end), SI.
     truth_first : int
         Index of ``truth[0]`` at the analyser's rate.
+    supply_pressure_pa : ndarray
+        The manometer's readings of ``data["supply_pressure"]`` in SI [Pa], before rounding to
+        the record's unit.
+    set_point : ndarray
+        The regulator's set point [Pa] (no-flow output, ripple and noise included) every
+        ``table_dt`` at the instants in [start, end) (the last block: to the table's end).
+    set_point_first : int
+        Index of ``set_point[0]`` in the set-point table.
     """
 
     index: int
@@ -324,18 +335,24 @@ class StandBlock:
     first: dict
     truth: np.ndarray
     truth_first: int
+    supply_pressure_pa: np.ndarray = field(default_factory=lambda: np.empty(0))
+    set_point: np.ndarray = field(default_factory=lambda: np.empty(0))
+    set_point_first: int = 0
 
 
 class Acquisition:
     """One run on the stand, acquired block by block as the model is integrated.
 
-    The model advances one analyser block at a time (plus the few samples of look-ahead
-    the zero-delay anti-alias filter and the tachometer's hold need); each segment goes
-    through the instruments' streams at once, and the block is handed on: iterate the
-    acquisition to watch it, call :meth:`run` for the finished :class:`Run`. Every stage
-    carries its state from block to block, so the run does not depend on the block size:
-    ``Acquisition(s, block_size=B).run()`` is the same run for every B. Not a value
-    object: it is the stand while it runs.
+    The running stand (:class:`bench.stand.running.RunningStand`) stopped after
+    ``settings.duration``, with the set-point table drawn ahead for that duration (so its
+    noise is scaled by its own record, as it always was), keeping every block for the
+    finished :class:`Run`. The model advances one analyser block at a time (plus the few
+    samples of look-ahead the zero-delay anti-alias filter and the tachometer's hold need);
+    each segment goes through the instruments' streams at once, and the block is handed on:
+    iterate the acquisition to watch it, call :meth:`run` for the finished :class:`Run`.
+    Every stage carries its state from block to block, so the run does not depend on the
+    block size: ``Acquisition(s, block_size=B).run()`` is the same run for every B. Not a
+    value object: it is the stand while it runs.
 
     Parameters
     ----------
@@ -344,6 +361,9 @@ class Acquisition:
         Default: the lab's (or the ideal ones for ``settings.ideal``).
     block_size : int
         Analyser samples per block.
+    schedule : bench.stand.schedule.Schedule, optional
+        The operator's set point over the run [Pa] (default: ``settings.supply_pressure``
+        held); the regulator follows it with its dynamics.
 
     Raises
     ------
@@ -352,57 +372,38 @@ class Acquisition:
     """
 
     def __init__(self, settings: RunSettings, instruments: Instruments | None = None, *,
-                 block_size: int = DEFAULT_BLOCK_SIZE) -> None:
-        if not (isinstance(block_size, int) and not isinstance(block_size, bool) and block_size >= 1):
-            raise SettingsError(f"block_size={block_size!r} must be an integer >= 1 (analyser samples)")
-        instruments = stand_instruments(settings, instruments)
-        analyser = instruments.analyser
-        self.settings, self.block_size = settings, block_size
-        self.start_time = datetime.now().astimezone().isoformat(timespec="milliseconds")
-        self.timings = {"model_s": 0.0, "instruments_s": 0.0}
+                 block_size: int = DEFAULT_BLOCK_SIZE, schedule: Schedule | None = None) -> None:
+        from bench.stand.running import RunningStand
+
         t0 = time.perf_counter()
-        motion = device_motion(settings, instruments)
-        self.device = motion.device
-        #: The regulator's set-point [Pa] every ``table_dt`` [s] from t = 0.
-        self.table = motion.table
-        self.table_dt = _SET_POINT_DT
-        self.fs_int = motion.fs_int
-        self._integrator = motion.integrator
+        instruments = stand_instruments(settings, instruments)
+        supply = instruments.supply_for(settings)
+        n = table_length(settings.duration, _SET_POINT_DT)
+        command = None if schedule is None else schedule.pressure_at
+        table = SetPointStream(supply, _SET_POINT_DT, _rng(settings.seed, "supply"), command=command,
+                               n_total=n).take(n)
         t1 = time.perf_counter()
-        self.timings["model_s"] += t1 - t0
-        # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
-        # from its own stream, so the file records the unit that made the channel.
-        rngs = {name: _rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
-        probe = instruments.probe.realize(rngs["probe"])
-        tachometer = instruments.tachometer.realize(rngs["tachometer"])
-        manometer = instruments.manometer.realize(rngs["manometer"])
-        self.instruments = replace(instruments, probe=probe, tachometer=tachometer, manometer=manometer)
-        self._probe = probe.stream(self.fs_int, rngs["probe"])
-        self._tachometer = tachometer.stream(self.fs_int, rngs["tachometer"])
-        self._manometer = manometer.stream(self.fs_int, rngs["manometer"])
-        # Ranges are set for the transducers' full-scale outputs, as an operator sets them
-        # before a run; a signal beyond that is clipped and flagged, not re-ranged.
-        self._adc = {
-            "displacement": analyser.stream(_range_for(analyser, abs(probe.saturation_v)),
-                                            _rng(settings.seed, "analyser_displacement")),
-            "angular_velocity": analyser.stream(_range_for(analyser, tachometer.output_limit_v),
-                                                _rng(settings.seed, "analyser_angular_velocity")),
-        }
-        # Look-ahead [internal samples] for block k's last analyser sample: the FIR's half
-        # length, the tachometer's hold-back, and one output period of rounding.
-        self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
-        self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
-        # the analyser channels as recorded [V], the manometer's readings in SI [Pa]
-        self._pieces: dict[str, list[np.ndarray]] = {name: [] for name in (*self._adc, "supply_pressure")}
+        self._stand = RunningStand(settings, instruments, schedule=schedule, duration=settings.duration,
+                                   block_size=block_size, table=table)
+        stand = self._stand
+        stand.timings["model_s"] += t1 - t0
+        self.settings, self.block_size, self.schedule = settings, block_size, stand.schedule
+        self.start_time, self.timings = stand.start_time, stand.timings
+        self.device, self.instruments, self.fs_int = stand.device, stand.instruments, stand.fs_int
+        #: The regulator's set-point [Pa] every ``table_dt`` [s] from t = 0.
+        self.table = table
+        self.table_dt = _SET_POINT_DT
+        self.n_out = stand.n_out
+        self._pieces: dict[str, list[np.ndarray]] = {name: [] for name in ("displacement", "angular_velocity",
+                                                                           "supply_pressure")}
         self._truth_pieces: list[np.ndarray] = []
-        self._stats: dict = {}
         self._started = False
-        self.timings["instruments_s"] += time.perf_counter() - t1
+        self._done = False
 
     @property
     def simulated_s(self) -> float:
         """How far the model has been integrated [s]: a block's end plus the look-ahead."""
-        return self._integrator.position / self.fs_int
+        return self._stand.simulated_s
 
     @property
     def table_rate(self) -> float:
@@ -421,105 +422,38 @@ class Acquisition:
         return self._blocks()
 
     def _blocks(self):
-        d, b = self.instruments.analyser.oversampling, self.block_size
-        fs = self.settings.sample_rate
-        pending = {name: np.empty(0) for name in self._adc}
-        delivered = {name: 0 for name in (*self._adc, "supply_pressure")}
-        pending_truth, truth_done = np.empty((0, N_STATE)), 0
-        for k in range(self.n_blocks):
-            last = k == self.n_blocks - 1
-            hi = self.n_out if last else (k + 1) * b
-            t0 = time.perf_counter()
-            j0 = self._integrator.position
-            y = self._integrator.advance(self._integrator.n_samples if last else hi * d + self._ahead)
-            t1 = time.perf_counter()
-            lift, theta, omega, p1 = y[0], y[2], y[3], y[5]
-            voltages = {"displacement": self._probe.push(lift, theta),
-                        "angular_velocity": self._tachometer.push(theta, omega)}
-            if last:
-                voltages["angular_velocity"] = np.concatenate([voltages["angular_velocity"], self._tachometer.finish()])
-            data = {}
-            for name, stream in self._adc.items():
-                got = stream.push(voltages[name])
-                if last:
-                    got = np.concatenate([got, stream.finish()])
-                have = np.concatenate([pending[name], got]) if pending[name].size else got
-                keep = hi - delivered[name]
-                data[name], pending[name] = have[:keep], have[keep:]
-            readings_pa = self._manometer.push(p1)
-            self._pieces["supply_pressure"].append(readings_pa)
-            data["supply_pressure"] = Manometer.to_record_units(readings_pa)
-            first = dict(delivered)
-            for name, values in data.items():
-                delivered[name] += values.size
-                if name in self._adc:
-                    self._pieces[name].append(values)
-            # the truth at the analyser's instants: internal samples that are multiples of d
-            states = y[:, -j0 % d::d].T
-            states = np.concatenate([pending_truth, states]) if pending_truth.size else states
-            truth, pending_truth = np.ascontiguousarray(states[:hi - truth_done]), states[hi - truth_done:]
-            self._truth_pieces.append(truth)
-            block = StandBlock(index=k, start=k * b / fs, end=hi / fs, data=data, first=first,
-                               truth=truth, truth_first=truth_done)
-            truth_done += truth.shape[0]
-            self.timings["model_s"] += t1 - t0
-            self.timings["instruments_s"] += time.perf_counter() - t1
+        for block in self._stand:
+            self._pieces["displacement"].append(block.data["displacement"])
+            self._pieces["angular_velocity"].append(block.data["angular_velocity"])
+            self._pieces["supply_pressure"].append(block.supply_pressure_pa)
+            self._truth_pieces.append(block.truth)
             yield block
-        self._stats = {**self._integrator.stats, "internal_rate_hz": self.fs_int}
+        self._done = True
 
     def run(self) -> Run:
         """The finished run (acquiring the blocks not yet taken)."""
         if not self._started:
             for _ in self:
                 pass
-        elif not self._stats:
+        elif not self._done:
             raise RuntimeError("the acquisition was not iterated to its end")
-        ins = self.instruments
-        disp = self._adc["displacement"].channel(np.concatenate(self._pieces["displacement"]))
-        spin = self._adc["angular_velocity"].channel(np.concatenate(self._pieces["angular_velocity"]))
-        reading = self._manometer.reading(np.concatenate(self._pieces["supply_pressure"]))
-        channels = self.channels(disp, spin, reading)
-        return Run(settings=self.settings, device=self.device, instruments=ins, channels=channels,
+        channels = self._stand.record(*(np.concatenate(self._pieces[name]) for name in
+                                        ("displacement", "angular_velocity", "supply_pressure")))
+        return Run(settings=self.settings, device=self.device, instruments=self.instruments, channels=channels,
                    truth=np.concatenate(self._truth_pieces), truth_rate=self.settings.sample_rate,
                    set_point_table=self.table, table_dt=_SET_POINT_DT, start_time=self.start_time,
-                   solver_stats=self._stats, timings=dict(self.timings))
+                   solver_stats=self._stand.solver_stats, timings=dict(self.timings), schedule=self.schedule)
 
     def channels(self, disp=None, spin=None, reading=None) -> tuple[Channel, ...]:
         """The run's channels: recorded data when given, else empty (the layout before a run).
 
         ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.
         """
-        ins = self.instruments
-        empty = np.empty(0)
-        fs = float(self.settings.sample_rate)
-        adc_d, adc_r = self._adc["displacement"], self._adc["angular_velocity"]
-        # a transducer at its own output limit is an overload like the analyser's: counted in
-        # analyser output samples (internal samples over the oversampling, rounded up); the
-        # larger of the two counts, so at least that many samples are not valid readings
-        d = self.instruments.analyser.oversampling
-        over_d = max(adc_d.overload_count, -(-self._probe.over_range_count // d))
-        over_r = max(adc_r.overload_count, -(-self._tachometer.saturated_count // d))
-        return (
-            Channel(name="displacement", data=empty if disp is None else disp.samples, measurement="displacement",
-                    units="V", sample_rate=fs, sensor="displacement_probe",
-                    sensor_attributes=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
-                    input_range=adc_d.range_v, overload=over_d > 0, overload_count=over_d),
-            Channel(name="angular_velocity", data=empty if spin is None else spin.samples,
-                    measurement="angular_velocity", units="V", sample_rate=fs, sensor="angular_velocity_sensor",
-                    sensor_attributes=ins.tachometer.nx_attributes(),
-                    sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
-                    overload=over_r > 0, overload_count=over_r),
-            Channel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
-                    measurement="pressure", units=ins.manometer.record_units,
-                    sample_rate=float(ins.manometer.sample_rate_hz), sensor="manometer",
-                    sensor_attributes=ins.manometer.nx_attributes(), start_offset=0.5 / ins.manometer.sample_rate_hz,
-                    overload=self._manometer.over_range_count > 0,
-                    overload_count=self._manometer.over_range_count),
-        )
+        return self._stand.channels(disp, spin, reading)
 
 
 def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
-             block_size: int = DEFAULT_BLOCK_SIZE) -> Run:
+             block_size: int = DEFAULT_BLOCK_SIZE, schedule: Schedule | None = None) -> Run:
     """Run the stand once, to the end (:class:`Acquisition` gives the blocks as they come).
 
     Parameters
@@ -530,6 +464,8 @@ def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
         Default: the lab's (the ideal ones for ``settings.ideal``).
     block_size : int
         Analyser samples per block [samples]; the run does not depend on it.
+    schedule : bench.stand.schedule.Schedule, optional
+        The operator's set point over the run [Pa] (default ``settings.supply_pressure`` held).
 
     Returns
     -------
@@ -541,4 +477,4 @@ def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
     ------
     SettingsError, bench.device.profiles.ProfileError, bench.device.solver.SolverError
     """
-    return Acquisition(settings, instruments, block_size=block_size).run()
+    return Acquisition(settings, instruments, block_size=block_size, schedule=schedule).run()

@@ -1,0 +1,331 @@
+"""The stand while it runs: blocks without a fixed end, settings turned while the lid moves.
+
+:class:`RunningStand` is the block-wise stand (device state, the instruments' and the
+analyser's stream state carried from block to block) with the regulator's set point as a
+stream (:class:`bench.stand.supply.SetPointStream`): the integrator reads a window of the
+set-point table that moves on with the run, so nothing grows with run time but what the
+caller keeps. The operator's set point follows a :class:`bench.stand.schedule.Schedule`,
+which :meth:`RunningStand.set_pressure` changes while it runs; the regulator follows with its
+own lag and slew, and nothing restarts from rest. The fixed-duration
+:class:`bench.stand.acquisition.Acquisition` is this stand stopped after its duration.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import replace
+from datetime import datetime
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from bench.device.model import N_STATE, initial_state, pack
+from bench.device.solver import Integrator
+from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
+from bench.stand.schedule import Schedule, ScheduleError
+from bench.stand.supply import SetPointStream, table_length
+from sensors.manometer import Manometer
+
+if TYPE_CHECKING:
+    from bench.stand.acquisition import Channel, Instruments, RunSettings, StandBlock
+
+#: Spacing of the regulator's set-point table [s]: resolves its noise band (200 Hz) with margin.
+SET_POINT_DT = 2.5e-4
+
+
+class _Drawn:
+    """A set-point table drawn whole ahead (a run of known length), taken as a stream."""
+
+    def __init__(self, table: np.ndarray) -> None:
+        self.table, self.produced = table, 0
+
+    def take(self, n: int) -> np.ndarray:
+        piece = self.table[self.produced:self.produced + n]
+        self.produced += piece.size
+        return piece
+
+
+class RunningStand:
+    """The stand, block by block, until it is stopped (or after ``duration``).
+
+    Iterate it for :class:`bench.stand.acquisition.StandBlock` s; stop by leaving the loop.
+    Each block also carries the regulator's set point [Pa] over the block (``set_point``,
+    every :data:`SET_POINT_DT`). Not a value object: the stand while it runs.
+
+    Parameters
+    ----------
+    settings : RunSettings
+        The settings at the start; ``settings.duration`` is used only with ``duration``.
+    instruments : Instruments, optional
+        Default: the lab's (or the ideal ones for ``settings.ideal``).
+    schedule : Schedule, optional
+        The operator's set point over time [Pa]; default ``settings.supply_pressure`` held.
+    duration : float, optional
+        Stop after this long [s], as a recording of that length ends (the last block
+        flushes the filters); default: run until the caller stops.
+    block_size : int
+        Analyser samples per block.
+    table : ndarray, optional
+        The whole set-point table [Pa], drawn ahead (with ``duration``): what the
+        fixed-duration acquisition hands in, so its noise keeps its scale (see
+        :class:`bench.stand.supply.SetPointStream`).
+
+    Raises
+    ------
+    SettingsError, ScheduleError, bench.device.profiles.ProfileError
+        On construction. The iteration raises bench.device.solver.SolverError.
+    """
+
+    def __init__(self, settings: RunSettings, instruments: Instruments | None = None, *,
+                 schedule: Schedule | None = None, duration: float | None = None,
+                 block_size: int = DEFAULT_BLOCK_SIZE, table: np.ndarray | None = None) -> None:
+        from bench.stand.acquisition import SettingsError, _range_for, _rng, stand_instruments
+
+        if not (isinstance(block_size, int) and not isinstance(block_size, bool) and block_size >= 1):
+            raise SettingsError(f"block_size={block_size!r} must be an integer >= 1 (analyser samples)")
+        if duration is not None and not (math.isfinite(duration) and duration > 0):
+            raise SettingsError(f"{duration=} must be a positive duration [s]", setting="duration")
+        instruments = stand_instruments(settings, instruments)
+        analyser = instruments.analyser
+        self.settings, self.block_size, self.duration = settings, block_size, duration
+        self.schedule = schedule if schedule is not None else Schedule.constant(settings.supply_pressure)
+        self.start_time = datetime.now().astimezone().isoformat(timespec="milliseconds")
+        self.timings = {"model_s": 0.0, "instruments_s": 0.0}
+        t0 = time.perf_counter()
+        self.device = settings.device()
+        supply = instruments.supply_for(settings)
+        self.supply = supply
+        self.table_dt = SET_POINT_DT
+        if table is not None:
+            self._source: _Drawn | SetPointStream = _Drawn(np.ascontiguousarray(table, dtype=np.float64))
+        else:
+            n_total = None if duration is None else table_length(duration, SET_POINT_DT)
+            self._source = SetPointStream(supply, SET_POINT_DT, _rng(settings.seed, "supply"),
+                                          command=self._command, n_total=n_total)
+        self.fs_int = analyser.sample_rate * analyser.oversampling
+        params = pack(self.device, settings.operating_point(), supply.line(), SET_POINT_DT)
+        # the table's window: entries first .. first + size - 1 of the whole table
+        self._window = self._source.take(table.size if table is not None else 2)
+        self._window_first = 0
+        self._integrator = Integrator(initial_state(self.device, self._window[0]), params, self._window,
+                                      math.inf if duration is None else duration, self.fs_int)
+        t1 = time.perf_counter()
+        self.timings["model_s"] += t1 - t0
+        # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
+        # from its own stream, so the file records the unit that made the channel.
+        rngs = {name: _rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
+        probe = instruments.probe.realize(rngs["probe"])
+        tachometer = instruments.tachometer.realize(rngs["tachometer"])
+        manometer = instruments.manometer.realize(rngs["manometer"])
+        self.instruments = replace(instruments, probe=probe, tachometer=tachometer, manometer=manometer)
+        self._probe = probe.stream(self.fs_int, rngs["probe"])
+        self._tachometer = tachometer.stream(self.fs_int, rngs["tachometer"])
+        self._manometer = manometer.stream(self.fs_int, rngs["manometer"])
+        # Ranges are set for the transducers' full-scale outputs, as an operator sets them
+        # before a run; a signal beyond that is clipped and flagged, not re-ranged.
+        self._adc = {
+            "displacement": analyser.stream(_range_for(analyser, abs(probe.saturation_v)),
+                                            _rng(settings.seed, "analyser_displacement")),
+            "angular_velocity": analyser.stream(_range_for(analyser, tachometer.output_limit_v),
+                                                _rng(settings.seed, "analyser_angular_velocity")),
+        }
+        # Look-ahead [internal samples] for block k's last analyser sample: the FIR's half
+        # length, the tachometer's hold-back, and one output period of rounding.
+        self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
+        self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
+        self._started = False
+        self._stats: dict = {}
+        self.timings["instruments_s"] += time.perf_counter() - t1
+
+    # -- the operator's settings -------------------------------------------------------------
+
+    def _command(self, t: np.ndarray) -> np.ndarray:
+        return self.schedule.pressure_at(t)
+
+    @property
+    def next_table_time(self) -> float:
+        """The first instant [s] whose set point the regulator has not yet produced: where a change takes effect."""
+        return self._source.produced * SET_POINT_DT
+
+    def set_pressure(self, supply_pressure: float, ramp_s: float = 0.0) -> float:
+        """Turn the regulator to ``supply_pressure`` [Pa] over ``ramp_s`` [s] from now; returns when [s].
+
+        The change starts at :attr:`next_table_time` and is kept in :attr:`schedule`, so the
+        record of the run holds it (and the same schedule replayed gives the same run).
+
+        Raises
+        ------
+        ScheduleError
+            The pressure is outside the stand's range, or the stand's set point was drawn ahead.
+        """
+        if isinstance(self._source, _Drawn):
+            raise ScheduleError("this stand's set point was drawn ahead for its whole duration; "
+                                "it cannot be turned while it runs")
+        lo, hi = LIMITS["supply_pressure"]
+        if not (math.isfinite(supply_pressure) and lo <= supply_pressure <= hi):
+            raise ScheduleError(f"supply_pressure={supply_pressure!r} Pa is outside the stand's range [{lo:g}, {hi:g}]")
+        if not (math.isfinite(ramp_s) and ramp_s >= 0):
+            raise ScheduleError(f"{ramp_s=} must be a duration >= 0 [s]")
+        at = self.next_table_time
+        self.schedule = self.schedule.changed_at(at, supply_pressure, ramp_s)
+        return at
+
+    @property
+    def regulator_output(self) -> float | None:
+        """The regulator's regulated set point at the last entry produced [Pa] (without ripple and noise)."""
+        return getattr(self._source, "output", None)
+
+    # -- running ------------------------------------------------------------------------------
+
+    @property
+    def simulated_s(self) -> float:
+        """How far the model has been integrated [s]: a block's end plus the look-ahead."""
+        return self._integrator.position / self.fs_int
+
+    @property
+    def table_rate(self) -> float:
+        """Rate of the set-point table [Hz]."""
+        return 1.0 / self.table_dt
+
+    @property
+    def n_blocks(self) -> int | None:
+        """Blocks in the run (None: no end)."""
+        if self.duration is None:
+            return None
+        return max(1, -(-self.n_out // self.block_size))
+
+    def __iter__(self) -> Iterator[StandBlock]:
+        if self._started:
+            raise RuntimeError("a stand is iterated once")
+        self._started = True
+        return self._blocks()
+
+    def _cover(self, stop: int, entry: int) -> None:
+        """Move the table's window on so that it holds what the steps up to internal sample ``stop`` read.
+
+        And the entries from ``entry`` on, which the next block hands on.
+        """
+        if isinstance(self._source, _Drawn):
+            return  # the whole table is the window
+        rate = 1.0 / SET_POINT_DT
+        # a step reaches at most h_max past the last grid point it fills
+        need = int((stop / self.fs_int + self._integrator.h_max) * rate) + 3
+        if self.duration is not None:  # a run of known length ends with its table (two entries beyond)
+            total = table_length(self.duration, SET_POINT_DT)
+            need = total if stop >= self._integrator.n_samples else min(need, total)
+        keep = max(self._window_first, min(entry, int(self._integrator.time * rate) - 1))
+        have = self._window_first + self._window.size
+        new = self._source.take(need - have) if need > have else np.empty(0)
+        self._window = np.concatenate([self._window[keep - self._window_first:], new])
+        self._window_first = keep
+        self._integrator.set_table(self._window, keep)
+
+    def _set_point_piece(self, lo_s: float, hi_s: float, first: int) -> tuple[np.ndarray, int]:
+        """The table entries at times in [lo_s, hi_s) from entry ``first`` on, and the next entry's index."""
+        end = self._window_first + self._window.size
+        stop = end if hi_s == math.inf else min(end, max(first, math.ceil(hi_s / SET_POINT_DT - 1e-9)))
+        lo = first - self._window_first
+        return self._window[lo:stop - self._window_first].copy(), stop
+
+    def _blocks(self) -> Iterator[StandBlock]:
+        from bench.stand.acquisition import StandBlock
+
+        d, b = self.instruments.analyser.oversampling, self.block_size
+        fs = self.settings.sample_rate
+        pending = {name: np.empty(0) for name in self._adc}
+        delivered = {name: 0 for name in (*self._adc, "supply_pressure")}
+        pending_truth, truth_done = np.empty((0, N_STATE)), 0
+        entry = 0
+        n_blocks = self.n_blocks
+        for k in itertools.count() if n_blocks is None else range(n_blocks):
+            last = k == (n_blocks or 0) - 1
+            hi = self.n_out if last else (k + 1) * b
+            t0 = time.perf_counter()
+            j0 = self._integrator.position
+            stop = self._integrator.n_samples if last else hi * d + self._ahead
+            self._cover(stop, entry)
+            y = self._integrator.advance(stop)
+            t1 = time.perf_counter()
+            lift, theta, omega, p1 = y[0], y[2], y[3], y[5]
+            voltages = {"displacement": self._probe.push(lift, theta),
+                        "angular_velocity": self._tachometer.push(theta, omega)}
+            if last:
+                voltages["angular_velocity"] = np.concatenate([voltages["angular_velocity"], self._tachometer.finish()])
+            data = {}
+            for name, stream in self._adc.items():
+                got = stream.push(voltages[name])
+                if last:
+                    got = np.concatenate([got, stream.finish()])
+                have = np.concatenate([pending[name], got]) if pending[name].size else got
+                keep = hi - delivered[name]
+                data[name], pending[name] = have[:keep], have[keep:]
+            readings_pa = self._manometer.push(p1)
+            data["supply_pressure"] = Manometer.to_record_units(readings_pa)
+            first = dict(delivered)
+            for name in delivered:
+                delivered[name] += data[name].size
+            # the truth at the analyser's instants: internal samples that are multiples of d
+            states = y[:, -j0 % d::d].T
+            states = np.concatenate([pending_truth, states]) if pending_truth.size else states
+            truth, pending_truth = np.ascontiguousarray(states[:hi - truth_done]), states[hi - truth_done:]
+            set_point, next_entry = self._set_point_piece(k * b / fs, math.inf if last else hi / fs, entry)
+            block = StandBlock(index=k, start=k * b / fs, end=hi / fs, data=data, first=first,
+                               truth=truth, truth_first=truth_done, supply_pressure_pa=readings_pa,
+                               set_point=set_point, set_point_first=entry)
+            entry = next_entry
+            truth_done += truth.shape[0]
+            self.timings["model_s"] += t1 - t0
+            self.timings["instruments_s"] += time.perf_counter() - t1
+            yield block
+        self._stats = {**self._integrator.stats, "internal_rate_hz": self.fs_int}
+
+    @property
+    def solver_stats(self) -> dict:
+        """The integrator's statistics (steps, rejected, evaluations) and its rate, once the run has ended."""
+        return self._stats
+
+    def channels(self, disp=None, spin=None, reading=None) -> tuple[Channel, ...]:
+        """The stand's channels: recorded data when given, else empty (the layout before a run).
+
+        ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.
+        """
+        from bench.stand.acquisition import Channel
+
+        ins = self.instruments
+        empty = np.empty(0)
+        fs = float(self.settings.sample_rate)
+        adc_d, adc_r = self._adc["displacement"], self._adc["angular_velocity"]
+        # a transducer at its own output limit is an overload like the analyser's: counted in
+        # analyser output samples (internal samples over the oversampling, rounded up); the
+        # larger of the two counts, so at least that many samples are not valid readings
+        d = self.instruments.analyser.oversampling
+        over_d = max(adc_d.overload_count, -(-self._probe.over_range_count // d))
+        over_r = max(adc_r.overload_count, -(-self._tachometer.saturated_count // d))
+        return (
+            Channel(name="displacement", data=empty if disp is None else disp.samples, measurement="displacement",
+                    units="V", sample_rate=fs, sensor="displacement_probe",
+                    sensor_attributes=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
+                    input_range=adc_d.range_v, overload=over_d > 0, overload_count=over_d),
+            Channel(name="angular_velocity", data=empty if spin is None else spin.samples,
+                    measurement="angular_velocity", units="V", sample_rate=fs, sensor="angular_velocity_sensor",
+                    sensor_attributes=ins.tachometer.nx_attributes(),
+                    sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
+                    overload=over_r > 0, overload_count=over_r),
+            Channel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
+                    measurement="pressure", units=ins.manometer.record_units,
+                    sample_rate=float(ins.manometer.sample_rate_hz), sensor="manometer",
+                    sensor_attributes=ins.manometer.nx_attributes(), start_offset=0.5 / ins.manometer.sample_rate_hz,
+                    overload=self._manometer.over_range_count > 0,
+                    overload_count=self._manometer.over_range_count),
+        )
+
+    def record(self, displacement: np.ndarray, angular_velocity: np.ndarray,
+               supply_pressure_pa: np.ndarray) -> tuple[Channel, ...]:
+        """The channels of a record the caller kept: the blocks' analyser samples [V] and manometer readings [Pa]."""
+        disp = self._adc["displacement"].channel(displacement)
+        spin = self._adc["angular_velocity"].channel(angular_velocity)
+        reading = self._manometer.reading(supply_pressure_pa)
+        return self.channels(disp, spin, reading)
