@@ -204,6 +204,8 @@ def _table(results: list[RunAnalysis]) -> str:
             longest = max(r.channels.values(), key=lambda c: (c.samples_recorded or 0) / c.sample_rate_hz)
             text += (f"\nnote: {printable(r.file)}: only the last {r.max_duration_s:g} s of its "
                      f"{(longest.samples_recorded or 0) / longest.sample_rate_hz:g} s record analysed (--max-duration)")
+    for r in results:  # settings changed during the run: its holds and transitions
+        text += _schedule_tables(r)
     per_channel = [["file", "channel", "measurement", "oscillation", "f [Hz]", "amplitude", "mean", "units"]]
     for r in results:
         if r.displacement_channel is not None:
@@ -218,6 +220,27 @@ def _table(results: list[RunAnalysis]) -> str:
                                 _cell(c["mean"], "{:.5g}"), printable(c["units"])])
     if len(per_channel) > 1:
         text += "\n\nno displacement channel: per channel (SI units)\n" + _aligned(per_channel)
+    return text
+
+
+def _schedule_tables(r: RunAnalysis) -> str:
+    """The segments and transitions of a run with a schedule ('' for any other)."""
+    d = r.to_dict()
+    if "segments" not in d:
+        return ""
+    text = f"\n\n{printable(d['file'])}: settings changed during the run\n"
+    rows = [["segment [s]", "set point [bar]", "oscillation", "A [mm]", "f [Hz]", "spin [rpm]", "supply [bar]"]]
+    for s in d["segments"]:
+        rows.append([f"{s['start_s']:.2f}-{s['end_s']:.2f}", _cell(s["set_point_bar"], "{:.4f}"),
+                     _cell(s["oscillation"], "{}"), _cell(s["amplitude_mm"], "{:.3f}"),
+                     _cell(s["frequency_hz"], "{:.2f}"), _cell(s["angular_velocity_rpm"], "{:.2f}"),
+                     _cell(s["supply_pressure_bar"], "{:.4f}")])
+    text += _aligned(rows) if len(rows) > 1 else "no held settings"
+    rows = [["transition", "time [s]", "set point [bar]", "rate [bar/s]", "supply [bar]"]]
+    for t in d["transitions"]:
+        rows.append([t["kind"], _cell(t["time_s"], "{:.2f}"), _cell(t["set_point_bar"], "{:.4f}"),
+                     _cell(t["set_point_rate_bar_s"], "{:.4f}"), _cell(t["supply_pressure_bar"], "{:.4f}")])
+    text += "\n\n" + (_aligned(rows) if len(rows) > 1 else "no onset or quench")
     return text
 
 

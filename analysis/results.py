@@ -7,6 +7,7 @@ in keys that name their unit; JSON has no NaN, so undefined numbers become null 
 from __future__ import annotations
 
 import math
+from typing import Any
 from dataclasses import dataclass, field
 
 from .spectrum import FftSetup
@@ -121,6 +122,13 @@ class RunAnalysis:
     max_duration_s : float or None
         The maximum analysed duration asked for [s]: each channel's last ``max_duration_s``
         seconds were analysed; None: the whole record.
+    schedule : analysis.transitions.Schedule or None
+        The file's settings over time (``/entry/schedule``); None for a file without one, whose
+        JSON then has none of the three keys below.
+    segments : tuple of analysis.transitions.Segment or None
+        Each hold of the schedule, analysed.
+    transitions : tuple of analysis.transitions.Transition or None
+        Each onset and quench of the oscillation.
     """
 
     file: str
@@ -141,6 +149,9 @@ class RunAnalysis:
     angular_velocity_status: str | None = None
     lower_bounds: frozenset[str] = frozenset()
     max_duration_s: float | None = None
+    schedule: Any = None
+    segments: tuple | None = None
+    transitions: tuple | None = None
 
     @property
     def record_cut(self) -> bool:
@@ -184,6 +195,30 @@ class RunAnalysis:
             # a record longer than the maximum analysed duration: only its last part was read
             "max_duration_s": _num(self.max_duration_s),
             "record_cut": self.record_cut,
+            **self._schedule_dict(),
+        }
+
+    def _schedule_dict(self) -> dict:
+        """``schedule``, ``segments`` and ``transitions`` of a file whose settings changed (nothing otherwise)."""
+        if self.schedule is None:
+            return {}
+        segments = []
+        for seg in self.segments or ():
+            a = seg.analysis.to_dict()
+            segments.append({
+                "start_s": _num(seg.start_s), "end_s": _num(seg.end_s), "analysed_from_s": _num(seg.analysed_from_s),
+                "set_point_bar": _num(seg.set_point_pa, BAR_PER_PA),
+                **{key: a[key] for key in SEGMENT_KEYS},
+            })
+        return {
+            "schedule": {"time_s": [float(t) for t in self.schedule.time],
+                         "set_point_bar": [float(p) * BAR_PER_PA for p in self.schedule.supply_pressure]},
+            "segments": segments,
+            "transitions": [{"kind": t.kind, "time_s": _num(t.time_s),
+                             "set_point_bar": _num(t.set_point_pa, BAR_PER_PA),
+                             "set_point_rate_bar_s": _num(t.set_point_rate_pa_s, BAR_PER_PA),
+                             "supply_pressure_bar": _num(t.supply_pressure_pa, BAR_PER_PA)}
+                            for t in self.transitions or ()],
         }
 
     def to_frame(self):
@@ -192,6 +227,11 @@ class RunAnalysis:
 
         row = {k: v for k, v in self.to_dict().items() if not isinstance(v, dict)}
         return pd.DataFrame([row])
+
+
+#: What each segment of a run with a schedule reports, as the run's own JSON keys.
+SEGMENT_KEYS = ("oscillation", "amplitude_mm", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm",
+                "supply_pressure_bar")
 
 
 def _num(value: float | None, scale: float = 1.0) -> float | None:

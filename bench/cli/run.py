@@ -160,9 +160,17 @@ def live_report(stats, rrd: Path | None) -> str:
 @click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
 @click.option("--view", is_flag=True,
               help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
+@click.option("--ramp", "ramps", multiple=True, metavar="pressure:START:STOP:SECONDS",
+              help="Turn the regulator from START to STOP [bar (absolute)] over SECONDS [s] while the stand runs; "
+                   "several ramps follow one another (after --schedule's rows). The run lasts to the schedule's end "
+                   "unless --duration says otherwise.")
+@click.option("--schedule", "schedule_csv", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Settings over time from a CSV file: columns time_s [s], pressure_bar [bar (absolute)], optional "
+                   "tightening_mm [mm] (constant); linear between rows, two rows at one time are a step.")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, keep_truth, force, view, rrd, connect, realtime, block_size, truth) -> None:
+        profile, seed, ideal, out, keep_truth, force, view, ramps, schedule_csv, rrd, connect, realtime, block_size,
+        truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     import signal
 
@@ -172,6 +180,10 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     from bench.stand.acquisition import Acquisition, simulate
     from bench.stand.runfile import write_run
 
+    schedule = None
+    if ramps or schedule_csv is not None:
+        schedule, pressure_bar, tightening_mm, duration_s = schedule_from_options(
+            ramps, schedule_csv, pressure_bar, tightening_mm, duration_s)
     settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
                                      duration_s, sample_rate_hz, profile, seed, ideal)
     seed = settings.seed
@@ -183,12 +195,12 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     with live_session(view=view, connect=connect, rrd=rrd, force=force) as rec:
         try:
             if rec is None:
-                result = simulate(settings)
+                result = simulate(settings, schedule=schedule)
             else:
                 from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_acquisition, stream
 
                 # each block goes to the viewer as the stand produces it; the file follows the last
-                acquisition = Acquisition(settings, block_size=block_size or DEFAULT_BLOCK_SIZE)
+                acquisition = Acquisition(settings, block_size=block_size or DEFAULT_BLOCK_SIZE, schedule=schedule)
                 blocks = blocks_from_acquisition(acquisition, truth=truth, name=path.stem)
                 try:
                     stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
@@ -214,6 +226,51 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             raise click.ClickException(f"{path} was written, but analysing it ran out of memory") from None
     if streaming:
         click.echo(live_report(stats, rrd))
+
+
+def schedule_from_options(ramps: tuple[str, ...], schedule_csv: Path | None, pressure_bar: float,
+                          tightening_mm: float, duration_s: float) -> tuple[Any, float, float, float]:
+    """The schedule of ``--schedule`` then each ``--ramp``, and the pressure, tightening and duration it sets.
+
+    The run starts at the schedule's first set point and lasts to its end unless ``--duration``
+    was given; a schedule file's tightening is the run's unless ``--tightening`` was given.
+
+    Raises
+    ------
+    UserError
+        A bad ramp or file, ``--pressure`` beside a schedule, a tightening given twice (one line, exit 2).
+    """
+    from click.core import ParameterSource
+
+    from bench.stand.schedule import PA_PER_BAR, ScheduleError, parse_ramp, read_schedule_csv
+
+    ctx = click.get_current_context()
+
+    def given(name: str) -> bool:
+        return ctx.get_parameter_source(name) not in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
+
+    if given("pressure_bar"):
+        raise UserError("--pressure: the schedule sets the pressure (--ramp, --schedule); give one or the other")
+    try:
+        schedule = None
+        if schedule_csv is not None:
+            schedule, tightening_m = read_schedule_csv(schedule_csv)
+            if tightening_m is not None:
+                if given("tightening_mm") and tightening_m != tightening_mm * 1e-3:
+                    raise UserError(f"--tightening {tightening_mm:g} mm and --schedule's tightening_mm "
+                                    f"{tightening_m * 1e3:g} mm disagree")
+                tightening_mm = tightening_m * 1e3
+        for text in ramps:
+            ramp = parse_ramp(text)
+            schedule = ramp if schedule is None else schedule.then(ramp)
+    except ScheduleError as exc:
+        raise UserError(str(exc)) from None
+    assert schedule is not None
+    if not given("duration_s"):
+        if schedule.end <= 0:
+            raise UserError("--schedule: the schedule has no length (its last row is at 0 s); give --duration")
+        duration_s = schedule.end
+    return schedule, schedule.initial / PA_PER_BAR, tightening_mm, duration_s
 
 
 @click.command()

@@ -116,10 +116,27 @@ def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decima
             write_scalar(model, key, value, constant_unit(run.device, key))
         model["solver"] = json.dumps(run.solver_stats)
 
+    def extend(entry: h5py.Group) -> None:
+        add_schedule(entry)
+        add_truth(entry)
+
+    def add_schedule(entry: h5py.Group) -> None:
+        # the operator's settings over time: only a run whose settings changed has them
+        if run.schedule is None or not run.schedule.changes:
+            return
+        group = entry.create_group("schedule")
+        group.attrs["NX_class"] = "NXparameters"
+        group.attrs["description"] = ("the operator's set points over time: linear between rows, held after the "
+                                      "last; two rows at one time are a step. The regulator follows them with "
+                                      "instrument/air_supply's response_time and slew_rate")
+        group.attrs["interpolation"] = "linear"
+        for name, values, units in run.schedule.file_items():
+            write_dataset(group, name, values, units)
+
     return write_runfile(
         path, channel_specs(run), mode="simulated", start_time=run.start_time, settings=contract,
         creator=f"vibrobench {__version__}", force=force, compress=True, extra_settings=extra,
         entry_fields=[("duration", s.duration, "s")],
         collections={"air_supply": run.instruments.supply_for(s).nx_attributes(),
                      "analyser": run.instruments.analyser.nx_attributes()},
-        extend=add_truth)
+        extend=extend)
