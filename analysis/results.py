@@ -7,8 +7,8 @@ in keys that name their unit; JSON has no NaN, so undefined numbers become null 
 from __future__ import annotations
 
 import math
-from typing import Any
 from dataclasses import dataclass, field
+from typing import Any
 
 from .spectrum import FftSetup
 from .text import name_text

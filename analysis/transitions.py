@@ -51,7 +51,7 @@ class Schedule:
         i = np.clip(np.searchsorted(self.time, t, side="right") - 1, 0, self.time.size - 1)
         j = np.minimum(i + 1, self.time.size - 1)
         span = self.time[j] - self.time[i]
-        frac = np.where(span > 0, (t - self.time[i]) / np.where(span > 0, span, 1.0), 0.0)
+        frac = np.clip(np.where(span > 0, (t - self.time[i]) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
         return self.supply_pressure[i] + (self.supply_pressure[j] - self.supply_pressure[i]) * frac
 
     def holds(self, duration: float) -> list[tuple[float, float, float]]:

@@ -13,12 +13,11 @@ import json
 import math
 import time
 from dataclasses import dataclass, field, fields, replace
-from datetime import datetime
 
 import numpy as np
 
 from bench.device import profiles
-from bench.device.model import N_STATE, initial_state, pack
+from bench.device.model import initial_state, pack
 from bench.device.params import Device, OperatingPoint
 from bench.device.solver import Integrator
 from bench.errors import BadInput

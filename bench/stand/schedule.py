@@ -98,7 +98,7 @@ class Schedule:
         j = np.minimum(i + 1, times.size - 1)
         span = times[j] - times[i]
         with np.errstate(divide="ignore", invalid="ignore"):
-            frac = np.where(span > 0, (t - times[i]) / np.where(span > 0, span, 1.0), 0.0)
+            frac = np.clip(np.where(span > 0, (t - times[i]) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
         return values[i] + (values[j] - values[i]) * frac
 
     def pieces(self) -> list[tuple[float, float, float, float]]:
@@ -107,7 +107,7 @@ class Schedule:
                 for i in range(len(self.time) - 1) if self.time[i + 1] > self.time[i]]
 
     def then(self, other: Schedule) -> Schedule:
-        """This schedule followed by ``other``, whose time 0 is this one's end."""
+        """The schedule followed by ``other``, whose time 0 is this one's end."""
         shift = self.end
         return Schedule(self.time + tuple(shift + t for t in other.time),
                         self.supply_pressure + other.supply_pressure)

@@ -1,0 +1,253 @@
+"""The running stand: the regulator turned while the lid moves, schedules, and the hysteresis they show."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from dataclasses import replace
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from analysis.pipeline import analyze_file
+from analysis.transitions import WINDOW_S
+from bench.cli.group import cli
+from bench.stand.acquisition import Acquisition, RunSettings, simulate
+from bench.stand.running import SET_POINT_DT, RunningStand
+from bench.stand.runfile import write_run
+from bench.stand.schedule import Schedule, ScheduleError, parse_ramp, read_schedule_csv
+from bench.stand.supply import AirSupply, SetPointStream, table_length
+
+SHORT = RunSettings(supply_pressure=1.8e5, duration=0.5, sample_rate=8192.0, seed=3)
+
+
+# -- schedules ------------------------------------------------------------------------------------
+
+def test_a_ramp_is_linear_and_held_after_its_end():
+    s = parse_ramp("pressure:1.20:1.35:30")
+    assert s.time == (0.0, 30.0) and s.supply_pressure == (1.20e5, 1.35e5)
+    np.testing.assert_allclose(s.pressure_at(np.array([0.0, 15.0, 30.0, 99.0])), [1.2e5, 1.275e5, 1.35e5, 1.35e5])
+
+
+def test_ramps_follow_one_another_and_two_rows_at_one_time_are_a_step():
+    s = parse_ramp("pressure:1.2:1.3:10").then(parse_ramp("pressure:1.5:1.5:5"))
+    assert s.end == 15.0
+    p = s.pressure_at(np.array([9.999, 10.0, 12.0]))
+    assert p[0] < 1.3e5 and p[1] == 1.5e5 and p[2] == 1.5e5
+
+
+@given(st.lists(st.tuples(st.floats(0.01, 5.0), st.floats(1.0e5, 4.0e5)), min_size=1, max_size=6),
+       st.lists(st.floats(-1.0, 40.0), min_size=1, max_size=20))
+def test_the_set_point_stays_between_the_breakpoints_values(rows, times):
+    t = np.cumsum([0.0] + [dt for dt, _ in rows[1:]])
+    schedule = Schedule(tuple(float(x) for x in t), tuple(p for _, p in rows))
+    p = schedule.pressure_at(np.array(times))
+    assert np.all(p >= min(schedule.supply_pressure) - 1e-6) and np.all(p <= max(schedule.supply_pressure) + 1e-6)
+
+
+@pytest.mark.parametrize("text", ["pressure:1.2:1.3", "pressure:1.2:1.3:0", "pressure:1.2:x:3", "volume:1:2:3",
+                                  "pressure:1.2:9:3", "tightening:0.5:1.0:10"])
+def test_a_bad_ramp_is_refused_with_its_text(text):
+    with pytest.raises(ScheduleError, match="--ramp"):
+        parse_ramp(text)
+
+
+def test_a_schedule_file(tmp_path):
+    f = tmp_path / "s.csv"
+    f.write_text("time_s,pressure_bar,tightening_mm\n0,1.2,0.5\n10,1.3,0.5\n10,1.25,0.5\n")
+    schedule, tightening = read_schedule_csv(f)
+    assert schedule.time == (0.0, 10.0, 10.0) and tightening == pytest.approx(0.5e-3)
+    for body, match in [("time_s,pressure_bar\n0,1.2\n5,1.3\n4,1.2\n", "runs back"),
+                        ("time_s,pressure_bar\n1,1.2\n", "starts at time 0"),
+                        ("time_s,pressure_bar,tightening_mm\n0,1.2,0.5\n5,1.3,1.0\n", "tightening"),
+                        ("time,pressure\n0,1.2\n", "columns"), ("time_s,pressure_bar\n0,abc\n", "not a number")]:
+        f.write_text(body)
+        with pytest.raises(ScheduleError, match=match):
+            read_schedule_csv(f)
+
+
+# -- the regulator ----------------------------------------------------------------------------------
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(0, 3000), min_size=1, max_size=8))
+def test_the_set_point_stream_does_not_depend_on_how_it_is_taken(cuts):
+    supply, n = AirSupply(), 6000
+    whole = supply.set_point_table((n - 2) * SET_POINT_DT, SET_POINT_DT, np.random.default_rng(4))
+    stream = SetPointStream(supply, SET_POINT_DT, np.random.default_rng(4), n_total=whole.size)
+    pieces = [stream.take(k) for k in cuts]
+    pieces.append(stream.take(max(0, whole.size - stream.produced)))
+    assert np.array_equal(np.concatenate(pieces)[:whole.size], whole)
+
+
+def test_the_regulator_follows_a_step_with_its_time_constant_and_slew_limit():
+    quiet = AirSupply(supply_effect=0.0, noise_rms=0.0, slew_rate=0.0, response_time=0.1)
+    step = Schedule((0.0, 1.0, 1.0), (1.5e5, 1.5e5, 1.6e5))
+    out = SetPointStream(quiet, SET_POINT_DT, np.random.default_rng(0), command=step.pressure_at).take(16000)
+    t = np.arange(out.size) * SET_POINT_DT
+    # first order: 1 - 1/e of the step one time constant after it (to one table entry's move, 25 Pa)
+    assert np.interp(1.1, t, out) == pytest.approx(1.5e5 + 0.1e5 * (1 - math.exp(-1)), abs=30.0)
+    assert out[-1] == 1.6e5  # settled exactly on the new set point (30 time constants on)
+    slewed = replace(quiet, slew_rate=0.05e5)  # 50 mbar/s: the 100 mbar step takes 2 s
+    out = SetPointStream(slewed, SET_POINT_DT, np.random.default_rng(0), command=step.pressure_at).take(16000)
+    rate = np.diff(out) / SET_POINT_DT
+    assert rate.max() <= 0.05e5 * (1 + 1e-9)
+    assert np.interp(2.0, t, out) == pytest.approx(1.55e5, rel=2e-4)
+
+
+def test_an_open_ended_stream_has_the_stationary_noise_level():
+    supply = AirSupply(supply_effect=0.0)
+    out = SetPointStream(supply, SET_POINT_DT, np.random.default_rng(1)).take(200_000) - supply.set_point
+    assert np.std(out) == pytest.approx(supply.noise_rms, rel=0.03)
+
+
+# -- the running stand ------------------------------------------------------------------------------
+
+def _equal_blocks(a, b):
+    for x, y in zip(a, b, strict=True):
+        for name in x.data:
+            assert np.array_equal(x.data[name], y.data[name]), (x.index, name)
+        assert np.array_equal(x.truth, y.truth), x.index
+        assert np.array_equal(x.set_point, y.set_point), x.index
+
+
+def test_the_fixed_run_is_the_running_stand_stopped_after_its_duration():
+    """Its table drawn ahead or taken as a moving window: the same blocks."""
+    _equal_blocks(list(Acquisition(SHORT, block_size=1000)), list(RunningStand(SHORT, duration=0.5, block_size=1000)))
+
+
+def test_without_an_end_the_stand_runs_on_with_the_same_numbers():
+    """Ideal supply (no noise to scale): every block but the fixed run's last, which flushes its filters."""
+    ideal = replace(SHORT, ideal=True)
+    fixed = list(Acquisition(ideal, block_size=1000))
+    running = list(itertools.islice(RunningStand(ideal, block_size=1000), len(fixed) + 3))
+    _equal_blocks(fixed[:-1], running[:len(fixed) - 1])
+    assert len(running) == len(fixed) + 3
+
+
+def test_memory_is_bounded_and_a_change_does_not_restart_the_lid():
+    stand = RunningStand(replace(SHORT, sample_rate=2048.0), block_size=2048)
+    sizes, lifts = [], []
+    for block in itertools.islice(stand, 12):
+        sizes.append(stand._window.size)
+        lifts.append(np.ptp(block.truth[:, 0]))
+        if block.index == 5:
+            at = stand.set_pressure(1.9e5, ramp_s=0.5)
+            assert at >= block.end
+    assert max(sizes) < 2 * (1.0 / SET_POINT_DT)  # the window holds about a block, never the run
+    assert min(lifts[1:]) > 1e-3  # m: the lid keeps oscillating through the change
+    assert stand.schedule.supply_pressure[-1] == 1.9e5 and stand.schedule.time[-1] == pytest.approx(at + 0.5)
+    assert stand.regulator_output == pytest.approx(1.9e5, abs=1.0)
+
+
+def test_a_scheduled_run_in_blocks_is_the_run_at_once():
+    ramp = parse_ramp("pressure:1.6:1.9:0.5")
+    at_once = simulate(SHORT, schedule=ramp, block_size=10**6)
+    in_blocks = simulate(SHORT, schedule=ramp, block_size=777)
+    for a, b in zip(at_once.channels, in_blocks.channels, strict=True):
+        assert np.array_equal(a.data, b.data), a.name
+    assert np.array_equal(at_once.truth, in_blocks.truth)
+    assert np.array_equal(at_once.set_point_table, in_blocks.set_point_table)
+
+
+def test_a_constant_schedule_is_the_run_without_one():
+    plain = simulate(SHORT)
+    held = simulate(SHORT, schedule=parse_ramp("pressure:1.8:1.8:0.5"))
+    for a, b in zip(plain.channels, held.channels, strict=True):
+        assert np.array_equal(a.data, b.data), a.name
+
+
+# -- the command line and the analysis -------------------------------------------------------------
+
+def test_bench_run_with_a_ramp_records_the_schedule_and_analyze_reports_its_segments(tmp_path):
+    out = tmp_path / "ramp.h5"
+    result = CliRunner().invoke(cli, ["run", "--ramp", "pressure:1.6:1.8:0.4", "--ramp", "pressure:1.8:1.8:0.6",
+                                      "--sample-rate", "8192", "--seed", "2", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    with h5py.File(out) as h5:
+        assert h5["entry/duration"][()] == pytest.approx(1.0)
+        assert h5["entry/settings/supply_pressure"][()] == pytest.approx(1.6e5)
+        assert list(h5["entry/schedule/time"][()]) == [0.0, 0.4, 0.4, 1.0]
+        assert h5["entry/schedule/supply_pressure"].attrs["units"] == "Pa"
+        assert h5["entry/truth/regulator_set_point"].size == table_length(1.0, SET_POINT_DT)
+    shown = CliRunner().invoke(cli, ["analyze", str(out), "--json"])
+    d = json.loads(shown.output)
+    assert [s["set_point_bar"] for s in d["segments"]] == [pytest.approx(1.8)]
+    assert d["segments"][0]["oscillation"] == "sustained"
+    assert set(d["segments"][0]) >= {"start_s", "end_s", "analysed_from_s", "amplitude_mm", "frequency_hz",
+                                     "angular_velocity_rpm", "supply_pressure_bar"}
+    assert d["schedule"]["time_s"] == [0.0, 0.4, 0.4, 1.0]
+    assert "settings changed during the run" in CliRunner().invoke(cli, ["analyze", str(out)]).output
+
+
+def test_a_file_without_a_schedule_has_no_schedule_keys(tmp_path):
+    path = write_run(simulate(SHORT), tmp_path / "plain.h5")
+    d = analyze_file(path).to_dict()
+    assert not {"schedule", "segments", "transitions"} & set(d)
+
+
+@pytest.mark.parametrize("args", [["--ramp", "pressure:1.2:1.3"], ["--ramp", "pressure:1.2:7:3"],
+                                  ["--ramp", "tightening:0.5:1:3"], ["--pressure", "1.5", "--ramp", "pressure:1.2:1.3:1"],
+                                  ["--schedule", "missing.csv"]])
+def test_bad_schedule_input_is_one_line_and_exit_2(tmp_path, args):
+    result = CliRunner().invoke(cli, ["run", *args, "--out", str(tmp_path / "x.h5")])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:"), result.output
+    assert not (tmp_path / "x.h5").exists()
+
+
+# -- hysteresis: onset going up, quench coming down, against the continuation ------------------------
+
+#: ``bench stability --tightening 0.5 --continue pressure:1.2:2.6:0.05`` on ``lab`` (docs/model.md §11) [Pa]:
+#: the seat holds up to LIFT_OFF; the float is stable to HOPF; the small cycle born there turns back at
+#: FOLD_UP; the large stable cycle exists from FOLD_LOW up.
+LIFT_OFF, HOPF, FOLD_UP, FOLD_LOW = 1.2559e5, 1.2584e5, 1.2620e5, 1.2410e5
+LOOP = Schedule((0.0, 1.5, 28.5, 30.5, 57.5, 59.0), (1.22e5, 1.22e5, 1.285e5, 1.285e5, 1.22e5, 1.22e5))
+RAMP_RATE = (1.285e5 - 1.22e5) / 27.0  # Pa/s
+#: The device's own delay at a bifurcation passed at RAMP_RATE [s]: the float stays near its unstable
+#: state past the Hopf point (a delayed Hopf bifurcation) and the cycle dies slowly past its fold;
+#: measured with the ideal supply at this rate (docs/model.md, "Hysteresis"): 1.4 s up, 0.75 s down.
+DEVICE_DELAY_S = 1.5
+
+
+def _tolerances(supply: AirSupply) -> tuple[float, float]:
+    """(of the regulator's output, of the scheduled set point) [Pa] at a transition.
+
+    The output lags the schedule by the time constant, the detector reports a window's start,
+    and the device takes its own delay: (response_time + window + delay) x ramp rate; the fast
+    noise moves the output by up to 3 sigma; the schedule's set point differs from the output by
+    the ripple too (supply_effect x half the receiver's swing).
+    """
+    dynamic = (supply.response_time + WINDOW_S + DEVICE_DELAY_S) * RAMP_RATE + 3.0 * supply.noise_rms
+    ripple = supply.supply_effect * 0.5 * (supply.receiver_high - supply.receiver_low)
+    return dynamic, dynamic + ripple
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2])
+def test_ramping_up_and_down_across_the_onset_shows_the_hysteresis_of_the_continuation(tmp_path, seed):
+    settings_ = RunSettings(supply_pressure=LOOP.initial, tightening=0.5e-3, duration=LOOP.end, sample_rate=8192.0,
+                            seed=seed)
+    run = simulate(settings_, schedule=LOOP)
+    path = write_run(run, tmp_path / "loop.h5")
+    result = analyze_file(path)
+    kinds = [t.kind for t in result.transitions]
+    assert kinds == ["onset", "quench"], result.transitions
+    onset, quench = result.transitions
+    assert [s.analysis.oscillation for s in result.segments] == ["none", "sustained", "none"]
+    of_output, of_schedule = _tolerances(run.instruments.supply_for(settings_))
+    # what the analysis reports (the schedule's set point): the loop is there, at the continuation's values
+    assert onset.set_point_pa > quench.set_point_pa
+    assert LIFT_OFF - of_schedule <= onset.set_point_pa <= FOLD_UP + of_schedule
+    assert abs(quench.set_point_pa - FOLD_LOW) <= of_schedule
+    # the regulator's true output then (the truth, which the analysis never reads): tighter
+    output = run.set_point_table
+    at = {t.kind: float(np.interp(t.time_s, np.arange(output.size) * run.table_dt, output))
+          for t in result.transitions}
+    assert LIFT_OFF - of_output <= at["onset"] <= FOLD_UP + of_output
+    assert abs(at["quench"] - FOLD_LOW) <= of_output
