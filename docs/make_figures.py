@@ -1,0 +1,83 @@
+"""Figures of docs/model.md that no command draws by itself: ``python docs/make_figures.py [hysteresis]``.
+
+``hysteresis``: the running stand turned up and down across the onset at H_z 0.5 mm (`lab`), its
+displacement's peak-to-peak against the scheduled set point, going up and coming down, over the
+bifurcation diagram of ``bench stability --tightening 0.5 --continue pressure:...``; written to
+docs/img/hysteresis.png. The schedule is the one ``tests/test_running_stand.py`` checks.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+IMG = Path(__file__).resolve().parent / "img"
+
+#: The loop: 1.5 s at 1.22 bar, up to 1.285 bar in 27 s, 2 s there, down again in 27 s, 1.5 s at 1.22 bar.
+LOOP_ROWS = ((0.0, 1.22), (1.5, 1.22), (28.5, 1.285), (30.5, 1.285), (57.5, 1.22), (59.0, 1.22))
+
+
+def hysteresis(path: Path = IMG / "hysteresis.png", seed: int = 1) -> Path:
+    """Draw the loop over the diagram; returns the figure's path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from analysis.pipeline import analyze_file
+    from analysis.reader import read_run
+    from analysis.transitions import envelope
+    from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.runfile import write_run
+    from bench.stand.schedule import Schedule
+    from bench.studies.orbits import _draw, diagram
+    from bench.studies.stability import setting
+
+    schedule = Schedule(tuple(t for t, _ in LOOP_ROWS), tuple(p * 1e5 for _, p in LOOP_ROWS))
+    settings = RunSettings(supply_pressure=schedule.initial, tightening=0.5e-3, duration=schedule.end,
+                           sample_rate=8192.0, seed=seed)
+    run = simulate(settings, schedule=schedule)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        file = write_run(run, Path(tmp) / "loop.h5", truth="none")
+        result = analyze_file(file)
+        disp = read_run(file).by_measurement("displacement")[0]
+    pp, t = envelope(disp)
+    t_mid = t + 0.05
+    # the regulator's true output (ripple and lag included), averaged over each window: what the
+    # device was fed; the analysis itself reports the schedule's set point and the manometer
+    table_t = np.arange(run.set_point_table.size) * run.table_dt
+    set_point = np.array([run.set_point_table[(table_t >= a) & (table_t < a + 0.1)].mean() for a in t]) / 1e5
+    turn = 0.5 * (28.5 + 30.5)
+    d = diagram(setting(1.25e5, 0.5e-3), "supply_pressure", 1.225e5, 1.29e5, 0.005e5)
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    _draw(ax, d, 1e5, legend=False)
+    up, down = (t_mid < turn), (t_mid >= turn)
+    ax.plot(set_point[up], pp[up] * 1e3, ".", ms=3, color="tab:red", label="running stand, turned up (2.4 mbar/s)")
+    ax.plot(set_point[down], pp[down] * 1e3, ".", ms=3, color="tab:cyan", label="turned down")
+    for tr in result.transitions:
+        x = float(np.interp(tr.time_s, table_t, run.set_point_table)) / 1e5
+        ax.axvline(x, color="tab:red" if tr.kind == "onset" else "tab:cyan", lw=1, ls=":")
+        ax.annotate(f"{tr.kind} at {x:.4f} bar (schedule {tr.set_point_pa / 1e5:.4f})", (x, 0.58), fontsize=8,
+                    rotation=90, ha="right", va="top")
+    ax.set(xlim=(1.225, 1.285), ylim=(-0.02, 0.6), xlabel="regulator output, ripple included [bar (absolute)]",
+           ylabel="peak-to-peak [mm] (0.1 s windows of the probe's channel)",
+           title="H_z 0.5 mm, lab: the regulator turned up and down, over the bifurcation diagram")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    IMG.mkdir(exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    for tr in result.transitions:
+        print(f"{tr.kind}: t {tr.time_s:.2f} s, set point {tr.set_point_pa / 1e5:.4f} bar, "
+              f"manometer {tr.supply_pressure_pa / 1e5:.4f} bar")
+    return path
+
+
+if __name__ == "__main__":
+    for name in sys.argv[1:] or ["hysteresis"]:
+        print(globals()[name]())
