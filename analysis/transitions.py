@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from pathlib import Path
+from os import PathLike
 
 import h5py
 import numpy as np
@@ -56,7 +56,7 @@ class Schedule:
 
     def holds(self, duration: float) -> list[tuple[float, float, float]]:
         """(start [s], end [s], set point [Pa]) of each stretch with a constant set point within ``duration``."""
-        out = []
+        out: list[tuple[float, float, float]] = []
         edges = list(zip(self.time[:-1], self.time[1:], self.supply_pressure[:-1], self.supply_pressure[1:],
                          strict=True))
         edges.append((self.time[-1], max(duration, self.time[-1]), self.supply_pressure[-1], self.supply_pressure[-1]))
@@ -70,7 +70,7 @@ class Schedule:
         return out
 
 
-def read_schedule(path: str | Path) -> Schedule | None:
+def read_schedule(path: str | PathLike[str]) -> Schedule | None:
     """The file's ``/entry/schedule`` (None when it has none, as every file without changed settings)."""
     with h5py.File(path, "r") as h5:
         group = h5.get("entry/schedule")
