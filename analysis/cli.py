@@ -229,17 +229,20 @@ def _schedule_tables(r: RunAnalysis) -> str:
     if "segments" not in d:
         return ""
     text = f"\n\n{printable(d['file'])}: settings changed during the run\n"
-    rows = [["segment [s]", "set point [bar]", "oscillation", "A [mm]", "f [Hz]", "spin [rpm]", "supply [bar]"]]
+    rows = [["segment [s]", "set point [bar]", "H_z [mm]", "oscillation", "A [mm]", "f [Hz]", "spin [rpm]",
+             "supply [bar]"]]
     for s in d["segments"]:
         rows.append([f"{s['start_s']:.2f}-{s['end_s']:.2f}", _cell(s["set_point_bar"], "{:.4f}"),
+                     _cell(s["tightening_mm"], "{:.3f}"),
                      _cell(s["oscillation"], "{}"), _cell(s["amplitude_mm"], "{:.3f}"),
                      _cell(s["frequency_hz"], "{:.2f}"), _cell(s["angular_velocity_rpm"], "{:.2f}"),
                      _cell(s["supply_pressure_bar"], "{:.4f}")])
     text += _aligned(rows) if len(rows) > 1 else "no held settings"
-    rows = [["transition", "time [s]", "set point [bar]", "rate [bar/s]", "supply [bar]"]]
+    rows = [["transition", "time [s]", "set point [bar]", "rate [bar/s]", "H_z [mm]", "rate [mm/s]", "supply [bar]"]]
     for t in d["transitions"]:
         rows.append([t["kind"], _cell(t["time_s"], "{:.2f}"), _cell(t["set_point_bar"], "{:.4f}"),
-                     _cell(t["set_point_rate_bar_s"], "{:.4f}"), _cell(t["supply_pressure_bar"], "{:.4f}")])
+                     _cell(t["set_point_rate_bar_s"], "{:.4f}"), _cell(t["tightening_mm"], "{:.3f}"),
+                     _cell(t["tightening_rate_mm_s"], "{:.4f}"), _cell(t["supply_pressure_bar"], "{:.4f}")])
     text += "\n\n" + (_aligned(rows) if len(rows) > 1 else "no onset or quench")
     return text
 

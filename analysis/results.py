@@ -208,16 +208,21 @@ class RunAnalysis:
             segments.append({
                 "start_s": _num(seg.start_s), "end_s": _num(seg.end_s), "analysed_from_s": _num(seg.analysed_from_s),
                 "set_point_bar": _num(seg.set_point_pa, BAR_PER_PA),
+                "tightening_mm": _num(seg.tightening_m, MM_PER_M),
                 **{key: a[key] for key in SEGMENT_KEYS},
             })
         return {
             "schedule": {"time_s": [float(t) for t in self.schedule.time],
-                         "set_point_bar": [float(p) * BAR_PER_PA for p in self.schedule.supply_pressure]},
+                         "set_point_bar": [float(p) * BAR_PER_PA for p in self.schedule.supply_pressure],
+                         "tightening_mm": None if self.schedule.tightening is None
+                         else [float(h) * MM_PER_M for h in self.schedule.tightening]},
             "segments": segments,
             "transitions": [{"kind": t.kind, "time_s": _num(t.time_s),
                              "set_point_bar": _num(t.set_point_pa, BAR_PER_PA),
                              "set_point_rate_bar_s": _num(t.set_point_rate_pa_s, BAR_PER_PA),
-                             "supply_pressure_bar": _num(t.supply_pressure_pa, BAR_PER_PA)}
+                             "supply_pressure_bar": _num(t.supply_pressure_pa, BAR_PER_PA),
+                             "tightening_mm": _num(t.tightening_m, MM_PER_M),
+                             "tightening_rate_mm_s": _num(t.tightening_rate_m_s, MM_PER_M)}
                             for t in self.transitions or ()],
         }
 

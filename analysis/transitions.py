@@ -5,8 +5,8 @@ points over time) is read as an operator reads such a run on the stand: each str
 set point is held is a **segment**, analysed by the pipeline's own estimators over its settled
 part; along the whole record the displacement channel's peak-to-peak in short windows says
 where the lid oscillates, and each change of that state is a **transition**: an *onset*
-(oscillation starts) or a *quench* (it stops), with the time, the scheduled set point and the
-manometer's reading at that time. Nothing here reads the truth: the displacement and
+(oscillation starts) or a *quench* (it stops), with the time, the scheduled set point and
+tightening and the manometer's reading at that time. Nothing here reads the truth: the displacement and
 pressure channels and the schedule, as for a real recording.
 """
 
@@ -40,33 +40,48 @@ MIN_HOLD_S = 0.3
 
 @dataclass(frozen=True)
 class Schedule:
-    """The set points of a file's ``/entry/schedule``: breakpoint times [s] and set points [Pa]."""
+    """The settings of a file's ``/entry/schedule``: breakpoint times [s], set points [Pa], tightenings [m].
+
+    ``tightening`` is None for a file whose schedule does not state it.
+    """
 
     time: np.ndarray
     supply_pressure: np.ndarray
+    tightening: np.ndarray | None = None
 
-    def at(self, t: np.ndarray | float) -> np.ndarray:
-        """The scheduled set point [Pa] at ``t`` [s]: linear between rows, steps at repeated times."""
+    def _at(self, values: np.ndarray, t: np.ndarray | float) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         i = np.clip(np.searchsorted(self.time, t, side="right") - 1, 0, self.time.size - 1)
         j = np.minimum(i + 1, self.time.size - 1)
         span = self.time[j] - self.time[i]
         frac = np.clip(np.where(span > 0, (t - self.time[i]) / np.where(span > 0, span, 1.0), 0.0), 0.0, 1.0)
-        return self.supply_pressure[i] + (self.supply_pressure[j] - self.supply_pressure[i]) * frac
+        return values[i] + (values[j] - values[i]) * frac
 
-    def holds(self, duration: float) -> list[tuple[float, float, float]]:
-        """(start [s], end [s], set point [Pa]) of each stretch with a constant set point within ``duration``."""
-        out: list[tuple[float, float, float]] = []
-        edges = list(zip(self.time[:-1], self.time[1:], self.supply_pressure[:-1], self.supply_pressure[1:],
-                         strict=True))
-        edges.append((self.time[-1], max(duration, self.time[-1]), self.supply_pressure[-1], self.supply_pressure[-1]))
-        for t0, t1, p0, p1 in edges:
+    def at(self, t: np.ndarray | float) -> np.ndarray:
+        """The scheduled set point [Pa] at ``t`` [s]: linear between rows, steps at repeated times."""
+        return self._at(self.supply_pressure, t)
+
+    def tightening_at(self, t: np.ndarray | float) -> np.ndarray | None:
+        """The scheduled tightening [m] at ``t`` [s] (None: not stated)."""
+        return None if self.tightening is None else self._at(self.tightening, t)
+
+    def holds(self, duration: float) -> list[tuple[float, float, float, float | None]]:
+        """(start [s], end [s], set point [Pa], tightening [m] or None) of each stretch with constant settings."""
+        h = self.tightening if self.tightening is not None else np.full(self.time.size, np.nan)
+        rows = list(zip(self.time, self.supply_pressure, h, strict=True))
+        edges = [(a[0], b[0], a[1], b[1], a[2], b[2]) for a, b in zip(rows[:-1], rows[1:], strict=True)]
+        last = rows[-1]
+        edges.append((last[0], max(duration, last[0]), last[1], last[1], last[2], last[2]))
+        out: list[tuple[float, float, float, float | None]] = []
+        for t0, t1, p0, p1, h0, h1 in edges:
             t1 = min(t1, duration)
-            if p0 == p1 and t1 - t0 >= MIN_HOLD_S:
-                if out and out[-1][1] == t0 and out[-1][2] == p0:
-                    out[-1] = (out[-1][0], t1, p0)
+            held = p0 == p1 and (h0 == h1 or (math.isnan(h0) and math.isnan(h1)))
+            if held and t1 - t0 >= MIN_HOLD_S:
+                tightening = None if math.isnan(h0) else float(h0)
+                if out and out[-1][1] == t0 and out[-1][2] == p0 and out[-1][3] == tightening:
+                    out[-1] = (out[-1][0], float(t1), float(p0), tightening)
                 else:
-                    out.append((float(t0), float(t1), float(p0)))
+                    out.append((float(t0), float(t1), float(p0), tightening))
         return out
 
 
@@ -78,9 +93,13 @@ def read_schedule(path: str | PathLike[str]) -> Schedule | None:
             return None
         t = np.asarray(group["time"][()], dtype=np.float64)
         p = np.asarray(group["supply_pressure"][()], dtype=np.float64)
-    if t.ndim != 1 or t.shape != p.shape or not t.size or not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
+        h = np.asarray(group["tightening"][()], dtype=np.float64) if "tightening" in group else None
+    ok = t.ndim == 1 and t.shape == p.shape and t.size and np.all(np.isfinite(t)) and np.all(np.isfinite(p))
+    if not ok:
         return None
-    return Schedule(time=t, supply_pressure=p)
+    if h is not None and (h.shape != t.shape or not np.all(np.isfinite(h))):
+        h = None
+    return Schedule(time=t, supply_pressure=p, tightening=h)
 
 
 @dataclass(frozen=True)
@@ -99,6 +118,10 @@ class Transition:
         How fast the schedule moved the set point then [Pa/s].
     supply_pressure_pa : float or None
         The manometer's reading then [Pa] (None: no pressure channel).
+    tightening_m : float or None
+        The scheduled tightening then [m] (None: the schedule does not state it).
+    tightening_rate_m_s : float or None
+        How fast the schedule moved it then [m/s].
     """
 
     kind: str
@@ -106,6 +129,8 @@ class Transition:
     set_point_pa: float
     set_point_rate_pa_s: float
     supply_pressure_pa: float | None
+    tightening_m: float | None = None
+    tightening_rate_m_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -113,7 +138,8 @@ class Segment:
     """A stretch of held settings, analysed by the pipeline over its settled part.
 
     ``analysis`` is the :class:`analysis.results.RunAnalysis` of the stretch from
-    ``analysed_from_s`` to ``end_s`` [s]; ``set_point_pa`` the held set point [Pa].
+    ``analysed_from_s`` to ``end_s`` [s]; ``set_point_pa`` the held set point [Pa], ``tightening_m``
+    the held tightening [m] (None: the schedule does not state it).
     """
 
     start_s: float
@@ -121,6 +147,7 @@ class Segment:
     analysed_from_s: float
     set_point_pa: float
     analysis: object
+    tightening_m: float | None = None
 
 
 def envelope(c: Channel) -> tuple[np.ndarray, np.ndarray]:
@@ -151,9 +178,12 @@ def transitions(run: Run, displacement: Channel, schedule: Schedule) -> list[Tra
             if pressure is not None:
                 pt = pressure.start_offset + np.arange(pressure.data.size) / pressure.sample_rate
                 reading = float(np.interp(ti, pt, pressure.data))
+            h = schedule.tightening_at(np.array([ti - 0.5, ti, ti + 0.5]))
             out.append(Transition(kind="onset" if state else "quench", time_s=ti,
                                   set_point_pa=float(schedule.at(ti)[0]), set_point_rate_pa_s=float(rate),
-                                  supply_pressure_pa=reading))
+                                  supply_pressure_pa=reading,
+                                  tightening_m=None if h is None else float(h[1]),
+                                  tightening_rate_m_s=None if h is None else float(h[2] - h[0])))
             i += persist
             continue
         i += 1
@@ -166,12 +196,13 @@ def segments(run: Run, schedule: Schedule) -> list[Segment]:
 
     duration = max((c.start_offset + c.data.size / c.sample_rate for c in run.channels.values()), default=0.0)
     out = []
-    for t0, t1, p in schedule.holds(duration):
+    for t0, t1, p, h in schedule.holds(duration):
         start = t0 + min(SETTLE_S, 0.5 * (t1 - t0))
         piece = dataclasses.replace(run, channels={name: _cut(c, start, t1) for name, c in run.channels.items()})
         if any(c.data.size < 2 for c in piece.channels.values()):
             continue
-        out.append(Segment(start_s=t0, end_s=t1, analysed_from_s=start, set_point_pa=p, analysis=analyze_run(piece)))
+        out.append(Segment(start_s=t0, end_s=t1, analysed_from_s=start, set_point_pa=p, analysis=analyze_run(piece),
+                           tightening_m=h))
     return out
 
 

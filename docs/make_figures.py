@@ -35,7 +35,8 @@ def hysteresis(path: Path = IMG / "hysteresis.png", seed: int = 1) -> Path:
     from bench.studies.orbits import _draw, diagram
     from bench.studies.stability import setting
 
-    schedule = Schedule(tuple(t for t, _ in LOOP_ROWS), tuple(p * 1e5 for _, p in LOOP_ROWS))
+    schedule = Schedule(tuple(t for t, _ in LOOP_ROWS), tuple(p * 1e5 for _, p in LOOP_ROWS),
+                        (0.5e-3,) * len(LOOP_ROWS))
     settings = RunSettings(supply_pressure=schedule.initial, tightening=0.5e-3, duration=schedule.end,
                            sample_rate=8192.0, seed=seed)
     run = simulate(settings, schedule=schedule)

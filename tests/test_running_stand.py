@@ -20,38 +20,45 @@ from bench.cli.group import cli
 from bench.stand.acquisition import Acquisition, RunSettings, simulate
 from bench.stand.running import SET_POINT_DT, RunningStand
 from bench.stand.runfile import write_run
-from bench.stand.schedule import Schedule, ScheduleError, parse_ramp, read_schedule_csv
+from bench.stand.schedule import TIGHTENING_RATE, Schedule, ScheduleError, chain, parse_ramp, read_schedule_csv
 from bench.stand.supply import AirSupply, SetPointStream, table_length
 
 SHORT = RunSettings(supply_pressure=1.8e5, duration=0.5, sample_rate=8192.0, seed=3)
+HZ = SHORT.tightening
+
+
+def ramps(*texts: str, pressure: float = 1.8e5, tightening: float = HZ) -> Schedule:
+    """The schedule of ``--ramp`` texts, as the command line chains them."""
+    return chain([parse_ramp(x) for x in texts], None, pressure, tightening)
 
 
 # -- schedules ------------------------------------------------------------------------------------
 
 def test_a_ramp_is_linear_and_held_after_its_end():
-    s = parse_ramp("pressure:1.20:1.35:30")
-    assert s.time == (0.0, 30.0) and s.supply_pressure == (1.20e5, 1.35e5)
+    s = ramps("pressure:1.20:1.35:30")
+    assert s.time == (0.0, 30.0) and s.supply_pressure == (1.20e5, 1.35e5) and s.tightening == (HZ, HZ)
     np.testing.assert_allclose(s.pressure_at(np.array([0.0, 15.0, 30.0, 99.0])), [1.2e5, 1.275e5, 1.35e5, 1.35e5])
 
 
 def test_ramps_follow_one_another_and_two_rows_at_one_time_are_a_step():
-    s = parse_ramp("pressure:1.2:1.3:10").then(parse_ramp("pressure:1.5:1.5:5"))
-    assert s.end == 15.0
-    p = s.pressure_at(np.array([9.999, 10.0, 12.0]))
-    assert p[0] < 1.3e5 and p[1] == 1.5e5 and p[2] == 1.5e5
+    s = ramps("pressure:1.2:1.3:10", "pressure:1.5:1.5:5", "tightening:0.5:1.0:5")
+    assert s.end == 20.0
+    p = s.pressure_at(np.array([9.999, 10.0, 12.0, 19.0]))
+    assert p[0] < 1.3e5 and p[1] == 1.5e5 and p[2] == 1.5e5 and p[3] == 1.5e5
+    np.testing.assert_allclose(s.tightening_at(np.array([0.0, 15.0, 17.5, 30.0])), [HZ, HZ, 0.75e-3, 1.0e-3])
 
 
 @given(st.lists(st.tuples(st.floats(0.01, 5.0), st.floats(1.0e5, 4.0e5)), min_size=1, max_size=6),
        st.lists(st.floats(-1.0, 40.0), min_size=1, max_size=20))
 def test_the_set_point_stays_between_the_breakpoints_values(rows, times):
     t = np.cumsum([0.0] + [dt for dt, _ in rows[1:]])
-    schedule = Schedule(tuple(float(x) for x in t), tuple(p for _, p in rows))
+    schedule = Schedule(tuple(float(x) for x in t), tuple(p for _, p in rows), (HZ,) * len(rows))
     p = schedule.pressure_at(np.array(times))
     assert np.all(p >= min(schedule.supply_pressure) - 1e-6) and np.all(p <= max(schedule.supply_pressure) + 1e-6)
 
 
 @pytest.mark.parametrize("text", ["pressure:1.2:1.3", "pressure:1.2:1.3:0", "pressure:1.2:x:3", "volume:1:2:3",
-                                  "pressure:1.2:9:3", "tightening:0.5:1.0:10"])
+                                  "pressure:1.2:9:3", "tightening:0.5:9:10"])
 def test_a_bad_ramp_is_refused_with_its_text(text):
     with pytest.raises(ScheduleError, match="--ramp"):
         parse_ramp(text)
@@ -60,15 +67,17 @@ def test_a_bad_ramp_is_refused_with_its_text(text):
 def test_a_schedule_file(tmp_path):
     f = tmp_path / "s.csv"
     f.write_text("time_s,pressure_bar,tightening_mm\n0,1.2,0.5\n10,1.3,0.5\n10,1.25,0.5\n")
-    schedule, tightening = read_schedule_csv(f)
-    assert schedule.time == (0.0, 10.0, 10.0) and tightening == pytest.approx(0.5e-3)
+    schedule, given = read_schedule_csv(f, 1.0e-3)
+    assert schedule.time == (0.0, 10.0, 10.0) and given and schedule.tightening[0] == pytest.approx(0.5e-3)
+    f.write_text("time_s,pressure_bar\n0,1.2\n")
+    assert read_schedule_csv(f, 1.0e-3) == (Schedule((0.0,), (1.2e5,), (1.0e-3,)), False)
     for body, match in [("time_s,pressure_bar\n0,1.2\n5,1.3\n4,1.2\n", "runs back"),
                         ("time_s,pressure_bar\n1,1.2\n", "starts at time 0"),
-                        ("time_s,pressure_bar,tightening_mm\n0,1.2,0.5\n5,1.3,1.0\n", "tightening"),
+                        ("time_s,pressure_bar,tightening_mm\n0,1.2,0.5\n5,1.3,9.0\n", "tightening 9.0 mm"),
                         ("time,pressure\n0,1.2\n", "columns"), ("time_s,pressure_bar\n0,abc\n", "not a number")]:
         f.write_text(body)
         with pytest.raises(ScheduleError, match=match):
-            read_schedule_csv(f)
+            read_schedule_csv(f, HZ)
 
 
 # -- the regulator ----------------------------------------------------------------------------------
@@ -86,7 +95,7 @@ def test_the_set_point_stream_does_not_depend_on_how_it_is_taken(cuts):
 
 def test_the_regulator_follows_a_step_with_its_time_constant_and_slew_limit():
     quiet = AirSupply(supply_effect=0.0, noise_rms=0.0, slew_rate=0.0, response_time=0.1)
-    step = Schedule((0.0, 1.0, 1.0), (1.5e5, 1.5e5, 1.6e5))
+    step = Schedule((0.0, 1.0, 1.0), (1.5e5, 1.5e5, 1.6e5), (HZ,) * 3)
     out = SetPointStream(quiet, SET_POINT_DT, np.random.default_rng(0), command=step.pressure_at).take(16000)
     t = np.arange(out.size) * SET_POINT_DT
     # first order: 1 - 1/e of the step one time constant after it (to one table entry's move, 25 Pa)
@@ -145,9 +154,11 @@ def test_memory_is_bounded_and_a_change_does_not_restart_the_lid():
 
 
 def test_a_scheduled_run_in_blocks_is_the_run_at_once():
-    ramp = parse_ramp("pressure:1.6:1.9:0.5")
+    ramp = ramps("pressure:1.6:1.8:0.25", "tightening:0.5:0.55:0.25")  # the screw at most 0.25 mm/s
     at_once = simulate(SHORT, schedule=ramp, block_size=10**6)
     in_blocks = simulate(SHORT, schedule=ramp, block_size=777)
+    assert at_once.solver_stats["evaluations"] > simulate(SHORT, schedule=ramps("pressure:1.6:1.8:0.25")).solver_stats[
+        "evaluations"]  # the screw's instants cost steps
     for a, b in zip(at_once.channels, in_blocks.channels, strict=True):
         assert np.array_equal(a.data, b.data), a.name
     assert np.array_equal(at_once.truth, in_blocks.truth)
@@ -156,7 +167,7 @@ def test_a_scheduled_run_in_blocks_is_the_run_at_once():
 
 def test_a_constant_schedule_is_the_run_without_one():
     plain = simulate(SHORT)
-    held = simulate(SHORT, schedule=parse_ramp("pressure:1.8:1.8:0.5"))
+    held = simulate(SHORT, schedule=ramps("pressure:1.8:1.8:0.5", "tightening:0.5:0.5:0.1"))
     for a, b in zip(plain.channels, held.channels, strict=True):
         assert np.array_equal(a.data, b.data), a.name
 
@@ -171,7 +182,8 @@ def test_bench_run_with_a_ramp_records_the_schedule_and_analyze_reports_its_segm
     with h5py.File(out) as h5:
         assert h5["entry/duration"][()] == pytest.approx(1.0)
         assert h5["entry/settings/supply_pressure"][()] == pytest.approx(1.6e5)
-        assert list(h5["entry/schedule/time"][()]) == [0.0, 0.4, 0.4, 1.0]
+        assert list(h5["entry/schedule/time"][()]) == [0.0, 0.4, 1.0]
+        assert h5["entry/schedule/tightening"].attrs["units"] == "m"
         assert h5["entry/schedule/supply_pressure"].attrs["units"] == "Pa"
         assert h5["entry/truth/regulator_set_point"].size == table_length(1.0, SET_POINT_DT)
     shown = CliRunner().invoke(cli, ["analyze", str(out), "--json"])
@@ -180,7 +192,8 @@ def test_bench_run_with_a_ramp_records_the_schedule_and_analyze_reports_its_segm
     assert d["segments"][0]["oscillation"] == "sustained"
     assert set(d["segments"][0]) >= {"start_s", "end_s", "analysed_from_s", "amplitude_mm", "frequency_hz",
                                      "angular_velocity_rpm", "supply_pressure_bar"}
-    assert d["schedule"]["time_s"] == [0.0, 0.4, 0.4, 1.0]
+    assert d["schedule"]["time_s"] == [0.0, 0.4, 1.0]
+    assert d["segments"][0]["tightening_mm"] == pytest.approx(0.5)
     assert "settings changed during the run" in CliRunner().invoke(cli, ["analyze", str(out)]).output
 
 
@@ -191,7 +204,8 @@ def test_a_file_without_a_schedule_has_no_schedule_keys(tmp_path):
 
 
 @pytest.mark.parametrize("args", [["--ramp", "pressure:1.2:1.3"], ["--ramp", "pressure:1.2:7:3"],
-                                  ["--ramp", "tightening:0.5:1:3"], ["--pressure", "1.5", "--ramp", "pressure:1.2:1.3:1"],
+                                  ["--tightening", "1", "--ramp", "tightening:0.5:1:3"],
+                                  ["--pressure", "1.5", "--ramp", "pressure:1.2:1.3:1"],
                                   ["--schedule", "missing.csv"]])
 def test_bad_schedule_input_is_one_line_and_exit_2(tmp_path, args):
     result = CliRunner().invoke(cli, ["run", *args, "--out", str(tmp_path / "x.h5")])
@@ -207,7 +221,7 @@ def test_bad_schedule_input_is_one_line_and_exit_2(tmp_path, args):
 #: the seat holds up to LIFT_OFF; the float is stable to HOPF; the small cycle born there turns back at
 #: FOLD_UP; the large stable cycle exists from FOLD_LOW up.
 LIFT_OFF, HOPF, FOLD_UP, FOLD_LOW = 1.2559e5, 1.2584e5, 1.2620e5, 1.2410e5
-LOOP = Schedule((0.0, 1.5, 28.5, 30.5, 57.5, 59.0), (1.22e5, 1.22e5, 1.285e5, 1.285e5, 1.22e5, 1.22e5))
+LOOP = Schedule((0.0, 1.5, 28.5, 30.5, 57.5, 59.0), (1.22e5, 1.22e5, 1.285e5, 1.285e5, 1.22e5, 1.22e5), (0.5e-3,) * 6)
 RAMP_RATE = (1.285e5 - 1.22e5) / 27.0  # Pa/s
 #: The device's own delay at a bifurcation passed at RAMP_RATE [s]: the float stays near its unstable
 #: state past the Hopf point (a delayed Hopf bifurcation) and the cycle dies slowly past its fold;

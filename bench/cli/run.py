@@ -160,13 +160,14 @@ def live_report(stats, rrd: Path | None) -> str:
 @click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
 @click.option("--view", is_flag=True,
               help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
-@click.option("--ramp", "ramps", multiple=True, metavar="pressure:START:STOP:SECONDS",
-              help="Turn the regulator from START to STOP [bar (absolute)] over SECONDS [s] while the stand runs; "
-                   "several ramps follow one another (after --schedule's rows). The run lasts to the schedule's end "
-                   "unless --duration says otherwise.")
+@click.option("--ramp", "ramps", multiple=True, metavar="QUANTITY:START:STOP:SECONDS",
+              help="Change a setting while the stand runs: pressure:START:STOP:SECONDS turns the regulator [bar "
+                   "(absolute)], tightening:START:STOP:SECONDS the screw [mm], over SECONDS [s]; several ramps follow "
+                   "one another (after --schedule's rows), the other setting held. The run lasts to the schedule's "
+                   "end unless --duration says otherwise.")
 @click.option("--schedule", "schedule_csv", type=click.Path(path_type=Path, dir_okay=False), default=None,
               help="Settings over time from a CSV file: columns time_s [s], pressure_bar [bar (absolute)], optional "
-                   "tightening_mm [mm] (constant); linear between rows, two rows at one time are a step.")
+                   "tightening_mm [mm]; linear between rows, two rows at one time are a step.")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
         profile, seed, ideal, out, keep_truth, force, view, ramps, schedule_csv, rrd, connect, realtime, block_size,
@@ -232,44 +233,44 @@ def schedule_from_options(ramps: tuple[str, ...], schedule_csv: Path | None, pre
                           tightening_mm: float, duration_s: float) -> tuple[Any, float, float, float]:
     """The schedule of ``--schedule`` then each ``--ramp``, and the pressure, tightening and duration it sets.
 
-    The run starts at the schedule's first set point and lasts to its end unless ``--duration``
-    was given; a schedule file's tightening is the run's unless ``--tightening`` was given.
+    The run starts at the schedule's first settings and lasts to its end unless ``--duration``
+    was given.
 
     Raises
     ------
     UserError
-        A bad ramp or file, ``--pressure`` beside a schedule, a tightening given twice (one line, exit 2).
+        A bad ramp or file, ``--pressure`` or ``--tightening`` beside a schedule that sets it (one line, exit 2).
     """
     from click.core import ParameterSource
 
-    from bench.stand.schedule import PA_PER_BAR, ScheduleError, parse_ramp, read_schedule_csv
+    from bench.stand.schedule import M_PER_MM, PA_PER_BAR, ScheduleError, chain, parse_ramp, read_schedule_csv
 
     ctx = click.get_current_context()
 
     def given(name: str) -> bool:
         return ctx.get_parameter_source(name) not in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
 
-    if given("pressure_bar"):
-        raise UserError("--pressure: the schedule sets the pressure (--ramp, --schedule); give one or the other")
     try:
-        schedule = None
+        base, sets_tightening = None, False
         if schedule_csv is not None:
-            schedule, tightening_m = read_schedule_csv(schedule_csv)
-            if tightening_m is not None:
-                if given("tightening_mm") and tightening_m != tightening_mm * 1e-3:
-                    raise UserError(f"--tightening {tightening_mm:g} mm and --schedule's tightening_mm "
-                                    f"{tightening_m * 1e3:g} mm disagree")
-                tightening_mm = tightening_m * 1e3
-        for text in ramps:
-            ramp = parse_ramp(text)
-            schedule = ramp if schedule is None else schedule.then(ramp)
+            base, sets_tightening = read_schedule_csv(schedule_csv, tightening_mm * M_PER_MM)
+        parsed = [parse_ramp(text) for text in ramps]
+        sets_pressure = schedule_csv is not None or any(q == "pressure" for q, *_ in parsed)
+        sets_tightening = sets_tightening or any(q == "tightening" for q, *_ in parsed)
+        if sets_pressure and given("pressure_bar"):
+            raise UserError("--pressure: the schedule sets the pressure (--ramp pressure:..., --schedule); "
+                            "give one or the other")
+        if sets_tightening and given("tightening_mm"):
+            raise UserError("--tightening: the schedule sets the tightening (--ramp tightening:..., "
+                            "--schedule's tightening_mm); give one or the other")
+        schedule = chain(parsed, base, pressure_bar * PA_PER_BAR, tightening_mm * M_PER_MM)
     except ScheduleError as exc:
         raise UserError(str(exc)) from None
-    assert schedule is not None
     if not given("duration_s"):
         if schedule.end <= 0:
             raise UserError("--schedule: the schedule has no length (its last row is at 0 s); give --duration")
         duration_s = schedule.end
+    tightening_mm = schedule.initial_tightening / M_PER_MM if sets_tightening else tightening_mm
     return schedule, schedule.initial / PA_PER_BAR, tightening_mm, duration_s
 
 

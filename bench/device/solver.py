@@ -9,6 +9,7 @@ the step size. :func:`solve_reference` integrates the same right-hand side with
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,8 +174,10 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
         if h < 1e-12:
             code = ERR_STEP_UNDERFLOW
             break
+        clipped = False
         if t + h > t_end:
             h = t_end - t
+            clipped = True  # the step ends on t_end exactly: a parameter may change there
         # stages unrolled with literal coefficients: the general loop over the
         # tableau cost as much as the right-hand side itself
         for i in range(n):
@@ -229,7 +232,7 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
             st[_T_PEND] = t
             st[_H_PEND] = h
             ist[_PENDING] = 1
-        t = t + h
+        t = t_end if clipped else t + h
         y[:] = ynew
         k[0, :] = k[6, :]
         steps += 1
@@ -251,6 +254,13 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
     ist[_REJECTED] = rejected
     ist[_NFEV] = nfev
     return code
+
+
+@njit(export=f"void(float64, {F1}, {F1}, {F1}, {F2}, {I1})")
+def _refresh(t, y, p, table, k, ist):
+    """The derivative at (t, y) again, after the parameters changed at t (the last stage's is stale)."""
+    rhs(t, y, p, table, k[0])
+    ist[_NFEV] += 1
 
 
 class Integrator:
@@ -283,11 +293,17 @@ class Integrator:
         Largest step [s].
     max_steps : int
         Step budget for the whole run (per :meth:`advance` without an end).
+    updates : object, optional
+        Parameters that change during the run, at instants fixed in time: ``next_instant(t)``
+        [s] is the first instant after ``t`` (inf for none), ``apply(t, p)`` changes the packed
+        vector there. The steps end exactly on each instant and the derivative is taken again
+        with the new parameters; the instants do not depend on where segments end, so a run
+        in segments stays the run at once.
     """
 
     def __init__(self, y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: float, *,
                  rtol: float = 1e-6, atol: np.ndarray = DEFAULT_ATOL, h_max: float = 1e-3,
-                 max_steps: int = 5_000_000) -> None:
+                 max_steps: int = 5_000_000, updates=None) -> None:
         if not (t_end > 0 and (np.isfinite(t_end) or t_end == np.inf)):
             raise ValueError(f"{t_end=} must be a positive duration [s] or inf")
         if not (fs > 0 and np.isfinite(fs)):
@@ -307,6 +323,8 @@ class Integrator:
         self._st = np.zeros(5)
         self._ist = np.zeros(6, dtype=np.int64)
         _start(self.y, self.p, self.table, self._k, self._st, self._ist, self.rtol, self.atol, self.h_max)
+        self._updates = updates
+        self._next_update = math.inf if updates is None else float(updates.next_instant(0.0))
 
     def set_table(self, table: np.ndarray, first: int) -> None:
         """Replace the set-point table by a window whose first entry is the whole table's entry ``first``.
@@ -317,6 +335,11 @@ class Integrator:
         """
         self.table = np.ascontiguousarray(table, dtype=np.float64)
         self.p[P_TAB_FIRST] = float(first)
+
+    def reschedule(self) -> None:
+        """Ask ``updates`` again for the next instant (its schedule changed)."""
+        if self._updates is not None:
+            self._next_update = min(self._next_update, float(self._updates.next_instant(self._st[_T])))
 
     @property
     def time(self) -> float:
@@ -356,11 +379,20 @@ class Integrator:
         budget = self.max_steps
         if not np.isfinite(self.t_end):  # a run without an end: the budget is per segment
             budget += int(self._ist[_STEPS] + self._ist[_REJECTED])
-        code = _advance(self.y, self._k, self._y_pend, self._k_pend, self._st, self._ist, self.p, self.table,
-                        self.t_end, 1.0 / self.fs, self.rtol, self.atol, self.h_max, budget, out, j0, stop,
-                        n_fill)
-        if code != OK:
-            raise SolverError(f"integration failed at t = {self._st[_T]:.6g} s: {_MESSAGES[code]}")
+        while True:
+            if self._st[_T] >= self._next_update:  # on a parameter's instant: change it there
+                assert self._updates is not None
+                self._updates.apply(self._next_update, self.p)
+                _refresh(self._st[_T], self.y, self.p, self.table, self._k, self._ist)
+                self._next_update = float(self._updates.next_instant(self._next_update))
+            t_stop = min(self.t_end, self._next_update)
+            code = _advance(self.y, self._k, self._y_pend, self._k_pend, self._st, self._ist, self.p, self.table,
+                            t_stop, 1.0 / self.fs, self.rtol, self.atol, self.h_max, budget, out, j0, stop,
+                            n_fill)
+            if code != OK:
+                raise SolverError(f"integration failed at t = {self._st[_T]:.6g} s: {_MESSAGES[code]}")
+            if self.position >= stop or self._st[_T] < t_stop or t_stop >= self.t_end:
+                break
         if column is not None:
             out[5] = column
         return out

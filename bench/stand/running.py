@@ -5,8 +5,9 @@ analyser's stream state carried from block to block) with the regulator's set po
 stream (:class:`bench.stand.supply.SetPointStream`): the integrator reads a window of the
 set-point table that moves on with the run, so nothing grows with run time but what the
 caller keeps. The operator's set point follows a :class:`bench.stand.schedule.Schedule`,
-which :meth:`RunningStand.set_pressure` changes while it runs; the regulator follows with its
-own lag and slew, and nothing restarts from rest. The fixed-duration
+which :meth:`RunningStand.set_pressure` and :meth:`RunningStand.set_tightening` change while it
+runs; the regulator follows with its own lag and slew, the screw at the rate an operator turns it,
+and nothing restarts from rest. The fixed-duration
 :class:`bench.stand.acquisition.Acquisition` is this stand stopped after its duration.
 """
 
@@ -22,10 +23,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bench.device.model import N_STATE, initial_state, pack
+from bench.device.model import GRAVITY, N_STATE, P_PRELOAD, P_TIGHT, initial_state, pack
 from bench.device.solver import Integrator
 from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
-from bench.stand.schedule import Schedule, ScheduleError
+from bench.stand.schedule import TIGHTENING_RATE, Schedule, ScheduleError
 from bench.stand.supply import SetPointStream, table_length
 from sensors.manometer import Manometer
 
@@ -34,6 +35,9 @@ if TYPE_CHECKING:
 
 #: Spacing of the regulator's set-point table [s]: resolves its noise band (200 Hz) with margin.
 SET_POINT_DT = 2.5e-4
+#: Spacing of the screw's moves while the tightening changes [s]: at TIGHTENING_RATE a step of
+#: 0.25 um, 2-13 mN of spring force (9.7-51 N/mm on lab) against a preload of 25-40 N.
+SCREW_DT = 1.0e-3
 
 
 class _Drawn:
@@ -46,6 +50,44 @@ class _Drawn:
         piece = self.table[self.produced:self.produced + n]
         self.produced += piece.size
         return piece
+
+
+class TighteningScrew:
+    """The spring's preload as the screw follows the schedule's tightening, at instants every :data:`SCREW_DT`.
+
+    At each instant the screw moves toward the commanded tightening by at most
+    :data:`bench.stand.schedule.TIGHTENING_RATE` x :data:`SCREW_DT`, and the packed vector's
+    tightening and preload (M g + C H_z, :func:`bench.device.model.pack`'s expression) change
+    there; instants come only while the screw has somewhere to go, so a fixed tightening costs
+    nothing. The integrator's ``updates`` (:class:`bench.device.solver.Integrator`).
+    """
+
+    def __init__(self, schedule, device, tightening: float) -> None:
+        self._schedule, self._device = schedule, device
+        #: The tightening the screw has reached [m].
+        self.applied = float(tightening)
+        self._step = TIGHTENING_RATE * SCREW_DT
+
+    def next_instant(self, t: float) -> float:
+        """The first instant after ``t`` [s] at which the screw moves (inf: it never moves again)."""
+        k = math.floor(t / SCREW_DT + 1e-9) + 1
+        schedule = self._schedule()
+        while True:
+            tk = k * SCREW_DT
+            if float(schedule.tightening_at(np.array([tk]))[0]) != self.applied:
+                return tk
+            start = schedule.tightening_moves_after(tk)
+            if start == math.inf:
+                return math.inf
+            k = max(k + 1, math.floor(start / SCREW_DT + 1e-9) + 1)
+
+    def apply(self, t: float, p: np.ndarray) -> None:
+        """Move the screw at ``t`` [s] and write the new tightening and preload into ``p``."""
+        target = float(self._schedule().tightening_at(np.array([t]))[0])
+        gap = target - self.applied
+        self.applied = target if abs(gap) <= self._step else self.applied + math.copysign(self._step, gap)
+        p[P_TIGHT] = self.applied
+        p[P_PRELOAD] = self._device.mass * GRAVITY + self._device.coefficients.spring_rate * self.applied
 
 
 class RunningStand:
@@ -91,7 +133,11 @@ class RunningStand:
         instruments = stand_instruments(settings, instruments)
         analyser = instruments.analyser
         self.settings, self.block_size, self.duration = settings, block_size, duration
-        self.schedule = schedule if schedule is not None else Schedule.constant(settings.supply_pressure)
+        self.schedule = schedule if schedule is not None else Schedule.constant(settings.supply_pressure,
+                                                                                settings.tightening)
+        if abs(self.schedule.initial_tightening - settings.tightening) > 1e-9:  # m: beyond a unit conversion's ulp
+            raise ScheduleError(f"the schedule starts at a tightening of {self.schedule.initial_tightening!r} m, "
+                                f"the settings' is {settings.tightening!r} m")
         self.start_time = datetime.now().astimezone().isoformat(timespec="milliseconds")
         self.timings = {"model_s": 0.0, "instruments_s": 0.0}
         t0 = time.perf_counter()
@@ -110,8 +156,9 @@ class RunningStand:
         # the table's window: entries first .. first + size - 1 of the whole table
         self._window = self._source.take(table.size if table is not None else 2)
         self._window_first = 0
+        self._screw = TighteningScrew(lambda: self.schedule, self.device, settings.tightening)
         self._integrator = Integrator(initial_state(self.device, self._window[0]), params, self._window,
-                                      math.inf if duration is None else duration, self.fs_int)
+                                      math.inf if duration is None else duration, self.fs_int, updates=self._screw)
         t1 = time.perf_counter()
         self.timings["model_s"] += t1 - t0
         # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
@@ -170,8 +217,34 @@ class RunningStand:
         if not (math.isfinite(ramp_s) and ramp_s >= 0):
             raise ScheduleError(f"{ramp_s=} must be a duration >= 0 [s]")
         at = self.next_table_time
-        self.schedule = self.schedule.changed_at(at, supply_pressure, ramp_s)
+        self.schedule = self.schedule.changed_at(at, supply_pressure=supply_pressure, ramp_s=ramp_s)
         return at
+
+    def set_tightening(self, tightening: float, ramp_s: float = 0.0) -> float:
+        """Turn the screw to ``tightening`` [m] over ``ramp_s`` [s] (at most :data:`TIGHTENING_RATE`); returns when [s].
+
+        The change starts at :attr:`next_table_time`, as :meth:`set_pressure`'s, and is kept in
+        :attr:`schedule`.
+
+        Raises
+        ------
+        ScheduleError
+            The tightening is outside the stand's range, or the stand's settings were drawn ahead.
+        """
+        if isinstance(self._source, _Drawn):
+            raise ScheduleError("this stand's settings were drawn ahead for its whole duration; "
+                                "they cannot be changed while it runs")
+        if not (math.isfinite(ramp_s) and ramp_s >= 0):
+            raise ScheduleError(f"{ramp_s=} must be a duration >= 0 [s]")
+        at = max(self.next_table_time, self._integrator.time)
+        self.schedule = self.schedule.changed_at(at, tightening=tightening, ramp_s=ramp_s)
+        self._integrator.reschedule()
+        return at
+
+    @property
+    def tightening(self) -> float:
+        """The tightening the screw has reached [m]."""
+        return self._screw.applied
 
     @property
     def regulator_output(self) -> float | None:
