@@ -1,9 +1,11 @@
 """Figures of docs/model.md that no command draws by itself: ``python docs/make_figures.py [hysteresis]``.
 
 ``hysteresis``: the running stand turned up and down across the onset at H_z 0.5 mm (`lab`), its
-displacement's peak-to-peak against the scheduled set point, going up and coming down, over the
+displacement's peak-to-peak against the regulator's output, going up and coming down, over the
 bifurcation diagram of ``bench stability --tightening 0.5 --continue pressure:...``; written to
-docs/img/hysteresis.png. The schedule is the one ``tests/test_running_stand.py`` checks.
+docs/img/hysteresis.png. ``hysteresis_tightening``: the screw turned up and down across the upper
+end of the oscillation at 2.5 bar, over ``bench stability --pressure 2.5 --continue tightening:...``;
+docs/img/hysteresis-tightening.png. The schedules are the ones ``tests/test_running_stand.py`` checks.
 """
 
 from __future__ import annotations
@@ -76,6 +78,62 @@ def hysteresis(path: Path = IMG / "hysteresis.png", seed: int = 1) -> Path:
     for tr in result.transitions:
         print(f"{tr.kind}: t {tr.time_s:.2f} s, set point {tr.set_point_pa / 1e5:.4f} bar, "
               f"manometer {tr.supply_pressure_pa / 1e5:.4f} bar")
+    return path
+
+
+#: The screw's loop at 2.5 bar: 1.5 s at 3.2 mm, up to 3.8 mm in 27 s, 2 s there, down again, 1.5 s.
+SCREW_ROWS = ((0.0, 3.2), (1.5, 3.2), (28.5, 3.8), (30.5, 3.8), (57.5, 3.2), (59.0, 3.2))
+
+
+def hysteresis_tightening(path: Path = IMG / "hysteresis-tightening.png", seed: int = 1) -> Path:
+    """Draw the screw's loop at 2.5 bar over the tightening diagram; returns the figure's path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from analysis.pipeline import analyze_file
+    from analysis.reader import read_run
+    from analysis.transitions import envelope
+    from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.runfile import write_run
+    from bench.stand.schedule import Schedule
+    from bench.studies.orbits import _draw, diagram
+    from bench.studies.stability import setting
+
+    schedule = Schedule(tuple(t for t, _ in SCREW_ROWS), (2.5e5,) * len(SCREW_ROWS),
+                        tuple(h * 1e-3 for _, h in SCREW_ROWS))
+    settings = RunSettings(supply_pressure=2.5e5, tightening=schedule.initial_tightening, duration=schedule.end,
+                           sample_rate=8192.0, seed=seed)
+    run = simulate(settings, schedule=schedule)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        file = write_run(run, Path(tmp) / "screw.h5", truth="none")
+        result = analyze_file(file)
+        disp = read_run(file).by_measurement("displacement")[0]
+    pp, t = envelope(disp)
+    t_mid = t + 0.05
+    h = schedule.tightening_at(t_mid) * 1e3
+    d = diagram(setting(2.5e5, 3.5e-3), "tightening", 3.1e-3, 3.9e-3, 0.05e-3)
+    fig, ax = plt.subplots(figsize=(8, 5))
+    _draw(ax, d, 1e-3, legend=False)
+    up = t_mid < 29.5
+    ax.plot(h[up], pp[up] * 1e3, ".", ms=3, color="tab:red", label="running stand, screw turned up (0.022 mm/s)")
+    ax.plot(h[~up], pp[~up] * 1e3, ".", ms=3, color="tab:cyan", label="turned back")
+    for tr in result.transitions:
+        x = tr.tightening_m * 1e3
+        ax.axvline(x, color="tab:red" if tr.kind == "quench" else "tab:cyan", lw=1, ls=":")
+        ax.annotate(f"{tr.kind} at {x:.3f} mm", (x, 0.3), fontsize=8, rotation=90, ha="right", va="top")
+    ax.set(xlim=(3.2, 3.8), xlabel="tightening H_z (schedule) [mm]",
+           ylabel="peak-to-peak [mm] (0.1 s windows of the probe's channel)",
+           title="2.5 bar, lab: the screw turned up and down, over the bifurcation diagram")
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(0.0, 0.42))
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    for tr in result.transitions:
+        print(f"{tr.kind}: t {tr.time_s:.2f} s, tightening {tr.tightening_m * 1e3:.4f} mm")
     return path
 
 

@@ -265,3 +265,39 @@ def test_ramping_up_and_down_across_the_onset_shows_the_hysteresis_of_the_contin
           for t in result.transitions}
     assert LIFT_OFF - of_output <= at["onset"] <= FOLD_UP + of_output
     assert abs(at["quench"] - FOLD_LOW) <= of_output
+
+
+#: ``bench stability --pressure 2.5 --continue tightening:0:5:0.1`` on ``lab`` (docs/model.md §11) [m]: the
+#: seat holds from LIFT_OFF_HZ; the small cycle born at the Hopf point (0.5 um below it) turns back at
+#: FOLD_LOW_HZ; the large stable cycle lasts to FOLD_UP_HZ.
+LIFT_OFF_HZ, FOLD_LOW_HZ, FOLD_UP_HZ = 3.346e-3, 3.337e-3, 3.677e-3
+SCREW_LOOP = Schedule((0.0, 1.5, 28.5, 30.5, 57.5, 59.0), (2.5e5,) * 6,
+                      (3.2e-3, 3.2e-3, 3.8e-3, 3.8e-3, 3.2e-3, 3.2e-3))
+SCREW_RATE = 0.6e-3 / 27.0  # m/s
+#: The device's own delay past the upper fold at SCREW_RATE [s]: the cycle dies slowly past its fold,
+#: measured with the ideal supply at this rate (docs/model.md §14): 2.0 s up, 0.55 s down.
+SCREW_DELAY_S = 2.1
+
+
+@pytest.mark.slow
+def test_turning_the_screw_up_and_down_at_2_5_bar_shows_the_tightening_hysteresis(tmp_path):
+    settings_ = RunSettings(supply_pressure=2.5e5, tightening=3.2e-3, duration=SCREW_LOOP.end, sample_rate=8192.0,
+                            seed=1)
+    assert SCREW_RATE < TIGHTENING_RATE  # the screw follows the schedule
+    run = simulate(settings_, schedule=SCREW_LOOP)
+    result = analyze_file(write_run(run, tmp_path / "screw.h5", truth="none"))
+    assert [t.kind for t in result.transitions] == ["quench", "onset"], result.transitions
+    quench, onset = result.transitions
+    assert [s.analysis.oscillation for s in result.segments] == ["sustained", "none", "sustained"]
+    assert [s.tightening_m for s in result.segments] == pytest.approx([3.2e-3, 3.8e-3, 3.2e-3])
+    supply = run.instruments.supply_for(settings_)
+    # the ripple and the noise move the boundary in tightening by the lift-off pressure's slope
+    # dP/dH = F_s'(H) / A (the coil contact's local rate over the pressure area)
+    c = run.device.coefficients
+    spring_rate = c.spring_rate * (1 + max(0.0, FOLD_LOW_HZ - c.spring_contact) / c.spring_progression)
+    dp_dh = spring_rate / run.device.pressure_area
+    ripple = supply.supply_effect * 0.5 * (supply.receiver_high - supply.receiver_low)
+    tolerance = (ripple + 3.0 * supply.noise_rms) / dp_dh + (WINDOW_S + SCREW_DELAY_S) * SCREW_RATE
+    assert abs(quench.tightening_m - FOLD_UP_HZ) <= tolerance
+    assert FOLD_LOW_HZ - tolerance <= onset.tightening_m <= LIFT_OFF_HZ + tolerance
+    assert quench.tightening_m - onset.tightening_m > 0.5 * (FOLD_UP_HZ - LIFT_OFF_HZ)  # the loop is there

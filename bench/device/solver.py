@@ -175,6 +175,7 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
             code = ERR_STEP_UNDERFLOW
             break
         clipped = False
+        h_free = h
         if t + h > t_end:
             h = t_end - t
             clipped = True  # the step ends on t_end exactly: a parameter may change there
@@ -245,6 +246,8 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
         just_rejected = False
         err_old = err
         h = min(h * fac, h_max)
+        if clipped:  # a step cut short to land on t_end says nothing about the next one's size
+            h = max(h, min(h_free, h_max))
     st[_T] = t
     st[_H] = h
     st[_ERR_OLD] = err_old
