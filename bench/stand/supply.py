@@ -50,9 +50,10 @@ class AirSupply:
     response_time : float
         Time constant of the regulator's output after its knob is turned [s]: the diaphragm
         chamber fills (or vents through the relief seat) through the valve's seat. 0.1 s is the
-        response time manufacturers state for regulators of this size without load (SMC's
-        ITV electro-pneumatic regulators: "0.1 s or less"; a manual diaphragm regulator,
-        which has no pilot stage, is no faster); docs/model.md, "The running stand".
+        order of the response time makers state for regulators of this size without load (SMC's
+        ITV electro-pneumatic regulators: "0.1 s or less"); a manual diaphragm regulator's is of
+        the same order, set by its diaphragm chamber and seat. Not measured on the lab's
+        regulator; docs/model.md §14.
     slew_rate : float
         Largest rate of change of the output [Pa/s]: turned down, a relieving regulator vents
         the line through its small relief seat. 0.5 bar/s; 0 means no limit.
