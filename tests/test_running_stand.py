@@ -165,6 +165,20 @@ def test_a_scheduled_run_in_blocks_is_the_run_at_once():
     assert np.array_equal(at_once.set_point_table, in_blocks.set_point_table)
 
 
+@settings(max_examples=6, deadline=None)
+@given(st.integers(50, 5000))
+def test_a_scheduled_run_is_the_same_for_any_block_size(block_size):
+    schedule = ramps("pressure:1.7:1.9:0.2", "tightening:0.5:0.53:0.15", "pressure:1.9:1.8:0.1")
+    whole = _SCHEDULED_AT_ONCE.setdefault("run", simulate(SHORT, schedule=schedule, block_size=10**6))
+    cut = simulate(SHORT, schedule=schedule, block_size=block_size)
+    for a, b in zip(whole.channels, cut.channels, strict=True):
+        assert np.array_equal(a.data, b.data), a.name
+    assert np.array_equal(whole.truth, cut.truth)
+
+
+_SCHEDULED_AT_ONCE: dict = {}
+
+
 def test_a_constant_schedule_is_the_run_without_one():
     plain = simulate(SHORT)
     held = simulate(SHORT, schedule=ramps("pressure:1.8:1.8:0.5", "tightening:0.5:0.5:0.1"))
