@@ -91,11 +91,14 @@ def read_schedule(path: str | PathLike[str]) -> Schedule | None:
         group = h5.get("entry/schedule")
         if not isinstance(group, h5py.Group) or "time" not in group or "supply_pressure" not in group:
             return None
-        t = np.asarray(group["time"][()], dtype=np.float64)
-        p = np.asarray(group["supply_pressure"][()], dtype=np.float64)
-        h = np.asarray(group["tightening"][()], dtype=np.float64) if "tightening" in group else None
+        try:  # a schedule that is not numbers is no schedule: the file reads as one without
+            t = np.asarray(group["time"][()], dtype=np.float64)
+            p = np.asarray(group["supply_pressure"][()], dtype=np.float64)
+            h = np.asarray(group["tightening"][()], dtype=np.float64) if "tightening" in group else None
+        except (TypeError, ValueError, AttributeError):
+            return None
     ok = t.ndim == 1 and t.shape == p.shape and t.size and np.all(np.isfinite(t)) and np.all(np.isfinite(p))
-    if not ok:
+    if not ok or np.any(np.diff(t) < 0):
         return None
     if h is not None and (h.shape != t.shape or not np.all(np.isfinite(h))):
         h = None

@@ -217,6 +217,16 @@ def test_a_file_without_a_schedule_has_no_schedule_keys(tmp_path):
     assert not {"schedule", "segments", "transitions"} & set(d)
 
 
+@pytest.mark.parametrize("bad", [np.array([b"a", b"b"]), np.array([0.0, np.nan]), np.array([1.0, 0.0])])
+def test_a_damaged_schedule_is_no_schedule(tmp_path, bad):
+    path = write_run(simulate(SHORT, schedule=ramps("pressure:1.8:1.9:0.5")), tmp_path / "x.h5")
+    with h5py.File(path, "r+") as h5:
+        del h5["entry/schedule/time"]
+        h5["entry/schedule/time"] = bad
+    d = analyze_file(path).to_dict()
+    assert "segments" not in d and d["oscillation"] == "sustained"
+
+
 @pytest.mark.parametrize("args", [["--ramp", "pressure:1.2:1.3"], ["--ramp", "pressure:1.2:7:3"],
                                   ["--tightening", "1", "--ramp", "tightening:0.5:1:3"],
                                   ["--pressure", "1.5", "--ramp", "pressure:1.2:1.3:1"],
