@@ -160,9 +160,18 @@ def live_report(stats, rrd: Path | None) -> str:
 @click.option("--force", is_flag=True, help="Replace existing files (--out, --rrd).")
 @click.option("--view", is_flag=True,
               help="Spawn the rerun viewer (port 9876; one already open is reused) and stream the run to it.")
+@click.option("--ramp", "ramps", multiple=True, metavar="QUANTITY:START:STOP:SECONDS",
+              help="Change a setting while the stand runs: pressure:START:STOP:SECONDS turns the regulator [bar "
+                   "(absolute)], tightening:START:STOP:SECONDS the screw [mm], over SECONDS [s]; several ramps follow "
+                   "one another (after --schedule's rows), the other setting held. The run lasts to the schedule's "
+                   "end unless --duration says otherwise.")
+@click.option("--schedule", "schedule_csv", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Settings over time from a CSV file: columns time_s [s], pressure_bar [bar (absolute)], optional "
+                   "tightening_mm [mm]; linear between rows, two rows at one time are a step.")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, keep_truth, force, view, rrd, connect, realtime, block_size, truth) -> None:
+        profile, seed, ideal, out, keep_truth, force, view, ramps, schedule_csv, rrd, connect, realtime, block_size,
+        truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     import signal
 
@@ -172,6 +181,10 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     from bench.stand.acquisition import Acquisition, simulate
     from bench.stand.runfile import write_run
 
+    schedule = None
+    if ramps or schedule_csv is not None:
+        schedule, pressure_bar, tightening_mm, duration_s = schedule_from_options(
+            ramps, schedule_csv, pressure_bar, tightening_mm, duration_s)
     settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
                                      duration_s, sample_rate_hz, profile, seed, ideal)
     seed = settings.seed
@@ -183,12 +196,12 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     with live_session(view=view, connect=connect, rrd=rrd, force=force) as rec:
         try:
             if rec is None:
-                result = simulate(settings)
+                result = simulate(settings, schedule=schedule)
             else:
                 from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_acquisition, stream
 
                 # each block goes to the viewer as the stand produces it; the file follows the last
-                acquisition = Acquisition(settings, block_size=block_size or DEFAULT_BLOCK_SIZE)
+                acquisition = Acquisition(settings, block_size=block_size or DEFAULT_BLOCK_SIZE, schedule=schedule)
                 blocks = blocks_from_acquisition(acquisition, truth=truth, name=path.stem)
                 try:
                     stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
@@ -214,6 +227,51 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             raise click.ClickException(f"{path} was written, but analysing it ran out of memory") from None
     if streaming:
         click.echo(live_report(stats, rrd))
+
+
+def schedule_from_options(ramps: tuple[str, ...], schedule_csv: Path | None, pressure_bar: float,
+                          tightening_mm: float, duration_s: float) -> tuple[Any, float, float, float]:
+    """The schedule of ``--schedule`` then each ``--ramp``, and the pressure, tightening and duration it sets.
+
+    The run starts at the schedule's first settings and lasts to its end unless ``--duration``
+    was given.
+
+    Raises
+    ------
+    UserError
+        A bad ramp or file, ``--pressure`` or ``--tightening`` beside a schedule that sets it (one line, exit 2).
+    """
+    from click.core import ParameterSource
+
+    from bench.stand.schedule import M_PER_MM, PA_PER_BAR, ScheduleError, chain, parse_ramp, read_schedule_csv
+
+    ctx = click.get_current_context()
+
+    def given(name: str) -> bool:
+        return ctx.get_parameter_source(name) not in (ParameterSource.DEFAULT, ParameterSource.DEFAULT_MAP)
+
+    try:
+        base, sets_tightening = None, False
+        if schedule_csv is not None:
+            base, sets_tightening = read_schedule_csv(schedule_csv, tightening_mm * M_PER_MM)
+        parsed = [parse_ramp(text) for text in ramps]
+        sets_pressure = schedule_csv is not None or any(q == "pressure" for q, *_ in parsed)
+        sets_tightening = sets_tightening or any(q == "tightening" for q, *_ in parsed)
+        if sets_pressure and given("pressure_bar"):
+            raise UserError("--pressure: the schedule sets the pressure (--ramp pressure:..., --schedule); "
+                            "give one or the other")
+        if sets_tightening and given("tightening_mm"):
+            raise UserError("--tightening: the schedule sets the tightening (--ramp tightening:..., "
+                            "--schedule's tightening_mm); give one or the other")
+        schedule = chain(parsed, base, pressure_bar * PA_PER_BAR, tightening_mm * M_PER_MM)
+    except ScheduleError as exc:
+        raise UserError(str(exc)) from None
+    if not given("duration_s"):
+        if schedule.end <= 0:
+            raise UserError("--schedule: the schedule has no length (its last row is at 0 s); give --duration")
+        duration_s = schedule.end
+    tightening_mm = schedule.initial_tightening / M_PER_MM if sets_tightening else tightening_mm
+    return schedule, schedule.initial / PA_PER_BAR, tightening_mm, duration_s
 
 
 @click.command()
