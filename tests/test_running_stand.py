@@ -18,8 +18,8 @@ from analysis.pipeline import analyze_file
 from analysis.transitions import WINDOW_S
 from bench.cli.group import cli
 from bench.stand.acquisition import Acquisition, RunSettings, simulate
-from bench.stand.running import SET_POINT_DT, RunningStand
 from bench.stand.runfile import write_run
+from bench.stand.running import SET_POINT_DT, RunningStand
 from bench.stand.schedule import TIGHTENING_RATE, Schedule, ScheduleError, chain, parse_ramp, read_schedule_csv
 from bench.stand.supply import AirSupply, SetPointStream, table_length
 
