@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import click
+from click.core import ParameterSource
 
 from bench.cli.options import (
     UserError,
@@ -48,7 +49,9 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
     """Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream.
 
     Point a LAN-XI script at http://HOST:PORT; each measurement it starts runs the stand
-    with these settings (PUT /vibrobench/settings changes them between measurements).
+    with these settings until the script stops it, and PUT /vibrobench/settings turns the
+    running stand's regulator and screw (pressure_bar, tightening_mm) while it runs. With
+    --duration each measurement is a run of that length instead, which --record writes.
     Ctrl-C stops the server.
     """
     from bench.frontend.access import format_host, is_loopback
@@ -61,11 +64,16 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
         raise UserError("--token: an empty token would let anyone in; give a non-empty one or none")
     settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
                                      duration_s, sample_rate_hz, profile, seed, ideal)
+    # without --duration a measurement runs until the client stops it, as a module's does
+    until_stopped = click.get_current_context().get_parameter_source("duration_s") is ParameterSource.DEFAULT
     if record is not None:
+        if until_stopped:
+            raise UserError("--record writes measurements of a fixed length: give --duration S (a measurement "
+                            "that runs until stopped is not recorded yet)")
         record = check_output("--record", record, (".h5", ".hdf5", ".nxs"), "a run file", force)
     warm_up(settings)  # a module is ready when it says so: its first block is not late
     server = FrontendServer(Module(settings), realtime=realtime, block_size=block_size or DEFAULT_BLOCK_SIZE,
-                            record=record, force=force, log=_say, token=token)
+                            record=record, force=force, log=_say, token=token, until_stopped=until_stopped)
 
     def ready(s: FrontendServer) -> None:
         _say(f"serving a virtual LAN-XI module at {s.url} (stream on TCP port {s.stream_port}), "

@@ -48,7 +48,8 @@ IGNORED_KEYS = frozenset({"floating", "polvolt", "ConnectorSelect", "bridgeCompl
                           "bridgeRemoteSenseWiring", "bridgeShunt", "bridgeSingleEnd", "bridgeSupplyType",
                           "bridgeNulling", "bridgeNullingVoltage"})
 #: Why a measurement ended without the client's stop.
-RUN_OVER, DROPPED = "the run is over", "its stream connection dropped"
+RUN_OVER, DROPPED, NO_CLIENT = \
+    "the run is over", "its stream connection dropped", "no client took its stream"
 #: The destinations an enabled channel may stream to: one socket for every signal, or one per channel.
 SOCKET, MULTI_SOCKET = "socket", "multiSocket"
 ANALYSER_CHANNELS = ("displacement", "angular_velocity")
@@ -564,15 +565,19 @@ class Module:
         return None
 
     def measurement_ended(self, why: str) -> None:
-        """The module ended the running measurement itself (``why``: :data:`RUN_OVER` or :data:`DROPPED`)."""
+        """The module ended the running measurement itself (``why``: :data:`RUN_OVER`, :data:`DROPPED`, :data:`NO_CLIENT`)."""
         if self.state == RECORDING:
             self._changed(STREAMING)
             self.ended_by_module = why
 
     # --- the bench's own settings ---------------------------------------------------------------
-    def change_settings(self, settings: RunSettings) -> None:
-        """New stand settings for the next measurements (not while one runs); the setup is to be made again."""
-        if self.state == RECORDING:
+    def change_settings(self, settings: RunSettings, *, running: bool = False) -> None:
+        """New stand settings for the next measurements; the setup is to be made again.
+
+        ``running``: the operating settings the running stand has just been turned to while a
+        measurement runs (the server checked that nothing else changed); else not while one runs.
+        """
+        if self.state == RECORDING and not running:
             raise ApiError(409, "cannot change the stand's settings while a measurement runs; stop it first")
         channels = input_channels(settings)
         self.settings, self.channels = settings, channels

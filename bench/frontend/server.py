@@ -28,9 +28,11 @@ from pathlib import Path
 from aiohttp import web
 
 from analysis.text import printable
+from analysis.units import MM_PER_M, PA_PER_BAR
 from bench.frontend.access import Access, format_host
 from bench.frontend.module import (
     DROPPED,
+    NO_CLIENT,
     RECORDING,
     RUN_OVER,
     STREAMING,
@@ -40,6 +42,7 @@ from bench.frontend.module import (
     StreamEncoder,
 )
 from bench.frontend.source import MAX_BLOCK_S, block_size_for, stand_source
+from bench.stand.acquisition import RunSettings
 from bench.stand.lab_units import lab_message, settings_from_lab, settings_to_lab
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
@@ -58,6 +61,11 @@ MAX_BODY_BYTES = 1 << 20
 LATE_S = MAX_BLOCK_S
 #: Blocks whose latency the median of a measurement's report is taken over (the latest ones).
 LATENCY_WINDOW = 4096
+#: A measurement that runs until stopped keeps at most this much run for a stream connection not
+#: made yet [s]; then it ends (a client that never connects would grow the backlog for good).
+BACKLOG_S = 30.0
+#: The settings PUT /vibrobench/settings may turn while a measurement of the running stand runs.
+OPERATING_SETTINGS = ("pressure_bar", "tightening_mm")
 
 
 class _Dropped(Exception):
@@ -90,6 +98,9 @@ class _Measurement:
     late_max_s: float = 0.0
     late_episodes: int = 0
     ended: bool = False  # the module ended it (a dropped connection): its cancellation says nothing more
+    source: object = None  # the stand it streams (the running stand's settings are turned on it)
+    #: operating settings PUT while it runs, applied between two blocks (the stand is not made then)
+    pending: list[RunSettings] = field(default_factory=list)
 
 
 class FrontendServer:
@@ -113,12 +124,22 @@ class FrontendServer:
         Every REST call must carry it (:mod:`bench.frontend.access`); default none asked.
     request_timeout_s : float
         The longest a request's head, and then its body, may take to arrive [s].
+    until_stopped : bool
+        Each measurement streams the running stand until the client stops it (``bench serve``
+        without ``--duration``); False: a run of the settings' duration, then the measurement ends.
+    backlog_s : float
+        With ``until_stopped``: the run kept for a stream connection not made yet before the
+        measurement ends [s].
     """
 
     def __init__(self, module: Module, *, realtime: bool = True, block_size: int = DEFAULT_BLOCK_SIZE,
                  record: Path | None = None, force: bool = False, log: Callable[[str], None] = print,
-                 token: str | None = None, request_timeout_s: float = REQUEST_TIMEOUT_S) -> None:
+                 token: str | None = None, request_timeout_s: float = REQUEST_TIMEOUT_S,
+                 until_stopped: bool = False, backlog_s: float = BACKLOG_S) -> None:
+        if until_stopped and record is not None:
+            raise ValueError("a measurement that runs until stopped is not recorded: record needs a fixed duration")
         self.module, self.realtime, self.block_size = module, realtime, block_size
+        self.until_stopped, self.backlog_s = until_stopped, backlog_s
         self.record, self.force, self.log = record, force, log
         self.token, self.request_timeout_s = token, request_timeout_s
         self.access = Access("127.0.0.1", token)
@@ -297,8 +318,14 @@ class FrontendServer:
         if "sample_rate_hz" in body:
             raise ApiError(400, "sample_rate_hz is the channel setup's: PUT /rest/rec/channels/input with the "
                                 "bandwidth fs / 2.56")
-        if self.module.state == RECORDING:
+        running = self.module.state == RECORDING
+        m = self._measurement
+        if running and not (self.until_stopped and m is not None and m.source is not None):
             raise ApiError(409, "cannot change the stand's settings while a measurement runs; stop it first")
+        if running and set(body) - set(OPERATING_SETTINGS):
+            raise ApiError(409, f"while a measurement runs only the operating settings turn "
+                                f"({', '.join(OPERATING_SETTINGS)}); stop it to change "
+                                f"{', '.join(sorted(set(body) - set(OPERATING_SETTINGS)))}")
         if "profile" in body and body["profile"] not in self.profiles:
             # decided on the name alone: the answer tells a client nothing of the server's files
             raise ApiError(400, f"profile={_shown(body['profile'])} is not one this module offers; valid: "
@@ -308,8 +335,12 @@ class FrontendServer:
             settings.device()
         except (SettingsError, ProfileError) as exc:
             raise ApiError(400, lab_message(exc)) from None
-        self.module.change_settings(settings)
-        self.log(f"settings: {json.dumps(settings_to_lab(settings))}")
+        self.module.change_settings(settings, running=running)
+        if running:
+            assert m is not None
+            m.pending.append(settings)  # turned between two blocks: the stand is not being made then
+        self.log(f"settings{' (turned while measurement ' + str(m.number) + ' runs)' if running and m else ''}: "
+                 f"{json.dumps(settings_to_lab(settings))}")
         return _answer(settings_to_lab(settings))
 
     async def _start_measurement(self, request: web.Request) -> web.StreamResponse:
@@ -339,7 +370,9 @@ class FrontendServer:
         settings = m.plan.settings
         block_size = block_size_for(settings.sample_rate, self.block_size)
         try:
-            source = await loop.run_in_executor(None, partial(stand_source, settings, block_size))
+            source = await loop.run_in_executor(None, partial(stand_source, settings, block_size,
+                                                              until_stopped=self.until_stopped))
+            m.source = source
             family = m.plan.family
             # the measurement's start: its sample 0 in the stream's times, and the wall clock its blocks are due by
             t0, wall0 = loop.time(), time.time()
@@ -351,11 +384,13 @@ class FrontendServer:
                     self._send_start(m, slot, self._clients[slot])
             self.log(f"measurement {m.number}: {settings.sample_rate:g} Hz, signals "
                      f"{', '.join(s.channel.name for s in m.plan.signals)}"
-                     f"{' (one connection each)' if m.plan.multi_socket else ''}, {settings.duration:g} s, "
+                     f"{' (one connection each)' if m.plan.multi_socket else ''}, "
+                     f"{'until stopped' if self.until_stopped else f'{settings.duration:g} s'}, "
                      f"seed {settings.seed}, blocks of {block_size} samples")
             blocks = iter(source)
             coming = loop.run_in_executor(None, next, blocks, None)
             while (block := await coming) is not None:
+                self._turn(m)  # between two blocks: the worker thread is not making one
                 # the stand makes the next block while this one is encoded and sent
                 coming = loop.run_in_executor(None, next, blocks, None)
                 made = loop.time()
@@ -370,6 +405,9 @@ class FrontendServer:
                 m.blocks, m.data_s = m.blocks + 1, block.end
                 if self.realtime:
                     self._check_late(m, block.end, latency)
+                if self.until_stopped and not m.everyone.is_set() and block.end > self.backlog_s:
+                    self._no_client(m)
+                    return
             m.wall_s = time.monotonic() - m.started
             self.last_measurement = m
             self.log(f"measurement {m.number}: {m.data_s:.2f} s of run streamed in {m.wall_s:.2f} s, block "
@@ -431,6 +469,30 @@ class FrontendServer:
             self._drop_client(writer)
         self.log(f"measurement {m.number}: ended: the run's {m.data_s:.2f} s are over (the stand has a fixed "
                  f"duration, --duration); its stream is closed, the recorder is in {STREAMING}")
+
+    def _turn(self, m: _Measurement) -> None:
+        """Turn the running stand's regulator and screw to the operating settings PUT meanwhile (the last one counts)."""
+        if not m.pending:
+            return
+        settings, m.pending = m.pending[-1], []
+        stand = m.source
+        at = stand.set_pressure(settings.supply_pressure)  # type: ignore[attr-defined]
+        if settings.tightening != stand.tightening:  # type: ignore[attr-defined]
+            stand.set_tightening(settings.tightening)  # type: ignore[attr-defined]
+        self.log(f"measurement {m.number}: the regulator turned to {settings.supply_pressure / PA_PER_BAR:.4f} bar "
+                 f"and the screw to {settings.tightening * MM_PER_M:.3f} mm at {at:.3f} s of run")
+
+    def _no_client(self, m: _Measurement) -> None:
+        """No client connected to ``m``'s stream within :attr:`backlog_s` of run: the measurement ends."""
+        if self._measurement is not m:
+            return
+        self._measurement, m.ended = None, True
+        self.module.measurement_ended(NO_CLIENT)
+        for writer in list(m.connected.values()):
+            self._drop_client(writer)
+        self.log(f"measurement {m.number}: ended after {m.data_s:.2f} s of run: no client took its stream "
+                 f"(a measurement that runs until stopped keeps at most {self.backlog_s:g} s for one); "
+                 f"the recorder is in {STREAMING}")
 
     def _dropped(self, m: _Measurement) -> None:
         """A stream connection of ``m`` dropped (its client was killed, or went away): the measurement ends."""

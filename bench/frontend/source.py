@@ -1,11 +1,12 @@
 """Where a measurement's blocks come from: the one place ``bench serve`` asks the stand for them.
 
 The server's measurement loop takes its :class:`bench.stand.StandBlock` s from
-:func:`stand_source` and from nothing else, so pointing the server at another stand (the
-running stand without a fixed end, being built in ``bench/stand``) changes this module
-only. Today's stand, :class:`bench.stand.Acquisition`, is built for ``settings.duration``
-and runs out after it; the server ends the measurement then (docs/frontend.md, "A
-measurement's end").
+:func:`stand_source` and from nothing else. By default (``bench serve`` without
+``--duration``) that is the running stand, :class:`bench.stand.running.RunningStand`: a
+measurement streams until the client stops it, and the operator's settings turn its
+regulator and screw while it runs. With ``--duration`` it is :class:`bench.stand.Acquisition`,
+built for that long: the server ends the measurement when it runs out, and can record it
+(docs/frontend.md, "A measurement's end").
 
 What the server asks of a source: iterating it gives the blocks in order (each a
 :class:`bench.stand.StandBlock` with ``end``, ``data`` and ``first``), made in a worker
@@ -18,6 +19,7 @@ record written as it goes: both are the server's to add when it lands.
 from __future__ import annotations
 
 from bench.stand.acquisition import Acquisition, RunSettings
+from bench.stand.running import RunningStand
 
 #: The longest a block may span [s]: a module's blocks leave at least this often, at any rate.
 MAX_BLOCK_S = 0.1
@@ -47,8 +49,8 @@ def block_size_for(sample_rate_hz: float, block_size: int) -> int:
     return max(1, min(int(block_size), 1 << (max(longest, 1).bit_length() - 1)))
 
 
-def stand_source(settings: RunSettings, block_size: int) -> Acquisition:
-    """The stand a measurement streams: iterate it for its blocks, ``.run()`` for the record.
+def stand_source(settings: RunSettings, block_size: int, *, until_stopped: bool = False) -> Acquisition | RunningStand:
+    """The stand a measurement streams: iterate it for its blocks (a fixed run's ``.run()`` for the record).
 
     Parameters
     ----------
@@ -56,11 +58,14 @@ def stand_source(settings: RunSettings, block_size: int) -> Acquisition:
         The stand's settings, the setup's sample rate in them.
     block_size : int
         Analyser samples per block (:func:`block_size_for` has cut it already) [samples].
+    until_stopped : bool
+        The running stand, whose blocks never run out (``settings.duration`` unused); else a
+        run of ``settings.duration``.
 
     Returns
     -------
-    Acquisition
-        Built for ``settings.duration``: its blocks run out after that (a fixed end, until
-        the running stand replaces it here).
+    Acquisition or RunningStand
     """
+    if until_stopped:
+        return RunningStand(settings, block_size=block_size)
     return Acquisition(settings, block_size=block_size)
