@@ -132,11 +132,11 @@ def test_a_real_second_run_finishing_first_is_not_lost(tmp_path, monkeypatch):
 
     original = acquisition.simulate
 
-    def simulate_while_another_runs(settings):
+    def simulate_while_another_runs(settings, **options):
         done = subprocess.run([sys.executable, "-m", "bench", "run", "--seed", "2", *FAST, "--out", str(out)],
                               capture_output=True, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
         assert done.returncode == 0, done.stderr
-        return original(settings)
+        return original(settings, **options)
 
     monkeypatch.setattr(acquisition, "simulate", simulate_while_another_runs)
     result = invoke("run", "--seed", 1, *FAST, "--out", out)
