@@ -98,3 +98,20 @@ def test_cli_continuation_writes_a_diagram_and_its_table(tmp_path):
     assert lift < hopf < lift + 0.01  # the squeeze film's window of a stable float
     cycles = t[t["kind"] == "cycle"]
     assert cycles["stable"].astype(bool).all() and (cycles["peak_to_peak [mm]"] > 0.3).all()
+
+
+def test_the_floats_stable_window_is_sampled_inside():
+    """The float's stable window on ``lab`` at H_z 0.5 mm (lift-off 1.2559, Hopf 1.2584 bar) is sampled inside.
+
+    With a 50 mbar grid the fine points around lift-off are 2.5 mbar apart, the window's width, and
+    missed it whole (issue 26).
+    """
+    from bench.studies.orbits import WINDOW_POINTS, window_points
+
+    lift_off, hopf = [1.2559e5], [1.2584e5]
+    points = window_points(lift_off, hopf, 0.05e5)
+    inside = [v for v in points if lift_off[0] < v < hopf[0]]
+    assert len(inside) >= WINDOW_POINTS
+    assert points == sorted(points)
+    # a Hopf point more than a step above lift-off bounds no window: only the fine points around each
+    assert len(window_points(lift_off, [1.40e5], 0.05e5)) == 25 + 5

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -509,6 +510,28 @@ def _float_point(s: Setting, name: str, value: float) -> FloatPoint:
                       growth_rate=f.mode.growth_rate, frequency_hz=f.mode.frequency_hz)
 
 
+#: Float points drawn inside a stable window between a lift-off and the Hopf point just above it.
+WINDOW_POINTS = 9
+
+
+def window_points(lift_off: Sequence[float], hopf: Sequence[float], step: float) -> list[float]:
+    """Extra parameter values where the floats are resolved finer than the grid [SI].
+
+    Around each lift-off (from a fifth of a step below to a step above) and each Hopf point;
+    and, where a Hopf point lies within a step of a lift-off (the float's window of stability,
+    a few mbar wide at H_z 0.5 mm on ``lab``: 1.2559 to 1.2584 bar), :data:`WINDOW_POINTS` inside
+    the window itself, which the step's own fine points (2.5 mbar apart for a 50 mbar step)
+    can miss whole.
+    """
+    extra = [v0 + f * step for v0 in lift_off for f in np.linspace(-0.2, 1.0, 25)]
+    extra += [v0 + f * step for v0 in hopf for f in np.linspace(-0.1, 0.1, 5)]
+    for v0 in lift_off:
+        for h in hopf:
+            if v0 < h <= v0 + step:
+                extra += np.linspace(v0, h, WINDOW_POINTS + 2)[1:-1].tolist()
+    return sorted(float(v) for v in extra)
+
+
 def diagram(s: Setting, name: str, lo: float, hi: float, step: float) -> Diagram:
     """Floats, Hopf and lift-off points on a grid, and the cycle branches continued from runs from rest.
 
@@ -519,10 +542,7 @@ def diagram(s: Setting, name: str, lo: float, hi: float, step: float) -> Diagram
     floats = tuple(_float_point(s, name, float(v)) for v in grid)
 
     lift_off, hopf = boundaries(lambda v: with_param(s, name, v), grid)
-    # the float's window of stability just above lift-off is narrower than a grid step: resolve it
-    extra = [v0 + f * step for v0 in lift_off for f in np.linspace(-0.2, 1.0, 25)]
-    extra += [v0 + f * step for v0 in hopf for f in np.linspace(-0.1, 0.1, 5)]
-    extra = [v for v in extra if lo <= v <= hi]
+    extra = [v for v in window_points(lift_off, hopf, step) if lo <= v <= hi]
     floats = tuple(sorted(floats + tuple(_float_point(s, name, float(v)) for v in extra), key=lambda fp: fp.value))
     branches: list[Branch] = []
     covered: list[tuple[float, float]] = []
