@@ -188,8 +188,8 @@ def _expi(omega: float, n: int, fs: float) -> np.ndarray:
     rows = -(-n // _BLOCK)
     coarse = omega * (np.arange(rows) * _BLOCK - (n - 1) / 2.0) / fs
     fine = omega * np.arange(_BLOCK) / fs
-    cc, sc = elementary.cos(coarse)[:, None], elementary.sin(coarse)[:, None]
-    cf, sf = elementary.cos(fine)[None, :], elementary.sin(fine)[None, :]
+    sc, cc = (v[:, None] for v in elementary.sincos(coarse))
+    sf, cf = (v[None, :] for v in elementary.sincos(fine))
     out = np.empty((2, rows, _BLOCK))
     np.multiply(cc, cf, out=out[0])
     out[0] -= sc * sf
@@ -206,10 +206,10 @@ def _sums(weights: np.ndarray, trig: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    """Sum a_i b_i for short vectors, correctly rounded (math.fsum; no BLAS)."""
+    """The sum of a_i b_i for short vectors, correctly rounded (math.fsum; no BLAS)."""
     return math.fsum((np.asarray(a) * np.asarray(b)).tolist())
 
 
 def _matvec(m: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """M v for a small matrix (no BLAS)."""
+    """The product m v for a small matrix (no BLAS)."""
     return np.array([_dot(row, v) for row in m])
