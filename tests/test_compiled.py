@@ -246,3 +246,45 @@ def test_a_failing_compilers_output_goes_to_the_log_not_the_terminal(toy):
     assert "ld:" not in proc.stderr and "ld:" not in proc.stdout
     [failed] = _modules(toy)
     assert "No space left on device" in failed.read_text()
+
+
+_OTHER = """
+from pathlib import Path
+
+from analysis.dsp.compiled import F1, KernelSet
+
+KERNELS = KernelSet("other", [Path(__file__)], [__name__], use_nrt=False)
+
+
+@KERNELS.njit(export=f"float64({F1})", cache=True)
+def peak(x):
+    best = x[0]
+    for v in x:
+        best = max(best, v)
+    return best
+"""
+
+_BOTH = "import otherloops\n" + PROBE
+
+
+@pytest.mark.slow
+def test_a_set_whose_sources_changed_is_built_by_the_next_process_that_loads_another(toy):
+    """Only the toy set's function is called; the other set, imported beside it, is built too when it is missing.
+
+    Else its loops would stay uncompiled for good wherever their records are short (the signal-processing set
+    of a bench run after its sources changed: 0.8 s of Python filter loops in every run).
+    """
+    other = toy / "src" / "otherloops.py"
+    other.write_text(_OTHER)
+    folder = toy / "cache" / "compiled"
+
+    def others() -> list[Path]:
+        return [p for p in folder.glob("_vibrobench_other_*") if p.suffix not in (".sha256", ".failed")]
+
+    proc = subprocess.run([sys.executable, "-c", _BOTH], env=_env(toy), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    [first] = others()
+    other.write_text(_OTHER + "\n# a change: another source version\n")
+    proc = subprocess.run([sys.executable, "-c", _BOTH], env=_env(toy), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert len(others()) == 2 and first in others()  # the changed set's module built beside the old one

@@ -326,11 +326,16 @@ class KernelSet:
 
         A build loads numba, after which this process calls numba's dispatchers; so the first
         build builds every set the process has imported (each under its own lock), and the next
-        process finds them all.
+        process finds them all. A set found built while another imported set is not (its
+        sources changed) builds that one too.
         """
         if self._module is False:
             self._module = self._load()
-            if self._module is None:
+            # this set's module missing, or another imported set's (its sources changed since its
+            # build): built now, all of them, or that set's loops would run uncompiled for good
+            # wherever their records are short
+            missing = self._module is None or any(k._module is False and not k.path().exists() for k in _SETS)
+            if missing:
                 _announce_build()
                 for kernels in _SETS:
                     if kernels._module is False or kernels is self:
