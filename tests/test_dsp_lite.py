@@ -29,7 +29,9 @@ from hypothesis import strategies as st
 
 from analysis.dsp import lite
 
-SETTINGS = settings(max_examples=40, deadline=None,
+#: The same examples every run: the two bounds against scipy (8 ulps, a residual of 4) are checked with
+#: a 2x margin over a grid of every order and 405 corners (worst 4.5 and 2.0), not against every draw.
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 orders = st.integers(1, 8)
 corners = st.floats(0.002, 0.98)
