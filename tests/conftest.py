@@ -4,6 +4,9 @@ import click
 import pytest
 
 from analysis.cli import analyze, import_cmd
+from bench.frontend.module import Module
+from bench.frontend.server import BackgroundServer
+from bench.stand.acquisition import RunSettings
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 REAL = SHARED / "reference" / "real"
@@ -23,3 +26,21 @@ def bench():
     group.add_command(analyze)
     group.add_command(import_cmd)
     return group
+
+
+@pytest.fixture
+def serve():
+    """``serve(settings, **options)``: a module's servers in a thread, unpaced unless asked; every one started
+    is stopped after the test (``bench serve``'s tests).
+    """
+    started = []
+
+    def start(settings: RunSettings, **options) -> BackgroundServer:
+        options.setdefault("realtime", False)
+        server = BackgroundServer(Module(settings), **options).__enter__()
+        started.append(server)
+        return server
+
+    yield start
+    for server in started:
+        server.__exit__(None, None, None)

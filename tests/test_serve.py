@@ -25,8 +25,6 @@ from lanxi_client import Decoded, Rest, read_message, read_stream
 
 from analysis.reader import read_run
 from bench.cli import cli
-from bench.frontend.module import Module
-from bench.frontend.server import BackgroundServer
 from bench.stand.acquisition import RunSettings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,22 +32,6 @@ BENCH = [sys.executable, "-m", "bench"]
 START_TIMEOUT_S = 120.0
 READY = re.compile(r"at (http://[^ ]+) \(stream on TCP port (\d+)\)")
 ANALYSER = ("displacement", "angular_velocity")
-
-
-@pytest.fixture
-def serve():
-    """``serve(settings, **options)``: a server in a thread; every one started is stopped after the test."""
-    started = []
-
-    def start(settings: RunSettings, **options) -> BackgroundServer:
-        options.setdefault("realtime", False)
-        server = BackgroundServer(Module(settings), **options).__enter__()
-        started.append(server)
-        return server
-
-    yield start
-    for server in started:
-        server.__exit__(None, None, None)
 
 
 def all_enabled(rest: Rest, *, transducers: bool = True) -> dict:

@@ -24,26 +24,10 @@ from lanxi_client import (
 
 from bench.cli import cli
 from bench.frontend.module import Module
-from bench.frontend.server import LATE_S, BackgroundServer, FrontendServer
+from bench.frontend.server import LATE_S, FrontendServer
 from bench.stand.acquisition import RunSettings
 
 ANALYSER = ("displacement", "angular_velocity")
-
-
-@pytest.fixture
-def serve():
-    """``serve(settings, **options)``: a server in a thread; every one started is stopped after the test."""
-    started = []
-
-    def start(settings: RunSettings, **options) -> BackgroundServer:
-        options.setdefault("realtime", False)
-        server = BackgroundServer(Module(settings), **options).__enter__()
-        started.append(server)
-        return server
-
-    yield start
-    for server in started:
-        server.__exit__(None, None, None)
 
 
 def bench_run(tmp_path, *args: str):

@@ -15,7 +15,6 @@ from click.testing import CliRunner
 from lanxi_client import StateClient, read_one_signal_per_message
 
 from bench.cli import cli
-from bench.frontend.module import Module
 from bench.frontend.server import BackgroundServer
 from bench.stand.acquisition import RunSettings
 from sensors.probe import DisplacementProbe
@@ -24,20 +23,16 @@ RATE = 8192
 
 
 @pytest.fixture
-def serve():
-    started = []
+def serve(serve):
+    """The conftest's servers on the running stand, keeping what they log (``server.lines``)."""
 
     def start(settings: RunSettings, **options) -> BackgroundServer:
-        options.setdefault("realtime", False)
         lines: list[str] = []
-        server = BackgroundServer(Module(settings), until_stopped=True, log=lines.append, **options).__enter__()
-        server.lines = lines  # what it logged
-        started.append(server)
+        server = serve(settings, until_stopped=True, log=lines.append, **options)
+        server.lines = lines
         return server
 
-    yield start
-    for server in started:
-        server.__exit__(None, None, None)
+    return start
 
 
 def _recording(rest: StateClient) -> int:
