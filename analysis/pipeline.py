@@ -17,7 +17,7 @@ from .oscillation import Oscillation, analyze_oscillation
 from .reader import Channel, Run, read_run
 from .results import ChannelResult, RunAnalysis
 from .rotation import steady_mean
-from .transitions import read_schedule, segments, transitions
+from .transitions import segments, transitions
 
 #: A displacement record that spans less than this [m] is a seated lid (seat compression,
 #: target runout and noise are micrometres; a lid that lifts moves tenths of millimetres).
@@ -79,17 +79,7 @@ def analyze_file(path: str | PathLike[str], *, channel: str | None = None,
     RunFileError
         The file breaks the contract, or ``channel`` is not one of its displacement channels.
     """
-    run = read_run(path, max_duration=max_duration)
-    result = analyze_run(run, channel=channel, max_duration=max_duration)
-    schedule = read_schedule(path)
-    if schedule is None:
-        return result
-    # settings changed during the run: its holds and where the oscillation started and stopped
-    disp = _displacement(run, channel)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        found = () if disp is None else tuple(transitions(run, disp, schedule))
-        held = tuple(segments(run, schedule))
-    return dataclasses.replace(result, schedule=schedule, segments=held, transitions=found)
+    return analyze_run(read_run(path, max_duration=max_duration), channel=channel, max_duration=max_duration)
 
 
 def analyze_run(run: Run, *, channel: str | None = None, max_duration: float | None = None) -> RunAnalysis:
@@ -107,7 +97,14 @@ def analyze_run(run: Run, *, channel: str | None = None, max_duration: float | N
     # an estimate that is undefined (a flat record's 0/0) comes out NaN and is reported as such
     # (None, '-'): numpy's warnings about it would only be noise on the terminal
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        return _analyze(run, channel, max_duration)
+        result = _analyze(run, channel, max_duration)
+        if run.schedule is None:
+            return result
+        # settings changed during the run: its holds and where the oscillation started and stopped
+        disp = _displacement(run, channel)
+        found = () if disp is None else tuple(transitions(run, disp, run.schedule))
+        held = tuple(segments(run, run.schedule))
+    return dataclasses.replace(result, schedule=run.schedule, segments=held, transitions=found)
 
 
 def check_samples(run: Run) -> None:

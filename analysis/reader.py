@@ -25,6 +25,7 @@ from ._hdf5 import attr, child, name_text, number, text
 from .errors import RunFileError
 from .hdf5_limits import check_file, check_stored
 from .hdf5_probe import probe
+from .schedule import Schedule, read_schedule
 from .units import UnitError, si_scale, to_si
 
 #: The contract's nominal settings and the SI unit each must convert to.
@@ -163,13 +164,18 @@ class Channel:
 
 @dataclass(frozen=True, kw_only=True)
 class Run:
-    """A run file's contract content: mode, start time, SI settings and SI channels."""
+    """A run file's contract content: mode, start time, SI settings and SI channels.
+
+    ``schedule``: the operator's set points over time when the settings changed during the run
+    (``/entry/schedule``), else None.
+    """
 
     path: str
     mode: str
     start_time: str
     settings: Mapping[str, float]
     channels: Mapping[str, Channel]
+    schedule: Schedule | None = None
 
     def by_measurement(self, measurement: str) -> list[Channel]:
         """Channels whose ``@measurement`` is ``measurement``, in file order."""
@@ -224,13 +230,14 @@ def read_run(path: str | PathLike[str], *, max_duration: float | None = None, pr
             if probe_first and not checked:  # on metadata alone, before any value is read
                 check_file(h5.id, path, budget=read_budget_bytes())
             mode, start_time, settings, channels = _read_entry(h5, path, max_duration)
+            schedule = read_schedule(h5["entry"])
         except RunFileError:
             raise
         except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
             # a damaged object the checks above did not reach: still one error, one line
             raise RunFileError(path, "file", f"unreadable ({type(exc).__name__}: {exc})") from None
     return Run(
-        path=str(path), mode=mode, start_time=start_time, settings=settings, channels=channels
+        path=str(path), mode=mode, start_time=start_time, settings=settings, channels=channels, schedule=schedule
     )
 
 

@@ -122,7 +122,7 @@ class RunAnalysis:
     max_duration_s : float or None
         The maximum analysed duration asked for [s]: each channel's last ``max_duration_s``
         seconds were analysed; None: the whole record.
-    schedule : analysis.transitions.Schedule or None
+    schedule : analysis.schedule.Schedule or None
         The file's settings over time (``/entry/schedule``); None for a file without one, whose
         JSON then has none of the three keys below.
     segments : tuple of analysis.transitions.Segment or None

@@ -325,3 +325,19 @@ def test_turning_the_screw_up_and_down_at_2_5_bar_shows_the_tightening_hysteresi
     assert abs(quench.tightening_m - FOLD_UP_HZ) <= tolerance
     assert FOLD_LOW_HZ - tolerance <= onset.tightening_m <= LIFT_OFF_HZ + tolerance
     assert quench.tightening_m - onset.tightening_m > 0.5 * (FOLD_UP_HZ - LIFT_OFF_HZ)  # the loop is there
+
+
+def test_a_scheduled_run_in_memory_is_analysed_as_its_file(tmp_path):
+    """The schedule is part of what the reader reads (Run.schedule): the in-memory run carries it too, and both
+    give the same segments and transitions.
+    """
+    from analysis.pipeline import analyze_run
+    from bench.stand.inmemory import analysis_run
+
+    settings = replace(SHORT, supply_pressure=1.6e5, duration=1.0)
+    run = simulate(settings, schedule=ramps("pressure:1.6:1.8:0.4", "pressure:1.8:1.8:0.6", pressure=1.6e5))
+    path = write_run(run, tmp_path / "ramp.h5")
+    from_file, in_memory = analyze_file(path).to_dict(), analyze_run(analysis_run(run)).to_dict()
+    assert from_file["segments"] and from_file["schedule"]["time_s"] == [0.0, 0.4, 1.0]
+    for key in ("schedule", "segments", "transitions"):
+        assert in_memory[key] == from_file[key], key

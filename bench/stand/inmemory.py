@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from analysis.reader import Channel
 from analysis.reader import Run as AnalysisRun
+from analysis.schedule import Schedule
 from analysis.units import si_samples
 from bench.stand.acquisition import Run
 
@@ -24,4 +25,9 @@ def analysis_run(run: Run, name: str = "<memory>") -> AnalysisRun:
                                     overload=ch.overload, overload_count=ch.overload_count)
     settings = {name: float(value) for name, value, units in run.settings.file_items(run.device)
                 if units is not None}
-    return AnalysisRun(path=name, mode="simulated", start_time=run.start_time, settings=settings, channels=channels)
+    schedule = None
+    if run.schedule is not None and run.schedule.changes:  # what the run file's /entry/schedule holds
+        items = {item_name: values for item_name, values, _ in run.schedule.file_items()}
+        schedule = Schedule(time=items["time"], supply_pressure=items["supply_pressure"], tightening=items["tightening"])
+    return AnalysisRun(path=name, mode="simulated", start_time=run.start_time, settings=settings, channels=channels,
+                       schedule=schedule)
