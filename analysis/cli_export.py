@@ -38,11 +38,13 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
            lines: str | None, span_hz: float | None, window: str, overlap_pct: float, averages: str,
            reference: str | None, trigger_spec: str | None, pretrigger: str, hysteresis: float,
            trigger_average: str, out: Path, force: bool) -> None:
-    """Export a run file's channels (SI units) for ME'scope, PULSE, MATLAB or a spreadsheet.
+    """Export a run file's channels for ME'scope, PULSE, MATLAB or a spreadsheet.
 
-    Time records by default; with --spectra the spectra as PULSE computes them (UFF58
-    function types 12 autospectrum, 4 FRF, 6 coherence). `bench import` reads the time
-    exports back. OUTPUT is written atomically and never replaced without --force.
+    Time records by default (UFF58 function type 1); with --spectra the spectra as PULSE
+    computes them (UFF58 function types 2 autospectrum, 9 PSD, 4 FRF H1, 6 coherence).
+    Units are the run file's, SI (m, m/s2, Pa, rad/s), except in .mat, where pressure is
+    in bar as PULSE writes it. `bench import` reads the time exports back. OUTPUT is
+    written atomically and never replaced without --force.
     """
     key = "uff58b" if fmt == "uff58" and binary else fmt
     if binary and fmt != "uff58":

@@ -1,10 +1,11 @@
 """Exports of run files (and their averaged spectra) to formats other tools open.
 
 - :mod:`.uff58`: Universal File Format dataset 58, ASCII or binary, via pyuff (ME'scope,
-  PULSE Reflex, most modal tools): time records (function type 1), autospectra (12),
-  FRFs (4), coherence (6);
+  PULSE Reflex, most modal tools): time records (function type 1), autospectra (2),
+  PSDs (9), FRFs (4), coherence (6), in SI;
 - :mod:`.pulse_mat`: the PULSE MATLAB export layout (``File_Header``, ``Channel_N_Header``,
-  ``Channel_N_Data``) that :mod:`analysis.importers.pulse_mat` reads, via scipy.io;
+  ``Channel_N_Data``) that :mod:`analysis.importers.pulse_mat` reads, via scipy.io; SI except
+  pressure, in bar;
 - :mod:`.csv`: one table, ``time [s]`` (or ``frequency [Hz]``) then ``name [unit]`` columns,
   the layout :mod:`analysis.importers.csv` reads.
 

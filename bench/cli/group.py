@@ -40,7 +40,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "spectrum": ("analysis.cli_spectrum:spectrum",
                  "Averaged autospectrum or PSD of a run file's channels; FRF and coherence with --reference."),
     "export": ("analysis.cli_export:export",
-               "Export a run file's channels (SI units) for ME'scope, PULSE, MATLAB or a spreadsheet."),
+               "Export a run file's channels for ME'scope, PULSE, MATLAB or a spreadsheet."),
     "plot": ("analysis.cli_plot:plot",
              "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
     "runup": ("analysis.cli_runup:runup",

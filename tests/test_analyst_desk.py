@@ -1,0 +1,51 @@
+"""Issue 25, item 8 and item 5: the analyst's desk's stale and inconsistent corners, through CliRunner."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from analysis.cli import analyze, import_cmd
+from analysis.cli_export import export
+from analysis.cli_spectrum import spectrum
+from analysis.synth import simulated_style_run
+
+
+@pytest.fixture
+def bench():
+    """The analysis commands in a throwaway group (no simulator needed)."""
+    group = click.Group("bench")
+    for command in (analyze, import_cmd, spectrum, export):
+        group.add_command(command)
+    return group
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("desk")
+    return simulated_style_run(folder / "sim.h5", frequency_hz=52.5, peak_to_peak_m=1.1e-3, rpm=24.0,
+                               supply_bar=1.6, dtype=np.float64)
+
+
+def _invoke(group, *args):
+    return CliRunner().invoke(group, list(map(str, args)))
+
+
+def test_export_help_says_what_the_files_hold(bench):
+    """UFF58 autospectra are function type 2 (not 12); the .mat pressure is in bar (not SI)."""
+    result = _invoke(bench, "export", "--help")
+    assert result.exit_code == 0
+    text = " ".join(result.output.split())
+    assert "types 12" not in text and "(SI units)" not in text
+    assert "types 2 autospectrum" in text and "pressure is in bar" in text
+
+
+def test_the_group_lists_export_with_what_its_files_hold():
+    from bench.cli import cli
+
+    result = CliRunner().invoke(cli, ["--help"])
+    assert result.exit_code == 0
+    line = next(x for x in result.output.splitlines() if x.strip().startswith("export"))
+    assert "(SI units)" not in line
