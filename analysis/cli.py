@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from .cli_common import FiniteFloatRange
+from .cli_common import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, FiniteFloatRange
 from .errors import FileError
 from .text import format_number, printable
 from .units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
@@ -26,9 +26,11 @@ from .units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 if TYPE_CHECKING:
     from .results import RunAnalysis
 
-#: The importers' formats (:data:`analysis.importers.FORMATS`, tested equal), written out so that
-#: ``--help`` does not import the importers and the numerical libraries behind them.
-FORMAT_NAMES = ("csv", "pulse-mat", "uff")
+#: ``--format`` (the names of ``bench export --to``) -> the importer's format
+#: (:data:`analysis.importers.FORMATS`, tested equal), written out so that ``--help`` does not
+#: import the importers and the numerical libraries behind them.
+IMPORTERS = {"uff58": "uff", "mat": "pulse-mat", "csv": "csv"}
+FORMAT_NAMES = tuple(sorted(IMPORTERS.values()))
 
 _COLUMNS = (  # header, JSON key, format
     ("oscillation", "oscillation", "{}"),
@@ -101,8 +103,9 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
 @click.option("-o", "--output", "--out", "out", required=True, type=click.Path(path_type=Path, dir_okay=False),
               help="Run file to write (.h5); a missing folder is created.")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
-@click.option("--format", "fmt", type=click.Choice(FORMAT_NAMES),
-              help="Source format (default: from the file extension).")
+@click.option("--format", "fmt", type=AliasedChoice(FILE_FORMATS, FORMAT_ALIASES),
+              help="Source format, the names of `bench export --to` (uff and pulse-mat are taken too)  "
+                   "[default: from the file extension]")
 # the same names and units as bench run's options; the older unit-suffixed spellings still work
 @click.option("--pressure", "--supply-pressure-bar", "supply_pressure_bar", type=FiniteFloatRange(min=0.0, min_open=True),
               help="Nominal supply pressure [bar (absolute)]  [default: unknown, NaN]")
@@ -137,7 +140,7 @@ def import_cmd(src: Path, out: Path, force: bool, fmt: str | None, supply_pressu
     # run's exit codes: a bad output is bad input (2), a full disk failed work (1)
     _check_output_folder(out)
     try:
-        written = import_file(src, out, fmt=fmt, force=force, settings=settings)
+        written = import_file(src, out, fmt=IMPORTERS[fmt] if fmt else None, force=force, settings=settings)
     except FileError as exc:
         _fail(f"{exc}")
     except TargetExists:  # another process wrote it while the source was read and converted

@@ -46,6 +46,30 @@ class FiniteFloatRange(click.FloatRange):
         return super().convert(number, param, ctx)
 
 
+#: The foreign file formats, one list for ``bench import --format`` and ``bench export --to``
+#: (their help shows these), and the other spellings both commands also take: the importers'
+#: own names (:data:`analysis.importers.FORMATS`, which a run file records as its source).
+FILE_FORMATS = ("uff58", "mat", "csv")
+FORMAT_ALIASES = {"uff": "uff58", "pulse-mat": "mat"}
+
+
+class AliasedChoice(click.Choice):
+    """:class:`click.Choice` that also takes aliases, converted to their canonical name.
+
+    The help and the error for a bad value list the canonical names only.
+    """
+
+    def __init__(self, choices: tuple[str, ...], aliases: dict[str, str]) -> None:
+        super().__init__(choices)
+        self.aliases = aliases
+
+    def convert(self, value, param, ctx):  # click's own signature
+        """The canonical name of ``value``, or click's one-line failure listing the choices."""
+        if isinstance(value, str) and value in self.aliases:
+            value = self.aliases[value]
+        return super().convert(value, param, ctx)
+
+
 class BadInput(click.ClickException):
     """Bad input found after parsing: one line on stderr, exit status 2."""
 

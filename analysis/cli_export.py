@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from .cli_common import BadInput, load, pick, target, writing
+from .cli_common import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, BadInput, load, pick, target, writing
 from .cli_spectrum import (
     compute_spectra,
     parse_trigger,
@@ -24,8 +24,9 @@ SUFFIXES = {"uff58": (".uff", ".unv", ".uf"), "uff58b": (".uff", ".unv", ".uf"),
 
 @click.command("export")
 @click.argument("file", type=click.Path(path_type=Path, dir_okay=False))
-@click.option("--to", "fmt", type=click.Choice(["uff58", "mat", "csv"]), required=True,
-              help="uff58: Universal File Format 58 (ME'scope, PULSE Reflex); mat: PULSE MATLAB layout; csv.")
+@click.option("--to", "fmt", type=AliasedChoice(FILE_FORMATS, FORMAT_ALIASES), required=True,
+              help="uff58: Universal File Format 58 (ME'scope, PULSE Reflex); mat: PULSE MATLAB layout; csv. "
+                   "The names of `bench import --format` (uff and pulse-mat are taken too).")
 @click.option("--binary", is_flag=True, help="UFF58 in its binary form (default ASCII).")
 @click.option("--spectra", is_flag=True,
               help="Export averaged spectra (and with --reference FRF H1 and coherence) instead of time records.")

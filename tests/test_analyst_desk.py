@@ -49,3 +49,39 @@ def test_the_group_lists_export_with_what_its_files_hold():
     assert result.exit_code == 0
     line = next(x for x in result.output.splitlines() if x.strip().startswith("export"))
     assert "(SI units)" not in line
+
+
+@pytest.mark.parametrize(("to", "suffix"), [("uff58", ".uff"), ("uff", ".uff"), ("mat", ".mat"),
+                                            ("pulse-mat", ".mat"), ("csv", ".csv")])
+def test_import_and_export_take_the_same_format_names(bench, sim, tmp_path, to, suffix):
+    """One list on both commands (uff58, mat, csv), the other spelling an alias on both."""
+    out = tmp_path / f"x{suffix}"
+    result = _invoke(bench, "export", sim, "--to", to, "-o", out)
+    assert result.exit_code == 0, result.output
+    back = tmp_path / "back.h5"
+    result = _invoke(bench, "import", out, "--format", to, "-o", back)
+    assert result.exit_code == 0, result.output
+    assert back.is_file()
+
+
+def test_the_format_help_shows_one_canonical_list(bench):
+    for command, option in (("export", "--to"), ("import", "--format")):
+        result = _invoke(bench, command, "--help")
+        assert result.exit_code == 0
+        assert f"{option} [uff58|mat|csv]" in result.output, command
+
+
+def test_an_unknown_format_lists_the_canonical_names(bench, sim, tmp_path):
+    for args in (("export", sim, "--to", "xls", "-o", tmp_path / "x.xls"),
+                 ("import", sim, "--format", "xls", "-o", tmp_path / "x.h5")):
+        result = _invoke(bench, *args)
+        assert result.exit_code == 2
+        assert "'uff58', 'mat', 'csv'" in result.output or "uff58, mat, csv" in result.output
+
+
+def test_an_unknown_extension_names_the_formats_of_both_commands(bench, tmp_path):
+    src = tmp_path / "x.dat"
+    src.write_text("time [s],x [m]\n0,0\n")
+    result = _invoke(bench, "import", src, "-o", tmp_path / "x.h5")
+    assert result.exit_code == 1
+    assert "use --format (uff58, mat, csv)" in result.stderr

@@ -56,9 +56,16 @@ def test_an_unknown_command_is_one_line_and_exit_2():
 
 
 def test_the_import_formats_written_out_are_the_importers():
-    from analysis.importers import FORMATS
+    from analysis.cli import IMPORTERS
+    from analysis.cli_common import FILE_FORMATS, FORMAT_ALIASES
+    from analysis.exporters import FORMATS as EXPORTERS
+    from analysis.importers import ALIASES, FORMATS
 
     assert FORMAT_NAMES == tuple(sorted(FORMATS))
+    # one list of names on import and export, the importers' own names aliases on both
+    assert tuple(IMPORTERS) == FILE_FORMATS and set(FILE_FORMATS) <= set(EXPORTERS)
+    assert ALIASES == {k: v for k, v in IMPORTERS.items() if k != v}
+    assert FORMAT_ALIASES == {v: k for k, v in ALIASES.items()}
 
 
 def test_a_bench_error_no_command_caught_is_one_line_with_its_exit_status(monkeypatch):

@@ -29,17 +29,19 @@ FORMATS: dict[str, Callable[[Path], Recording]] = {
     "pulse-mat": pulse_mat.read,
     "csv": csv.read,
 }
+#: The names ``bench export --to`` (and ``bench import --format``) gives these formats.
+ALIASES = {"uff58": "uff", "mat": "pulse-mat"}
 EXTENSIONS = {".uff": "uff", ".unv": "uff", ".uf": "uff", ".mat": "pulse-mat",
               ".csv": "csv", ".txt": "csv"}
 
 #: What an import may write: a run file.
 RUN_FILE_SUFFIXES = (".h5", ".hdf5", ".nxs")
 
-__all__ = ["FORMATS", "EXTENSIONS", "Recording", "import_file", "read_source", "snap_sample_rate"]
+__all__ = ["ALIASES", "FORMATS", "EXTENSIONS", "Recording", "import_file", "read_source", "snap_sample_rate"]
 
 
 def read_source(src: str | PathLike[str], fmt: str | None = None) -> Recording:
-    """Read a foreign recording; ``fmt`` (a :data:`FORMATS` key) defaults from the extension."""
+    """Read a foreign recording; ``fmt`` (a :data:`FORMATS` key or :data:`ALIASES`) defaults from the extension."""
     src = Path(src)
     if not src.is_file():
         raise SourceFileError(src, "file", "no such file")
@@ -47,10 +49,11 @@ def read_source(src: str | PathLike[str], fmt: str | None = None) -> Recording:
         fmt = EXTENSIONS.get(src.suffix.lower())
         if fmt is None:
             raise SourceFileError(
-                src, "file", f"unknown extension {src.suffix!r}; use --format ({', '.join(FORMATS)})"
+                src, "file", f"unknown extension {src.suffix!r}; use --format (uff58, mat, csv)"
             )
+    fmt = ALIASES.get(fmt, fmt)
     if fmt not in FORMATS:
-        raise SourceFileError(src, "file", f"unknown format {fmt!r}; valid: {', '.join(FORMATS)}")
+        raise SourceFileError(src, "file", f"unknown format {fmt!r}; valid: {', '.join([*FORMATS, *ALIASES])}")
     return FORMATS[fmt](src)
 
 
