@@ -16,6 +16,7 @@ from .cli_spectrum import (
     settings_from,
     spectrum_options,
 )
+from .text import counted
 
 #: Suffixes per format (:data:`analysis.exporters.FORMATS`, tested equal): --help stays light.
 SUFFIXES = {"uff58": (".uff", ".unv", ".uf"), "uff58b": (".uff", ".unv", ".uf"), "mat": (".mat",),
@@ -70,5 +71,5 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
             raise BadInput(f"-o {out}: {exc}") from None
     for note in notes:
         click.echo(f"note: {note}", err=True)
-    what = f"{len(computed)} spectra" if computed else f"{len(chosen or run.channels)} channels"
+    what = counted(len(computed), "spectrum", "spectra") if computed else counted(len(chosen or run.channels), "channel")
     click.echo(f"{file} -> {written} ({what}, {fmt}{' binary' if binary else ''})")

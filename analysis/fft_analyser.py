@@ -30,6 +30,7 @@ import numpy as np
 import scipy.fft
 import scipy.signal
 
+from .text import counted
 from .windows import WindowInfo, canonical, window, window_info
 
 #: PULSE's line counts: 100 x 2^k.
@@ -524,10 +525,10 @@ def averaging_text(setup: AnalyserSetup, n_records: int) -> str:
     """``"15 linear averages"``, ``"exponential, time constant 4 records (63 records)"``, ``"peak hold over 15 records"``."""
     if setup.averaging == "exponential":
         tau = setup.averages if setup.averages is not None else n_records
-        return f"exponential averaging, time constant {tau} records ({n_records} records)"
+        return f"exponential averaging, time constant {counted(tau, 'record')} ({counted(n_records, 'record')})"
     if setup.averaging == "peak":
-        return f"peak hold over {n_records} records"
-    return f"{n_records} linear averages"
+        return f"peak hold over {counted(n_records, 'record')}"
+    return counted(n_records, "linear average")
 
 
 def db_reference(measurement: str) -> float:

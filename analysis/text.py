@@ -9,7 +9,7 @@ message and table that shows a file's or a user's string goes through it.
 
 from __future__ import annotations
 
-__all__ = ["format_number", "name_text", "printable"]
+__all__ = ["counted", "format_number", "name_text", "printable"]
 
 #: Escapes Python's repr uses, kept so an escaped name reads as the reader expects.
 _SHORT = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
@@ -71,6 +71,11 @@ def name_text(name: str | bytes) -> str:
     if isinstance(name, str):
         return name
     return name.decode("utf-8", "backslashreplace")
+
+
+def counted(n: int, singular: str, plural: str | None = None) -> str:
+    """``"1 channel"``, ``"2 channels"``; ``plural`` where it is not ``singular + "s"`` (``"spectra"``)."""
+    return f"{n} {singular if n == 1 else (plural or singular + 's')}"
 
 
 def format_number(value: float, spec: str) -> str:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .text import counted
+
 SLOPES = ("rising", "falling")
 
 
@@ -190,7 +192,7 @@ def triggered_records(
             break
     if not chosen or (n_records is not None and len(chosen) < n_records):
         raise ValueError(
-            f"{len(chosen)} triggered records of {length} samples fit ({candidates.size} "
+            f"{counted(len(chosen), 'triggered record')} of {length} samples fit ({candidates.size} "
             f"{trigger.slope} crossings of {trigger.level:g})"
             + (f"; {n_records} asked for" if n_records is not None else ""))
     triggers = np.asarray(chosen, dtype=np.int64)

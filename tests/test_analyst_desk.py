@@ -85,3 +85,31 @@ def test_an_unknown_extension_names_the_formats_of_both_commands(bench, tmp_path
     result = _invoke(bench, "import", src, "-o", tmp_path / "x.h5")
     assert result.exit_code == 1
     assert "use --format (uff58, mat, csv)" in result.stderr
+
+
+def test_one_channel_or_one_spectrum_is_singular(bench, sim, tmp_path):
+    result = _invoke(bench, "export", sim, "--to", "csv", "--channel", "displacement", "-o", tmp_path / "one.csv")
+    assert result.exit_code == 0, result.output
+    assert "(1 channel, csv)" in result.output
+    result = _invoke(bench, "export", sim, "--to", "csv", "-o", tmp_path / "all.csv")
+    assert result.exit_code == 0 and " channels, csv)" in result.output
+    result = _invoke(bench, "export", sim, "--to", "csv", "--spectra", "--channel", "displacement",
+                     "-o", tmp_path / "s.csv")
+    assert result.exit_code == 0, result.output
+    assert "(1 spectrum, csv)" in result.output
+
+
+def test_counted():
+    from analysis.text import counted
+
+    assert counted(1, "channel") == "1 channel" and counted(0, "channel") == "0 channels"
+    assert counted(2, "spectrum", "spectra") == "2 spectra" and counted(1, "spectrum", "spectra") == "1 spectrum"
+
+
+def test_one_average_is_singular():
+    from analysis.fft_analyser import AnalyserSetup, averaging_text
+
+    setup = AnalyserSetup(sample_rate_hz=2560.0, lines=100, window="hann", overlap=0.5, averaging="linear",
+                          averages=None)
+    assert averaging_text(setup, 1) == "1 linear average"
+    assert averaging_text(setup, 4) == "4 linear averages"

@@ -145,7 +145,9 @@ def _refused_if_taken(rrd: Path | None) -> Iterator[None]:
 def live_report(stats, rrd: Path | None) -> str:
     """One line on what was streamed."""
     where = f" -> {rrd}" if rrd else ""
-    return (f"live: {stats.blocks} blocks, {stats.data_s:.2f} s of run in {stats.wall_s:.2f} s, "
+    from analysis.text import counted
+
+    return (f"live: {counted(stats.blocks, 'block')}, {stats.data_s:.2f} s of run in {stats.wall_s:.2f} s, "
             f"block produced-to-sent max {stats.max_latency_s * 1e3:.0f} ms{where}")
 
 

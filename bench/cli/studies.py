@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from analysis.text import counted
 from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_options
 from bench.studies.axes import AXES
 
@@ -168,7 +169,7 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
         frame = _run(tasks, folder, ex, _progress(not no_progress, "sweep"), force)
     counts = frame["oscillation"].value_counts().to_dict()
     click.echo(str(folder / "results.csv"))
-    click.echo(f"{len(frame)} runs ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
+    click.echo(f"{counted(len(frame), 'run')} ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
 
 
 def _write_csv(frame, path: Path) -> None:

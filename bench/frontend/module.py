@@ -20,6 +20,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from analysis.text import counted
 from bench import __version__
 from bench.frontend.stream import (
     INT24_FULL_SCALE,
@@ -451,7 +452,7 @@ class Module:
             raise bad('the setup must be a JSON object {"channels": [...]}, as GET /rest/rec/channels/input/default gives')
         entries = body["channels"]
         if len(entries) != len(self.channels):
-            raise bad(f"the setup has {len(entries)} channels; the module has {len(self.channels)}")
+            raise bad(f"the setup has {counted(len(entries), 'channel')}; the module has {len(self.channels)}")
         rates, enabled, kinds = set(), [], set()
         for channel, entry in zip(self.channels, entries, strict=True):
             where = f"channel {channel.number} ({channel.name})"

@@ -14,6 +14,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import fields
 
+from analysis.text import counted
 from analysis.units import MM_PER_M, PA_PER_BAR, RPM_PER_RAD_S
 from bench.device.profiles import Profile
 from bench.studies.calibration.calibrate import FD_STEP, MAX_CORRELATION, Fit
@@ -186,5 +187,5 @@ def summary_lines(fit: Fit) -> list[str]:
         lines.append(f"{c.name} = {fit.values[i]:.5g} +- {fit.sigmas[i]:.2g} {c.unit}"
                      + (f"  NOT IDENTIFIED: {flag}" if flag else ""))
     lines.append(f"rms relative residual {100 * _rms(fit):.2f} % over {fit.residuals.size} values, "
-                 f"{fit.agreeing_starts}/{len(fit.starts)} starts agree, {fit.runs} runs in {fit.wall_s:.1f} s")
+                 f"{fit.agreeing_starts}/{len(fit.starts)} starts agree, {counted(fit.runs, 'run')} in {fit.wall_s:.1f} s")
     return lines
