@@ -113,3 +113,53 @@ def test_one_average_is_singular():
                           averages=None)
     assert averaging_text(setup, 1) == "1 linear average"
     assert averaging_text(setup, 4) == "4 linear averages"
+
+
+class _Started(Exception):
+    """Raised by a stubbed Table 2 sweep: the paper got past its folder check."""
+
+
+@pytest.fixture
+def paper_stub(monkeypatch):
+    from bench.studies import paper as pp
+
+    def started(*args, **kwargs):
+        raise _Started
+
+    monkeypatch.setattr(pp, "compare_table2", started)
+
+
+def _paper(out, *args):
+    from bench.cli import cli
+
+    return CliRunner().invoke(cli, ["paper", "--out", str(out), "--profile", "paper", "--no-progress",
+                                    "--executor", "inprocess", *map(str, args)])
+
+
+def test_paper_with_another_seed_refuses_the_folder_of_another(tmp_path, paper_stub):
+    out = tmp_path / "paper"
+    assert isinstance(_paper(out, "--seed", 3).exception, _Started)  # a new folder: taken, and marked
+    (out / "report.md").write_text("seed 3's report")
+    result = _paper(out, "--seed", 4)
+    assert result.exit_code == 2
+    assert result.stderr.count("\n") == 1 and "seed 3" in result.stderr and "--force" in result.stderr
+    assert (out / "report.md").read_text() == "seed 3's report"
+    # the same seed and profiles again: a rerun, as a sweep resumes
+    assert isinstance(_paper(out, "--seed", 3).exception, _Started)
+    # another profile list is another paper too
+    from bench.cli import cli
+
+    other = CliRunner().invoke(cli, ["paper", "--out", str(out), "--profile", "lab", "--seed", "3",
+                                     "--no-progress", "--executor", "inprocess"])
+    assert other.exit_code == 2 and "profiles" in other.stderr
+    # --force: replaced
+    assert isinstance(_paper(out, "--seed", 4, "--force").exception, _Started)
+    assert isinstance(_paper(out, "--seed", 4).exception, _Started)
+
+
+def test_paper_refuses_a_report_it_cannot_tell_the_seed_of(tmp_path, paper_stub):
+    out = tmp_path / "paper"
+    out.mkdir()
+    (out / "report.md").write_text("an older report")
+    result = _paper(out, "--seed", 0)
+    assert result.exit_code == 2 and result.stderr.count("\n") == 1 and "--force" in result.stderr

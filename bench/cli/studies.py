@@ -188,14 +188,25 @@ def _write_csv(frame, path: Path) -> None:
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Seed [int].")
 @executor_options()
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def paper(out, profiles_, seed, executor, workers, scheduler, no_progress):
-    """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."""
+@click.option("--force", is_flag=True,
+              help="Replace the paper of another seed or other profiles in --out (its runs, tables, figures, report).")
+def paper(out, profiles_, seed, executor, workers, scheduler, no_progress, force):
+    """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md.
+
+    --out keeps one paper, of one seed and list of profiles (paper.json): another seed or other
+    profiles there are refused without --force; the same again is a rerun.
+    """
     from bench.device.profiles import available
     from bench.studies import paper as pp
     from bench.studies.sweep import make_executor
 
     profiles_ = tuple(profiles_) or available()
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        pp.claim_folder(out, seed, profiles_, force=force)
+    except pp.PaperFolderError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
     progress = _progress(not no_progress, "paper")
     first = profiles_[0]
     with make_executor(executor, workers, scheduler, n_tasks=20) as ex:

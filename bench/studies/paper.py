@@ -18,6 +18,52 @@ from analysis.atomic import atomic_target
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, make_tasks, run_sweep
 
+#: The paper folder's manifest: the seed and profiles its runs, tables, figures and report are of.
+MANIFEST = "paper.json"
+
+
+class PaperFolderError(Exception):
+    """The folder holds the paper of another seed or other profiles (or of ones it cannot tell)."""
+
+
+def claim_folder(out: Path, seed: int, profiles: tuple[str, ...], *, force: bool = False) -> None:
+    """Mark ``out`` as this paper's (``paper.json``), refusing another paper's folder unless ``force``.
+
+    The paper's run files, tables, figures and report.md all keep their names from one seed to the
+    next: a paper of another seed or other profiles would replace another's results silently. The
+    same seed and profiles again is a rerun (its sweeps resume). A folder holding a report.md but
+    no manifest (written by 0.6.0 or before, or by hand) is refused too: its seed is not known.
+
+    Raises
+    ------
+    PaperFolderError
+        Another paper's folder, without ``force``.
+    """
+    import json
+
+    wanted = {"seed": int(seed), "profiles": list(profiles)}
+    path = out / MANIFEST
+    if not force:
+        found = None
+        try:
+            found = json.loads(path.read_text()) if path.exists() else None
+        except (OSError, UnicodeError, json.JSONDecodeError):
+            raise PaperFolderError(f"--out {out}: {MANIFEST} is damaged; use --force to replace the paper "
+                                   f"there or another --out") from None
+        if found is None and (out / "report.md").exists():
+            raise PaperFolderError(f"--out {out} holds a report.md of an unknown seed (no {MANIFEST}); "
+                                   f"use --force to replace it or another --out")
+        if found is not None and found != wanted:
+            if not isinstance(found, dict):
+                found = {}
+            what = ", ".join(f"{k} {', '.join(map(str, v)) if isinstance(v, list) else v}"
+                             for k, v in found.items() if k in wanted and v != wanted[k]) or "other settings"
+            raise PaperFolderError(f"--out {out} holds the paper of {what}; use --force to replace it "
+                                   f"or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_target(path) as tmp:
+        tmp.write_text(json.dumps(wanted, indent=1))
+
 
 def table2() -> list[dict]:
     """The paper's Table 2 (package data ``bench/studies/data/table2.csv``), numbers as floats or None."""
