@@ -163,3 +163,35 @@ def test_paper_refuses_a_report_it_cannot_tell_the_seed_of(tmp_path, paper_stub)
     (out / "report.md").write_text("an older report")
     result = _paper(out, "--seed", 0)
     assert result.exit_code == 2 and result.stderr.count("\n") == 1 and "--force" in result.stderr
+
+
+def _measured(tmp_path):
+    """A measured run file: a CSV recording imported (no /entry/truth)."""
+    t = np.arange(4096) / 2048.0
+    src = tmp_path / "m.csv"
+    src.write_text("time [s],z [m]\n" + "".join(f"{a:.17g},{1e-4 * np.sin(2 * np.pi * 40 * a):.17g}\n" for a in t))
+    out = tmp_path / "m.h5"
+    result = CliRunner().invoke(import_cmd, [str(src), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_view_truth_on_a_measured_file_says_it_has_none(tmp_path):
+    from bench.cli import cli
+
+    measured = _measured(tmp_path)
+    result = CliRunner().invoke(cli, ["view", str(measured), "--rrd", str(tmp_path / "a.rrd"), "--truth"])
+    assert result.exit_code == 0, result.output
+    notes = [line for line in result.stderr.splitlines() if line.startswith("note:")]
+    assert len(notes) == 1 and "no true state" in notes[0] and "measured" in notes[0], result.stderr
+    assert (tmp_path / "a.rrd").is_file()
+    # without --truth, or on a file that has its truth, no such note
+    result = CliRunner().invoke(cli, ["view", str(measured), "--rrd", str(tmp_path / "b.rrd")])
+    assert result.exit_code == 0 and "no true state" not in result.stderr
+    sim = simulated_style_run(tmp_path / "s.h5", duration_s=0.5, dtype=np.float64)
+    import h5py
+
+    with h5py.File(sim, "a") as h5:  # the synthetic truth's rate, as the simulator states it
+        h5["entry/truth/sample_rate"] = 65536.0
+    result = CliRunner().invoke(cli, ["view", str(sim), "--rrd", str(tmp_path / "c.rrd"), "--truth"])
+    assert result.exit_code == 0 and "no true state" not in result.stderr, result.output

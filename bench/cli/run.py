@@ -283,7 +283,9 @@ def schedule_from_options(ramps: tuple[str, ...], schedule_csv: Path | None, pre
 def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     """Replay a run file (simulated, measured or imported) in rerun, block by block.
 
-    Spawns the rerun viewer unless --rrd or --connect says where the stream goes.
+    Spawns the rerun viewer unless --rrd or --connect says where the stream goes. --truth on
+    a file without the model's true state (a measured one) is a note on stderr: its channels
+    are replayed all the same.
     """
     from analysis.errors import RunFileError
     from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_file, stream
@@ -293,6 +295,11 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
         blocks = blocks_from_file(file, block_size or DEFAULT_BLOCK_SIZE, truth=truth)
     except RunFileError as exc:
         raise UserError(str(exc)) from None
+    if truth and not blocks.truth:
+        from analysis.text import printable
+
+        click.echo(f"note: {printable(file)}: a {blocks.info.mode} file, no true state to show (/entry/truth); "
+                   f"--truth is ignored, its channels are replayed", err=True)
     if rrd is not None:
         from analysis.reader import read_run
 

@@ -109,10 +109,11 @@ class RunInfo:
 
 @dataclass(eq=False)
 class Blocks:
-    """An iterator of blocks that also knows its run (:attr:`info`)."""
+    """An iterator of blocks that also knows its run (:attr:`info`) and the true states it carries."""
 
     info: RunInfo
     blocks: Iterator[Block]
+    truth: tuple[str, ...] = ()
 
     def __iter__(self) -> Iterator[Block]:
         return self.blocks
@@ -225,7 +226,8 @@ def blocks_from_file(path: str | PathLike[str], block_size: int = DEFAULT_BLOCK_
     info = RunInfo(name=Path(path).stem, mode=run.mode, start_time=run.start_time,
                    settings=tuple((k, v, SETTINGS_SI_UNITS[k]) for k, v in run.settings.items()),
                    source=str(path))
-    return Blocks(info=info, blocks=cut_blocks(signals, block_size, truth=states))
+    return Blocks(info=info, blocks=cut_blocks(signals, block_size, truth=states),
+                  truth=tuple(s.name for s in states))
 
 
 def _truth_signal(name: str, units: str, data: np.ndarray, rate: float) -> Signal:
