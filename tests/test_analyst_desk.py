@@ -195,3 +195,23 @@ def test_view_truth_on_a_measured_file_says_it_has_none(tmp_path):
         h5["entry/truth/sample_rate"] = 65536.0
     result = CliRunner().invoke(cli, ["view", str(sim), "--rrd", str(tmp_path / "c.rrd"), "--truth"])
     assert result.exit_code == 0 and "no true state" not in result.stderr, result.output
+
+
+@pytest.mark.parametrize("command", ["run", "sweep", "map", "paper", "stability", "calibrate"])
+def test_profile_help_lists_every_shipped_profile(command):
+    from bench.cli import cli
+    from bench.device.profiles import available
+
+    result = CliRunner().invoke(cli, [command, "--help"], terminal_width=200)
+    assert result.exit_code == 0
+    text = " ".join(result.output.split())
+    help_ = text.split("--profile", 1)[1].split(" --", 1)[0]
+    assert len(available()) >= 4
+    assert ", ".join(available()) in help_, (command, help_)
+
+
+def test_the_profile_names_in_help_are_the_shipped_profiles():
+    from bench.cli.options import PROFILE_NAMES
+    from bench.device.profiles import available
+
+    assert PROFILE_NAMES == available()

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import click
 
-from bench.cli.options import ANALYSER_RATES, UserError, _range, check_output, executor_options
+from bench.cli.options import ANALYSER_RATES, UserError, _range, check_output, executor_options, profile_help
 
 DEFAULT_RATE = "8192"  # Hz: peak-to-peak within 0.2 %, frequency within 0.1 % of 65536 Hz (docs/model.md §10)
 
@@ -69,7 +69,7 @@ def _check_loads(text: str, fit, base) -> None:
                    "coefficients.spring_rate, mass), with bounds in its SI unit [N/m, kg, m, kg/s, -]  "
                    "[default bounds: its physical range]. Repeat for each constant.")
 @click.option("--profile", default="lab", show_default=True,
-              help="Base constant set: the first start, and every constant not freed. A name or a .toml path.")
+              help=profile_help("Base constant set (the first start, and every constant not freed)"))
 @click.option("--out", type=click.Path(path_type=Path, dir_okay=False), required=True,
               help="Fitted profile to write (.toml; a missing folder is created); the report goes next to it as "
                    "<name>.fit.md.")

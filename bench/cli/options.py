@@ -18,6 +18,7 @@ import click
 
 from analysis.cli_common import FiniteFloatRange
 from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from bench.device.profiles import available
 from bench.errors import BenchError
 from bench.stand.limits import LIMITS
 
@@ -25,6 +26,15 @@ __all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_
            "check_output", "executor_options", "settings_options", "settings_from_options"]
 
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
+#: The shipped profiles (bench/device/profiles/*.toml), as every --profile's help lists them.
+PROFILE_NAMES = available()
+
+
+def profile_help(what: str = "Model constant set") -> str:
+    """``--profile``'s help: ``what``, then every shipped profile's name (the folder's, never stale)."""
+    return f"{what}: a shipped name ({', '.join(PROFILE_NAMES)}; docs/model.md) or a .toml path."
+
+
 #: As bench.studies.sweep.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
 EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
 
@@ -134,8 +144,7 @@ def settings_options(command: F) -> F:
                      help="Run length [s]."),
         click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
                      show_default=True, help="Analyser sample rate [Hz]."),
-        click.option("--profile", default="lab", show_default=True,
-                     help="Model constant set: a name (lab: fitted to the lab's Table 2 data; paper) or a .toml path."),
+        click.option("--profile", default="lab", show_default=True, help=profile_help()),
         click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=None,
                      help="Seed of all noise [int]  [default: a fresh one, recorded in the file]"),
         click.option("--ideal", is_flag=True, help="Ideal instruments and supply: every imperfection off."),

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from bench.cli.options import M_PER_MM, PA_PER_BAR, UserError, _range
+from bench.cli.options import M_PER_MM, PA_PER_BAR, UserError, _range, profile_help
 
 #: Continuation parameters: CLI name -> (the Setting's field, CLI unit per SI, unit).
 CONTINUE_AXES = {"pressure": ("supply_pressure", PA_PER_BAR, "bar"),
@@ -68,7 +68,7 @@ def _format(analysis) -> str:
               help="Initial spring tightening H_z [mm].")
 @click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
               help="Outlet hole radius r_h [mm]  [default: the profile's]")
-@click.option("--profile", default="lab", show_default=True, help="Model constant set: a name or a .toml path.")
+@click.option("--profile", default="lab", show_default=True, help=profile_help())
 @click.option("--ideal-supply", is_flag=True, help="P_1 pinned to the set-point (no regulator droop, no line).")
 @click.option("--json", "as_json", is_flag=True, help="Print the analysis as one JSON object (SI units).")
 @click.option("--continue", "continuation", metavar="NAME:START:STOP:STEP", default=None,

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import click
 
 from analysis.text import counted
-from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_options
+from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_options, profile_help
 from bench.studies.axes import AXES
 
 if TYPE_CHECKING:
@@ -40,7 +40,7 @@ def _common_options(command):
                      help="Length of each run [s]."),
         click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
                      show_default=True, help="Analyser sample rate [Hz]."),
-        click.option("--profile", default="lab", show_default=True, help="Model constant set: a name or a .toml path."),
+        click.option("--profile", default="lab", show_default=True, help=profile_help()),
         click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True,
                      help="Sweep seed [int]; each run's seed derives from it and the run's index."),
         click.option("--restart", is_flag=True,
@@ -184,7 +184,7 @@ def _write_csv(frame, path: Path) -> None:
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=Path("runs/paper"), show_default=True,
               help="Folder for the report, tables, figures and their run files; created if missing.")
 @click.option("--profile", "profiles_", multiple=True, default=None,
-              help="Model profile(s) to compare  [default: every shipped profile]")
+              help=profile_help("Model profile(s) to compare, repeated") + "  [default: every shipped profile]")
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Seed [int].")
 @executor_options()
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
