@@ -193,7 +193,21 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
                                              records=pair, **_without_lines(settings, records)))
         except ValueError as exc:
             raise BadInput(f"{run.path}: channel {c.name!r}: {exc}") from None
+    notes += _coherence_notes(run, spectra)
     return spectra, notes
+
+
+def _coherence_notes(run: Run, spectra: list) -> list[str]:
+    """One note when an FRF's coherence comes from too few averages to mean anything."""
+    from .fft_analyser import MIN_COHERENCE_AVERAGES, CrossSpectra
+    from .text import counted
+
+    few = [s.n_averages for s in spectra if isinstance(s, CrossSpectra) and s.n_averages < MIN_COHERENCE_AVERAGES]
+    if not few:
+        return []
+    return [f"note: {run.path}: FRF from {counted(min(few), 'average')}: coherence is meaningless below "
+            f"{MIN_COHERENCE_AVERAGES} averages (from one it is identically 1); use more (fewer --lines, "
+            f"--averages N, a longer run)"]
 
 
 def _without_lines(settings: dict, records) -> dict:

@@ -31,6 +31,12 @@ import scipy.fft
 import scipy.signal
 
 from .text import counted
+
+#: Averages below which a coherence is meaningless (`bench spectrum --reference` notes it): from N
+#: independent records the estimate of a coherence that is truly 0 is Beta(1, N - 1) distributed,
+#: 1/N on average, so below 10 unrelated signals read above 0.1, and from one record
+#: the coherence is identically 1 (|G_xy|^2 = G_xx G_yy for a single record).
+MIN_COHERENCE_AVERAGES = 10
 from .windows import WindowInfo, canonical, window, window_info
 
 #: PULSE's line counts: 100 x 2^k.

@@ -215,3 +215,32 @@ def test_the_profile_names_in_help_are_the_shipped_profiles():
     from bench.device.profiles import available
 
     assert PROFILE_NAMES == available()
+
+
+@pytest.mark.parametrize("command", ["spectrum", "export"])
+def test_an_frf_from_few_averages_warns_that_its_coherence_is_meaningless(bench, sim, tmp_path, command):
+    from analysis.fft_analyser import MIN_COHERENCE_AVERAGES
+
+    def frf(averages: int):
+        out = ("--to", "csv", "--spectra", "-o", tmp_path / f"frf{averages}.csv") if command == "export" else ()
+        return _invoke(bench, command, sim, "--reference", "angular_velocity", "--channel", "displacement",
+                       "--lines", "1600", "--averages", averages, *out)
+
+    result = frf(1)
+    assert result.exit_code == 0, result.output
+    notes = [line for line in result.stderr.splitlines() if "coherence" in line]
+    assert len(notes) == 1 and notes[0].startswith("note: ") and "1 average:" in notes[0], result.stderr
+    assert f"below {MIN_COHERENCE_AVERAGES} averages" in notes[0]
+    if command == "spectrum":
+        assert "coherence 1.000" in result.stdout  # what the note is about
+    result = frf(MIN_COHERENCE_AVERAGES - 1)
+    assert result.exit_code == 0 and "coherence is meaningless" in result.stderr
+    result = frf(MIN_COHERENCE_AVERAGES)  # enough: no note
+    assert result.exit_code == 0, result.output
+    assert "coherence" not in result.stderr
+
+
+def test_an_autospectrum_from_one_average_has_no_coherence_note(bench, sim):
+    result = _invoke(bench, "spectrum", sim, "--channel", "displacement", "--lines", "1600", "--averages", "1")
+    assert result.exit_code == 0, result.output
+    assert "coherence" not in result.stderr
