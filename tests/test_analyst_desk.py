@@ -244,3 +244,28 @@ def test_an_autospectrum_from_one_average_has_no_coherence_note(bench, sim):
     result = _invoke(bench, "spectrum", sim, "--channel", "displacement", "--lines", "1600", "--averages", "1")
     assert result.exit_code == 0, result.output
     assert "coherence" not in result.stderr
+
+
+def test_stability_takes_the_mass_and_hole_angle_that_run_takes():
+    """--mass and --hole-angle as bench run has them: the analysis of that setting, in the JSON's setting."""
+    import json
+    import math
+
+    from bench.cli import cli
+    from bench.studies.stability import analyse, setting, to_dict
+
+    args = ["stability", "--profile", "lab", "--pressure", "1.8", "--tightening", "0.5", "--json"]
+    result = CliRunner().invoke(cli, [*args, "--mass", "1.2", "--hole-angle", "30"])
+    assert result.exit_code == 0, result.output
+    got = json.loads(result.stdout)
+    assert got["setting"]["mass_kg"] == 1.2
+    assert got["setting"]["hole_angle_rad"] == pytest.approx(math.radians(30.0), rel=1e-12)
+    want = to_dict(analyse(setting(1.8e5, 0.5e-3, hole_angle=math.radians(30.0), mass=1.2, profile="lab")))
+    assert got == json.loads(json.dumps(want))
+    default = json.loads(CliRunner().invoke(cli, args).stdout)
+    assert default["setting"]["hole_angle_rad"] == pytest.approx(math.radians(25.0), rel=1e-12)
+    assert default["seated"] != got["seated"]
+    # out of the stand's range: one line, exit 2, as for bench run
+    for option, value in (("--mass", "-1"), ("--hole-angle", "400")):
+        refused = CliRunner().invoke(cli, [*args, option, value])
+        assert refused.exit_code == 2 and option in refused.output, refused.output

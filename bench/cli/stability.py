@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from bench.cli.options import M_PER_MM, PA_PER_BAR, UserError, _range, profile_help
+from bench.cli.options import M_PER_MM, PA_PER_BAR, RAD_PER_DEG, UserError, _range, profile_help
 
 #: Continuation parameters: CLI name -> (the Setting's field, CLI unit per SI, unit).
 CONTINUE_AXES = {"pressure": ("supply_pressure", PA_PER_BAR, "bar"),
@@ -68,6 +68,10 @@ def _format(analysis) -> str:
               help="Initial spring tightening H_z [mm].")
 @click.option("--hole-radius", "hole_radius_mm", type=_range("hole_radius", M_PER_MM), default=None,
               help="Outlet hole radius r_h [mm]  [default: the profile's]")
+@click.option("--hole-angle", "hole_angle_deg", type=_range("hole_angle", RAD_PER_DEG), default=25.0,
+              show_default=True, help="Outlet hole angle gamma [deg].")
+@click.option("--mass", "mass_kg", type=_range("mass", 1.0), default=None,
+              help="Lid mass M [kg]  [default: the profile's, 1.45]")
 @click.option("--profile", default="lab", show_default=True, help=profile_help())
 @click.option("--ideal-supply", is_flag=True, help="P_1 pinned to the set-point (no regulator droop, no line).")
 @click.option("--json", "as_json", is_flag=True, help="Print the analysis as one JSON object (SI units).")
@@ -76,7 +80,8 @@ def _format(analysis) -> str:
                    "writes a bifurcation diagram (PNG) and its table (CSV) to --out.")
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="Folder for the continuation's diagram and CSV  [default: runs/stability]")
-def stability(pressure_bar, tightening_mm, hole_radius_mm, profile, ideal_supply, as_json, continuation, out) -> None:
+def stability(pressure_bar, tightening_mm, hole_radius_mm, hole_angle_deg, mass_kg, profile, ideal_supply, as_json,
+              continuation, out) -> None:
     """Where the lid floats or sits, whether it is stable there, and why.
 
     Prints the seated balance (and its margin to lift-off), every floating equilibrium with its
@@ -90,7 +95,8 @@ def stability(pressure_bar, tightening_mm, hole_radius_mm, profile, ideal_supply
     try:
         base = setting(pressure_bar * PA_PER_BAR, tightening_mm * M_PER_MM,
                        hole_radius=None if hole_radius_mm is None else hole_radius_mm * M_PER_MM,
-                       profile=profile, ideal_supply=ideal_supply)
+                       hole_angle=hole_angle_deg * RAD_PER_DEG, mass=mass_kg, profile=profile,
+                       ideal_supply=ideal_supply)
     except (ProfileError, ValueError) as exc:
         raise UserError(str(exc)) from None
     if continuation is None:

@@ -110,8 +110,8 @@ def _profile_device(profile: str) -> Device:
 
 
 def setting(supply_pressure: float, tightening: float, *, hole_radius: float | None = None,
-            hole_angle: float = math.radians(25.0), profile: str = "lab", ideal_supply: bool = False,
-            device: Device | None = None) -> Setting:
+            hole_angle: float = math.radians(25.0), mass: float | None = None, profile: str = "lab",
+            ideal_supply: bool = False, device: Device | None = None) -> Setting:
     """A :class:`Setting` as the stand would run it.
 
     Parameters
@@ -120,6 +120,7 @@ def setting(supply_pressure: float, tightening: float, *, hole_radius: float | N
     tightening : float  H_z [m].
     hole_radius : float or None  r_h [m]; None keeps the profile's.
     hole_angle : float  gamma [rad].
+    mass : float or None  Lid mass M [kg]; None keeps the profile's.
     profile : str  Profile name or .toml path (ignored when ``device`` is given).
     ideal_supply : bool  P_1 pinned to the set-point; else the stand's regulator and line
         (:class:`bench.stand.supply.AirSupply`), whose droop is the line's pressure state.
@@ -130,6 +131,8 @@ def setting(supply_pressure: float, tightening: float, *, hole_radius: float | N
     dev = device if device is not None else _profile_device(profile)
     if hole_radius is not None:
         dev = replace(dev, geometry=replace(dev.geometry, hole_radius=hole_radius))
+    if mass is not None:
+        dev = replace(dev, mass=mass)
     op = OperatingPoint(supply_pressure=supply_pressure, tightening=tightening, hole_angle=hole_angle)
     line = SupplyLine() if ideal_supply else AirSupply(set_point=supply_pressure).line()
     return Setting(device=dev, op=op, line=line)
@@ -656,6 +659,7 @@ def to_dict(analysis: StabilityAnalysis) -> dict:
     return {
         "setting": {"supply_pressure_pa": s.op.supply_pressure, "tightening_m": s.op.tightening,
                     "hole_radius_m": s.device.geometry.hole_radius, "hole_angle_rad": s.op.hole_angle,
+                    "mass_kg": s.device.mass,
                     "device": s.device.name, "ideal_supply": s.ideal_supply,
                     "line_conductance_kg_s_pa": s.line.conductance, "line_volume_m3": s.line.volume},
         "prediction": analysis.prediction,
