@@ -44,9 +44,9 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
 
     Time records by default (UFF58 function type 1); with --spectra the spectra as PULSE
     computes them (UFF58 function types 2 autospectrum, 9 PSD, 4 FRF H1, 6 coherence).
-    Units are the run file's, SI (m, m/s2, Pa, rad/s), except in .mat, where pressure is
-    in bar as PULSE writes it. `bench import` reads the time exports back. OUTPUT is
-    written atomically and never replaced without --force.
+    Units are the run file's, SI (m, m/s2, Pa, rad/s), except in a .mat time export,
+    where pressure is in bar as PULSE writes it. `bench import` reads the time exports
+    back. OUTPUT is written atomically and never replaced without --force.
     """
     key = "uff58b" if fmt == "uff58" and binary else fmt
     if binary and fmt != "uff58":

@@ -5,7 +5,7 @@
   PSDs (9), FRFs (4), coherence (6), in SI;
 - :mod:`.pulse_mat`: the PULSE MATLAB export layout (``File_Header``, ``Channel_N_Header``,
   ``Channel_N_Data``) that :mod:`analysis.importers.pulse_mat` reads, via scipy.io; SI except
-  pressure, in bar;
+  the time records' pressure, in bar (spectra stay SI);
 - :mod:`.csv`: one table, ``time [s]`` (or ``frequency [Hz]``) then ``name [unit]`` columns,
   the layout :mod:`analysis.importers.csv` reads.
 
