@@ -9,13 +9,14 @@ from pathlib import Path
 
 import click
 
-from .cli_common import BadInput, load, pick, target, writing
+from .cli_common import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, BadInput, load, pick, target, writing
 from .cli_spectrum import (
     compute_spectra,
     parse_trigger,
     settings_from,
     spectrum_options,
 )
+from .text import counted
 
 #: Suffixes per format (:data:`analysis.exporters.FORMATS`, tested equal): --help stays light.
 SUFFIXES = {"uff58": (".uff", ".unv", ".uf"), "uff58b": (".uff", ".unv", ".uf"), "mat": (".mat",),
@@ -24,8 +25,9 @@ SUFFIXES = {"uff58": (".uff", ".unv", ".uf"), "uff58b": (".uff", ".unv", ".uf"),
 
 @click.command("export")
 @click.argument("file", type=click.Path(path_type=Path, dir_okay=False))
-@click.option("--to", "fmt", type=click.Choice(["uff58", "mat", "csv"]), required=True,
-              help="uff58: Universal File Format 58 (ME'scope, PULSE Reflex); mat: PULSE MATLAB layout; csv.")
+@click.option("--to", "fmt", type=AliasedChoice(FILE_FORMATS, FORMAT_ALIASES), required=True,
+              help="uff58: Universal File Format 58 (ME'scope, PULSE Reflex); mat: PULSE MATLAB layout; csv. "
+                   "The names of `bench import --format` (uff and pulse-mat are taken too).")
 @click.option("--binary", is_flag=True, help="UFF58 in its binary form (default ASCII).")
 @click.option("--spectra", is_flag=True,
               help="Export averaged spectra (and with --reference FRF H1 and coherence) instead of time records.")
@@ -38,11 +40,13 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
            lines: str | None, span_hz: float | None, window: str, overlap_pct: float, averages: str,
            reference: str | None, trigger_spec: str | None, pretrigger: str, hysteresis: float,
            trigger_average: str, out: Path, force: bool) -> None:
-    """Export a run file's channels (SI units) for ME'scope, PULSE, MATLAB or a spreadsheet.
+    """Export a run file's channels for ME'scope, PULSE, MATLAB or a spreadsheet.
 
-    Time records by default; with --spectra the spectra as PULSE computes them (UFF58
-    function types 12 autospectrum, 4 FRF, 6 coherence). `bench import` reads the time
-    exports back. OUTPUT is written atomically and never replaced without --force.
+    Time records by default (UFF58 function type 1); with --spectra the spectra as PULSE
+    computes them (UFF58 function types 2 autospectrum, 9 PSD, 4 FRF H1, 6 coherence).
+    Units are the run file's, SI (m, m/s2, Pa, rad/s), except in a .mat time export,
+    where pressure is in bar as PULSE writes it. `bench import` reads the time exports
+    back. OUTPUT is written atomically and never replaced without --force.
     """
     key = "uff58b" if fmt == "uff58" and binary else fmt
     if binary and fmt != "uff58":
@@ -67,5 +71,5 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
             raise BadInput(f"-o {out}: {exc}") from None
     for note in notes:
         click.echo(f"note: {note}", err=True)
-    what = f"{len(computed)} spectra" if computed else f"{len(chosen or run.channels)} channels"
+    what = counted(len(computed), "spectrum", "spectra") if computed else counted(len(chosen or run.channels), "channel")
     click.echo(f"{file} -> {written} ({what}, {fmt}{' binary' if binary else ''})")

@@ -30,6 +30,13 @@ import numpy as np
 import scipy.fft
 import scipy.signal
 
+from .text import counted
+
+#: Averages below which a coherence is meaningless (`bench spectrum --reference` notes it): from N
+#: independent records the estimate of a coherence that is truly 0 is Beta(1, N - 1) distributed,
+#: 1/N on average, so below 10 unrelated signals read above 0.1, and from one record
+#: the coherence is identically 1 (|G_xy|^2 = G_xx G_yy for a single record).
+MIN_COHERENCE_AVERAGES = 10
 from .windows import WindowInfo, canonical, window, window_info
 
 #: PULSE's line counts: 100 x 2^k.
@@ -524,10 +531,10 @@ def averaging_text(setup: AnalyserSetup, n_records: int) -> str:
     """``"15 linear averages"``, ``"exponential, time constant 4 records (63 records)"``, ``"peak hold over 15 records"``."""
     if setup.averaging == "exponential":
         tau = setup.averages if setup.averages is not None else n_records
-        return f"exponential averaging, time constant {tau} records ({n_records} records)"
+        return f"exponential averaging, time constant {counted(tau, 'record')} ({counted(n_records, 'record')})"
     if setup.averaging == "peak":
-        return f"peak hold over {n_records} records"
-    return f"{n_records} linear averages"
+        return f"peak hold over {counted(n_records, 'record')}"
+    return counted(n_records, "linear average")
 
 
 def db_reference(measurement: str) -> float:

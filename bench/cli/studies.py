@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING
 
 import click
 
-from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_options
+from analysis.text import counted
+from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_options, profile_help
 from bench.studies.axes import AXES
 
 if TYPE_CHECKING:
@@ -39,7 +40,7 @@ def _common_options(command):
                      help="Length of each run [s]."),
         click.option("--sample-rate", "sample_rate_hz", type=click.Choice(ANALYSER_RATES), default="65536",
                      show_default=True, help="Analyser sample rate [Hz]."),
-        click.option("--profile", default="lab", show_default=True, help="Model constant set: a name or a .toml path."),
+        click.option("--profile", default="lab", show_default=True, help=profile_help()),
         click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True,
                      help="Sweep seed [int]; each run's seed derives from it and the run's index."),
         click.option("--restart", is_flag=True,
@@ -168,7 +169,7 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
         frame = _run(tasks, folder, ex, _progress(not no_progress, "sweep"), force)
     counts = frame["oscillation"].value_counts().to_dict()
     click.echo(str(folder / "results.csv"))
-    click.echo(f"{len(frame)} runs ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
+    click.echo(f"{counted(len(frame), 'run')} ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))}) on {ex.kind}")
 
 
 def _write_csv(frame, path: Path) -> None:
@@ -183,18 +184,29 @@ def _write_csv(frame, path: Path) -> None:
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=Path("runs/paper"), show_default=True,
               help="Folder for the report, tables, figures and their run files; created if missing.")
 @click.option("--profile", "profiles_", multiple=True, default=None,
-              help="Model profile(s) to compare  [default: every shipped profile]")
+              help=profile_help("Model profile(s) to compare, repeated") + "  [default: every shipped profile]")
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Seed [int].")
 @executor_options()
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def paper(out, profiles_, seed, executor, workers, scheduler, no_progress):
-    """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."""
+@click.option("--force", is_flag=True,
+              help="Replace the paper of another seed or other profiles in --out (its runs, tables, figures, report).")
+def paper(out, profiles_, seed, executor, workers, scheduler, no_progress, force):
+    """Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md.
+
+    --out keeps one paper, of one seed and list of profiles (paper.json): another seed or other
+    profiles there are refused without --force; the same again is a rerun.
+    """
     from bench.device.profiles import available
     from bench.studies import paper as pp
     from bench.studies.sweep import make_executor
 
     profiles_ = tuple(profiles_) or available()
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        pp.claim_folder(out, seed, profiles_, force=force)
+    except pp.PaperFolderError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
     progress = _progress(not no_progress, "paper")
     first = profiles_[0]
     with make_executor(executor, workers, scheduler, n_tasks=20) as ex:
