@@ -19,7 +19,7 @@ def test_pressure_is_called_pressure_and_is_bar_absolute_everywhere(command):
 def test_one_default_profile():
     for command in ("run", "sweep", "map", "calibrate"):
         text = CliRunner().invoke(cli, [command, "--help"], terminal_width=200).output
-        assert "[default: lab]" in text, command
+        assert "[default: lab]" in " ".join(text.split()), command  # however click wraps the help
 
 
 def test_a_recording_without_displacement_gets_per_channel_rows(tmp_path):
