@@ -19,25 +19,13 @@ import h5py
 import numpy as np
 import pytest
 import scipy.io
-from click.testing import CliRunner
+from bench_cli import invoke, one_line
 
 from analysis.errors import RunFileError, SourceFileError
 from analysis.exporters.uff58 import write_time
 from analysis.importers import import_file, read_source
 from analysis.reader import SAMPLE_RATE_RANGE_HZ, read_run, sample_rate_problem
 from analysis.runfile_writer import ChannelSpec, write_run
-from bench.cli import cli
-
-
-def invoke(*args, env=None):
-    return CliRunner().invoke(cli, [str(a) for a in args], env=env)
-
-
-def one_line(result) -> str:
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:") and "Traceback" not in result.output
-    return lines[0]
 
 
 def a_run(path: Path, n: int = 4096, rate: float = 1024.0) -> Path:

@@ -19,27 +19,17 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from bench_cli import invoke, one_line
 from h5py import h5p, h5s, h5t, h5z
 
 from analysis.errors import RunFileError
 from analysis.hdf5_probe import probe
 from analysis.reader import read_run
 from analysis.runfile_writer import ChannelSpec, write_run
-from bench.cli import cli
 
 SECRET = b"root:x:0:0:secret-bytes-of-another-file\n" * 4
 
 
-def invoke(*args, env=None):
-    return CliRunner().invoke(cli, [str(a) for a in args], env=env)
-
-
-def one_line(result) -> str:
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:") and "Traceback" not in result.output
-    return lines[0]
 
 
 def valid_run(path: Path, **h5_options) -> Path:

@@ -21,12 +21,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from bench_cli import invoke, one_line
 
 import analysis.atomic
 from analysis.atomic import atomic_target, remove_stale_temporaries
 from analysis.reader import read_run
-from bench.cli import cli
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, grid, make_tasks, read_journal, run_sweep
 from bench.studies.sweep_folder import locked
@@ -34,15 +33,6 @@ from bench.studies.sweep_folder import locked
 FAST = ["--duration", "0.5", "--sample-rate", "4096"]
 
 
-def invoke(*args, env=None):
-    return CliRunner().invoke(cli, [str(a) for a in args], env=env)
-
-
-def one_line(result) -> str:
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:") and "Traceback" not in result.output
-    return lines[0]
 
 
 def leftovers(folder: Path) -> list[str]:

@@ -25,11 +25,10 @@ from pathlib import Path
 
 import h5py
 import pytest
-from click.testing import CliRunner
+from bench_cli import invoke, one_line
 
 import analysis.atomic
 from analysis.atomic import TargetExists, WriteError, atomic_target, atomic_targets
-from bench.cli import cli
 from bench.studies.sweep import read_journal, run_task
 
 FAST = ["--duration", "0.25", "--sample-rate", "4096"]
@@ -37,15 +36,6 @@ ROOT = Path(__file__).resolve().parents[1]
 MEANWHILE = "file exists (written by another process while this one worked); use --force to replace it"
 
 
-def invoke(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
-
-
-def one_line(result) -> str:
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:") and "Traceback" not in result.output
-    return lines[0]
 
 
 def temporaries(folder: Path) -> list[str]:
