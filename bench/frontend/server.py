@@ -484,26 +484,23 @@ class FrontendServer:
 
     def _no_client(self, m: _Measurement) -> None:
         """No client connected to ``m``'s stream within :attr:`backlog_s` of run: the measurement ends."""
-        if self._measurement is not m:
-            return
-        self._measurement, m.ended = None, True
-        self.module.measurement_ended(NO_CLIENT)
-        for writer in list(m.connected.values()):
-            self._drop_client(writer)
-        self.log(f"measurement {m.number}: ended after {m.data_s:.2f} s of run: no client took its stream "
-                 f"(a measurement that runs until stopped keeps at most {self.backlog_s:g} s for one); "
-                 f"the recorder is in {STREAMING}")
+        self._end_by_module(m, NO_CLIENT, f"no client took its stream (a measurement that runs until stopped keeps "
+                                          f"at most {self.backlog_s:g} s for one); the recorder is in {STREAMING}")
 
     def _dropped(self, m: _Measurement) -> None:
         """A stream connection of ``m`` dropped (its client was killed, or went away): the measurement ends."""
+        self._end_by_module(m, DROPPED, f"a stream connection dropped; the recorder is in {STREAMING} (a stop is "
+                                        "answered, the next open starts afresh)")
+
+    def _end_by_module(self, m: _Measurement, why: str, said: str) -> None:
+        """The module ends ``m`` itself (``why``, module.py's reasons): its connections closed, ``said`` logged."""
         if self._measurement is not m:
             return
         self._measurement, m.ended = None, True
-        self.module.measurement_ended(DROPPED)
+        self.module.measurement_ended(why)
         for writer in list(m.connected.values()):
             self._drop_client(writer)
-        self.log(f"measurement {m.number}: ended after {m.data_s:.2f} s of run: a stream connection dropped; "
-                 f"the recorder is in {STREAMING} (a stop is answered, the next open starts afresh)")
+        self.log(f"measurement {m.number}: ended after {m.data_s:.2f} s of run: {said}")
 
     async def _record(self, m: _Measurement, source: object) -> None:
         from bench.stand.runfile import write_run
