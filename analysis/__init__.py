@@ -3,18 +3,19 @@
 It never imports the simulator (``bench``) or the instruments (``sensors``) and never
 opens ``/entry/truth``.
 
-Layers, each pointing only down:
+Rooms, each importing only the rooms below it (import-linter checks it):
 
-- readers and writers of files: :mod:`analysis.reader` (run files, by the contract),
-  :mod:`analysis.runfile_writer`, :mod:`analysis.importers` (UFF58, PULSE MATLAB, CSV);
-- estimators, pure functions of arrays and ``fs`` [Hz], one module per family:
-  :mod:`analysis.spectrum` (+ :mod:`analysis.sinefit`, :mod:`analysis.harmonics`),
-  :mod:`analysis.peaks`, :mod:`analysis.regime`, :mod:`analysis.rotation`;
-- composition: :mod:`analysis.oscillation` (one channel), :mod:`analysis.pipeline`
-  (one file, :func:`analyze_file`), :mod:`analysis.results` (typed results, JSON);
-- edges: :mod:`analysis.cli` (click commands), :mod:`analysis.writeback`;
-- helpers: ``_signal`` (detrend, windows, FFT lengths), ``_blocks`` (decimation),
-  ``_hdf5`` (safe accessors), ``atomic`` (atomic file replacement, also used by the bench).
+- :mod:`analysis.plots` (quick-look figures) and :mod:`analysis.exchange` (importers and
+  exporters: UFF58, PULSE MATLAB, CSV);
+- :mod:`analysis.pulse`: PULSE-style spectra (the FFT analyser, windows, triggers, run-up);
+- :mod:`analysis.estimators`: the estimators of ``bench analyze`` and their composition
+  (:func:`analyze_file`), the typed results and their JSON;
+- :mod:`analysis.runfiles`: reading (:func:`read_run`, by the contract), probing, bounding and
+  writing run files, a run as pandas frames;
+- :mod:`analysis.dsp`: the signal-processing kernels the instruments share;
+- :mod:`analysis.base`: what every layer uses (errors, atomic writes, compiled functions, units, text).
+
+The command line that drives it is ``bench``'s (:mod:`bench.cli`).
 """
 
 from __future__ import annotations
@@ -22,19 +23,20 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from .errors import FileError, RunFileError, SourceFileError
+from analysis.base.errors import FileError, RunFileError, SourceFileError
 
 if TYPE_CHECKING:
-    from .frames import channel_series, channels_frame
-    from .pipeline import analyze, analyze_file, analyze_run
-    from .reader import read_run
-    from .results import ChannelResult, RunAnalysis
+    from analysis.estimators.pipeline import analyze, analyze_file, analyze_run
+    from analysis.estimators.results import ChannelResult, RunAnalysis
+    from analysis.runfiles.frames import channel_series, channels_frame
+    from analysis.runfiles.reader import read_run
 
 #: Public names whose modules import the numerical libraries: loaded on first use, so that
-#: ``import analysis.cli`` (``bench analyze --help``) stays light.
-_LAZY = {"analyze": "pipeline", "channel_series": "frames", "channels_frame": "frames",
-         "analyze_file": "pipeline", "analyze_run": "pipeline", "read_run": "reader",
-         "ChannelResult": "results", "RunAnalysis": "results"}
+#: ``bench analyze --help`` stays light.
+_LAZY = {"analyze": "estimators.pipeline", "channel_series": "runfiles.frames",
+         "channels_frame": "runfiles.frames", "analyze_file": "estimators.pipeline",
+         "analyze_run": "estimators.pipeline", "read_run": "runfiles.reader",
+         "ChannelResult": "estimators.results", "RunAnalysis": "estimators.results"}
 
 
 def __getattr__(name: str) -> Any:

@@ -15,17 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .fft_analyser import (
+from analysis.base.units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
+from analysis.estimators.peaks import find_extrema
+from analysis.estimators.results import RunAnalysis
+from analysis.pulse.fft_analyser import (
     CrossSpectra,
     Spectrum,
     autospectrum,
     averaging_text,
     db_reference,
 )
-from .peaks import find_extrema
-from .reader import Channel, Run
-from .results import RunAnalysis
-from .units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
+from analysis.runfiles.reader import Channel, Run
 
 #: Points per drawn line of a long record (min and max of each of ~1000 columns).
 _ENVELOPE_COLUMNS = 1000
@@ -101,7 +101,7 @@ def plot_runs(
     Parameters
     ----------
     items : sequence of (Run, RunAnalysis)
-        Runs and their analyses (:func:`analysis.pipeline.analyze_run`).
+        Runs and their analyses (:func:`analysis.estimators.pipeline.analyze_run`).
     png : str or path-like
         Figure to write (PNG).
     channel : str, optional
@@ -292,7 +292,7 @@ def plot_spectra(
     Parameters
     ----------
     spectra : sequence of Spectrum or CrossSpectra
-        As :mod:`analysis.fft_analyser` returns them.
+        As :mod:`analysis.pulse.fft_analyser` returns them.
     png : str or path-like
         Figure to write (PNG).
     measurements : Mapping[str, str], optional
@@ -343,7 +343,7 @@ def plot_runup(gram, png: str | PathLike[str], *, spin: np.ndarray | None = None
 
     Parameters
     ----------
-    gram : analysis.runup.Spectrogram
+    gram : analysis.pulse.runup.Spectrogram
     png : str or path-like
     spin : numpy.ndarray, optional
         Angular velocity per slice [rad/s] (:meth:`Spectrogram.slice_means`).

@@ -4,7 +4,7 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/analysis.py [--runs 15]
 
-Times :func:`analysis.pipeline.analyze_file` (read + every estimator, median of ``--runs``
+Times :func:`analysis.estimators.pipeline.analyze_file` (read + every estimator, median of ``--runs``
 after a warm-up) on a simulator-shaped file (displacement probe and tacho at 65536 Hz in
 volts, float64, gzip-compressed as the simulator writes them; a 10 S/s manometer), and a
 baseline in the same process: a plain ``np.fft.rfft`` of
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -25,8 +26,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from analysis.pipeline import analyze_file
-from analysis.synth import simulated_style_run
+from analysis.estimators.pipeline import analyze_file
+
+# the known-answer signals are the tests' own support (tests/synth.py), not part of the package
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from synth import simulated_style_run  # noqa: E402
 
 GOAL_MS = 50.0
 

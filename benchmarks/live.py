@@ -35,8 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.synth import bouncing
 from bench.live import stream as live
+
+# the known-answer signals are the tests' own support (tests/synth.py), not part of the package
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from synth import bouncing  # noqa: E402
 
 FS = 65536.0
 DURATION_S = 2.0

@@ -8,7 +8,7 @@ Builds, in a temporary folder, a small valid run file with N string attributes o
 (compact storage, in the object header, as h5py writes by default; built only up to 10^4: h5py's
 own writing of compact attributes is quadratic), N string attributes in a new group's dense
 storage (``libver="latest"``), and N empty groups under ``/entry/instrument``. For each it times
-:func:`analysis.hdf5_probe.probe` (the forked child's whole walk), ``read_run`` with the probe
+:func:`analysis.runfiles.hdf5_probe.probe` (the forked child's whole walk), ``read_run`` with the probe
 and ``read_run(probe_first=False)``, and prints one line per file and a JSON object last. A probe
 that refuses a valid file prints its message instead of a time.
 """
@@ -24,10 +24,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from analysis.errors import RunFileError
-from analysis.hdf5_probe import probe
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.base.errors import RunFileError
+from analysis.runfiles.hdf5_probe import probe
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 
 #: The most compact attributes built: h5py writes each after a scan of all the others.
 COMPACT_MAX = 10_000

@@ -27,7 +27,7 @@ t1 = time.perf_counter()
 import bench.cli.run
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.runfile import write_run
-from analysis.pipeline import analyze_file
+from analysis.estimators.pipeline import analyze_file
 t['import bench (rest)'] = time.perf_counter() - t1
 t1 = time.perf_counter(); run = simulate(RunSettings(seed=7)); t2 = time.perf_counter()
 t['model (incl. cache load)'] = run.timings['model_s']

@@ -5,7 +5,7 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/spectrum.py [--runs 15]
 
-Times, median of ``--runs`` after a warm-up: :func:`analysis.reader.read_run`; the averaged
+Times, median of ``--runs`` after a warm-up: :func:`analysis.runfiles.reader.read_run`; the averaged
 autospectra of the three channels at the default set-up (Hanning, 6400 lines, 50 % overlap,
 linear over the 15 records that fit) given the channels already read; ``bench plot`` of the
 file (in-process, warm: imports done, figure written). Baselines in the same process:
@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -28,12 +29,15 @@ import numpy as np
 import scipy.signal
 from click.testing import CliRunner
 
-from analysis.cli_plot import plot
-from analysis.fft_analyser import autospectrum
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run
-from analysis.synth import add_noise, bouncing
-from analysis.windows import window
+from analysis.pulse.fft_analyser import autospectrum
+from analysis.pulse.windows import window
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec, write_run
+from bench.cli.plot import plot
+
+# the known-answer signals are the tests' own support (tests/synth.py), not part of the package
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from synth import add_noise, bouncing  # noqa: E402
 
 SPECTRUM_GOAL_MS = 30.0
 PLOT_GOAL_S = 1.5
@@ -108,7 +112,7 @@ def main(argv: list[str] | None = None) -> dict:
           f"to the bare figure {plot_ms / bare_ms:.2f}; goal "
           f"{PLOT_GOAL_S} s: {'met' if plot_ms / 1e3 <= PLOT_GOAL_S else 'NOT met'}")
     summary = {
-        "benchmark": "analysis.fft_analyser + bench plot",
+        "benchmark": "analysis.pulse.fft_analyser + bench plot",
         "samples_per_channel": int(data[0][0].size), "channels": 3, "runs": runs,
         "read_ms_median": round(read_ms, 3),
         "spectra_ms_median": round(spectra_ms, 3),

@@ -8,7 +8,7 @@ then once more under ``python -X importtime`` for its heaviest top-level imports
 so a package includes what it imports). Then the phases of a warm ``bench run --pressure 1.8``
 inside one fresh interpreter (median of ``REPEATS``): numpy, h5py, the project's modules, the
 compiled code made ready, the simulation, the file and its summary; by both routes the compiled
-code can come from (analysis.dsp.compiled): the extension modules the first run built, and numba
+code can come from (analysis.base.compiled): the extension modules the first run built, and numba
 with its disk cache, the route before version 0.5 (its import, the scipy.linalg that numba's first
 call imports for its BLAS check, and its one-time registry load count as "compiled code ready").
 Last line: one JSON object.
@@ -61,7 +61,7 @@ def _imports(argv: list[str], cwd: Path) -> list[tuple[str, float]]:
 
 #: The phases of a warm run, measured in the fresh interpreter that runs this [s]. With ``numba``
 #: as the second argument the process loads numba first, as it did before the extension modules
-#: (analysis.dsp.compiled), and its compiled functions come from numba's disk cache.
+#: (analysis.base.compiled), and its compiled functions come from numba's disk cache.
 _PHASES = r"""
 import json, sys, time
 marks = [time.perf_counter()]
@@ -69,8 +69,8 @@ import numpy
 marks.append(time.perf_counter())
 import h5py
 marks.append(time.perf_counter())
-from analysis.dsp import compiled
-from analysis.pipeline import analyze_file
+from analysis.base import compiled
+from analysis.estimators.pipeline import analyze_file
 from bench.stand.acquisition import Acquisition, RunSettings
 from bench.stand.runfile import write_run
 marks.append(time.perf_counter())

@@ -28,9 +28,9 @@ def hysteresis(path: Path = IMG / "hysteresis.png", seed: int = 1) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.pipeline import analyze_file
-    from analysis.reader import read_run
-    from analysis.transitions import envelope
+    from analysis.estimators.pipeline import analyze_file
+    from analysis.estimators.transitions import envelope
+    from analysis.runfiles.reader import read_run
     from bench.stand.acquisition import RunSettings, simulate
     from bench.stand.runfile import write_run
     from bench.stand.schedule import Schedule
@@ -92,9 +92,9 @@ def hysteresis_tightening(path: Path = IMG / "hysteresis-tightening.png", seed: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.pipeline import analyze_file
-    from analysis.reader import read_run
-    from analysis.transitions import envelope
+    from analysis.estimators.pipeline import analyze_file
+    from analysis.estimators.transitions import envelope
+    from analysis.runfiles.reader import read_run
     from bench.stand.acquisition import RunSettings, simulate
     from bench.stand.runfile import write_run
     from bench.stand.schedule import Schedule

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from analysis.base.compiled import F1, F2, KernelSet
 from analysis.dsp import lite
-from analysis.dsp.compiled import F1, F2, KernelSet
 
 from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative
 

@@ -3,7 +3,7 @@ from pathlib import Path
 import click
 import pytest
 
-from analysis.cli import analyze, import_cmd
+from bench.cli.analyze import analyze, import_cmd
 from bench.frontend.module import Module
 from bench.frontend.server import BackgroundServer
 from bench.stand.acquisition import RunSettings

@@ -10,10 +10,10 @@ import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from synth import bouncing, simulated_style_run
 
-import analysis.writeback
-from analysis.runfile_writer import ChannelSpec, write_run
-from analysis.synth import bouncing, simulated_style_run
+import analysis.estimators.writeback
+from analysis.runfiles.writer import ChannelSpec, write_run
 
 CONTRACT_KEYS = {
     "file", "mode", "supply_pressure_bar", "oscillation", "amplitude_mm", "peak_to_peak_mm",
@@ -173,7 +173,7 @@ def test_failed_write_back_leaves_the_file_untouched(bench, sim, tmp_path, monke
         group["half"] = 1.0
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(analysis.writeback, "_write_group", explode)
+    monkeypatch.setattr(analysis.estimators.writeback, "_write_group", explode)
     result = _invoke(bench, "analyze", "--write-back", path)
     assert result.exit_code == 1
     assert result.stderr.strip() == f"error: {path}: write-back: No space left on device; the file is as it was"
@@ -193,7 +193,7 @@ def test_write_back_refuses_a_read_only_file(bench, sim, tmp_path):
 
 
 def test_as_a_real_subprocess(sim):
-    code = ("import click, sys; from analysis.cli import analyze; g = click.Group('bench'); "
+    code = ("import click, sys; from bench.cli.analyze import analyze; g = click.Group('bench'); "
             "g.add_command(analyze); g(sys.argv[1:])")
     done = subprocess.run([sys.executable, "-c", code, "analyze", "--json", str(sim), "nope.h5"],
                           capture_output=True, text=True, cwd=REPO, timeout=600)

@@ -11,14 +11,14 @@ import pytest
 import pyuff
 import scipy.io
 from click.testing import CliRunner
+from synth import simulated_style_run
 
-from analysis.cli import analyze, import_cmd
-from analysis.cli_export import export
-from analysis.cli_plot import plot
-from analysis.cli_runup import runup
-from analysis.cli_spectrum import compute_spectra, spectrum
-from analysis.reader import read_run
-from analysis.synth import simulated_style_run
+from analysis.runfiles.reader import read_run
+from bench.cli.analyze import analyze, import_cmd
+from bench.cli.export import export
+from bench.cli.plot import plot
+from bench.cli.runup import runup
+from bench.cli.spectrum import compute_spectra, spectrum
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -204,11 +204,13 @@ def test_plot_overlays_files_and_runup_writes_csv_and_png(bench, sim, tmp_path):
 
 
 def test_the_choices_written_out_for_help_are_the_analysers():
-    from analysis import cli_common, cli_export, cli_spectrum
-    from analysis.exporters import FORMATS
-    from analysis.fft_analyser import LINES
-    from analysis.trigger import SLOPES
-    from analysis.windows import COEFFICIENTS
+    from analysis.exchange.exporters import FORMATS
+    from analysis.pulse.fft_analyser import LINES
+    from analysis.pulse.trigger import SLOPES
+    from analysis.pulse.windows import COEFFICIENTS
+    from bench.cli import export as cli_export
+    from bench.cli import reading as cli_common
+    from bench.cli import spectrum as cli_spectrum
 
     assert cli_common.LINE_CHOICES == tuple(map(str, LINES))
     assert cli_common.WINDOW_CHOICES == tuple(sorted(COEFFICIENTS))
@@ -237,7 +239,7 @@ def test_a_csv_export_is_formatted_in_chunks_a_signal_can_fall_between(bench, si
     """
     import pandas as pd
 
-    from analysis.exporters import csv as csv_export
+    from analysis.exchange.exporters import csv as csv_export
 
     whole, chunked = tmp_path / "whole.csv", tmp_path / "chunked.csv"
     assert _invoke(bench, "export", sim, "--to", "csv", "-o", chunked).exit_code == 0

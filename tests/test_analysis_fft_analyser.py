@@ -8,8 +8,8 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.fft_analyser import LINES, analyser_setup, autospectrum, cross_spectra, psd
-from analysis.windows import COEFFICIENTS, window, window_info
+from analysis.pulse.fft_analyser import LINES, analyser_setup, autospectrum, cross_spectra, psd
+from analysis.pulse.windows import COEFFICIENTS, window, window_info
 
 FS = 8192.0
 WINDOWS = sorted(COEFFICIENTS)

@@ -1,4 +1,4 @@
-"""Known-answer and property tests of peak-to-peak by peak detection (analysis.peaks).
+"""Known-answer and property tests of peak-to-peak by peak detection (analysis.estimators.peaks).
 
 The impact-like waveforms have exactly known peak-to-peak: a ball bouncing elastically
 (parabolic flights, a cusp at each impact, harmonics falling as 1/k^2) and a sine resting
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from synth import add_noise, bouncing, clipped_sine, tone
 
-from analysis.oscillation import analyze_oscillation
-from analysis.peaks import peak_to_peak
-from analysis.synth import add_noise, bouncing, clipped_sine, tone
+from analysis.estimators.oscillation import analyze_oscillation
+from analysis.estimators.peaks import peak_to_peak
 
 
 def _t(fs, seconds=2.0):

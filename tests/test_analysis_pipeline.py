@@ -5,11 +5,11 @@ import math
 
 import numpy as np
 import pytest
+from synth import bouncing, clipped_sine, simulated_style_run
 
-from analysis.pipeline import analyze_file
-from analysis.results import RunAnalysis
-from analysis.runfile_writer import ChannelSpec, write_run
-from analysis.synth import bouncing, clipped_sine, simulated_style_run
+from analysis.estimators.pipeline import analyze_file
+from analysis.estimators.results import RunAnalysis
+from analysis.runfiles.writer import ChannelSpec, write_run
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
@@ -74,7 +74,7 @@ def test_to_frame_has_one_row():
     assert frame.shape[0] == 1 and frame.loc[0, "file"] == "x.h5"
 
 
-@pytest.mark.parametrize("module", ["analysis.peaks", "analysis.rotation", "analysis.importers._common"])
+@pytest.mark.parametrize("module", ["analysis.estimators.peaks", "analysis.estimators.rotation", "analysis.exchange.importers._common"])
 def test_docstring_examples(module):
     import doctest
     import importlib

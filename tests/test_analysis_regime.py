@@ -1,11 +1,11 @@
-"""Regime classification and steady windows (analysis.regime, analysis.rotation)."""
+"""Regime classification and steady windows (analysis.estimators.regime, analysis.estimators.rotation)."""
 
 import numpy as np
 import pytest
+from synth import bouncing, tone
 
-from analysis.oscillation import analyze_oscillation
-from analysis.rotation import steady_mean
-from analysis.synth import bouncing, tone
+from analysis.estimators.oscillation import analyze_oscillation
+from analysis.estimators.rotation import steady_mean
 
 FS = 65536.0
 T = np.arange(int(2 * FS)) / FS

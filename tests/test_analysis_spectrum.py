@@ -1,14 +1,14 @@
-"""Known-answer and property tests of the FFT frequency estimator (analysis.spectrum)."""
+"""Known-answer and property tests of the FFT frequency estimator (analysis.estimators.spectrum)."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from synth import add_noise, bouncing, tone
 
-from analysis.harmonics import harmonic_extent
-from analysis.sinefit import fit_sine
-from analysis.spectrum import dominant_frequency, fft_setup
-from analysis.synth import add_noise, bouncing, tone
+from analysis.estimators.harmonics import harmonic_extent
+from analysis.estimators.sinefit import fit_sine
+from analysis.estimators.spectrum import dominant_frequency, fft_setup
 
 ANALYSER_RATES = [2048.0, 4096.0, 8192.0, 16384.0, 32768.0, 65536.0]
 

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.fft_analyser import autospectrum
-from analysis.rotation import steady_mean
-from analysis.runup import spectrogram
-from analysis.spectrum import dominant_frequency
-from analysis.trigger import Trigger, trigger_points, triggered_records
+from analysis.estimators.rotation import steady_mean
+from analysis.estimators.spectrum import dominant_frequency
+from analysis.pulse.fft_analyser import autospectrum
+from analysis.pulse.runup import spectrogram
+from analysis.pulse.trigger import Trigger, trigger_points, triggered_records
 
 FS = 8192.0
 

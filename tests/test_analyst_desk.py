@@ -6,11 +6,11 @@ import click
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from synth import simulated_style_run
 
-from analysis.cli import analyze, import_cmd
-from analysis.cli_export import export
-from analysis.cli_spectrum import spectrum
-from analysis.synth import simulated_style_run
+from bench.cli.analyze import analyze, import_cmd
+from bench.cli.export import export
+from bench.cli.spectrum import spectrum
 
 
 @pytest.fixture
@@ -100,14 +100,14 @@ def test_one_channel_or_one_spectrum_is_singular(bench, sim, tmp_path):
 
 
 def test_counted():
-    from analysis.text import counted
+    from analysis.base.text import counted
 
     assert counted(1, "channel") == "1 channel" and counted(0, "channel") == "0 channels"
     assert counted(2, "spectrum", "spectra") == "2 spectra" and counted(1, "spectrum", "spectra") == "1 spectrum"
 
 
 def test_one_average_is_singular():
-    from analysis.fft_analyser import AnalyserSetup, averaging_text
+    from analysis.pulse.fft_analyser import AnalyserSetup, averaging_text
 
     setup = AnalyserSetup(sample_rate_hz=2560.0, lines=100, window="hann", overlap=0.5, averaging="linear",
                           averages=None)
@@ -219,7 +219,7 @@ def test_the_profile_names_in_help_are_the_shipped_profiles():
 
 @pytest.mark.parametrize("command", ["spectrum", "export"])
 def test_an_frf_from_few_averages_warns_that_its_coherence_is_meaningless(bench, sim, tmp_path, command):
-    from analysis.fft_analyser import MIN_COHERENCE_AVERAGES
+    from analysis.pulse.fft_analyser import MIN_COHERENCE_AVERAGES
 
     def frf(averages: int):
         out = ("--to", "csv", "--spectra", "-o", tmp_path / f"frf{averages}.csv") if command == "export" else ()

@@ -20,7 +20,7 @@ import h5py
 import numpy as np
 import pytest
 
-from analysis.dsp import compiled
+from analysis.base import compiled
 from bench.device.model import STATE_NAMES
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.runfile import write_run
@@ -60,7 +60,7 @@ print("numba" in sys.modules)
 def pair(request, tmp_path_factory):
     """The fixture's run made again, by numba in this process and by the extension modules in another.
 
-    (analysis.dsp.compiled: both routes must give the same numbers; the run in memory is this process's.)
+    (analysis.base.compiled: both routes must give the same numbers; the run in memory is this process's.)
     """
     folder = tmp_path_factory.mktemp("fixture")
     path = folder / "new.h5"

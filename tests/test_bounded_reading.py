@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from analysis.pipeline import analyze_file, analyze_run
-from analysis.reader import read_run, samples_to_read
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.estimators.pipeline import analyze_file, analyze_run
+from analysis.runfiles.reader import read_run, samples_to_read
+from analysis.runfiles.writer import ChannelSpec, write_run
 from bench.cli import cli
 
 FS = 8192.0

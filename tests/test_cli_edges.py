@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 from bench.cli import cli
 
 
@@ -41,7 +41,7 @@ def test_import_creates_its_folder_and_takes_the_run_options(tmp_path):
     out = tmp_path / "new" / "rec.h5"
     result = CliRunner().invoke(cli, ["import", str(src), "-o", str(out), "--pressure", "1.8", "--tightening", "0.5"])
     assert result.exit_code == 0, result.output
-    from analysis.reader import read_run
+    from analysis.runfiles.reader import read_run
 
     assert read_run(out).settings["supply_pressure"] == pytest.approx(1.8e5)
 

@@ -10,8 +10,8 @@ import sys
 import pytest
 from click.testing import CliRunner
 
-from analysis.cli import FORMAT_NAMES
 from bench.cli import cli
+from bench.cli.analyze import FORMAT_NAMES
 from bench.cli.group import COMMANDS, load
 
 HEAVY = ("numpy", "scipy", "h5py", "numba", "pandas", "rerun", "matplotlib", "dask", "pyuff")
@@ -56,10 +56,10 @@ def test_an_unknown_command_is_one_line_and_exit_2():
 
 
 def test_the_import_formats_written_out_are_the_importers():
-    from analysis.cli import IMPORTERS
-    from analysis.cli_common import FILE_FORMATS, FORMAT_ALIASES
-    from analysis.exporters import FORMATS as EXPORTERS
-    from analysis.importers import ALIASES, FORMATS
+    from analysis.exchange.exporters import FORMATS as EXPORTERS
+    from analysis.exchange.importers import ALIASES, FORMATS
+    from bench.cli.analyze import IMPORTERS
+    from bench.cli.reading import FILE_FORMATS, FORMAT_ALIASES
 
     assert FORMAT_NAMES == tuple(sorted(FORMATS))
     # one list of names on import and export, the importers' own names aliases on both

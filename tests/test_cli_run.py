@@ -12,8 +12,8 @@ import pytest
 from click.testing import CliRunner
 from interrupt import start_marked_bench
 
-from analysis.pipeline import analyze_file
-from analysis.reader import read_run
+from analysis.estimators.pipeline import analyze_file
+from analysis.runfiles.reader import read_run
 from bench.cli import cli
 
 SHORT = ["--duration", "0.4", "--sample-rate", "8192"]
@@ -176,12 +176,12 @@ def test_a_solver_failure_mid_run_is_one_line_and_writes_nothing(tmp_path, monke
 
 def test_the_summary_reads_the_file_just_written_without_the_metadata_probe(tmp_path, monkeypatch):
     # (the probe guards files from elsewhere against libhdf5 loops; this process wrote this one)
-    import analysis.reader
+    import analysis.runfiles.reader
 
     def refuse(path):
         raise AssertionError(f"probed {path}")
 
-    monkeypatch.setattr(analysis.reader, "probe", refuse)
+    monkeypatch.setattr(analysis.runfiles.reader, "probe", refuse)
     out = tmp_path / "x.h5"
     result = invoke("--pressure", "1.8", "--seed", "7", "--out", str(out), *SHORT)
     assert result.exit_code == 0, result.output

@@ -1,4 +1,4 @@
-"""The compiled functions' two routes (analysis.dsp.compiled): an extension module built once, or numba.
+"""The compiled functions' two routes (analysis.base.compiled): an extension module built once, or numba.
 
 A small set of its own, written into a temporary folder, stands for the project's: each process is a
 fresh interpreter with its own cache folder, as a user's commands are. What is checked: a second
@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.dsp import compiled
+from analysis.base import compiled
 
 TOY = '''
 from pathlib import Path
 
-from analysis.dsp.compiled import F1, KernelSet
+from analysis.base.compiled import F1, KernelSet
 
 KERNELS = KernelSet("toy", [Path(__file__)], [__name__], use_nrt=False)
 
@@ -251,7 +251,7 @@ def test_a_failing_compilers_output_goes_to_the_log_not_the_terminal(toy):
 _OTHER = """
 from pathlib import Path
 
-from analysis.dsp.compiled import F1, KernelSet
+from analysis.base.compiled import F1, KernelSet
 
 KERNELS = KernelSet("other", [Path(__file__)], [__name__], use_nrt=False)
 

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.pipeline import analyze_run
+from analysis.estimators.pipeline import analyze_run
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.inmemory import analysis_run

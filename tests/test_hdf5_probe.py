@@ -20,12 +20,12 @@ import h5py
 import numpy as np
 import pytest
 
-import analysis.reader
-from analysis.atomic import Interrupted, interrupt_handler, unhandled_signal
-from analysis.errors import RunFileError
-from analysis.hdf5_probe import PROBE_DEADLINE_S, probe, read_metadata
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run
+import analysis.runfiles.reader
+from analysis.base.atomic import Interrupted, interrupt_handler, unhandled_signal
+from analysis.base.errors import RunFileError
+from analysis.runfiles.hdf5_probe import PROBE_DEADLINE_S, probe, read_metadata
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="the probe needs os.fork")
 
@@ -158,7 +158,7 @@ def test_the_damage_really_hangs_h5py(damaged_dataset, damaged_attribute):
 def test_a_valid_file_passes_and_reads_exactly_as_without_the_probe(valid, forks, monkeypatch):
     probed = read_run(valid)
     assert_reaped(forks)
-    monkeypatch.setattr(analysis.reader, "probe", lambda path: None)
+    monkeypatch.setattr(analysis.runfiles.reader, "probe", lambda path: None)
     plain = read_run(valid)
     assert (probed.mode, probed.start_time) == (plain.mode, plain.start_time)
     assert repr(dict(probed.settings)) == repr(dict(plain.settings))  # NaN: unknown, in both
@@ -242,7 +242,7 @@ def test_without_fork_the_probe_is_skipped(valid, monkeypatch):
 
 
 def test_read_run_refuses_the_damaged_file(damaged_run, forks, monkeypatch):
-    monkeypatch.setattr(analysis.reader, "probe", lambda path: probe(path, deadline=SHORT))
+    monkeypatch.setattr(analysis.runfiles.reader, "probe", lambda path: probe(path, deadline=SHORT))
     with pytest.raises(RunFileError, match="HDF5 loops or stalls on it"):
         read_run(damaged_run)
     assert_reaped(forks)
@@ -251,7 +251,7 @@ def test_read_run_refuses_the_damaged_file(damaged_run, forks, monkeypatch):
 ORPHAN = """
 import os, sys
 from pathlib import Path
-from analysis.hdf5_probe import probe
+from analysis.runfiles.hdf5_probe import probe
 real = os.fork
 def fork():
     pid = real()

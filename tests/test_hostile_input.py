@@ -143,8 +143,8 @@ def test_a_reading_budget_that_is_not_a_finite_positive_number_is_bad_input(smal
 @pytest.mark.parametrize("value", ["inf", "many"])
 def test_the_api_hears_a_bad_reading_budget_too(monkeypatch, value):
     """Not an OverflowError (inf) nor a silent default (garbage): the environment's own error, naming it."""
-    from analysis.environment import EnvironmentValueError
-    from analysis.reader import READ_BUDGET_BYTES, read_budget_bytes
+    from analysis.base.environment import EnvironmentValueError
+    from analysis.runfiles.reader import READ_BUDGET_BYTES, read_budget_bytes
 
     monkeypatch.setenv("VIBROBENCH_READ_BUDGET_MB", value)
     with pytest.raises(EnvironmentValueError, match="VIBROBENCH_READ_BUDGET_MB"):
@@ -224,7 +224,7 @@ def test_a_missing_channel_lists_names_that_are_not_utf8(small_run, tmp_path):
 
 
 def test_printable_escapes_what_would_break_a_line_and_keeps_the_rest():
-    from analysis.text import printable
+    from analysis.base.text import printable
 
     assert printable("Druck ü 40 Hz") == "Druck ü 40 Hz"
     assert printable("a\nb\rc\td\x1b[31m\u2028") == "a\\nb\\rc\\td\\x1b[31m\\u2028"
@@ -243,7 +243,7 @@ def test_a_short_run_never_prints_a_negative_zero(tmp_path):
 
 
 def test_format_number_drops_the_sign_of_a_zero_only():
-    from analysis.text import format_number
+    from analysis.base.text import format_number
 
     assert format_number(-0.004, ".1f") == "0.0" and format_number(-0.0, ".2f") == "0.00"
     assert format_number(-0.06, ".1f") == "-0.1" and format_number(-1e-30, ".3g") == "-1e-30"
@@ -306,7 +306,7 @@ def test_sigterm_while_streaming_a_run_in_real_time_exits_143(tmp_path):
 
 
 def test_sigterm_while_viewing_a_file_in_real_time_exits_143(tmp_path):
-    from analysis.synth import simulated_style_run
+    from synth import simulated_style_run
 
     run = simulated_style_run(tmp_path / "long.h5", fs=2048.0, duration_s=60.0, truth=False)
     rrd = tmp_path / "long.rrd"
@@ -324,7 +324,7 @@ def test_sigterm_while_viewing_a_file_in_real_time_exits_143(tmp_path):
 _OUTSIDE = """
 import os, signal, sys
 import bench.cli
-from analysis.atomic import Interrupted
+from analysis.base.atomic import Interrupted
 
 def cli():
     if sys.argv[1] == "raise":  # as if the signal landed before the command line's handler was set

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from synth import bouncing
 
-from analysis.errors import SourceFileError
-from analysis.importers import import_file, read_source
-from analysis.pipeline import analyze_file
-from analysis.synth import bouncing
+from analysis.base.errors import SourceFileError
+from analysis.estimators.pipeline import analyze_file
+from analysis.exchange.importers import import_file, read_source
 
 
 def _write(path, header, rows, sep=","):

@@ -21,11 +21,11 @@ import pytest
 import scipy.io
 from bench_cli import invoke, one_line
 
-from analysis.errors import RunFileError, SourceFileError
-from analysis.exporters.uff58 import write_time
-from analysis.importers import import_file, read_source
-from analysis.reader import SAMPLE_RATE_RANGE_HZ, read_run, sample_rate_problem
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.base.errors import RunFileError, SourceFileError
+from analysis.exchange.exporters.uff58 import write_time
+from analysis.exchange.importers import import_file, read_source
+from analysis.runfiles.reader import SAMPLE_RATE_RANGE_HZ, read_run, sample_rate_problem
+from analysis.runfiles.writer import ChannelSpec, write_run
 
 
 def a_run(path: Path, n: int = 4096, rate: float = 1024.0) -> Path:
@@ -153,7 +153,7 @@ def test_a_csv_over_the_budget_is_refused_before_parsing(tmp_path, monkeypatch):
 
 
 def test_a_csv_read_in_chunks_names_the_row_of_a_bad_cell(tmp_path, monkeypatch):
-    monkeypatch.setattr("analysis.importers.csv.CHUNK_ROWS", 100)
+    monkeypatch.setattr("analysis.exchange.importers.csv.CHUNK_ROWS", 100)
     src = tmp_path / "bad.csv"
     rows = [f"{i / 1024:.6f},{'oops' if i == 250 else i % 7}\n" for i in range(400)]
     src.write_text("time [s],x [mm]\n" + "".join(rows))

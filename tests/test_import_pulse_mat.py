@@ -8,12 +8,12 @@ PULSE file is redistributable here, so the tests build them with scipy.io.savema
 import numpy as np
 import pytest
 import scipy.io
+from synth import add_noise, tone
 
-from analysis.errors import SourceFileError
-from analysis.importers import import_file, read_source
-from analysis.pipeline import analyze_file
-from analysis.reader import read_run
-from analysis.synth import add_noise, tone
+from analysis.base.errors import SourceFileError
+from analysis.estimators.pipeline import analyze_file
+from analysis.exchange.importers import import_file, read_source
+from analysis.runfiles.reader import read_run
 
 FS = 65536.0
 N = 65536

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from analysis.errors import SourceFileError
-from analysis.importers import import_file, read_source
-from analysis.pipeline import analyze_file
-from analysis.reader import read_run
+from analysis.base.errors import SourceFileError
+from analysis.estimators.pipeline import analyze_file
+from analysis.exchange.importers import import_file, read_source
+from analysis.runfiles.reader import read_run
 
 MIC = ["Sample_UFF58_ascii.uff", "Sample_UFF58b_bin.uff"]
 MPSTD = "MPSTD_Set001_2024_10_08_10_27_07.uff"

@@ -1,7 +1,7 @@
 """Live view in rerun: blocks, the recording read back with rerun's own reader, the CLI's edges.
 
 The recording is checked against the run file: every channel whole, equal to the file's
-channel in SI (as analysis.reader converts it), at its own rate and times.
+channel in SI (as analysis.runfiles.reader converts it), at its own rate and times.
 """
 import ast
 import os
@@ -17,10 +17,10 @@ from rerun.chunk import RrdReader
 from rrd_series import expected_times_ns, free_port, run_bench, scalar_series, static_components
 
 import bench
-from analysis.pipeline import analyze_file
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec
-from analysis.runfile_writer import write_run as write_measured
+from analysis.estimators.pipeline import analyze_file
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec
+from analysis.runfiles.writer import write_run as write_measured
 from bench.cli import cli
 from bench.live import blueprint
 from bench.live import stream as live

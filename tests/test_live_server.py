@@ -15,7 +15,7 @@ from interrupt import default_sigint
 from rerun.chunk import RrdReader
 from rrd_series import expected_times_ns, free_port, rerun_binary, run_bench, scalar_series, server_env, wait_until
 
-from analysis.reader import read_run
+from analysis.runfiles.reader import read_run
 
 # a recording saved from a stream has no footer (chunk manifest); rerun says so, and reads it whole
 pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")

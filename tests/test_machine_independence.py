@@ -35,7 +35,7 @@ import numpy as np
 from bench.device import gas, model
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.inmemory import analysis_run
-from analysis.pipeline import analyze_run
+from analysis.estimators.pipeline import analyze_run
 
 def digest(*arrays):
     h = hashlib.sha256()

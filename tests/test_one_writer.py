@@ -5,7 +5,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.runfile import channel_specs
 from bench.stand.runfile import write_run as write_simulated

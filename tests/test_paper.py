@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from analysis.pipeline import analyze_file
+from analysis.estimators.pipeline import analyze_file
 from bench.cli import cli
 
 

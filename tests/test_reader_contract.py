@@ -7,12 +7,12 @@ file with one exception type whose one-line message names the file and the part.
 import h5py
 import numpy as np
 import pytest
+from synth import simulated_style_run
 
-from analysis.errors import RunFileError
-from analysis.pipeline import analyze_file
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run
-from analysis.synth import simulated_style_run
+from analysis.base.errors import RunFileError
+from analysis.estimators.pipeline import analyze_file
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 
 
 def _spec(name="displacement", data=None, **kw):

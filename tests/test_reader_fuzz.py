@@ -19,9 +19,9 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from analysis.errors import RunFileError
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.base.errors import RunFileError
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 from bench.cli import cli
 
 #: The same 60 examples on every run: a random draw can hit a damaged global heap, on which libhdf5
@@ -154,7 +154,7 @@ def test_a_flipped_byte_anywhere(valid, tmp_path, offset, byte):
 def test_a_damaged_string_heap_does_not_hang(valid, tmp_path):
     """One byte of the file's global heap (an object's size, 4 -> 12) found by fuzzing: h5py's read of
     /entry/mode never returns. The promise is one line and an exit status, never a stuck process: the
-    reader's probe (analysis.hdf5_probe) meets the loop in a child it kills at its deadline.
+    reader's probe (analysis.runfiles.hdf5_probe) meets the loop in a child it kills at its deadline.
     """
     import subprocess
     import sys

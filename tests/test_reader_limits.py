@@ -22,10 +22,10 @@ import pytest
 from bench_cli import invoke, one_line
 from h5py import h5p, h5s, h5t, h5z
 
-from analysis.errors import RunFileError
-from analysis.hdf5_probe import probe
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.base.errors import RunFileError
+from analysis.runfiles.hdf5_probe import probe
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 
 SECRET = b"root:x:0:0:secret-bytes-of-another-file\n" * 4
 

@@ -29,9 +29,9 @@ from h5py import h5p, h5s, h5t, h5z
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from analysis.errors import RunFileError
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.base.errors import RunFileError
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec, write_run
 from bench.cli import cli
 
 pytestmark = pytest.mark.slow

@@ -1,4 +1,4 @@
-"""The README's layout section names every room of bench/ and every module in it, and nothing else."""
+"""The README's layout section names every room of bench/ and analysis/ and every module in it, and nothing else."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BENCH = ROOT / "bench"
+PACKAGES = ("bench", "analysis")
 
 
 def _layout() -> str:
@@ -15,22 +15,23 @@ def _layout() -> str:
 
 
 def _bullets() -> dict[str, str]:
-    """``bench/<room>/`` -> its bullet's text."""
+    """``<package>/<room>`` -> its bullet's text (``bench/<room>/``, ``analysis/<room>/``)."""
     found = {}
     for bullet in re.split(r"\n- ", _layout())[1:]:
-        m = re.match(r"`bench/(\w+)/`", bullet)
+        m = re.match(r"`(bench|analysis)/(\w+)/`", bullet)
         if m:
-            found[m.group(1)] = bullet.split("\n\n")[0]
+            found[f"{m.group(1)}/{m.group(2)}"] = bullet.split("\n\n")[0]
     return found
 
 
 def _rooms() -> dict[str, set[str]]:
-    """Each subpackage of bench/ and the names of its modules and sub-packages (data folders too)."""
+    """Each subpackage of bench/ and analysis/ and the names of its modules and sub-packages (data folders too)."""
     rooms = {}
-    for room in sorted(p for p in BENCH.iterdir() if (p / "__init__.py").is_file()):
-        names = {p.stem for p in room.glob("*.py") if p.stem != "__init__"}
-        names |= {p.name for p in room.iterdir() if p.is_dir() and p.name != "__pycache__"}
-        rooms[room.name] = names
+    for package in PACKAGES:
+        for room in sorted(p for p in (ROOT / package).iterdir() if (p / "__init__.py").is_file()):
+            names = {p.stem for p in room.glob("*.py") if p.stem != "__init__"}
+            names |= {p.name for p in room.iterdir() if p.is_dir() and p.name != "__pycache__"}
+            rooms[f"{package}/{room.name}"] = names
     return rooms
 
 
@@ -41,11 +42,11 @@ def test_every_room_has_a_bullet_and_every_bullet_a_room():
 def test_each_bullet_names_exactly_its_rooms_modules():
     rooms, bullets = _rooms(), _bullets()
     for room, names in rooms.items():
-        named = set(re.findall(r"`([\w]+)/?`", bullets[room])) - {room}
+        named = set(re.findall(r"`([\w]+)/?`", bullets[room])) - {room.split("/")[1]}
         # a sub-package's own modules may be listed in its parentheses
         nested = set()
-        for sub in (BENCH / room).iterdir():
+        for sub in (ROOT / room).iterdir():
             if (sub / "__init__.py").is_file():
                 nested |= {p.stem for p in sub.glob("*.py") if p.stem != "__init__"}
-        assert names <= named, f"bench/{room}/: README leaves out {sorted(names - named)}"
-        assert named <= names | nested, f"bench/{room}/: README names {sorted(named - names - nested)}, not in the tree"
+        assert names <= named, f"{room}/: README leaves out {sorted(names - named)}"
+        assert named <= names | nested, f"{room}/: README names {sorted(named - names - nested)}, not in the tree"

@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 from bench_cli import invoke, one_line
 
-import analysis.atomic
-from analysis.atomic import atomic_target, remove_stale_temporaries
-from analysis.reader import read_run
+import analysis.base.atomic
+from analysis.base.atomic import atomic_target, remove_stale_temporaries
+from analysis.runfiles.reader import read_run
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, grid, make_tasks, read_journal, run_sweep
 from bench.studies.sweep_folder import locked
@@ -80,7 +80,7 @@ def test_a_file_over_the_reading_budget_is_refused_and_the_budget_is_settable(sm
 
 
 def test_chunked_reading_gives_the_stored_samples(small_run, monkeypatch):
-    monkeypatch.setattr("analysis.reader.READ_CHUNK", 1000)  # many chunks, a ragged last one
+    monkeypatch.setattr("analysis.runfiles.reader.READ_CHUNK", 1000)  # many chunks, a ragged last one
     run = read_run(small_run)
     with h5py.File(small_run) as h5:
         ds = h5["entry/channels/displacement"]
@@ -121,7 +121,7 @@ def _signal_inside(monkeypatch, target: str, signum: int, *, swallowed: bool = F
                                                  (signal.SIGTERM, 143, "stopped by SIGTERM")])
 def test_a_signal_while_the_run_file_is_written_leaves_nothing_and_says_so(tmp_path, monkeypatch, signum, code,
                                                                            words):
-    _signal_inside(monkeypatch, "analysis.runfile_writer:_write_channel", signum)
+    _signal_inside(monkeypatch, "analysis.runfiles.writer:_write_channel", signum)
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == code
@@ -165,7 +165,7 @@ def test_a_ctrl_c_a_library_swallows_after_the_work_still_sets_the_status(tmp_pa
 def test_a_ctrl_c_while_an_import_writes_leaves_nothing(tmp_path, monkeypatch):
     src = tmp_path / "rec.csv"
     src.write_text("time [s],z [mm]\n" + "".join(f"{i / 1000},{np.sin(i / 10):.6f}\n" for i in range(2000)))
-    _signal_inside(monkeypatch, "analysis.runfile_writer:_write_channel", signal.SIGINT)
+    _signal_inside(monkeypatch, "analysis.runfiles.writer:_write_channel", signal.SIGINT)
     result = invoke("import", src, "-o", tmp_path / "rec.h5")
     assert result.exit_code == 130 and one_line(result) == "error: interrupted; no file written"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.csv"]
@@ -214,7 +214,7 @@ def full_disk(monkeypatch):
             fh.write(memoryview(data)[: len(data) // 2])
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(analysis.atomic, "write_bytes", write_half_then_fail)
+    monkeypatch.setattr(analysis.base.atomic, "write_bytes", write_half_then_fail)
 
 
 def test_a_full_disk_during_run_is_one_line_exit_1_and_no_leftovers(tmp_path, full_disk):
@@ -427,7 +427,7 @@ def test_running_out_of_memory_after_the_file_is_written_says_so(tmp_path, monke
     def no_memory(run, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr("analysis.pipeline.analyze_run", no_memory)  # the summary's analysis of the file
+    monkeypatch.setattr("analysis.estimators.pipeline.analyze_run", no_memory)  # the summary's analysis of the file
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == 1 and f"{out} was written" in one_line(result)
@@ -517,7 +517,7 @@ def test_a_growing_microphone_recording_is_not_called_decaying(real_dir, tmp_pat
 
 
 def test_a_record_that_ends_louder_than_it_began_is_not_decaying():
-    from analysis.oscillation import analyze_oscillation
+    from analysis.estimators.oscillation import analyze_oscillation
 
     fs, f0 = 4096.0, 31.0
     t = np.arange(int(4 * fs)) / fs

@@ -21,7 +21,7 @@ import pytest
 from click.testing import CliRunner
 
 import bench.live.rrd_file as rrd_file
-from analysis.atomic import WriteError
+from analysis.base.atomic import WriteError
 from bench.cli import cli
 
 REPO = Path(__file__).resolve().parents[1]

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from analysis.reader import read_run
-from analysis.runfile_writer import ChannelSpec
-from analysis.runfile_writer import write_run as write_imported
+from analysis.runfiles.reader import read_run
+from analysis.runfiles.writer import ChannelSpec
+from analysis.runfiles.writer import write_run as write_imported
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.runfile import DECIMATED_TRUTH_RATE, TRUTH_CHOICES, write_run

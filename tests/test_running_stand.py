@@ -14,8 +14,8 @@ from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.pipeline import analyze_file
-from analysis.transitions import WINDOW_S
+from analysis.estimators.pipeline import analyze_file
+from analysis.estimators.transitions import WINDOW_S
 from bench.cli.group import cli
 from bench.stand.acquisition import Acquisition, RunSettings, simulate
 from bench.stand.runfile import write_run
@@ -331,7 +331,7 @@ def test_a_scheduled_run_in_memory_is_analysed_as_its_file(tmp_path):
     """The schedule is part of what the reader reads (Run.schedule): the in-memory run carries it too, and both
     give the same segments and transitions.
     """
-    from analysis.pipeline import analyze_run
+    from analysis.estimators.pipeline import analyze_run
     from bench.stand.inmemory import analysis_run
 
     settings = replace(SHORT, supply_pressure=1.6e5, duration=1.0)

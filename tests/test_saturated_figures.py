@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from analysis.pipeline import analyze_file
-from analysis.runfile_writer import ChannelSpec, write_run
+from analysis.estimators.pipeline import analyze_file
+from analysis.runfiles.writer import ChannelSpec, write_run
 from bench.cli import cli
 from bench.cli.run import summary_line
 from bench.stand.acquisition import Instruments, RunSettings, simulate

@@ -23,7 +23,7 @@ from click.testing import CliRunner
 from interrupt import default_sigint
 from lanxi_client import Decoded, Rest, read_message, read_stream
 
-from analysis.reader import read_run
+from analysis.runfiles.reader import read_run
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings
 

@@ -71,7 +71,7 @@ def test_by_numba_a_second_process_loads_the_compiled_solver_from_the_cache(tmp_
     # the route of the studies (and of every function where no extension module can be built)
     code = (
         "import numpy as np\n"
-        "from analysis.dsp.compiled import load_numba\n"
+        "from analysis.base.compiled import load_numba\n"
         "from bench.device import profiles, solver\n"
         "from bench.device.model import initial_state, pack\n"
         "from bench.device.params import OperatingPoint\n"

@@ -3,7 +3,7 @@
 ``scipy.signal`` costs over a second at import, ``scipy.ndimage`` a third of one, numba with
 its registries about a second (docs/performance.md): neither ``bench analyze`` nor a warm
 ``bench run`` (whose compiled functions come from extension modules built by the first run,
-analysis.dsp.compiled) loads any of them. Each command runs in a fresh interpreter, as a user
+analysis.base.compiled) loads any of them. Each command runs in a fresh interpreter, as a user
 starts it, and reports the modules it ended with. Import checks only: the times are measured by
 benchmarks/startup.py, never asserted here.
 """

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from analysis.reader import read_run
+from analysis.runfiles.reader import read_run
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import (

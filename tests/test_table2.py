@@ -5,7 +5,7 @@ Reference values: the paper's Table 2 (bench/studies/data/table2.csv).
 
 import pytest
 
-from analysis.pipeline import analyze_run
+from analysis.estimators.pipeline import analyze_run
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.inmemory import analysis_run
 from bench.studies.paper import table2

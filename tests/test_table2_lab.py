@@ -6,7 +6,7 @@ the term that limits it (docs/model.md, Mechanisms).
 
 import pytest
 
-from analysis.pipeline import analyze_run
+from analysis.estimators.pipeline import analyze_run
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.inmemory import analysis_run
 from bench.studies.paper import table2

@@ -1,4 +1,4 @@
-"""One SI rule for every reader of channels: analysis.units.si_scale / si_samples."""
+"""One SI rule for every reader of channels: analysis.base.units.si_scale / si_samples."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import h5py
 import numpy as np
 import pytest
 
-from analysis.reader import read_run
-from analysis.units import UnitError, si_samples, si_scale
+from analysis.base.units import UnitError, si_samples, si_scale
+from analysis.runfiles.reader import read_run
 from bench.stand.acquisition import RunSettings, simulate
 from bench.stand.inmemory import analysis_run
 from bench.stand.runfile import write_run

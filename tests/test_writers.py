@@ -27,8 +27,8 @@ import h5py
 import pytest
 from bench_cli import invoke, one_line
 
-import analysis.atomic
-from analysis.atomic import TargetExists, WriteError, atomic_target, atomic_targets
+import analysis.base.atomic
+from analysis.base.atomic import TargetExists, WriteError, atomic_target, atomic_targets
 from bench.studies.sweep import read_journal, run_task
 
 FAST = ["--duration", "0.25", "--sample-rate", "4096"]
@@ -83,7 +83,7 @@ def appear_during(monkeypatch, target: str, path: Path, content: Path) -> None:
 # D9: two writers to one --out ------------------------------------------------------------
 
 #: During the work (the CLI's check is past), and inside the writer (its own check is past too).
-RUN_MOMENTS = ["bench.stand.acquisition:simulate", "analysis.atomic:write_bytes"]
+RUN_MOMENTS = ["bench.stand.acquisition:simulate", "analysis.base.atomic:write_bytes"]
 
 
 @pytest.mark.parametrize("moment", RUN_MOMENTS)
@@ -134,7 +134,7 @@ def test_a_real_second_run_finishing_first_is_not_lost(tmp_path, monkeypatch):
     assert seed_of(out) == 2 and temporaries(tmp_path) == []
 
 
-@pytest.mark.parametrize("moment", ["analysis.importers:read_source", "analysis.atomic:write_bytes"])
+@pytest.mark.parametrize("moment", ["analysis.exchange.importers:read_source", "analysis.base.atomic:write_bytes"])
 def test_an_import_written_meanwhile_is_refused_without_force(tmp_path, monkeypatch, other_run, csv_source, moment):
     out = tmp_path / "rec.h5"
     appear_during(monkeypatch, moment, out, other_run)
@@ -149,7 +149,7 @@ def test_an_import_written_meanwhile_is_refused_without_force(tmp_path, monkeypa
 def test_an_import_with_force_replacing_a_file_written_meanwhile_says_so(tmp_path, monkeypatch, other_run,
                                                                         csv_source):
     out = tmp_path / "rec.h5"
-    appear_during(monkeypatch, "analysis.importers:read_source", out, other_run)
+    appear_during(monkeypatch, "analysis.exchange.importers:read_source", out, other_run)
     result = invoke("import", csv_source, "-o", out, "--force")
     assert result.exit_code == 0, result.output
     assert result.stderr.splitlines() == [f"note: replaced {out}, written meanwhile by another process"]
@@ -168,7 +168,7 @@ def test_every_file_a_user_names_is_refused_when_written_meanwhile(tmp_path, mon
     """One mechanism for every writer: the target appears just before the last step."""
     args = [a.format(run=other_run, out=tmp_path / "x") for a in args]
     out = Path(args[-1])
-    appear_during(monkeypatch, "analysis.atomic:_commit", out, other_run)
+    appear_during(monkeypatch, "analysis.base.atomic:_commit", out, other_run)
     result = invoke(*args)
     assert result.exit_code == 2, result.output
     assert one_line(result) == f"error: {option} {out}: {MEANWHILE}"
@@ -284,7 +284,7 @@ def test_a_full_disk_under_a_process_sweep_is_the_workers_line(tmp_path, monkeyp
             fh.write(memoryview(data)[: len(data) // 2])
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(analysis.atomic, "write_bytes", write_half_then_fail)  # in the forked workers too
+    monkeypatch.setattr(analysis.base.atomic, "write_bytes", write_half_then_fail)  # in the forked workers too
     out = tmp_path / "sw"
     result = invoke(*SWEEP, "--out", out)
     assert result.exit_code == 1, result.output
@@ -332,7 +332,7 @@ def full_disk_for(monkeypatch, module) -> None:
     (["export", "{run}", "--to", "uff58", "--binary", "-o", "{out}.uff"], "pyuff.datasets.dataset_58"),
     (["spectrum", "{run}", "--lines", "100", "--channel", "displacement", "--out", "{out}.uff"], "pyuff.pyuff"),
     (["export", "{run}", "--to", "csv", "-o", "{out}.csv"], "pandas.io.common"),
-    (["export", "{run}", "--to", "mat", "-o", "{out}.mat"], "analysis.exporters.pulse_mat"),
+    (["export", "{run}", "--to", "mat", "-o", "{out}.mat"], "analysis.exchange.exporters.pulse_mat"),
 ])
 def test_an_export_on_a_full_disk_is_one_line_exit_1_and_no_file(tmp_path, monkeypatch, other_run, args, writer):
     args = [a.format(run=other_run, out=tmp_path / "x") for a in args]

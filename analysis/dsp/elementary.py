@@ -22,8 +22,8 @@ import math
 
 import numpy as np
 
+from analysis.base.compiled import F1, numba_loaded
 from analysis.dsp import lite
-from analysis.dsp.compiled import F1, numba_loaded
 
 # pi/2 as a 33-bit head (exact times any integer below 2^20) and the rest (fdlibm e_rem_pio2.c)
 _PIO2_HI = 1.57079632673412561417e00

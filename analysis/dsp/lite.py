@@ -26,7 +26,7 @@ the design's trigonometry by the C library's scalar functions):
   ``mode="mirror"``).
 
 The recursive filters cannot be vectorised: they run one loop over the samples. Once the
-loops' extension module is built (:mod:`analysis.dsp.compiled`: the first ``bench run``
+loops' extension module is built (:mod:`analysis.base.compiled`: the first ``bench run``
 builds it), they run compiled. Before that, short records (the analysis's decimated
 signals, a few thousand samples) run the loop in plain Python on Python floats, and from
 :data:`COMPILE_FROM` samples on the module is built first, so reading and analysing a file
@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.dsp.compiled import F1, KernelSet, numba_loaded
+from analysis.base.compiled import F1, KernelSet, numba_loaded
 
 #: Records of at least this many samples are filtered by the compiled loop [samples]: below
 #: it the Python loop (~0.3 us per sample and section) costs less than importing numba.

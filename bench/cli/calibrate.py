@@ -94,8 +94,8 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     settings and measured peak-to-peak amplitude, frequency and (optionally) angular
     velocity, e.g. bench/studies/data/table2.csv (its lab columns exp_A_mm, exp_f_hz).
     """
-    from analysis.atomic import atomic_targets
-    from analysis.cli_common import writing
+    from analysis.base.atomic import atomic_targets
+    from bench.cli.reading import writing
     from bench.device import profiles
     from bench.stand.acquisition import constant_names
     from bench.studies.calibration.calibrate import (

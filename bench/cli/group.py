@@ -4,7 +4,7 @@ Every command is named here with its one-line help and imported only when it run
 own ``--help`` is asked for).
 
 Each command lives in the module of its family (:mod:`bench.cli.run`, :mod:`bench.cli.studies`,
-:mod:`bench.cli.calibrate`, :mod:`analysis.cli`); ``tests/test_cli_group.py`` checks that the
+:mod:`bench.cli.calibrate`, :mod:`bench.cli.analyze`); ``tests/test_cli_group.py`` checks that the
 help written here is each command's own.
 """
 
@@ -24,9 +24,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
             "Simulate one run on the stand and write its run file; optionally stream it to rerun."),
     "view": ("bench.cli.run:view",
              "Replay a run file (simulated, measured or imported) in rerun, block by block."),
-    "analyze": ("analysis.cli:analyze",
+    "analyze": ("bench.cli.analyze:analyze",
                 "Analyse run files: vibration regime, frequency, amplitude, spin, supply pressure."),
-    "import": ("analysis.cli:import_cmd",
+    "import": ("bench.cli.analyze:import_cmd",
                "Convert a measured recording (UFF58, PULSE MATLAB, CSV) into a run file."),
     "sweep": ("bench.cli.studies:sweep",
               "Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."),
@@ -37,13 +37,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("bench.cli.calibrate:calibrate",
                   "Fit device constants to measured runs or a table; write the fitted profile and a fit report."),
     "stability": ("bench.cli.stability:stability", "Where the lid floats or sits, whether it is stable there, and why."),
-    "spectrum": ("analysis.cli_spectrum:spectrum",
+    "spectrum": ("bench.cli.spectrum:spectrum",
                  "Averaged autospectrum or PSD of a run file's channels; FRF and coherence with --reference."),
-    "export": ("analysis.cli_export:export",
+    "export": ("bench.cli.export:export",
                "Export a run file's channels for ME'scope, PULSE, MATLAB or a spreadsheet."),
-    "plot": ("analysis.cli_plot:plot",
+    "plot": ("bench.cli.plot:plot",
              "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
-    "runup": ("analysis.cli_runup:runup",
+    "runup": ("bench.cli.runup:runup",
               "Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."),
     "serve": ("bench.cli.serve:serve",
               "Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream."),
@@ -89,9 +89,9 @@ class BenchGroup(click.Group):
         user named that another process wrote while the command worked (2, as the check before
         the work says an existing file).
         """
-        from analysis.atomic import Interrupted as Signalled
-        from analysis.atomic import TargetExists, WriteError
-        from analysis.environment import EnvironmentValueError, check_environment
+        from analysis.base.atomic import Interrupted as Signalled
+        from analysis.base.atomic import TargetExists, WriteError
+        from analysis.base.environment import EnvironmentValueError, check_environment
         from bench.errors import BenchError
 
         try:
@@ -126,9 +126,9 @@ class BenchGroup(click.Group):
         """Run the group; in standalone mode every error is one line on stderr and an exit status."""
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        from analysis.atomic import Interrupted as Signalled
-        from analysis.atomic import forget_expected, unhandled_signal
-        from analysis.text import printable
+        from analysis.base.atomic import Interrupted as Signalled
+        from analysis.base.atomic import forget_expected, unhandled_signal
+        from analysis.base.text import printable
 
         unhandled_signal(clear=True)
         forget_expected()  # what an earlier command in this process checked is not this one's
@@ -139,7 +139,7 @@ class BenchGroup(click.Group):
             except click.exceptions.Exit as exc:
                 sys.exit(exc.exit_code)
             except click.ClickException as exc:
-                # a file's or a user's text inside the message prints on this one line (analysis.text)
+                # a file's or a user's text inside the message prints on this one line (analysis.base.text)
                 click.echo(f"error: {printable(exc.format_message())}", err=True)
                 sys.exit(exc.exit_code)
             except (click.Abort, KeyboardInterrupt) as exc:
@@ -174,7 +174,7 @@ class _Stopped(click.ClickException):
 def _signals_as_interrupts() -> Iterator[None]:
     """SIGINT and SIGTERM (what ``timeout`` and ``kill`` send) raise Interrupted: exit 130 or 143.
 
-    Through :func:`analysis.atomic.interrupt_handler`, which remembers the signal, so one whose
+    Through :func:`analysis.base.atomic.interrupt_handler`, which remembers the signal, so one whose
     exception a library swallowed still stops a sweep at its next run and still sets the status.
     """
     import signal
@@ -183,7 +183,7 @@ def _signals_as_interrupts() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    from analysis.atomic import interrupt_handler
+    from analysis.base.atomic import interrupt_handler
 
     previous = {sig: signal.signal(sig, interrupt_handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:

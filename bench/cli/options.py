@@ -16,8 +16,8 @@ from typing import Any, TypeVar
 
 import click
 
-from analysis.cli_common import FiniteFloatRange
-from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from bench.cli.reading import FiniteFloatRange
 from bench.device.profiles import available
 from bench.errors import BenchError
 from bench.stand.limits import LIMITS
@@ -86,7 +86,7 @@ def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, 
         raise UserError(f"{option} {path}: cannot create folder {parent}: {exc.strerror or exc}") from None
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{option} {path}: folder {parent} is not writable")
-    from analysis.atomic import expect
+    from analysis.base.atomic import expect
 
     expect(path)  # the write's last step compares: a file written meanwhile is refused or reported
     if path.exists() and not force:
@@ -115,12 +115,12 @@ class Interrupted(click.ClickException):
     def of(cls, exc: BaseException, rest: str) -> Interrupted:
         """The error for ``exc``, a KeyboardInterrupt: ``"interrupted"`` or ``"stopped by SIGTERM"``, then ``rest``.
 
-        The signal is the exception's own (:class:`analysis.atomic.Interrupted` carries it), or
+        The signal is the exception's own (:class:`analysis.base.atomic.Interrupted` carries it), or
         the one the command line's handler recorded: a library that catches the exception and
         raises a plain KeyboardInterrupt (or ends a stream with one) loses it on the way.
         """
-        from analysis.atomic import Interrupted as Signalled
-        from analysis.atomic import unhandled_signal
+        from analysis.base.atomic import Interrupted as Signalled
+        from analysis.base.atomic import unhandled_signal
 
         signum = getattr(exc, "signum", None) or unhandled_signal() or 2
         unhandled_signal(clear=True)  # reported here: not again as "interrupted as the work finished"

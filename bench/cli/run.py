@@ -63,7 +63,7 @@ def rrd_output(rrd: Path | None, force: bool, *, n_samples: int = 0) -> Path | N
     if rrd is None:
         return None
     path = check_output("--rrd", rrd, (".rrd",), "a rerun recording", force)
-    from analysis.atomic import ensure_free_space
+    from analysis.base.atomic import ensure_free_space
 
     # rerun's file sink blocks on a full disk instead of failing: refuse before streaming
     ensure_free_space(path, RRD_BYTES_PER_SAMPLE * n_samples + RRD_OVERHEAD_BYTES)
@@ -96,7 +96,7 @@ def live_session(*, view: bool, connect: str | None, rrd: Path | None, force: bo
     if not (view or connect or rrd):
         yield None
         return
-    from analysis.atomic import WriteError, atomic_target
+    from analysis.base.atomic import WriteError, atomic_target
     from bench.live.rrd_file import abandon, disk_full
     from bench.live.stream import LiveError, ViewerUnavailable, check_reachable, close_recording, open_recording
 
@@ -134,7 +134,7 @@ def live_session(*, view: bool, connect: str | None, rrd: Path | None, force: bo
 @contextmanager
 def _refused_if_taken(rrd: Path | None) -> Iterator[None]:
     """A recording whose name another process took while streaming: ``--rrd``'s bad input (2)."""
-    from analysis.atomic import TargetExists
+    from analysis.base.atomic import TargetExists
 
     try:
         yield
@@ -145,7 +145,7 @@ def _refused_if_taken(rrd: Path | None) -> Iterator[None]:
 def live_report(stats, rrd: Path | None) -> str:
     """One line on what was streamed."""
     where = f" -> {rrd}" if rrd else ""
-    from analysis.text import counted
+    from analysis.base.text import counted
 
     return (f"live: {counted(stats.blocks, 'block')}, {stats.data_s:.2f} s of run in {stats.wall_s:.2f} s, "
             f"block produced-to-sent max {stats.max_latency_s * 1e3:.0f} ms{where}")
@@ -177,8 +177,8 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     import signal
 
-    from analysis.atomic import Interrupted as SignalInterrupt
-    from analysis.atomic import TargetExists, WriteError
+    from analysis.base.atomic import Interrupted as SignalInterrupt
+    from analysis.base.atomic import TargetExists, WriteError
     from bench.device.solver import SolverError
     from bench.stand.acquisition import Acquisition, simulate
     from bench.stand.runfile import write_run
@@ -287,7 +287,7 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     a file without the model's true state (a measured one) is a note on stderr: its channels
     are replayed all the same.
     """
-    from analysis.errors import RunFileError
+    from analysis.base.errors import RunFileError
     from bench.live.stream import DEFAULT_BLOCK_SIZE, blocks_from_file, stream
 
     rrd = rrd_output(rrd, force)
@@ -296,12 +296,12 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
     except RunFileError as exc:
         raise UserError(str(exc)) from None
     if truth and not blocks.truth:
-        from analysis.text import printable
+        from analysis.base.text import printable
 
         click.echo(f"note: {printable(file)}: a {blocks.info.mode} file, no true state to show (/entry/truth); "
                    f"--truth is ignored, its channels are replayed", err=True)
     if rrd is not None:
-        from analysis.reader import read_run
+        from analysis.runfiles.reader import read_run
 
         channels = read_run(file).channels.values()
         rrd_output(rrd, True, n_samples=sum(c.data.size for c in channels) * (4 if truth else 1))
@@ -315,9 +315,9 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
 
 def summary_line(path: Path) -> str:
     """One line of what the analysis pipeline reads from the file (which this process has just written)."""
-    from analysis.pipeline import analyze_run
-    from analysis.reader import read_run
-    from analysis.text import format_number
+    from analysis.base.text import format_number
+    from analysis.estimators.pipeline import analyze_run
+    from analysis.runfiles.reader import read_run
 
     r = analyze_run(read_run(path, probe_first=False)).to_dict()  # the contract's JSON object
     bounds = set(r.get("lower_bounds", ()))

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from analysis.text import counted
+from analysis.base.text import counted
 from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_options, profile_help
 from bench.studies.axes import AXES
 
@@ -174,7 +174,7 @@ def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, wor
 
 def _write_csv(frame, path: Path) -> None:
     """A table of the command's own folder, atomically (a full disk leaves the old one or none)."""
-    from analysis.atomic import atomic_target
+    from analysis.base.atomic import atomic_target
 
     with atomic_target(path) as tmp:
         frame.to_csv(tmp, index=False)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.polynomial import chebyshev
 
-from analysis.dsp.compiled import intrinsic
+from analysis.base.compiled import intrinsic
 from bench.device.jit import njit
 
 #: Degree of every fitted polynomial (:func:`poly` is written out for it).

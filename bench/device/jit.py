@@ -4,7 +4,7 @@ numba's own cache keys a function on its own file only: a compiled solver that i
 right-hand side of another module would keep the old right-hand side after that module
 changed. Here the set's hash covers every file compiled into the solver, so any edit builds it
 again. The integrator's two entry points and the one function :func:`bench.device.model.pack`
-calls are exported into the set's extension module (:mod:`analysis.dsp.compiled`): a run
+calls are exported into the set's extension module (:mod:`analysis.base.compiled`): a run
 imports that module and never numba; the studies that call the model from Python load numba
 and its cached code as before.
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from analysis.dsp.compiled import KernelSet
+from analysis.base.compiled import KernelSet
 
 #: Every module whose functions are compiled into the solver.
 COMPILED_SOURCES = ("fitpoly.py", "gas.py", "model.py", "solver.py", "jit.py")
@@ -38,5 +38,5 @@ def njit(func=None, *, inline: bool = False, nrt: bool = True, export: str | Non
         return lambda f: njit(f, inline=inline, nrt=nrt, export=export)
     options: dict[str, Any] = {"cache": True, "error_model": "numpy", "inline": "always" if inline else "never"}
     if not nrt:
-        options["_nrt"] = False  # dropped where numba lacks it (analysis.dsp.compiled.Jitted.make)
+        options["_nrt"] = False  # dropped where numba lacks it (analysis.base.compiled.Jitted.make)
     return KERNELS.njit(func, export=export, **options)

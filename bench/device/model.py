@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.dsp.compiled import F1
+from analysis.base.compiled import F1
 from bench.device.fitpoly import N_COEF, monomials, nodes, poly
 from bench.device.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
 from bench.device.jit import njit

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.dsp.compiled import F1, F2, I1
+from analysis.base.compiled import F1, F2, I1
 from bench.device.jit import njit
 from bench.device.model import N_STATE, P_TAB_FIRST, ideal_supply_column, rhs
 from bench.errors import BenchError

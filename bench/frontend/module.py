@@ -20,7 +20,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from analysis.text import counted
+from analysis.base.text import counted
 from bench import __version__
 from bench.frontend.stream import (
     INT24_FULL_SCALE,

@@ -27,8 +27,8 @@ from pathlib import Path
 
 from aiohttp import web
 
-from analysis.text import printable
-from analysis.units import MM_PER_M, PA_PER_BAR
+from analysis.base.text import printable
+from analysis.base.units import MM_PER_M, PA_PER_BAR
 from bench.frontend.access import Access, format_host
 from bench.frontend.module import (
     DROPPED,

@@ -5,7 +5,7 @@ A :class:`Block` holds, for every signal, the samples delivered in [start, end),
 when its interval ends), with the signal's own rate and start offset, so slow and fast channels travel
 side by side unresampled, as in the run file. :func:`blocks_from_acquisition` takes
 them from the stand while it simulates (:class:`bench.stand.acquisition.Acquisition`),
-:func:`blocks_from_file` cuts any run file (read by :mod:`analysis.reader`) with
+:func:`blocks_from_file` cuts any run file (read by :mod:`analysis.runfiles.reader`) with
 :func:`cut_blocks`. Channels are converted to SI exactly as the analysis reader
 does (the stored numbers as float64 times one factor), so what is shown equals what is
 analysed. No rerun here: that is :mod:`bench.live.stream`.
@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING
 import h5py
 import numpy as np
 
-from analysis.hdf5_limits import check_budget
-from analysis.reader import SETTINGS_SI_UNITS, read_budget_bytes, read_run, sample_rate_problem
-from analysis.units import si_samples
+from analysis.base.units import si_samples
+from analysis.runfiles.hdf5_limits import check_budget
+from analysis.runfiles.reader import SETTINGS_SI_UNITS, read_budget_bytes, read_run, sample_rate_problem
 from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
@@ -205,7 +205,7 @@ def blocks_from_acquisition(acquisition: Acquisition, *, truth: bool = False, na
 
 def blocks_from_file(path: str | PathLike[str], block_size: int = DEFAULT_BLOCK_SIZE, *,
                      truth: bool = False) -> Blocks:
-    """Blocks of any run file (simulated, measured, imported), read by :func:`analysis.reader.read_run`.
+    """Blocks of any run file (simulated, measured, imported), read by :func:`analysis.runfiles.reader.read_run`.
 
     The file is read and checked before this returns, so a bad file fails here, not
     half-way through a stream. ``/entry/truth`` is opened only with ``truth=True`` and
@@ -213,7 +213,7 @@ def blocks_from_file(path: str | PathLike[str], block_size: int = DEFAULT_BLOCK_
 
     Raises
     ------
-    analysis.errors.RunFileError
+    analysis.base.errors.RunFileError
         The file breaks the run-file contract.
     """
     run = read_run(path)
@@ -238,7 +238,7 @@ def _truth_signal(name: str, units: str, data: np.ndarray, rate: float) -> Signa
 def _file_truth(path: Path, budget: int) -> tuple[Signal, ...]:
     """The 1-D states under /entry/truth with a unit and a physical rate (@dt, or truth/sample_rate).
 
-    Refused (:class:`analysis.errors.RunFileError`) when they take more than ``budget`` [bytes]
+    Refused (:class:`analysis.base.errors.RunFileError`) when they take more than ``budget`` [bytes]
     once read as float64, before any is read (the reader has checked that they are backed).
     """
     with h5py.File(path, "r") as h5:

@@ -6,7 +6,7 @@ forever in spite of its timeout (rerun-sdk 0.41: 3 times in 6 on a full tmpfs).
 So the stream never lets the sink meet a full disk if it can help it (:func:`guarded`: the
 folder's free space is checked before each block), and the end of a recording runs in a
 thread under a deadline (:func:`close_within`), which a full disk ends at once: one line,
-exit 1, the temporary ``.rrd`` removed by :func:`analysis.atomic.atomic_target`, no hang.
+exit 1, the temporary ``.rrd`` removed by :func:`analysis.base.atomic.atomic_target`, no hang.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from analysis.atomic import WriteError, ensure_free_space
+from analysis.base.atomic import WriteError, ensure_free_space
 
 #: Free space a block may never eat into [bytes]: the recording's footer and the blueprint.
 RESERVE_BYTES = 1 << 20
@@ -49,7 +49,7 @@ def guarded(blocks: Iterable[Any], rrd: Path, bytes_per_sample: int) -> Iterator
 
     Raises
     ------
-    analysis.atomic.WriteError
+    analysis.base.atomic.WriteError
         The disk has filled (``ENOSPC``), before the block that would not fit is sent.
     """
     for block in blocks:
@@ -73,7 +73,7 @@ def close_within(rec: Any, rrd: Path | None, timeout_s: float) -> None:
 
     Raises
     ------
-    analysis.atomic.WriteError
+    analysis.base.atomic.WriteError
         The file's disk is full.
     SinkTimeout
         The sinks did not finish in time (a viewer or server gone quiet).

@@ -31,10 +31,10 @@ from urllib.parse import urlsplit
 import numpy as np
 import rerun as rr
 
-from analysis.oscillation import analyze_oscillation
-from analysis.rotation import steady_mean
-from analysis.spectrum import dominant_frequency
-from analysis.units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
+from analysis.base.units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
+from analysis.estimators.oscillation import analyze_oscillation
+from analysis.estimators.rotation import steady_mean
+from analysis.estimators.spectrum import dominant_frequency
 from bench.errors import BenchError
 from bench.live import blueprint
 from bench.live.blocks import (
@@ -197,7 +197,7 @@ def close_recording(rec: rr.RecordingStream, timeout_s: float = FLUSH_TIMEOUT_S,
     ------
     LiveError
         A sink did not take the data within ``timeout_s`` (a viewer or server gone).
-    analysis.atomic.WriteError
+    analysis.base.atomic.WriteError
         The disk of ``rrd`` is full.
     """
     from bench.live.rrd_file import close_within

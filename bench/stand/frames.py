@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from analysis.frames import TIME_INDEX, unit_suffix
-from analysis.frames import channels_frame as analysis_channels_frame
+from analysis.runfiles.frames import TIME_INDEX, unit_suffix
+from analysis.runfiles.frames import channels_frame as analysis_channels_frame
 from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.stand.acquisition import Run
 from bench.stand.inmemory import analysis_run

@@ -1,16 +1,16 @@
 """A simulated run handed to the analysis pipeline without a file.
 
-The conversion to SI is the analysis reader's rule (:func:`analysis.units.si_samples`), so an
+The conversion to SI is the analysis reader's rule (:func:`analysis.base.units.si_samples`), so an
 in-memory analysis and the analysis of the written file see the same numbers, bit for bit.
 Used where files are not wanted (results-only sweeps, calibration).
 """
 
 from __future__ import annotations
 
-from analysis.reader import Channel
-from analysis.reader import Run as AnalysisRun
-from analysis.schedule import Schedule
-from analysis.units import si_samples
+from analysis.base.units import si_samples
+from analysis.runfiles.reader import Channel
+from analysis.runfiles.reader import Run as AnalysisRun
+from analysis.runfiles.schedule import Schedule
 from bench.stand.acquisition import Run
 
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the stand is imported when used: the command line imports this module at start
     from bench.stand.acquisition import RunSettings
 
-from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
 #: lab name -> (RunSettings field, SI per lab unit; None: not a number)
 LAB_FIELDS: dict[str, tuple[str, float | None]] = {

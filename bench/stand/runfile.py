@@ -17,10 +17,10 @@ from typing import TYPE_CHECKING, Any
 
 import h5py
 
-from analysis.atomic import checkpoint, expect
-from analysis.reader import SETTINGS_SI_UNITS
-from analysis.runfile_writer import ChannelSpec, write_dataset, write_scalar
-from analysis.runfile_writer import write_run as write_runfile
+from analysis.base.atomic import checkpoint, expect
+from analysis.runfiles.reader import SETTINGS_SI_UNITS
+from analysis.runfiles.writer import ChannelSpec, write_dataset, write_scalar
+from analysis.runfiles.writer import write_run as write_runfile
 from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.device.profiles import device_sha256
 from bench.device.units import constant_unit
@@ -71,7 +71,7 @@ def truth_step(truth: str, truth_rate: float) -> int | None:
 
 
 def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decimated") -> Path:
-    """Write ``run`` to ``path`` (.h5) atomically, by :func:`analysis.runfile_writer.write_run`.
+    """Write ``run`` to ``path`` (.h5) atomically, by :func:`analysis.runfiles.writer.write_run`.
 
     ``truth`` says what ``/entry/truth`` keeps of the true state: ``"decimated"`` (the state
     at about 4096 Hz), ``"full"`` (every analyser sample) or ``"none"`` (:func:`truth_step`).
@@ -79,7 +79,7 @@ def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decima
     Raises
     ------
     FileExistsError
-        ``path`` exists and ``force`` is false (:class:`analysis.atomic.TargetExists`: it
+        ``path`` exists and ``force`` is false (:class:`analysis.base.atomic.TargetExists`: it
         appeared while the file was built).
     ValueError
         ``truth`` is not one of :data:`TRUTH_CHOICES`.

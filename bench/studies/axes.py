@@ -5,7 +5,7 @@ A module of its own so that the command line can state them without importing th
 
 from __future__ import annotations
 
-from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
 #: Sweepable settings: CLI name -> (RunSettings field, SI per CLI unit, CLI unit).
 AXES: dict[str, tuple[str, float, str]] = {

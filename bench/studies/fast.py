@@ -11,11 +11,11 @@ seed, same internal rate) and measures it directly.
 - reversals smaller than the probe could resolve (its noise times the pipeline's noise
   prominence) or than a quarter of the swing (the pipeline's prominence share) are merged;
 - whether there is an oscillation at all is the pipeline's test: the lift's spectral line at
-  the analyser's rate (:func:`analysis.spectrum.dominant_frequency`) and its seated span;
+  the analyser's rate (:func:`analysis.estimators.spectrum.dominant_frequency`) and its seated span;
 - regime, steady start and peak-to-peak come from the pipeline's own functions
-  (:func:`analysis.regime.cycle_series`, :func:`analysis.regime.classify`,
-  :func:`analysis.peaks.from_extrema`), frequency from the mean crest-to-crest period of
-  the analysed window, angular velocity from :func:`analysis.rotation.steady_mean` of the
+  (:func:`analysis.estimators.regime.cycle_series`, :func:`analysis.estimators.regime.classify`,
+  :func:`analysis.estimators.peaks.from_extrema`), frequency from the mean crest-to-crest period of
+  the analysed window, angular velocity from :func:`analysis.estimators.rotation.steady_mean` of the
   true rate, supply pressure from the true supply pressure's mean.
 
 What it leaves out, by design: every instrument's error. No probe sensitivity tolerance,
@@ -29,13 +29,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.oscillation import NOISE_PROMINENCE, PROMINENCE_FRACTION
-from analysis.peaks import from_extrema
-from analysis.pipeline import SEATED_SPAN_M, STILL_RAD_S
-from analysis.regime import classify, cycle_series
-from analysis.results import RunAnalysis
-from analysis.rotation import steady_mean
-from analysis.spectrum import dominant_frequency
+from analysis.estimators.oscillation import NOISE_PROMINENCE, PROMINENCE_FRACTION
+from analysis.estimators.peaks import from_extrema
+from analysis.estimators.pipeline import SEATED_SPAN_M, STILL_RAD_S
+from analysis.estimators.regime import classify, cycle_series
+from analysis.estimators.results import RunAnalysis
+from analysis.estimators.rotation import steady_mean
+from analysis.estimators.spectrum import dominant_frequency
 from bench.stand.acquisition import RunSettings, device_motion, stand_instruments
 
 #: Rows of the model's state (bench.device.model.STATE_NAMES) the fast path reads.
@@ -82,7 +82,7 @@ def zigzag(times: np.ndarray, values: np.ndarray, kinds: np.ndarray, threshold: 
 
     Consecutive turning points of one kind keep the more extreme; a reversal that moves
     less than ``threshold`` [m] from the last kept point is dropped. The result has the
-    layout of :func:`analysis.peaks.find_extrema` (``crest_times``, ``crest_values``,
+    layout of :func:`analysis.estimators.peaks.find_extrema` (``crest_times``, ``crest_values``,
     ``trough_times``, ``trough_values``).
     """
     kept_t: list[float] = []

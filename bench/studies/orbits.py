@@ -673,16 +673,16 @@ def continuation_diagram(s: Setting, name: str, lo: float, hi: float, step: floa
                          per_unit: float) -> tuple[Path, Path]:
     """:func:`diagram`, drawn to ``folder``/bifurcation-<name>.png and tabulated to .csv.
 
-    The figure and its table are one set (:func:`analysis.atomic.atomic_targets`): both are
+    The figure and its table are one set (:func:`analysis.base.atomic.atomic_targets`): both are
     complete on disk before either takes its name, so a full disk leaves neither, never a table
     without its figure. They replace the folder's earlier diagram of the same parameter.
 
     Raises
     ------
-    analysis.atomic.WriteError
+    analysis.base.atomic.WriteError
         The disk is full (or another write failure); neither file was written.
     """
-    from analysis.atomic import atomic_targets
+    from analysis.base.atomic import atomic_targets
 
     d = diagram(s, name, lo, hi, step)
     unit = label.split("[")[-1].rstrip("]") if "[" in label else "SI"

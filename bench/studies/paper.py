@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.atomic import atomic_target
+from analysis.base.atomic import atomic_target
 from bench.stand.acquisition import RunSettings
 from bench.studies.sweep import Executor, make_tasks, run_sweep
 
@@ -130,9 +130,9 @@ def plot_run(path: Path, png: Path, title: str, profile: str | None = None) -> N
     profile : str, optional
         Model profile, named in the legend.
     """
-    from analysis.pipeline import analyze_run
+    from analysis.estimators.pipeline import analyze_run
     from analysis.plots import plot_runs
-    from analysis.reader import read_run
+    from analysis.runfiles.reader import read_run
 
     run = read_run(path)
     label = f"bench, profile {profile}" if profile else f"bench, {Path(path).name}"

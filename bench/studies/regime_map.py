@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.atomic import atomic_target
+from analysis.base.atomic import atomic_target
 from bench.studies.sweep import AXES
 
 REGIMES = ("none", "decaying", "sustained")

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import brentq
 
-from analysis.units import PA_PER_BAR
+from analysis.base.units import PA_PER_BAR
 from bench.device.jit import njit
 from bench.device.model import (
     DAMP_SQUEEZE,

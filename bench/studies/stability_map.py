@@ -147,10 +147,10 @@ def plot_stability_map(frame, table, x_axis: str, y_axis: str, profile: str, png
 def write_overlay(frame, x_axis: str, y_axis: str, profile: str, folder: Path, title: str) -> tuple[Path, Path, int]:
     """stability.csv and map-stability.png in ``folder``; returns them and the number of disagreeing cells.
 
-    The table and its figure are one set (:func:`analysis.atomic.atomic_targets`): a full disk
+    The table and its figure are one set (:func:`analysis.base.atomic.atomic_targets`): a full disk
     leaves neither.
     """
-    from analysis.atomic import atomic_targets
+    from analysis.base.atomic import atomic_targets
 
     table = stability_frame(frame, x_axis, y_axis, profile)
     csv_path = folder / "stability.csv"

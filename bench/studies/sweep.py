@@ -31,7 +31,7 @@ import numpy as np
 if TYPE_CHECKING:
     import pandas
 
-from analysis.atomic import atomic_target
+from analysis.base.atomic import atomic_target
 from bench.errors import BadInput, BenchError
 from bench.stand.acquisition import LIMITS, RunSettings
 from bench.studies.axes import AXES
@@ -191,7 +191,7 @@ def run_task(task: Task) -> dict:
 
     Top-level so that worker processes and Dask workers can unpickle it.
     """
-    from analysis.pipeline import analyze_file, analyze_run
+    from analysis.estimators.pipeline import analyze_file, analyze_run
     from bench.stand.acquisition import simulate
     from bench.stand.inmemory import analysis_run
     from bench.stand.runfile import write_run
@@ -227,7 +227,7 @@ def _check_device(task: Task, device) -> None:
 
 def recover_task(task: Task) -> dict:
     """The row of a task whose file was written before a kill could journal it: analyse, don't rerun."""
-    from analysis.pipeline import analyze_file
+    from analysis.estimators.pipeline import analyze_file
 
     assert task.path is not None  # only tasks that write files land before their journal line
     return result_row(task, analyze_file(task.path))
@@ -297,8 +297,8 @@ def _done(task: Task, journal: Mapping[int, dict]) -> bool:
 
 
 def _readable(path: Path) -> bool:
-    from analysis.errors import RunFileError
-    from analysis.reader import read_run
+    from analysis.base.errors import RunFileError
+    from analysis.runfiles.reader import read_run
 
     try:
         read_run(path)
@@ -605,7 +605,7 @@ def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,
 def _run_locked(tasks, folder, executor, progress):
     import pandas as pd
 
-    from analysis.atomic import checkpoint, deferred_signals
+    from analysis.base.atomic import checkpoint, deferred_signals
 
     journal = read_journal(folder)
     pending = [t for t in tasks if not _done(t, journal)]

@@ -22,7 +22,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
-from analysis.atomic import atomic_target, is_temporary_of, remove_stale_temporaries
+from analysis.base.atomic import atomic_target, is_temporary_of, remove_stale_temporaries
 from bench.errors import BadInput
 
 MANIFEST = "sweep.json"

@@ -14,8 +14,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import fields
 
-from analysis.text import counted
-from analysis.units import MM_PER_M, PA_PER_BAR, RPM_PER_RAD_S
+from analysis.base.text import counted
+from analysis.base.units import MM_PER_M, PA_PER_BAR, RPM_PER_RAD_S
 from bench.device.profiles import Profile
 from bench.studies.calibration.calibrate import FD_STEP, MAX_CORRELATION, Fit
 

@@ -1,7 +1,7 @@
 """Measured operating points a calibration fits: from run files or from a table.
 
 A run file (measured, imported or simulated) is read and analysed exactly as
-``bench analyze`` does (:func:`analysis.reader.read_run`, :func:`analysis.pipeline.analyze_run`):
+``bench analyze`` does (:func:`analysis.runfiles.reader.read_run`, :func:`analysis.estimators.pipeline.analyze_run`):
 its settings group gives the operating point, its analysis the measured peak-to-peak
 amplitude, frequency and angular velocity. A CSV table gives the same per row.
 
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from analysis.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG, RAD_S_PER_RPM
+from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG, RAD_S_PER_RPM
 from bench.errors import BadInput
 
 #: The paper's and the lab's run length (Table 2: theta reached over the 2 s run) [s].
@@ -122,9 +122,9 @@ def target_from_run_file(path: Path) -> Target:
         Unreadable file, no displacement channel, no sustained oscillation, or an
         operating point the settings group does not give.
     """
-    from analysis.errors import RunFileError
-    from analysis.pipeline import analyze_run
-    from analysis.reader import read_run
+    from analysis.base.errors import RunFileError
+    from analysis.estimators.pipeline import analyze_run
+    from analysis.runfiles.reader import read_run
 
     try:
         run = read_run(path)

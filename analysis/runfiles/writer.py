@@ -1,0 +1,279 @@
+"""The writer of run files: imports and simulated runs alike (docs/runfile.md).
+
+It writes what the contract requires (root and entry attributes, mode, start time, settings,
+one NXsensor per channel, the channels) plus whatever the caller hands it: extra channel
+attributes and sensor fields, further settings and entry fields, instrument collections, and
+groups only a simulation has (its truth, through ``extend``). Writing is atomic
+(:func:`analysis.base.atomic.hdf5_target`): the file is built in memory, written under a temporary
+name in the destination folder and moved into place at the end, so a crash or an error never
+leaves a half-written run file behind; without ``force`` the last step refuses a file another
+process wrote meanwhile instead of replacing it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from os import PathLike
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from analysis.base.atomic import checkpoint, expect, hdf5_target
+from analysis.base.units import SI_UNIT_OF_MEASUREMENT, to_si
+from analysis.runfiles.reader import MODES, SETTINGS_SI_UNITS
+
+__all__ = ["ChannelSpec", "write_dataset", "write_run", "write_scalar"]
+
+DEFAULT_CREATOR = "vibrobench analysis"
+_CHUNK = 65536
+#: gzip level 1 with byte shuffling: most of the gain of higher levels at a fraction of the time.
+_COMPRESSION: dict[str, object] = dict(compression="gzip", compression_opts=1, shuffle=True)
+#: A field to write: (value, unit or None).
+Field = tuple[object, "str | None"]
+
+
+def write_dataset(group: h5py.Group, name: str, data: np.ndarray, units: str | None = None, *,
+                  compress: bool = True) -> h5py.Dataset:
+    """An array dataset, gzip-compressed in 64 Ki-sample chunks unless ``compress`` is false."""
+    data = np.asarray(data)
+    options = dict(chunks=(min(_CHUNK, data.size),), **_COMPRESSION) if compress and data.size else {}
+    ds = group.create_dataset(name, data=data, **options)
+    if units:
+        ds.attrs["units"] = units
+    return ds
+
+
+def write_scalar(group: h5py.Group, name: str, value: object, units: str | None = None) -> None:
+    """A field: a number, a string, a tuple (as an array); None is written as ``"none"``."""
+    if isinstance(value, (tuple, list)):
+        value = np.asarray(value)
+    elif value is None:
+        value = "none"
+    group[name] = value
+    if not units and np.asarray(value).dtype.kind in "iuf":
+        units = "1"  # every number carries a unit; a count or a ratio is a pure number
+    if units:
+        group[name].attrs["units"] = units
+
+
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec) -> None:
+    """``/entry/data``: one channel (the displacement if there is one) against time.
+
+    The NXdata group a NeXus viewer plots by default (the entry's ``@default``).
+    """
+    data = entry.create_group("data")
+    data.attrs.update(NX_class="NXdata", signal=spec.name, axes="time")
+    data[spec.name] = h5py.SoftLink(channel.name)
+    time = write_dataset(data, "time", float(spec.start_offset) + np.arange(channel.shape[0]) / spec.sample_rate, "s")
+    time.attrs["long_name"] = "time after start_time"
+    entry.attrs["default"] = "data"
+
+
+def _collection(parent: h5py.Group, name: str, nx_class: str, fields: Mapping[str, Field]) -> h5py.Group:
+    g = parent.create_group(name)
+    g.attrs["NX_class"] = nx_class
+    for key, (value, units) in fields.items():
+        write_scalar(g, key, value, units)
+    return g
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelSpec:
+    """One channel to write.
+
+    Attributes
+    ----------
+    name : str
+        Dataset name under ``/entry/channels`` (no ``/``).
+    data : numpy.ndarray
+        1-D finite samples in :attr:`units`.
+    measurement : str
+        Measurement word, e.g. ``"acceleration"``.
+    units : str
+        Unit of the stored numbers, e.g. ``"m/s2"``.
+    sample_rate : float
+        [Hz].
+    start_offset : float
+        First sample after start_time [s].
+    sensitivity : float or None
+        Volts per SI unit of the measurement; required when ``units == "V"``.
+    sensor : Mapping
+        Extra NXsensor fields (``model``, ``serial``, ...) written as datasets.
+    attrs : Mapping
+        Extra channel attributes (``original_units``, ``overload`` ...).
+    sensor_name : str or None
+        Name of the channel's NXsensor group; None: the channel's name.
+    sensor_fields : Mapping or None
+        The sensor's parameters as name -> (value, unit or None), as an instrument model
+        states them (``nx_attributes()``); they replace the ``measurement``, ``model`` and
+        ``sensitivity`` fields written otherwise.
+    """
+
+    name: str
+    data: np.ndarray
+    measurement: str
+    units: str
+    sample_rate: float
+    start_offset: float = 0.0
+    sensitivity: float | None = None
+    sensor: Mapping[str, object] = field(default_factory=dict)
+    attrs: Mapping[str, object] = field(default_factory=dict)
+    sensor_name: str | None = None
+    sensor_fields: Mapping[str, Field] | None = None
+
+    def __post_init__(self) -> None:
+        data = np.asarray(self.data)
+        if "/" in self.name or not self.name.strip():
+            raise ValueError(f"channel name={self.name!r} must be non-empty without '/'")
+        if data.ndim != 1 or data.size == 0:
+            raise ValueError(f"channel {self.name!r}: data must be 1-D, non-empty ({data.shape=})")
+        if not np.all(np.isfinite(data)):
+            raise ValueError(f"channel {self.name!r}: data must be finite")
+        if not (math.isfinite(self.sample_rate) and self.sample_rate > 0):
+            raise ValueError(f"channel {self.name!r}: sample_rate={self.sample_rate} must be > 0")
+        if self.units == "V" and self.measurement != "voltage" and not self.sensitivity:
+            raise ValueError(f"channel {self.name!r}: units 'V' need a sensitivity")
+        to_si(self.units)  # an unknown unit raises here, not in the reader later
+
+
+def write_run(
+    path: str | PathLike[str],
+    channels: Sequence[ChannelSpec],
+    *,
+    mode: str,
+    start_time: str | None = None,
+    settings: Mapping[str, float] | None = None,
+    creator: str = DEFAULT_CREATOR,
+    force: bool = False,
+    compress: bool = False,
+    extra_settings: Sequence[tuple[str, object, str | None]] = (),
+    entry_fields: Sequence[tuple[str, object, str | None]] = (),
+    collections: Mapping[str, Mapping[str, Field]] | None = None,
+    extend: Callable[[h5py.Group], None] | None = None,
+) -> Path:
+    """Write a contract run file atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination ``.h5`` file.
+    channels : sequence of ChannelSpec
+        At least one channel.
+    mode : {"simulated", "measured"}
+    start_time : str, optional
+        ISO 8601 with time zone; now (UTC) if omitted.
+    settings : Mapping[str, float], optional
+        Nominal settings in SI (Pa, m, rad, m, kg) by contract name; any not given is written
+        as NaN with its SI unit, meaning "not known" (imports of foreign recordings).
+    creator : str
+        Root ``@creator``.
+    force : bool
+        Replace an existing file; without it an existing file is an error, before the work
+        and again at the last step (a file another process wrote meanwhile is never replaced).
+    compress : bool
+        Store channels gzip-compressed (level 1, byte-shuffled, 64 Ki-sample chunks), as
+        the simulator does: most of the gain of higher levels at a fraction of the time.
+    extra_settings : sequence of (str, object, str or None)
+        Settings beyond the contract's, as (name, value, unit or None), written after them.
+    entry_fields : sequence of (str, object, str or None)
+        Fields of ``/entry`` beside ``start_time`` and ``mode`` (a simulation's ``duration``).
+    collections : Mapping or None
+        Instrument parameters that belong to no channel (the air supply, the analyser):
+        group name -> {field: (value, unit or None)}, written as NXcollection groups.
+    extend : callable or None
+        Called with ``/entry`` before the file is closed, to add what only the caller knows
+        (a simulation's ``truth``); the file still appears only if it returns.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` exists and ``force`` is false (:class:`analysis.base.atomic.TargetExists` when it
+        appeared while the file was built).
+    analysis.base.atomic.WriteError
+        The disk is full (or another write failure); nothing was written.
+    ValueError
+        Bad mode, no channels, duplicate names, unknown settings.
+    """
+    path = Path(path)
+    if mode not in MODES:
+        raise ValueError(f"{mode=} must be one of {MODES}")
+    if not channels:
+        raise ValueError("a run file needs at least one channel")
+    names = [c.name for c in channels]
+    if len(set(names)) != len(names):
+        raise ValueError(f"channel names must be unique, got {names}")
+    settings = dict(settings or {})
+    unknown = set(settings) - set(SETTINGS_SI_UNITS)
+    if unknown:
+        raise ValueError(f"unknown settings {sorted(unknown)}; valid: {sorted(SETTINGS_SI_UNITS)}")
+    expect(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"{path} exists (use force to replace it)")
+    now = datetime.now(UTC).isoformat(timespec="seconds")
+    with hdf5_target(path, replace=force) as h5:
+        h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
+        entry = h5.create_group("entry")
+        entry.attrs["NX_class"] = "NXentry"
+        entry["start_time"] = start_time or now
+        entry["mode"] = mode
+        for name, value, unit in entry_fields:
+            write_scalar(entry, name, value, unit)
+        group = entry.create_group("settings")
+        group.attrs["NX_class"] = "NXparameters"
+        for name, unit in SETTINGS_SI_UNITS.items():
+            group[name] = float(settings.get(name, math.nan))
+            group[name].attrs["units"] = unit
+        for name, value, unit in extra_settings:
+            write_scalar(group, name, value, unit)
+        instrument = entry.create_group("instrument")
+        instrument.attrs["NX_class"] = "NXinstrument"
+        for name, fields in (collections or {}).items():
+            _collection(instrument, name, "NXcollection", fields)
+        chans = entry.create_group("channels")
+        chans.attrs["NX_class"] = "NXcollection"
+        for spec in channels:
+            checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
+            _write_channel(chans, instrument, spec, compress)
+        shown = next((c for c in channels if c.measurement == "displacement"), channels[0])
+        _nx_data(entry, chans[shown.name], shown)
+        if extend is not None:
+            extend(entry)
+    return path
+
+
+def _write_channel(chans: h5py.Group, instrument: h5py.Group, spec: ChannelSpec,
+                   compress: bool) -> None:
+    ds = write_dataset(chans, spec.name, spec.data, spec.units, compress=compress)
+    ds.attrs.update(
+        measurement=spec.measurement,
+        sample_rate=float(spec.sample_rate),
+        start_offset=float(spec.start_offset),
+    )
+    if spec.sensitivity is not None:
+        ds.attrs["sensitivity"] = float(spec.sensitivity)
+    ds.attrs.update(dict(spec.attrs))
+    if spec.sensor_fields is not None:
+        sensor = _collection(instrument, spec.sensor_name or spec.name, "NXsensor", spec.sensor_fields)
+        sensor["channel"] = h5py.SoftLink(ds.name)
+        return
+    sensor = instrument.create_group(spec.sensor_name or spec.name)
+    sensor.attrs["NX_class"] = "NXsensor"
+    sensor["measurement"] = spec.measurement
+    sensor["model"] = str(spec.sensor.get("model", "unknown"))
+    if spec.sensitivity is not None:
+        si = SI_UNIT_OF_MEASUREMENT.get(spec.measurement, "SI")
+        sensor["sensitivity"] = float(spec.sensitivity)
+        sensor["sensitivity"].attrs["units"] = f"V/{si}"
+    for key, value in spec.sensor.items():
+        if key != "model":
+            sensor[key] = value
+    sensor["channel"] = h5py.SoftLink(ds.name)  # the sensor points at what it recorded
