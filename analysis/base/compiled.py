@@ -15,6 +15,13 @@ find compiled callees. An exported function is the same code compiled by the sam
 the same options (an exported entry is a thin wrapper that calls the decorated function), so both
 routes give the same numbers to the bit; the tests hold them to that.
 
+The sets are built when the project is installed (``pip install``: ``setup.py`` runs
+:mod:`bench.compile`, which builds each set into :data:`INSTALLED`, beside this file), so the
+first run after the install imports them as every later one does. A set whose installed module
+is not there or not for this source version, numba, numpy or CPU (a source edited since the
+install, numba upgraded) is built by the first process that needs it into the cache folder, as
+before, and says so on a terminal.
+
 Without a C compiler (or with numba's ahead-of-time compiler missing) a set is not built: the
 functions run as numba dispatchers, slower to start, same numbers. Each failed build's reason is
 kept beside where the module would be (``<name>.failed``); after :data:`BUILD_ATTEMPTS` of them
@@ -55,9 +62,18 @@ BUILD_SPACE = 64 * 2**20
 F1, F2, I1 = "float64[::1]", "float64[:, ::1]", "int64[::1]"
 
 
+#: The folder of the modules built at install time (read-only at run time; may not exist).
+INSTALLED = Path(__file__).resolve().parent / "_built"
+
+
 def cache_root() -> Path:
     """The folder of all compiled code: ``$VIBROBENCH_CACHE``, or ``~/.cache/vibrobench``."""
     return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "vibrobench")
+
+
+def sets() -> tuple[KernelSet, ...]:
+    """Every kernel set defined so far (by the modules imported), in order."""
+    return tuple(_SETS)
 
 
 def numba_loaded() -> bool:
@@ -294,9 +310,16 @@ class KernelSet:
         """The extension module's import name."""
         return f"_vibrobench_{self.name}_{self.digest}"
 
-    def path(self) -> Path:
-        """Where the extension module is (or would be) kept."""
-        return cache_root() / "compiled" / (self.module_name + importlib.machinery.EXTENSION_SUFFIXES[0])
+    def path(self, folder: Path | None = None) -> Path:
+        """Where the extension module is (or would be) kept: in ``folder``, by default the cache's."""
+        return (folder or cache_root() / "compiled") / (self.module_name + importlib.machinery.EXTENSION_SUFFIXES[0])
+
+    def found(self) -> Path | None:
+        """The module's file where one is there: the one built at install, else the cache's."""
+        for path in (self.path(INSTALLED), self.path()):
+            if path.exists():
+                return path
+        return None
 
     def numba_cache_dir(self) -> Path:
         """Numba's own cache folder for the set's functions (the hash covers callees in other files)."""
@@ -319,7 +342,7 @@ class KernelSet:
 
     def built(self) -> bool:
         """Whether the extension module is there (no import, no build)."""
-        return self._module not in (False, None) or self.path().exists()
+        return self._module not in (False, None) or self.found() is not None
 
     def extension(self) -> ModuleType | None:
         """The set's extension module, built first if it is missing; None where it cannot be built.
@@ -334,7 +357,7 @@ class KernelSet:
             # this set's module missing, or another imported set's (its sources changed since its
             # build): built now, all of them, or that set's loops would run uncompiled for good
             # wherever their records are short
-            missing = self._module is None or any(k._module is False and not k.path().exists() for k in _SETS)
+            missing = self._module is None or any(k._module is False and k.found() is None for k in _SETS)
             if missing:
                 _announce_build()
                 for kernels in _SETS:
@@ -343,7 +366,13 @@ class KernelSet:
         return self._module if isinstance(self._module, ModuleType) else None
 
     def _load(self) -> ModuleType | None:
-        path = self.path()
+        for path in (self.path(INSTALLED), self.path()):
+            module = self._load_from(path)
+            if module is not None:
+                return module
+        return None
+
+    def _load_from(self, path: Path) -> ModuleType | None:
         if not path.exists():
             return None
         if not _intact(path):
@@ -362,6 +391,24 @@ class KernelSet:
         if not all(hasattr(module, name) for name in self.exports):
             return None
         return module
+
+    def build_into(self, folder: Path) -> str | None:
+        """Build the set's module into ``folder`` (the install's build); None, or why it failed.
+
+        The same build as a run's, under the same lock, with its reason kept the same way; only
+        the folder differs. Numba's own cache goes where :func:`cache_root` says.
+        """
+        path = self.path(folder)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with _locked(folder / ".lock"):
+                if self._load_from(path) is None:
+                    self._compile(path)
+                    if self._load_from(path) is None:
+                        return f"the module built at {path} does not import"
+        except Exception as exc:  # the install goes on: a run builds the set where it can
+            return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+        return None
 
     def _build(self) -> ModuleType | None:
         path = self.path()
