@@ -288,3 +288,43 @@ def test_a_set_whose_sources_changed_is_built_by_the_next_process_that_loads_ano
     proc = subprocess.run([sys.executable, "-c", _BOTH], env=_env(toy), capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert len(others()) == 2 and first in others()  # the changed set's module built beside the old one
+
+
+INSTALLED_PROBE = '''
+import sys
+from pathlib import Path
+from analysis.base import compiled
+compiled.INSTALLED = Path(sys.argv[1])
+''' + PROBE
+
+
+@pytest.mark.slow
+def test_a_set_built_at_install_is_what_the_next_process_runs_without_numba_or_a_build(toy):
+    # what setup.py does at `pip install`: bench.compile builds each set into the package's folder
+    build = ("import sys; from pathlib import Path; import toyloops; "
+             "print(toyloops.KERNELS.build_into(Path(sys.argv[1])))")
+    installed = toy / "installed"
+    done = subprocess.run([sys.executable, "-c", build, str(installed)], env=_env(toy), capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0 and done.stdout.strip() == "None", done.stderr
+    [module] = [p for p in installed.glob("_vibrobench_toy_*") if p.suffix != ".sha256"]
+    proc = subprocess.run([sys.executable, "-c", INSTALLED_PROBE, str(installed)], env=_env(toy),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == {"total": _expected_total(), "ratio": "inf",
+                                                                  "numba": False}
+    assert _modules(toy) == []  # nothing built in the cache
+    # a damaged installed module is not mapped: the run builds its own into the cache, same numbers
+    module.write_bytes(module.read_bytes()[:1000])
+    proc = subprocess.run([sys.executable, "-c", INSTALLED_PROBE, str(installed)], env=_env(toy),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["total"] == _expected_total()
+    assert len(_modules(toy)) == 1
+
+
+def test_the_install_build_without_a_folder_is_bad_input(capsys):
+    from bench import compile as install_build
+
+    assert install_build.main([]) == 2
+    assert capsys.readouterr().err == "usage: python -m bench.compile FOLDER\n"
