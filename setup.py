@@ -29,6 +29,7 @@ class BuildPyAndCompile(build_py):
     """``build_py``, then the kernel sets built into the package (the source tree when editable)."""
 
     def run(self) -> None:
+        """Copy the sources as setuptools does, then build the kernel sets beside them."""
         super().run()
         editable = getattr(self, "editable_mode", False)
         folder = (HERE if editable else Path(self.build_lib)) / BUILT
