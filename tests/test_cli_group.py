@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from bench.cli import cli
 from bench.cli.analyze import FORMAT_NAMES
-from bench.cli.group import COMMANDS, load
+from bench.cli.group import COMMANDS, load, short_help
 
 HEAVY = ("numpy", "scipy", "h5py", "numba", "pandas", "rerun", "matplotlib", "dask", "pyuff")
 PROBE = """
@@ -25,18 +25,18 @@ main()
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
-def test_the_group_knows_each_commands_own_one_line_help(name):
+def test_the_group_reads_each_commands_own_one_line_help_from_its_source(name):
     command = load(name)
     first_paragraph = " ".join((command.help or "").split("\n\n")[0].split())
-    assert COMMANDS[name][1] == first_paragraph
+    assert short_help(name) == first_paragraph and len(first_paragraph) > 20
 
 
 def test_the_group_lists_every_command_with_its_help():
     result = CliRunner().invoke(cli, ["--help"])
     assert result.exit_code == 0
-    for name, (_, short) in COMMANDS.items():
+    for name in COMMANDS:
         assert name in result.output
-        assert " ".join(result.output.split()).count(short) == 1
+        assert " ".join(result.output.split()).count(short_help(name)) == 1
 
 
 @pytest.mark.parametrize("args", [["--help"], *([name, "--help"] for name in sorted(COMMANDS))])

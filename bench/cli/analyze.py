@@ -21,7 +21,8 @@ import click
 from analysis.base.errors import FileError
 from analysis.base.text import format_number, printable
 from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
-from bench.cli.reading import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, FiniteFloatRange
+from bench.cli.options import FiniteFloatRange
+from bench.cli.reading import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice
 
 if TYPE_CHECKING:
     from analysis.estimators.results import RunAnalysis

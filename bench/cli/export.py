@@ -10,7 +10,8 @@ from pathlib import Path
 import click
 
 from analysis.base.text import counted
-from bench.cli.reading import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, BadInput, load, pick, target, writing
+from bench.cli.options import UserError
+from bench.cli.reading import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, load, pick, target, writing
 from bench.cli.spectrum import (
     compute_spectra,
     parse_trigger,
@@ -50,7 +51,7 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
     """
     key = "uff58b" if fmt == "uff58" and binary else fmt
     if binary and fmt != "uff58":
-        raise BadInput("--binary applies to --to uff58 only")
+        raise UserError("--binary applies to --to uff58 only")
     from analysis.exchange.exporters import export_run
 
     target("-o", out, SUFFIXES[key], force)
@@ -68,7 +69,7 @@ def export(file: Path, fmt: str, binary: bool, spectra: bool, density: bool, cha
         try:
             written, notes = export_run(run, out, key, channels=chosen, spectra=computed, force=force)
         except ValueError as exc:
-            raise BadInput(f"-o {out}: {exc}") from None
+            raise UserError(f"-o {out}: {exc}") from None
     for note in notes:
         click.echo(f"note: {note}", err=True)
     what = counted(len(computed), "spectrum", "spectra") if computed else counted(len(chosen or run.channels), "channel")

@@ -1,7 +1,8 @@
 """The ``bench`` group, lazy: ``bench --help`` imports click alone.
 
-Every command is named here with its one-line help and imported only when it runs (or its
-own ``--help`` is asked for).
+Every command is named here and imported only when it runs (or its own ``--help`` is asked
+for); the list of commands shows each one's help as its docstring states it, read from the
+command's source without importing it.
 
 Each command lives in the module of its family (:mod:`bench.cli.run`, :mod:`bench.cli.studies`,
 :mod:`bench.cli.calibrate`, :mod:`bench.cli.analyze`); ``tests/test_cli_group.py`` checks that the
@@ -10,49 +11,58 @@ help written here is each command's own.
 
 from __future__ import annotations
 
+import ast
+import functools
 import importlib
+import importlib.util
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import click
 
-#: name -> (module:attribute, one-line help as the command's docstring gives it).
-COMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("bench.cli.run:run",
-            "Simulate one run on the stand and write its run file; optionally stream it to rerun."),
-    "view": ("bench.cli.run:view",
-             "Replay a run file (simulated, measured or imported) in rerun, block by block."),
-    "analyze": ("bench.cli.analyze:analyze",
-                "Analyse run files: vibration regime, frequency, amplitude, spin, supply pressure."),
-    "import": ("bench.cli.analyze:import_cmd",
-               "Convert a measured recording (UFF58, PULSE MATLAB, CSV) into a run file."),
-    "sweep": ("bench.cli.studies:sweep",
-              "Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."),
-    "paper": ("bench.cli.studies:paper",
-              "Regenerate the paper's comparisons: Table 2 side by side, Figs. 4, 6, 9, report.md."),
-    "map": ("bench.cli.studies:regime_map",
-            "Regime map over two settings (default: pressure x tightening); results only; PNG and table."),
-    "calibrate": ("bench.cli.calibrate:calibrate",
-                  "Fit device constants to measured runs or a table; write the fitted profile and a fit report."),
-    "stability": ("bench.cli.stability:stability", "Where the lid floats or sits, whether it is stable there, and why."),
-    "spectrum": ("bench.cli.spectrum:spectrum",
-                 "Averaged autospectrum or PSD of a run file's channels; FRF and coherence with --reference."),
-    "export": ("bench.cli.export:export",
-               "Export a run file's channels for ME'scope, PULSE, MATLAB or a spreadsheet."),
-    "plot": ("bench.cli.plot:plot",
-             "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
-    "runup": ("bench.cli.runup:runup",
-              "Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."),
-    "serve": ("bench.cli.serve:serve",
-              "Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream."),
+#: name -> the command as module:attribute; its one-line help is its docstring's first paragraph.
+COMMANDS: dict[str, str] = {
+    "run": "bench.cli.run:run",
+    "view": "bench.cli.run:view",
+    "analyze": "bench.cli.analyze:analyze",
+    "import": "bench.cli.analyze:import_cmd",
+    "sweep": "bench.cli.studies:sweep",
+    "paper": "bench.cli.studies:paper",
+    "map": "bench.cli.studies:regime_map",
+    "calibrate": "bench.cli.calibrate:calibrate",
+    "stability": "bench.cli.stability:stability",
+    "spectrum": "bench.cli.spectrum:spectrum",
+    "export": "bench.cli.export:export",
+    "plot": "bench.cli.plot:plot",
+    "runup": "bench.cli.runup:runup",
+    "serve": "bench.cli.serve:serve",
 }
+
+
+@functools.cache
+def short_help(name: str) -> str:
+    """The command's one-line help, its docstring's first paragraph, read from its source unimported.
+
+    The help is written once, in the command's docstring; ``bench --help`` reads it from the
+    module's syntax tree (a few milliseconds a module) instead of importing the command.
+    """
+    module, attr = COMMANDS[name].split(":")
+    spec = importlib.util.find_spec(module)
+    if spec is None or spec.origin is None:
+        return ""
+    tree = ast.parse(Path(spec.origin).read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == attr:
+            return " ".join((ast.get_docstring(node) or "").split("\n\n")[0].split())
+    return ""
 
 
 def load(name: str) -> click.Command:
     """The command ``name``, its module imported now."""
-    module, attr = COMMANDS[name][0].split(":")
+    module, attr = COMMANDS[name].split(":")
     command = getattr(importlib.import_module(module), attr)
     assert isinstance(command, click.Command)
     return command
@@ -76,7 +86,7 @@ class BenchGroup(click.Group):
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         """The commands' list from :data:`COMMANDS`, without importing them."""
-        rows = [(name, COMMANDS[name][1]) for name in self.list_commands(ctx) if name in COMMANDS]
+        rows = [(name, short_help(name)) for name in self.list_commands(ctx) if name in COMMANDS]
         if rows:
             with formatter.section("Commands"):
                 formatter.write_dl(rows)
@@ -106,7 +116,9 @@ class BenchGroup(click.Group):
 
             raise (UserError if exc.exit_code == UserError.exit_code else click.ClickException)(str(exc)) from None
         except Signalled as exc:  # SIGINT or SIGTERM, and whether a file was still written
-            raise _Stopped(exc.message(), exc.exit_code) from None
+            from bench.cli.options import Stopped
+
+            raise Stopped(exc.message(), exc.signum) from None
         except WriteError as exc:  # a full disk, a quota: the work failed, nothing was left behind
             raise click.ClickException(str(exc)) from None
         except TargetExists as exc:
@@ -117,9 +129,9 @@ class BenchGroup(click.Group):
             raise click.ClickException("out of memory (try a shorter --duration or a lower --sample-rate)") from None
         except KeyboardInterrupt as exc:
             # else click prints an empty line before re-raising it as Abort: two lines, not one
-            from bench.cli.options import Interrupted
+            from bench.cli.options import Stopped
 
-            raise Interrupted.of(exc, "; no file written") from None
+            raise Stopped.of(exc, "; no file written") from None
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
@@ -159,20 +171,9 @@ class BenchGroup(click.Group):
         sys.exit(code if isinstance(code, int) else 0)
 
 
-class _Stopped(click.ClickException):
-    """A signal ended the command: its message says whether a file was written."""
-
-    def __init__(self, message: str, exit_code: int) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code  # type: ignore[misc]  # 130 or 143, per signal
-
-    def __reduce__(self) -> tuple:
-        return type(self), (self.message, self.exit_code)
-
-
 @contextmanager
 def _signals_as_interrupts() -> Iterator[None]:
-    """SIGINT and SIGTERM (what ``timeout`` and ``kill`` send) raise Interrupted: exit 130 or 143.
+    """SIGINT and SIGTERM (what ``timeout`` and ``kill`` send) raise analysis.base.atomic.Interrupted: exit 130 or 143.
 
     Through :func:`analysis.base.atomic.interrupt_handler`, which remembers the signal, so one whose
     exception a library swallowed still stops a sweep at its next run and still sets the status.

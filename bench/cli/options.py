@@ -17,12 +17,11 @@ from typing import Any, TypeVar
 import click
 
 from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
-from bench.cli.reading import FiniteFloatRange
 from bench.device.profiles import available
 from bench.errors import BenchError
 from bench.stand.limits import LIMITS
 
-__all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_KINDS", "UserError", "Interrupted",
+__all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_KINDS", "UserError", "Stopped",
            "check_output", "executor_options", "settings_options", "settings_from_options"]
 
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
@@ -39,6 +38,24 @@ def profile_help(what: str = "Model constant set") -> str:
 EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+class FiniteFloatRange(click.FloatRange):
+    """:class:`click.FloatRange` that also refuses ``nan`` and ``inf``: bad input, exit 2.
+
+    click reads both as floats and a range check lets them through (``nan`` compares false
+    with every bound, ``inf`` passes a range open above); further in they are failed reads
+    (an OverflowError) rather than the bad option they are.
+    """
+
+    def convert(self, value, param, ctx):  # click's own signature
+        """The option's value as a finite float within the range, or click's one-line failure."""
+        import math
+
+        number = click.FLOAT.convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return super().convert(number, param, ctx)
 
 
 def executor_options(default: str = "auto") -> Callable[[F], F]:
@@ -94,8 +111,11 @@ def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, 
     return path
 
 
-class Interrupted(click.ClickException):
-    """A signal while streaming: exit 130 for SIGINT (Ctrl-C), 143 for SIGTERM, as for any command.
+class Stopped(click.ClickException):
+    """A signal ended the command: exit 130 for SIGINT (Ctrl-C), 143 for SIGTERM, as for any command.
+
+    The command line's face of :class:`analysis.base.atomic.Interrupted` (the one exception a
+    signal raises in the work): a click exception, so that click prints its one line.
 
     Parameters
     ----------
@@ -109,10 +129,14 @@ class Interrupted(click.ClickException):
 
     def __init__(self, message: str, signum: int = 2) -> None:
         super().__init__(message)
-        self.exit_code = 128 + int(signum)  # type: ignore[misc]  # 130 or 143, per signal
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum  # type: ignore[misc]  # 130 or 143, per signal
+
+    def __reduce__(self) -> tuple:
+        return type(self), (self.message, self.signum)
 
     @classmethod
-    def of(cls, exc: BaseException, rest: str) -> Interrupted:
+    def of(cls, exc: BaseException, rest: str) -> Stopped:
         """The error for ``exc``, a KeyboardInterrupt: ``"interrupted"`` or ``"stopped by SIGTERM"``, then ``rest``.
 
         The signal is the exception's own (:class:`analysis.base.atomic.Interrupted` carries it), or

@@ -10,7 +10,8 @@ from pathlib import Path
 import click
 
 from analysis.base.atomic import atomic_target
-from bench.cli.reading import BadInput, load, target, writing
+from bench.cli.options import UserError
+from bench.cli.reading import load, target, writing
 
 
 @click.command("plot")
@@ -38,7 +39,7 @@ def plot(files: tuple[Path, ...], out: Path, channel: str | None, title: str | N
     for path in files:
         run = load(path)
         if channel is not None and channel not in run.channels:
-            raise BadInput(f"{path}: channel {channel!r} does not exist (channels: {', '.join(run.channels)})")
+            raise UserError(f"{path}: channel {channel!r} does not exist (channels: {', '.join(run.channels)})")
         displacement = channel if channel is not None and run.channels[channel].measurement == "displacement" else None
         items.append((run, analyze_run(run, channel=displacement)))
     # the device's figure (lift, cycles, spectrum, spin) where every file has a displacement to

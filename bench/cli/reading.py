@@ -1,7 +1,7 @@
 """What the analysis commands share: one-line bad-input errors, run loading, output targets.
 
 Bad input (a channel that does not exist, a span above fs/2.56, an output that exists)
-is :class:`BadInput`, exit status 2; a file that cannot be read is exit 1 (as for
+is :class:`bench.cli.options.UserError`, exit status 2; a file that cannot be read is exit 1 (as for
 ``bench analyze``). Both print one line and nothing is written.
 """
 
@@ -17,6 +17,7 @@ import click
 
 from analysis.base.errors import FileError
 from analysis.base.text import printable
+from bench.cli.options import UserError
 
 if TYPE_CHECKING:  # the reader imports h5py and numpy: not for --help
     from analysis.runfiles.reader import Channel, Run
@@ -26,24 +27,6 @@ if TYPE_CHECKING:  # the reader imports h5py and numpy: not for --help
 #: imports no numerical library.
 LINE_CHOICES = tuple(str(100 * 2**k) for k in range(10))
 WINDOW_CHOICES = ("flattop", "hann", "kaiser-bessel", "uniform")
-
-
-class FiniteFloatRange(click.FloatRange):
-    """:class:`click.FloatRange` that also refuses ``nan`` and ``inf``: bad input, exit 2.
-
-    click reads both as floats and a range check lets them through (``nan`` compares false
-    with every bound, ``inf`` passes a range open above); further in they are failed reads
-    (an OverflowError) rather than the bad option they are.
-    """
-
-    def convert(self, value, param, ctx):  # click's own signature
-        """The option's value as a finite float within the range, or click's one-line failure."""
-        import math
-
-        number = click.FLOAT.convert(value, param, ctx)
-        if not math.isfinite(number):
-            self.fail(f"{value!r} is not a finite number", param, ctx)
-        return super().convert(number, param, ctx)
 
 
 #: The foreign file formats, one list for ``bench import --format`` and ``bench export --to``
@@ -70,12 +53,6 @@ class AliasedChoice(click.Choice):
         return super().convert(value, param, ctx)
 
 
-class BadInput(click.ClickException):
-    """Bad input found after parsing: one line on stderr, exit status 2."""
-
-    exit_code = 2
-
-
 class FailedFile(click.ClickException):
     """A file that cannot be read or analysed: one line on stderr, exit status 1."""
 
@@ -96,10 +73,10 @@ def load(path: Path) -> Run:
 
 
 def pick(run: Run, names: tuple[str, ...] | list[str]) -> list[Channel]:
-    """The named channels, or a BadInput naming the file, the channel and the ones there are."""
+    """The named channels, or a UserError naming the file, the channel and the ones there are."""
     missing = [n for n in names if n not in run.channels]
     if missing:
-        raise BadInput(f"{run.path}: channel {missing[0]!r} does not exist "
+        raise UserError(f"{run.path}: channel {missing[0]!r} does not exist "
                        f"(channels: {', '.join(printable(n) for n in run.channels)})")
     return [run.channels[n] for n in names]
 
@@ -107,17 +84,17 @@ def pick(run: Run, names: tuple[str, ...] | list[str]) -> list[Channel]:
 def target(option: str, path: Path, suffixes: tuple[str, ...], force: bool) -> Path:
     """Check an output file before any work: its suffix, a writable folder, no unasked replacing."""
     if path.suffix.lower() not in suffixes:
-        raise BadInput(f"{option} {path}: must end in {' or '.join(suffixes)}")
+        raise UserError(f"{option} {path}: must end in {' or '.join(suffixes)}")
     parent = path.parent
     if not parent.is_dir():
-        raise BadInput(f"{option} {path}: folder {parent} does not exist")
+        raise UserError(f"{option} {path}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise BadInput(f"{option} {path}: folder {parent} is not writable")
+        raise UserError(f"{option} {path}: folder {parent} is not writable")
     from analysis.base.atomic import expect
 
     expect(path)  # the write's last step compares: a file written meanwhile is refused or reported
     if path.exists() and not force:
-        raise BadInput(f"{option} {path}: file exists; use --force to replace it")
+        raise UserError(f"{option} {path}: file exists; use --force to replace it")
     return path
 
 
@@ -136,6 +113,6 @@ def writing(option: str, path: Path) -> Iterator[None]:
     except WriteError as exc:
         raise FailedFile(str(exc)) from None
     except FileExistsError:  # past the check before the work: another process wrote it meanwhile
-        raise BadInput(f"{option} {path}: {TargetExists.REASON}") from None
+        raise UserError(f"{option} {path}: {TargetExists.REASON}") from None
     except OSError as exc:
-        raise BadInput(f"{option} {path}: cannot write: {exc.strerror or exc}") from None
+        raise UserError(f"{option} {path}: cannot write: {exc.strerror or exc}") from None

@@ -16,7 +16,7 @@ from typing import Any
 
 import click
 
-from bench.cli.options import Interrupted, UserError, check_output, settings_from_options, settings_options
+from bench.cli.options import Stopped, UserError, check_output, settings_from_options, settings_options
 
 
 def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> str:
@@ -208,7 +208,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
                 try:
                     stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
                 except KeyboardInterrupt as exc:  # SIGINT or SIGTERM: the status says which
-                    raise Interrupted.of(exc, " while streaming the run; no file written") from None
+                    raise Stopped.of(exc, " while streaming the run; no file written") from None
                 result = acquisition.run()
         except SolverError as exc:
             raise click.ClickException(f"run failed, nothing written: {exc}") from None
@@ -309,7 +309,7 @@ def view(file, rrd, connect, realtime, block_size, truth, force) -> None:
         try:
             stats = stream(rrd_guarded(blocks, rrd), rec, info=blocks.info, realtime=realtime)
         except KeyboardInterrupt as exc:  # SIGINT or SIGTERM: the status says which
-            raise Interrupted.of(exc, " while streaming; the recording is not complete") from None
+            raise Stopped.of(exc, " while streaming; the recording is not complete") from None
     click.echo(live_report(stats, rrd))
 
 

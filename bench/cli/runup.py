@@ -10,7 +10,8 @@ from pathlib import Path
 import click
 
 from analysis.base.atomic import atomic_target
-from bench.cli.reading import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target, writing
+from bench.cli.options import FiniteFloatRange, UserError
+from bench.cli.reading import LINE_CHOICES, WINDOW_CHOICES, load, pick, target, writing
 
 
 @click.command("runup")
@@ -34,7 +35,7 @@ def runup(file: Path, channel: str | None, lines: str, window: str, overlap_pct:
     if channel is None:
         found = run.by_measurement("displacement")
         if not found:
-            raise BadInput(f"{file}: no displacement channel; name one with --channel "
+            raise UserError(f"{file}: no displacement channel; name one with --channel "
                            f"(channels: {', '.join(run.channels)})")
         c = found[0]
     else:
@@ -44,7 +45,7 @@ def runup(file: Path, channel: str | None, lines: str, window: str, overlap_pct:
                            lines=None if lines is None else int(lines),
                            window=window, overlap=overlap_pct / 100.0)
     except ValueError as exc:
-        raise BadInput(f"{file}: channel {c.name!r}: {exc}") from None
+        raise UserError(f"{file}: channel {c.name!r}: {exc}") from None
     spins = run.by_measurement("angular_velocity")
     spin = gram.slice_means(spins[0].data, spins[0].sample_rate) if spins else None
     with writing("-o", out), atomic_target(out, replace=force) as tmp:

@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING
 
 import click
 
-from bench.cli.reading import LINE_CHOICES, WINDOW_CHOICES, BadInput, FiniteFloatRange, load, pick, target, writing
+from bench.cli.options import FiniteFloatRange, UserError
+from bench.cli.reading import LINE_CHOICES, WINDOW_CHOICES, load, pick, target, writing
 
 if TYPE_CHECKING:  # numpy and scipy behind these: imported when the command runs, not for --help
     import numpy as np
@@ -74,9 +75,9 @@ def parse_averages(text: str) -> tuple[str, int | None]:
             n = int(word)
             kind = "linear"
     except ValueError:
-        raise BadInput(f"--averages {text!r}: give N, exp:N, peak or all") from None
+        raise UserError(f"--averages {text!r}: give N, exp:N, peak or all") from None
     if n < 1:
-        raise BadInput(f"--averages {text!r}: N must be >= 1")
+        raise UserError(f"--averages {text!r}: N must be >= 1")
     return kind, n
 
 
@@ -95,7 +96,7 @@ def parse_trigger(spec: str | None, pretrigger: str, hysteresis: float) -> tuple
         if not parts or not math.isfinite(level):
             raise ValueError
     except (ValueError, IndexError):
-        raise BadInput(f"--trigger {spec!r}: give CH:LEVEL or CH:LEVEL:rising|falling") from None
+        raise UserError(f"--trigger {spec!r}: give CH:LEVEL or CH:LEVEL:rising|falling") from None
     text = pretrigger.strip()
     try:
         if text.endswith("%"):
@@ -103,7 +104,7 @@ def parse_trigger(spec: str | None, pretrigger: str, hysteresis: float) -> tuple
         else:
             trig = Trigger(level=level, slope=slope, pretrigger_samples=int(text), hysteresis=hysteresis)
     except ValueError as exc:
-        raise BadInput(f"--pretrigger {pretrigger!r}: {exc}") from None
+        raise UserError(f"--pretrigger {pretrigger!r}: {exc}") from None
     return ":".join(parts), trig
 
 
@@ -145,7 +146,7 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
 
     Raises
     ------
-    BadInput
+    UserError
         A channel that does not exist, a setting out of range for a channel, a reference or
         trigger channel at another sample rate: the message names file, channel and limit.
     """
@@ -166,13 +167,13 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
                 continue
             chosen.append(c)
         if not chosen:
-            raise BadInput(f"{run.path}: no channel fits the set-up ({notes[0].split(': ', 3)[-1]})")
+            raise UserError(f"{run.path}: no channel fits the set-up ({notes[0].split(': ', 3)[-1]})")
     for other, role in ((ref, "reference"), (trig_channel, "trigger")):
         if other is None:
             continue
         for c in chosen:
             if c.sample_rate != other.sample_rate or c.data.size != other.data.size:
-                raise BadInput(f"{run.path}: {role} channel {other.name!r} ({other.sample_rate:g} Hz, "
+                raise UserError(f"{run.path}: {role} channel {other.name!r} ({other.sample_rate:g} Hz, "
                                f"{other.data.size} samples) does not match channel {c.name!r} "
                                f"({c.sample_rate:g} Hz, {c.data.size} samples)")
     spectra: list[Spectrum | CrossSpectra] = []
@@ -192,7 +193,7 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
                                              units_y=c.units, input=ref.name, output=c.name,
                                              records=pair, **_without_lines(settings, records)))
         except ValueError as exc:
-            raise BadInput(f"{run.path}: channel {c.name!r}: {exc}") from None
+            raise UserError(f"{run.path}: channel {c.name!r}: {exc}") from None
     notes += _coherence_notes(run, spectra)
     return spectra, notes
 
@@ -308,7 +309,7 @@ def write_spectra_out(run: Run, spectra: list, out: Path, measurements: dict[str
 
     Raises
     ------
-    BadInput
+    UserError
         Nothing to write, or ``out`` appeared meanwhile (without ``force``) or cannot be written.
     FailedFile
         The disk is full (or another write failure); nothing was written.
@@ -328,4 +329,4 @@ def write_spectra_out(run: Run, spectra: list, out: Path, measurements: dict[str
         try:
             export_run(run, out, "csv" if suffix == ".csv" else "uff58", spectra=spectra, force=force)
         except ValueError as exc:
-            raise BadInput(f"--out {out}: {exc}") from None
+            raise UserError(f"--out {out}: {exc}") from None

@@ -1,6 +1,6 @@
 """The virtual stand: supply -> device -> instruments -> analyser -> channels.
 
-:func:`simulate` is the Python API: :class:`RunSettings` in, :class:`Run` out; the
+:func:`simulate` is the Python API: :class:`RunSettings` in, :class:`SimulatedRun` out; the
 run file and the CLI are layers over it. Each noisy part draws from its own
 ``numpy.random.Generator``, derived from the run's seed by a fixed key, so one
 seed reproduces every channel bit for bit and adding an instrument does not
@@ -273,8 +273,13 @@ class Channel:
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
-class Run:
-    """A finished simulated acquisition: settings, channels and the true state."""
+class SimulatedRun:
+    """A finished simulated acquisition: settings, channels and the true state.
+
+    Not the reader's :class:`analysis.runfiles.reader.Run` (a file's contract content): this one
+    holds what only the simulator knows (the device, the instruments, the truth, the solver's
+    statistics); :func:`bench.stand.inmemory.analysis_run` gives the reader's view of it.
+    """
 
     settings: RunSettings
     device: Device
@@ -345,10 +350,10 @@ class Acquisition:
     The running stand (:class:`bench.stand.running.RunningStand`) stopped after
     ``settings.duration``, with the set-point table drawn ahead for that duration (so its
     noise is scaled by its own record, as it always was), keeping every block for the
-    finished :class:`Run`. The model advances one analyser block at a time (plus the few
+    finished :class:`SimulatedRun`. The model advances one analyser block at a time (plus the few
     samples of look-ahead the zero-delay anti-alias filter and the tachometer's hold need);
     each segment goes through the instruments' streams at once, and the block is handed on:
-    iterate the acquisition to watch it, call :meth:`run` for the finished :class:`Run`.
+    iterate the acquisition to watch it, call :meth:`run` for the finished :class:`SimulatedRun`.
     Every stage carries its state from block to block, so the run does not depend on the
     block size: ``Acquisition(s, block_size=B).run()`` is the same run for every B. Not a
     value object: it is the stand while it runs.
@@ -429,7 +434,7 @@ class Acquisition:
             yield block
         self._done = True
 
-    def run(self) -> Run:
+    def run(self) -> SimulatedRun:
         """The finished run (acquiring the blocks not yet taken)."""
         if not self._started:
             for _ in self:
@@ -438,7 +443,7 @@ class Acquisition:
             raise RuntimeError("the acquisition was not iterated to its end")
         channels = self._stand.record(*(np.concatenate(self._pieces[name]) for name in
                                         ("displacement", "angular_velocity", "supply_pressure")))
-        return Run(settings=self.settings, device=self.device, instruments=self.instruments, channels=channels,
+        return SimulatedRun(settings=self.settings, device=self.device, instruments=self.instruments, channels=channels,
                    truth=np.concatenate(self._truth_pieces), truth_rate=self.settings.sample_rate,
                    set_point_table=self.table, table_dt=_SET_POINT_DT, start_time=self.start_time,
                    solver_stats=self._stand.solver_stats, timings=dict(self.timings), schedule=self.schedule)
@@ -452,7 +457,7 @@ class Acquisition:
 
 
 def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
-             block_size: int = DEFAULT_BLOCK_SIZE, schedule: Schedule | None = None) -> Run:
+             block_size: int = DEFAULT_BLOCK_SIZE, schedule: Schedule | None = None) -> SimulatedRun:
     """Run the stand once, to the end (:class:`Acquisition` gives the blocks as they come).
 
     Parameters
@@ -468,7 +473,7 @@ def simulate(settings: RunSettings, instruments: Instruments | None = None, *,
 
     Returns
     -------
-    Run
+    SimulatedRun
         Channels as recorded (analyser channels in V with their sensitivities, the
         manometer in bar), the true state, the device and instruments as simulated.
 

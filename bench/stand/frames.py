@@ -15,19 +15,19 @@ import numpy as np
 from analysis.runfiles.frames import TIME_INDEX, unit_suffix
 from analysis.runfiles.frames import channels_frame as analysis_channels_frame
 from bench.device.model import STATE_NAMES, STATE_UNITS
-from bench.stand.acquisition import Run
+from bench.stand.acquisition import SimulatedRun
 from bench.stand.inmemory import analysis_run
 
 if TYPE_CHECKING:
     import pandas as pd
 
 
-def channels_frame(run: Run, sample_rate: float | None = None) -> pd.DataFrame:
+def channels_frame(run: SimulatedRun, sample_rate: float | None = None) -> pd.DataFrame:
     """The run's channels of one rate [SI] on their time index [s] (default: the analyser's).
 
     Parameters
     ----------
-    run : bench.stand.acquisition.Run
+    run : bench.stand.acquisition.SimulatedRun
         A simulated run (:func:`bench.simulate`).
     sample_rate : float, optional
         Rate of the channels to include [Hz]; ``10.0`` gives the manometer's supply pressure.
@@ -41,7 +41,7 @@ def channels_frame(run: Run, sample_rate: float | None = None) -> pd.DataFrame:
     return analysis_channels_frame(analysis_run(run), sample_rate)
 
 
-def truth_frame(run: Run) -> pd.DataFrame:
+def truth_frame(run: SimulatedRun) -> pd.DataFrame:
     """The model's true state at the analyser's sample instants [SI] on a time index [s].
 
     Columns ``lift_m`` (above the seat), ``velocity_m_s``, ``angle_rad``,

@@ -8,13 +8,12 @@ Used where files are not wanted (results-only sweeps, calibration).
 from __future__ import annotations
 
 from analysis.base.units import si_samples
-from analysis.runfiles.reader import Channel
-from analysis.runfiles.reader import Run as AnalysisRun
+from analysis.runfiles.reader import Channel, Run
 from analysis.runfiles.schedule import Schedule
-from bench.stand.acquisition import Run
+from bench.stand.acquisition import SimulatedRun
 
 
-def analysis_run(run: Run, name: str = "<memory>") -> AnalysisRun:
+def analysis_run(run: SimulatedRun, name: str = "<memory>") -> Run:
     """The channels and settings of ``run`` as the analysis reader would return them."""
     channels = {}
     for ch in run.channels:
@@ -29,5 +28,5 @@ def analysis_run(run: Run, name: str = "<memory>") -> AnalysisRun:
     if run.schedule is not None and run.schedule.changes:  # what the run file's /entry/schedule holds
         items = {item_name: values for item_name, values, _ in run.schedule.file_items()}
         schedule = Schedule(time=items["time"], supply_pressure=items["supply_pressure"], tightening=items["tightening"])
-    return AnalysisRun(path=name, mode="simulated", start_time=run.start_time, settings=settings, channels=channels,
+    return Run(path=name, mode="simulated", start_time=run.start_time, settings=settings, channels=channels,
                        schedule=schedule)

@@ -26,7 +26,7 @@ from bench.device.profiles import device_sha256
 from bench.device.units import constant_unit
 
 if TYPE_CHECKING:
-    from bench.stand.acquisition import Run
+    from bench.stand.acquisition import SimulatedRun
 
 def _flatten(prefix: str, obj: Any) -> dict[str, object]:
     out: dict[str, object] = {}
@@ -39,7 +39,7 @@ def _flatten(prefix: str, obj: Any) -> dict[str, object]:
     return out
 
 
-def channel_specs(run: Run) -> list[ChannelSpec]:
+def channel_specs(run: SimulatedRun) -> list[ChannelSpec]:
     """The run's channels as the one run-file writer takes them (the importers build the same)."""
     specs = []
     for ch in run.channels:
@@ -70,7 +70,7 @@ def truth_step(truth: str, truth_rate: float) -> int | None:
     return 1 if truth == "full" else max(1, int(truth_rate // DECIMATED_TRUTH_RATE))
 
 
-def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decimated") -> Path:
+def write_run(run: SimulatedRun, path: Path, *, force: bool = False, truth: str = "decimated") -> Path:
     """Write ``run`` to ``path`` (.h5) atomically, by :func:`analysis.runfiles.writer.write_run`.
 
     ``truth`` says what ``/entry/truth`` keeps of the true state: ``"decimated"`` (the state
