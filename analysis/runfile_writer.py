@@ -26,7 +26,8 @@ from .atomic import checkpoint, expect, hdf5_target
 from .reader import MODES, SETTINGS_SI_UNITS
 from .units import SI_UNIT_OF_MEASUREMENT, to_si
 
-__all__ = ["ChannelSpec", "write_dataset", "write_run", "write_scalar"]
+__all__ = ["ChannelSpec", "check_settings", "describe_channel", "write_dataset", "write_header", "write_run",
+           "write_scalar"]
 
 DEFAULT_CREATOR = "vibrobench analysis"
 _CHUNK = 65536
@@ -60,15 +61,26 @@ def write_scalar(group: h5py.Group, name: str, value: object, units: str | None 
         group[name].attrs["units"] = units
 
 
-def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec) -> None:
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec, *, piece: int | None = None) -> None:
     """``/entry/data``: one channel (the displacement if there is one) against time.
 
-    The NXdata group a NeXus viewer plots by default (the entry's ``@default``).
+    The NXdata group a NeXus viewer plots by default (the entry's ``@default``). ``piece``:
+    write the time axis that many samples at a time (a long growing file), else at once.
     """
     data = entry.create_group("data")
     data.attrs.update(NX_class="NXdata", signal=spec.name, axes="time")
     data[spec.name] = h5py.SoftLink(channel.name)
-    time = write_dataset(data, "time", float(spec.start_offset) + np.arange(channel.shape[0]) / spec.sample_rate, "s")
+    n = channel.shape[0]
+    if piece is None:
+        time = write_dataset(data, "time", float(spec.start_offset) + np.arange(n) / spec.sample_rate, "s")
+    else:
+        time = data.create_dataset("time", shape=(n,), dtype=np.float64, chunks=(min(_CHUNK, max(n, 1)),),
+                                   **_COMPRESSION)
+        time.attrs["units"] = "s"
+        for lo in range(0, n, piece):
+            checkpoint()
+            hi = min(n, lo + piece)
+            time[lo:hi] = float(spec.start_offset) + np.arange(lo, hi) / spec.sample_rate
     time.attrs["long_name"] = "time after start_time"
     entry.attrs["default"] = "data"
 
@@ -211,38 +223,18 @@ def write_run(
     names = [c.name for c in channels]
     if len(set(names)) != len(names):
         raise ValueError(f"channel names must be unique, got {names}")
-    settings = dict(settings or {})
-    unknown = set(settings) - set(SETTINGS_SI_UNITS)
-    if unknown:
-        raise ValueError(f"unknown settings {sorted(unknown)}; valid: {sorted(SETTINGS_SI_UNITS)}")
+    settings = check_settings(settings)
     expect(path)
     if path.exists() and not force:
         raise FileExistsError(f"{path} exists (use force to replace it)")
-    now = datetime.now(UTC).isoformat(timespec="seconds")
     with hdf5_target(path, replace=force) as h5:
-        h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
-        entry = h5.create_group("entry")
-        entry.attrs["NX_class"] = "NXentry"
-        entry["start_time"] = start_time or now
-        entry["mode"] = mode
-        for name, value, unit in entry_fields:
-            write_scalar(entry, name, value, unit)
-        group = entry.create_group("settings")
-        group.attrs["NX_class"] = "NXparameters"
-        for name, unit in SETTINGS_SI_UNITS.items():
-            group[name] = float(settings.get(name, math.nan))
-            group[name].attrs["units"] = unit
-        for name, value, unit in extra_settings:
-            write_scalar(group, name, value, unit)
-        instrument = entry.create_group("instrument")
-        instrument.attrs["NX_class"] = "NXinstrument"
-        for name, fields in (collections or {}).items():
-            _collection(instrument, name, "NXcollection", fields)
-        chans = entry.create_group("channels")
-        chans.attrs["NX_class"] = "NXcollection"
+        entry, instrument, chans = write_header(h5, mode=mode, start_time=start_time, settings=settings,
+                                                creator=creator, extra_settings=extra_settings,
+                                                entry_fields=entry_fields, collections=collections)
         for spec in channels:
             checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
-            _write_channel(chans, instrument, spec, compress)
+            describe_channel(write_dataset(chans, spec.name, spec.data, spec.units, compress=compress),
+                             instrument, spec)
         shown = next((c for c in channels if c.measurement == "displacement"), channels[0])
         _nx_data(entry, chans[shown.name], shown)
         if extend is not None:
@@ -250,9 +242,56 @@ def write_run(
     return path
 
 
-def _write_channel(chans: h5py.Group, instrument: h5py.Group, spec: ChannelSpec,
-                   compress: bool) -> None:
-    ds = write_dataset(chans, spec.name, spec.data, spec.units, compress=compress)
+def check_settings(settings: Mapping[str, float] | None) -> dict[str, float]:
+    """The contract settings as a dict; ValueError for a name the contract does not have."""
+    settings = dict(settings or {})
+    unknown = set(settings) - set(SETTINGS_SI_UNITS)
+    if unknown:
+        raise ValueError(f"unknown settings {sorted(unknown)}; valid: {sorted(SETTINGS_SI_UNITS)}")
+    return settings
+
+
+def write_header(h5: h5py.File, *, mode: str, start_time: str | None, settings: Mapping[str, float],
+                 creator: str, extra_settings: Sequence[tuple[str, object, str | None]] = (),
+                 entry_fields: Sequence[tuple[str, object, str | None]] = (),
+                 collections: Mapping[str, Mapping[str, Field]] | None = None
+                 ) -> tuple[h5py.Group, h5py.Group, h5py.Group]:
+    """What every run file has before its channels: root and entry attributes, settings, instruments.
+
+    The parameters are :func:`write_run`'s. ``/entry/channels`` is made if it is not there
+    (a growing file, :mod:`analysis.growing_runfile`, has its channels already).
+
+    Returns
+    -------
+    (entry, instrument, channels) : h5py.Group
+    """
+    now = datetime.now(UTC).isoformat(timespec="seconds")
+    h5.attrs.update(NX_class="NXroot", default="entry", creator=creator, file_time=now)
+    entry = h5.require_group("entry")
+    entry.attrs["NX_class"] = "NXentry"
+    entry["start_time"] = start_time or now
+    entry["mode"] = mode
+    for name, value, unit in entry_fields:
+        write_scalar(entry, name, value, unit)
+    group = entry.create_group("settings")
+    group.attrs["NX_class"] = "NXparameters"
+    for name, unit in SETTINGS_SI_UNITS.items():
+        group[name] = float(settings.get(name, math.nan))
+        group[name].attrs["units"] = unit
+    for name, value, unit in extra_settings:
+        write_scalar(group, name, value, unit)
+    instrument = entry.create_group("instrument")
+    instrument.attrs["NX_class"] = "NXinstrument"
+    for name, fields in (collections or {}).items():
+        _collection(instrument, name, "NXcollection", fields)
+    chans = entry.require_group("channels")
+    chans.attrs["NX_class"] = "NXcollection"
+    return entry, instrument, chans
+
+
+def describe_channel(ds: h5py.Dataset, instrument: h5py.Group, spec: ChannelSpec) -> None:
+    """The channel dataset's attributes and its NXsensor group, as ``spec`` states them (its data already in ``ds``)."""
+    ds.attrs["units"] = spec.units
     ds.attrs.update(
         measurement=spec.measurement,
         sample_rate=float(spec.sample_rate),

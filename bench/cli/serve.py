@@ -24,6 +24,30 @@ def _say(line: str) -> None:
     sys.stdout.flush()
 
 
+def live_observers(rrd: Path | None, connect: str | None, force: bool):
+    """The factory of each measurement's live view (``--rrd``, ``--connect``), the sinks checked now; None: no view."""
+    if rrd is None and connect is None:
+        return None
+    from bench.cli.run import rrd_output
+    from bench.live.stream import LiveError, check_reachable
+
+    rrd = rrd_output(rrd, force)
+    if connect:
+        try:
+            check_reachable(connect)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint="--connect") from None
+        except LiveError as exc:
+            raise UserError(f"--connect {connect}: {exc}") from None
+
+    def views(number: int, plan, stand):
+        from bench.cli.serve_view import ServedView
+
+        return [ServedView(number, plan, stand, connect=connect, rrd=rrd, force=force)]
+
+    return views
+
+
 @click.command()
 @click.option("--host", default="127.0.0.1", show_default=True,
               help="Address to listen on; the default is this machine only (0.0.0.0: every interface).")
@@ -39,20 +63,28 @@ def _say(line: str) -> None:
               help="Analyser samples per stand block, cut to the largest power of two within 100 ms (a block "
                    "leaves at least every 100 ms at any rate) [samples]  [default: 8192]")
 @click.option("--record", type=click.Path(path_type=Path, dir_okay=False), default=None,
-              help="Also write each measurement that runs to its end as a run file: RUN.h5, then RUN-2.h5 ...")
-@click.option("--force", is_flag=True, help="Replace existing --record files.")
+              help="Also write each measurement as a run file: RUN.h5, then RUN-2.h5 ...; one that runs until "
+                   "stopped is written as it runs and published when it ends, its settings changes in it "
+                   "(/entry/schedule); with --duration, one that runs to its end.")
+@click.option("--rrd", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Show each measurement in a rerun recording: RUN.rrd, then RUN-2.rrd ... (a missing folder is "
+                   "created); the channels the client streams, the derived values, the operator's settings changes.")
+@click.option("--connect", metavar="URL", default=None,
+              help="Stream each measurement to a rerun viewer or server already running, at its gRPC URL "
+                   "(e.g. rerun+http://127.0.0.1:9876/proxy).")
+@click.option("--force", is_flag=True, help="Replace existing --record and --rrd files.")
 @click.option("--token", default=None, envvar="VIBROBENCH_SERVE_TOKEN", metavar="TOKEN",
               help="Every REST call must carry TOKEN ('Authorization: Bearer TOKEN' or '?token=TOKEN'); for a "
                    "--host others can reach  [env: VIBROBENCH_SERVE_TOKEN; default: none]")
 def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s,
-          sample_rate_hz, profile, seed, ideal, realtime, block_size, record, force, token) -> None:
+          sample_rate_hz, profile, seed, ideal, realtime, block_size, record, rrd, connect, force, token) -> None:
     """Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream.
 
     Point a LAN-XI script at http://HOST:PORT; each measurement it starts runs the stand
     with these settings until the script stops it, and PUT /vibrobench/settings turns the
     running stand's regulator and screw (pressure_bar, tightening_mm) while it runs. With
-    --duration each measurement is a run of that length instead, which --record writes.
-    Ctrl-C stops the server.
+    --duration each measurement is a run of that length instead. --record writes each
+    measurement as a run file, --rrd and --connect show it in rerun. Ctrl-C stops the server.
     """
     from bench.frontend.access import format_host, is_loopback
     from bench.frontend.module import Module, warm_up
@@ -67,13 +99,12 @@ def serve(host, port, stream_port, pressure_bar, tightening_mm, hole_angle_deg, 
     # without --duration a measurement runs until the client stops it, as a module's does
     until_stopped = click.get_current_context().get_parameter_source("duration_s") is ParameterSource.DEFAULT
     if record is not None:
-        if until_stopped:
-            raise UserError("--record writes measurements of a fixed length: give --duration S (a measurement "
-                            "that runs until stopped is not recorded yet)")
         record = check_output("--record", record, (".h5", ".hdf5", ".nxs"), "a run file", force)
+    observers = live_observers(rrd, connect, force)
     warm_up(settings)  # a module is ready when it says so: its first block is not late
     server = FrontendServer(Module(settings), realtime=realtime, block_size=block_size or DEFAULT_BLOCK_SIZE,
-                            record=record, force=force, log=_say, token=token, until_stopped=until_stopped)
+                            record=record, force=force, log=_say, token=token, until_stopped=until_stopped,
+                            observers=observers)
 
     def ready(s: FrontendServer) -> None:
         _say(f"serving a virtual LAN-XI module at {s.url} (stream on TCP port {s.stream_port}), "

@@ -20,10 +20,11 @@ import statistics
 import threading
 import time
 from collections import deque
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
+from typing import Protocol
 
 from aiohttp import web
 
@@ -42,7 +43,7 @@ from bench.frontend.module import (
     StreamEncoder,
 )
 from bench.frontend.source import MAX_BLOCK_S, block_size_for, stand_source
-from bench.stand.acquisition import RunSettings
+from bench.stand.acquisition import RunSettings, StandBlock
 from bench.stand.lab_units import lab_message, settings_from_lab, settings_to_lab
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
@@ -66,6 +67,33 @@ LATENCY_WINDOW = 4096
 BACKLOG_S = 30.0
 #: The settings PUT /vibrobench/settings may turn while a measurement of the running stand runs.
 OPERATING_SETTINGS = ("pressure_bar", "tightening_mm")
+
+
+class Observer(Protocol):
+    """What follows one measurement beside its stream: a live view, a record being written.
+
+    The server calls it from worker threads, one call at a time and in order: :meth:`block`
+    for every block as it is handed to the stream, :meth:`turned` when the operator turns a
+    setting while it runs, then :meth:`close` once when the measurement has ended (however it
+    ended). A call that raises is logged, :meth:`abandon` is called, and the measurement goes
+    on without that observer.
+    """
+
+    def block(self, block: StandBlock, schedule: object) -> None:
+        """One block as streamed, and the operator's schedule it was made under (``bench.stand.schedule.Schedule``)."""
+
+    def turned(self, at_s: float, settings: RunSettings) -> None:
+        """The operating settings were turned to ``settings``, taking effect at ``at_s`` [s of run]."""
+
+    def close(self) -> str | None:
+        """The measurement has ended: finish (a recording closed, a file published); a line for the log."""
+
+    def abandon(self) -> None:
+        """Give up after a failure: nothing half-done is left (a temporary file removed)."""
+
+
+#: What builds a measurement's observers, given its number, its plan and its stand (in a worker thread).
+ObserverFactory = Callable[[int, MeasurementPlan, object], Sequence[Observer]]
 
 
 class _Dropped(Exception):
@@ -101,6 +129,9 @@ class _Measurement:
     source: object = None  # the stand it streams (the running stand's settings are turned on it)
     #: operating settings PUT while it runs, applied between two blocks (the stand is not made then)
     pending: list[RunSettings] = field(default_factory=list)
+    #: what follows it beside the stream (a live view, a record), and their latest call's future
+    observers: list[Observer] = field(default_factory=list)
+    observing: asyncio.Future | None = None
 
 
 class FrontendServer:
@@ -114,8 +145,10 @@ class FrontendServer:
     block_size : int
         Analyser samples per stand block [samples].
     record : Path, optional
-        Write each measurement that runs to its end as a run file: this path for the
-        first, ``NAME-2.h5``, ``NAME-3.h5`` ... for the next.
+        Write each measurement as a run file: this path for the first, ``NAME-2.h5``,
+        ``NAME-3.h5`` ... for the next. With ``until_stopped``, written as it runs
+        (:class:`bench.stand.runfile.GrowingRecord`) and published when it ends, however it
+        ends; else a fixed run is written once it has run to its end.
     force : bool
         Replace existing record files.
     log : callable
@@ -130,15 +163,18 @@ class FrontendServer:
     backlog_s : float
         With ``until_stopped``: the run kept for a stream connection not made yet before the
         measurement ends [s].
+    observers : callable, optional
+        Builds each measurement's further observers (:data:`ObserverFactory`: ``bench serve
+        --rrd/--connect``'s live view).
     """
 
     def __init__(self, module: Module, *, realtime: bool = True, block_size: int = DEFAULT_BLOCK_SIZE,
                  record: Path | None = None, force: bool = False, log: Callable[[str], None] = print,
                  token: str | None = None, request_timeout_s: float = REQUEST_TIMEOUT_S,
-                 until_stopped: bool = False, backlog_s: float = BACKLOG_S) -> None:
-        if until_stopped and record is not None:
-            raise ValueError("a measurement that runs until stopped is not recorded: record needs a fixed duration")
+                 until_stopped: bool = False, backlog_s: float = BACKLOG_S,
+                 observers: ObserverFactory | None = None) -> None:
         self.module, self.realtime, self.block_size = module, realtime, block_size
+        self.observers = observers
         self.until_stopped, self.backlog_s = until_stopped, backlog_s
         self.record, self.force, self.log = record, force, log
         self.token, self.request_timeout_s = token, request_timeout_s
@@ -373,6 +409,7 @@ class FrontendServer:
             source = await loop.run_in_executor(None, partial(stand_source, settings, block_size,
                                                               until_stopped=self.until_stopped))
             m.source = source
+            m.observers = list(await loop.run_in_executor(None, self._observers_of, m, source))
             family = m.plan.family
             # the measurement's start: its sample 0 in the stream's times, and the wall clock its blocks are due by
             t0, wall0 = loop.time(), time.time()
@@ -390,7 +427,8 @@ class FrontendServer:
             blocks = iter(source)
             coming = loop.run_in_executor(None, next, blocks, None)
             while (block := await coming) is not None:
-                self._turn(m)  # between two blocks: the worker thread is not making one
+                turned = self._turn(m)  # between two blocks: the worker thread is not making one
+                schedule = getattr(source, "schedule", None)
                 # the stand makes the next block while this one is encoded and sent
                 coming = loop.run_in_executor(None, next, blocks, None)
                 made = loop.time()
@@ -400,6 +438,10 @@ class FrontendServer:
                     await asyncio.sleep(delay)
                 await self._emit(m, messages)
                 latency = loop.time() - (due if self.realtime else made)
+                # after the stream: a live view or a record never holds the client's data back
+                await self._observe(m, "block", block, schedule)
+                if turned is not None:
+                    await self._observe(m, "turned", *turned)
                 m.latency_s.append(latency)
                 m.max_latency_s = max(m.max_latency_s, latency)
                 m.blocks, m.data_s = m.blocks + 1, block.end
@@ -414,7 +456,7 @@ class FrontendServer:
                      f"{'due' if self.realtime else 'made'}-to-sent median "
                      f"{statistics.median(m.latency_s) * 1e3:.1f} ms, max {m.max_latency_s * 1e3:.1f} ms"
                      f"{f', late {m.late_episodes} time(s)' if m.late_episodes else ''}")
-            if self.record is not None:
+            if self.record is not None and not self.until_stopped:
                 # its own task: a stop after the last block does not lose the file being written
                 task = asyncio.create_task(self._record(m, source))
                 self._tasks.add(task)
@@ -430,6 +472,66 @@ class FrontendServer:
             raise
         except Exception as exc:  # noqa: BLE001 - one line, and the module goes on
             self.log(f"error: measurement {m.number}: {type(exc).__name__}: {exc}")
+        finally:
+            if m.observers:
+                # its own task: a cancelled measurement still closes its live view and publishes its record
+                task = asyncio.create_task(self._close_observers(m))
+                self._tasks.add(task)
+                task.add_done_callback(self._tasks.discard)
+
+    def _observers_of(self, m: _Measurement, source: object) -> list[Observer]:
+        """The measurement's observers: its growing record (a measurement until stopped), then the factory's."""
+        found: list[Observer] = []
+        try:
+            if self.record is not None and self.until_stopped:
+                from bench.stand.runfile import GrowingRecord
+
+                found.append(GrowingRecord(source, self._record_path(m), force=self.force))
+            if self.observers is not None:
+                found += self.observers(m.number, m.plan, source)
+        except Exception as exc:  # noqa: BLE001 - the measurement streams all the same
+            self.log(f"measurement {m.number}: {_one_line(exc)}; it streams without it")
+            for obs in found:
+                obs.abandon()
+            return []
+        return found
+
+    async def _observe(self, m: _Measurement, method: str, *args: object) -> None:
+        """Hand ``method(*args)`` to the observers in a worker thread, once their previous call is done."""
+        if not m.observers:
+            return
+        if m.observing is not None:
+            await asyncio.shield(m.observing)  # a stop must not cut a call short: close() follows it
+        m.observing = asyncio.get_running_loop().run_in_executor(None, self._call_observers, m, method, args)
+
+    def _call_observers(self, m: _Measurement, method: str, args: tuple) -> list[str]:
+        """Call each observer (in a worker thread); one that fails is logged, abandoned and dropped."""
+        lines = []
+        for obs in list(m.observers):
+            try:
+                line = getattr(obs, method)(*args)
+            except Exception as exc:  # noqa: BLE001 - the stream goes on without it
+                m.observers.remove(obs)
+                self.log(f"measurement {m.number}: {_one_line(exc)}")
+                obs.abandon()
+                continue
+            if isinstance(line, str):
+                lines.append(line)
+        return lines
+
+    async def _close_observers(self, m: _Measurement) -> None:
+        if m.observing is not None:
+            with contextlib.suppress(Exception):
+                await asyncio.shield(m.observing)
+        m.observing = None
+        for line in await asyncio.get_running_loop().run_in_executor(None, self._call_observers, m, "close", ()):
+            self.log(f"measurement {m.number}: {line}")
+
+    def _record_path(self, m: _Measurement) -> Path:
+        assert self.record is not None
+        if m.number == 1:
+            return self.record
+        return self.record.with_name(f"{self.record.stem}-{m.number}{self.record.suffix}")
 
     def _check_late(self, m: _Measurement, run_s: float, latency: float) -> None:
         """Say in the log when a paced stream falls behind its due times, once per episode, and when it catches up."""
@@ -470,10 +572,13 @@ class FrontendServer:
         self.log(f"measurement {m.number}: ended: the run's {m.data_s:.2f} s are over (the stand has a fixed "
                  f"duration, --duration); its stream is closed, the recorder is in {STREAMING}")
 
-    def _turn(self, m: _Measurement) -> None:
-        """Turn the running stand's regulator and screw to the operating settings PUT meanwhile (the last one counts)."""
+    def _turn(self, m: _Measurement) -> tuple[float, RunSettings] | None:
+        """Turn the running stand's regulator and screw to the operating settings PUT meanwhile (the last one counts).
+
+        Returns when the change takes effect [s of run] and the settings, or None (nothing to turn).
+        """
         if not m.pending:
-            return
+            return None
         settings, m.pending = m.pending[-1], []
         stand = m.source
         at = stand.set_pressure(settings.supply_pressure)  # type: ignore[attr-defined]
@@ -481,6 +586,7 @@ class FrontendServer:
             stand.set_tightening(settings.tightening)  # type: ignore[attr-defined]
         self.log(f"measurement {m.number}: the regulator turned to {settings.supply_pressure / PA_PER_BAR:.4f} bar "
                  f"and the screw to {settings.tightening * MM_PER_M:.3f} mm at {at:.3f} s of run")
+        return at, settings
 
     def _no_client(self, m: _Measurement) -> None:
         """No client connected to ``m``'s stream within :attr:`backlog_s` of run: the measurement ends."""
@@ -505,8 +611,7 @@ class FrontendServer:
     async def _record(self, m: _Measurement, source: object) -> None:
         from bench.stand.runfile import write_run
 
-        assert self.record is not None
-        path = self.record if m.number == 1 else self.record.with_name(f"{self.record.stem}-{m.number}{self.record.suffix}")
+        path = self._record_path(m)
         loop = asyncio.get_running_loop()
         try:
             run = await loop.run_in_executor(None, source.run)  # type: ignore[attr-defined]
@@ -604,6 +709,12 @@ class FrontendServer:
 
     def _port_of(self, slot: int) -> int:
         return self.channel_ports[slot] if slot else self.stream_port
+
+
+def _one_line(exc: BaseException) -> str:
+    """An observer's failure in one line: a command-line error's message, else its type and text."""
+    message = getattr(exc, "format_message", None)
+    return printable(message() if callable(message) else f"{type(exc).__name__}: {exc}")
 
 
 def _answer(value: object) -> web.StreamResponse:

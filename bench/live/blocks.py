@@ -30,7 +30,7 @@ from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
 if TYPE_CHECKING:
-    from bench.stand.acquisition import Acquisition
+    from bench.stand.acquisition import Acquisition, Channel, StandBlock
 
 MEASURED, TRUTH = "measured", "truth"
 #: Which channel a true state is shown beside (by measurement word); others stand alone.
@@ -162,6 +162,23 @@ def _index(s: Signal, t: float) -> int:
     return min(s.data.size, max(0, math.ceil((t - s.start_offset) * s.sample_rate - 1e-9)))
 
 
+def measured_signals(channels: Sequence[Channel], block: StandBlock | None = None) -> tuple[Signal, ...]:
+    """The stand block's samples of ``channels`` (the stand's channel list, or some of it), in SI.
+
+    Converted by the reader's rule (:func:`analysis.units.si_samples`), so what is shown
+    equals what the run file's analysis reads. Without ``block``: the channels' signals,
+    empty (the layout before the first block).
+    """
+    signals = []
+    for ch in channels:
+        raw = np.empty(0) if block is None else block.data[ch.name]
+        units, data = si_samples(raw, ch.measurement, ch.units, ch.sensitivity)
+        signals.append(Signal(kind=MEASURED, name=ch.name, measurement=ch.measurement, units=units,
+                              sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
+                              data=data, first=0 if block is None else block.first[ch.name]))
+    return tuple(signals)
+
+
 def blocks_from_acquisition(acquisition: Acquisition, *, truth: bool = False, name: str | None = None) -> Blocks:
     """The blocks of a run on the stand as they are acquired, channels in SI.
 
@@ -184,19 +201,14 @@ def blocks_from_acquisition(acquisition: Acquisition, *, truth: bool = False, na
 
     def blocks() -> Iterator[Block]:
         for b in acquisition:
-            signals = []
-            for ch in channels:
-                units, data = si_samples(b.data[ch.name], ch.measurement, ch.units, ch.sensitivity)
-                signals.append(Signal(kind=MEASURED, name=ch.name, measurement=ch.measurement, units=units,
-                                      sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
-                                      data=data, first=b.first[ch.name]))
+            signals = measured_signals(channels, b)
             states: tuple[Signal, ...] = ()
             if truth:
                 states = tuple(replace(_truth_signal(n, u, b.truth[:, i], fs), first=b.truth_first)
                                for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)))
                 last = b.index == acquisition.n_blocks - 1
                 states += (_piece(set_point, -math.inf if b.index == 0 else b.start, math.inf if last else b.end),)
-            yield Block(index=b.index, start=b.start, end=b.end, signals=tuple(signals), truth=states)
+            yield Block(index=b.index, start=b.start, end=b.end, signals=signals, truth=states)
 
     info = RunInfo(name=name or "simulated run", mode="simulated", start_time=acquisition.start_time,
                    settings=tuple(acquisition.settings.file_items(acquisition.device)), source="bench run")

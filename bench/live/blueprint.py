@@ -27,6 +27,14 @@ TRUTH = "truth"  # as bench.live.blocks.TRUTH: the signal kind that is the model
 SPECTRUM = "spectrum"
 DERIVED = "derived"
 SETTINGS_DOCUMENT = "run/settings"
+OPERATOR = "operator"
+#: The settings log of a served measurement: one line per setting turned while it runs.
+EVENTS = "operator/changes"
+#: The operator's set points on a served stand: entity name (unit in the name) and label.
+OPERATOR_VALUES = (
+    ("pressure_bar", "regulator set point [bar abs]"),
+    ("tightening_mm", "tightening [mm]"),
+)
 #: The time-series views follow the cursor over this span [s]: about 20 vibration cycles.
 VISIBLE_WINDOW_S = 0.5
 #: Derived values: entity name (the contract's JSON key, unit in the name) and label.
@@ -81,7 +89,13 @@ def derived_path(key: str) -> str:
     return f"{DERIVED}/{key}"
 
 
-def log_styles(rec: rr.RecordingStream, measured: Sequence[Series], truth: Sequence[Series] = ()) -> None:
+def operator_path(key: str) -> str:
+    """The entity path of an operator's set point (:data:`OPERATOR_VALUES`)."""
+    return f"{OPERATOR}/{key}"
+
+
+def log_styles(rec: rr.RecordingStream, measured: Sequence[Series], truth: Sequence[Series] = (), *,
+               operator: bool = False) -> None:
     """Send the static style of every series: label with its unit, colour, min/max aggregation.
 
     MinMax keeps an impact's sharp trough visible when a pixel spans many samples; an
@@ -93,10 +107,12 @@ def log_styles(rec: rr.RecordingStream, measured: Sequence[Series], truth: Seque
                                            aggregation_policy="MinMax"), static=True)
     for key, label in DERIVED_VALUES:
         rec.log(derived_path(key), rr.SeriesLines(names=label, colors=[_MEASURED_COLOUR], widths=[2.0]), static=True)
+    for key, label in OPERATOR_VALUES if operator else ():
+        rec.log(operator_path(key), rr.SeriesLines(names=label, colors=[_TRUTH_COLOUR], widths=[2.0]), static=True)
 
 
 def layout(measured: Sequence[Series], truth: Sequence[Series] = (), *, spectrum: str | None = None,
-           window_s: float = VISIBLE_WINDOW_S) -> rrb.Blueprint:
+           operator: bool = False, window_s: float = VISIBLE_WINDOW_S) -> rrb.Blueprint:
     """The viewer layout for these signals.
 
     Parameters
@@ -105,6 +121,8 @@ def layout(measured: Sequence[Series], truth: Sequence[Series] = (), *, spectrum
         Signals as streamed; truth goes into the view of its measurement, beside the channel.
     spectrum : str, optional
         Entity path of the displacement spectrum (a BarChart), if one is sent.
+    operator : bool
+        Also the operator's set points and the settings log (a served stand, turned while it runs).
     window_s : float
         Span of the time-series views before the time cursor [s].
 
@@ -128,8 +146,13 @@ def layout(measured: Sequence[Series], truth: Sequence[Series] = (), *, spectrum
     if spectrum is not None:
         right.append(rrb.BarChartView(name="displacement spectrum: line amplitude [m] vs frequency [Hz]",
                                       origin=f"/{spectrum}"))
-    right += [derived, rrb.TextDocumentView(name="run settings", origin=f"/{SETTINGS_DOCUMENT}")]
-    shares = [3.0, 3.0, 2.0] if spectrum is not None else [3.0, 2.0]
+    right.append(derived)
+    if operator:
+        right.append(rrb.Horizontal(*(rrb.TimeSeriesView(name=label, origin=f"/{operator_path(key)}")
+                                      for key, label in OPERATOR_VALUES),
+                                    rrb.TextLogView(name="settings changes", origin=f"/{EVENTS}")))
+    right.append(rrb.TextDocumentView(name="run settings", origin=f"/{SETTINGS_DOCUMENT}"))
+    shares = ([3.0] if spectrum is not None else []) + [3.0] + ([2.0] if operator else []) + [2.0]
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Vertical(*signal_views), rrb.Vertical(*right, row_shares=shares), column_shares=[3.0, 2.0]),
         rrb.TimePanel(timeline=TIMELINE, play_state="following"),

@@ -20,6 +20,7 @@ import socket
 import sys
 import time
 import uuid
+from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -46,11 +47,13 @@ from bench.live.blocks import (
     blocks_from_acquisition,
     blocks_from_file,
     cut_blocks,
+    measured_signals,
 )
 
-__all__ = ["DEFAULT_BLOCK_SIZE", "Block", "Blocks", "LiveError", "RunInfo", "Signal", "StreamStats", "ViewerUnavailable",
-           "blocks_from_acquisition", "blocks_from_file", "check_reachable", "close_recording", "cut_blocks",
-           "display_available", "grpc_address", "open_recording", "stream", "viewer_executable"]
+__all__ = ["DEFAULT_BLOCK_SIZE", "Block", "Blocks", "LiveError", "LiveStream", "RunInfo", "Signal", "StreamStats",
+           "ViewerUnavailable", "blocks_from_acquisition", "blocks_from_file", "check_reachable", "close_recording",
+           "cut_blocks", "display_available", "grpc_address", "measured_signals", "open_recording", "stream",
+           "viewer_executable"]
 
 APP_ID = "vibrobench"
 VIEWER_PORT = 9876  # rerun's own default: a viewer already open there is reused
@@ -72,7 +75,10 @@ class ViewerUnavailable(LiveError):
 
 @dataclass(frozen=True, kw_only=True)
 class StreamStats:
-    """What a stream took. Times [s]; latency is from "block produced" to "signals sent"."""
+    """What a stream took. Times [s]; latency is from "block produced" to "signals sent".
+
+    ``latency_s`` and ``analysis_s`` are per block (the latest ones, for a stream that keeps a bounded number).
+    """
 
     blocks: int
     samples: int
@@ -80,11 +86,8 @@ class StreamStats:
     wall_s: float
     latency_s: tuple[float, ...] = field(repr=False)
     analysis_s: tuple[float, ...] = field(repr=False)
-
-    @property
-    def max_latency_s(self) -> float:
-        """The longest a block waited from produced to sent [s]."""
-        return max(self.latency_s, default=0.0)
+    #: The longest a block waited from produced to sent [s] (of all blocks, kept or not).
+    max_latency_s: float = 0.0
 
 
 # --- sinks -----------------------------------------------------------------------------
@@ -241,23 +244,14 @@ def stream(blocks: Iterable[Block], rec: rr.RecordingStream, *, info: RunInfo | 
     -------
     StreamStats
     """
-    rec.set_log_tick_enabled(False)
-    rec.set_log_time_enabled(False)  # one timeline: simulation time
-    if info is not None:
-        _send_info(rec, info)
     blocks = iter(blocks)
     first = next(blocks, None)
     if first is None:
+        if info is not None:
+            _send_info(rec, info)
         return StreamStats(blocks=0, samples=0, data_s=0.0, wall_s=0.0, latency_s=(), analysis_s=())
-    # The layout comes from the signal list, once, before the clock starts: a live source
-    # knows its channels before it acquires (and rerun's first layout costs ~0.3 s of imports).
-    settling = _Settling(first.signals) if derived else None
-    blueprint.log_styles(rec, first.signals, first.truth)
-    rec.send_blueprint(blueprint.layout(first.signals, first.truth,
-                                        spectrum=settling.spectrum_path if settling else None))
-    latency: list[float] = []
-    spent: list[float] = []
-    samples, end = 0, 0.0
+    live = LiveStream(rec, first.signals, first.truth, info=info, derived=derived, flush_wait_s=flush_wait_s,
+                      clock=clock)
     t0: float | None = None
     for block in itertools.chain([first], blocks):
         ready = clock()
@@ -267,22 +261,103 @@ def stream(blocks: Iterable[Block], rec: rr.RecordingStream, *, info: RunInfo | 
         if realtime and ready < t0 + block.end:
             sleep(t0 + block.end - ready)
             produced = t0 + block.end
+        live.send(block, produced)
+    assert t0 is not None  # the first block started the clock
+    return live.stats(clock() - t0)
+
+
+class LiveStream:
+    """One run's recording, taking its blocks as they come: what :func:`stream` feeds, and a served measurement.
+
+    The layout, styles and settings go out on construction (before the clock starts: a live
+    source knows its channels before it acquires); each :meth:`send` then sends one block's
+    samples on their own time columns and re-estimates the derived values and the spectrum
+    on the latest :data:`ANALYSIS_WINDOW_S` of record. Not a value object: a stream in progress.
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        From :func:`open_recording`; left open.
+    signals, truth : sequence of Signal
+        The measured channels and true states the blocks will carry (their slices unused).
+    info : RunInfo, optional
+        Sent as the recording's name, start time and properties.
+    derived : bool
+        Re-estimate the derived values and the spectrum.
+    derived_every_s : float
+        Re-estimate them once at least this much run [s] has passed since the last estimate
+        (0: after every block). A served stand's blocks are short (at most 100 ms); this
+        bounds the analysis to one estimate per ``derived_every_s`` of run.
+    flush_wait_s : float
+        Wait up to this long [s] for each block to reach the sinks (:func:`stream`).
+    operator : bool
+        The layout has the operator's set points and settings changes (:meth:`log_operator`, :meth:`log_event`).
+    keep : int, optional
+        Keep the latency and analysis times of only the latest ``keep`` blocks (a stream
+        without an end); default all.
+    clock : callable
+        Wall clock [s].
+    """
+
+    def __init__(self, rec: rr.RecordingStream, signals: Sequence[Signal], truth: Sequence[Signal] = (), *,
+                 info: RunInfo | None = None, derived: bool = True, derived_every_s: float = 0.0,
+                 flush_wait_s: float = 0.0, operator: bool = False, keep: int | None = None,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        self.rec, self.flush_wait_s, self.clock = rec, flush_wait_s, clock
+        rec.set_log_tick_enabled(False)
+        rec.set_log_time_enabled(False)  # one timeline: simulation time
+        if info is not None:
+            _send_info(rec, info)
+        self.settling = _Settling(signals, every_s=derived_every_s) if derived else None
+        blueprint.log_styles(rec, signals, truth, operator=operator)
+        rec.send_blueprint(blueprint.layout(signals, truth, operator=operator,
+                                            spectrum=self.settling.spectrum_path if self.settling else None))
+        self.latency_s: deque[float] = deque(maxlen=keep)
+        self.analysis_s: deque[float] = deque(maxlen=keep)
+        self.max_latency_s = 0.0
+        self.blocks, self.samples, self.end = 0, 0, 0.0
+
+    def send(self, block: Block, produced: float) -> None:
+        """Send ``block`` (produced at ``produced`` on :attr:`clock`), then its derived values.
+
+        Raises
+        ------
+        LiveError
+            A sink lost while streaming.
+        """
+        rec = self.rec
         for s in (*block.signals, *block.truth):
             if s.data.size:
                 times = rr.TimeColumn(blueprint.TIMELINE, duration=s.times_ns().view("timedelta64[ns]"))
                 rec.send_columns(blueprint.path_of(s), [times], rr.Scalars.columns(scalars=s.data), strict=True)
-                samples += s.data.size
-        _flush(rec, flush_wait_s)  # out now, not at the batcher's next tick (200 ms)
-        latency.append(clock() - produced)
-        if settling is not None:
-            started = clock()
-            settling.update(rec, block)
-            _flush(rec, 0.0)
-            spent.append(clock() - started)
-        end = block.end
-    assert t0 is not None  # the first block started the clock
-    return StreamStats(blocks=len(latency), samples=samples, data_s=end, wall_s=clock() - t0,
-                       latency_s=tuple(latency), analysis_s=tuple(spent))
+                self.samples += s.data.size
+        _flush(rec, self.flush_wait_s)  # out now, not at the batcher's next tick (200 ms)
+        latency = self.clock() - produced
+        self.latency_s.append(latency)
+        self.max_latency_s = max(self.max_latency_s, latency)
+        if self.settling is not None:
+            started = self.clock()
+            if self.settling.update(rec, block):
+                _flush(rec, 0.0)
+            self.analysis_s.append(self.clock() - started)
+        self.blocks, self.end = self.blocks + 1, block.end
+
+    def log_operator(self, at_s: float, pressure_bar: float, tightening_mm: float) -> None:
+        """The operator's set points at ``at_s`` [s of run]: the regulator's [bar (absolute)] and the screw's [mm]."""
+        self.rec.set_time(blueprint.TIMELINE, duration=np.timedelta64(int(round(at_s * 1e9)), "ns"))
+        self.rec.log(blueprint.operator_path("pressure_bar"), rr.Scalars(pressure_bar))
+        self.rec.log(blueprint.operator_path("tightening_mm"), rr.Scalars(tightening_mm))
+
+    def log_event(self, at_s: float, text: str) -> None:
+        """One line of the settings log at ``at_s`` [s of run] (a setting turned while the stand runs)."""
+        self.rec.set_time(blueprint.TIMELINE, duration=np.timedelta64(int(round(at_s * 1e9)), "ns"))
+        self.rec.log(blueprint.EVENTS, rr.TextLog(text, level=rr.TextLogLevel.INFO))
+
+    def stats(self, wall_s: float) -> StreamStats:
+        """What the stream took so far, ``wall_s`` [s] of wall clock in all."""
+        return StreamStats(blocks=self.blocks, samples=self.samples, data_s=self.end, wall_s=wall_s,
+                           latency_s=tuple(self.latency_s), analysis_s=tuple(self.analysis_s),
+                           max_latency_s=self.max_latency_s)
 
 
 def _flush(rec: rr.RecordingStream, wait_s: float) -> None:
@@ -321,7 +396,7 @@ class _Settling:
     channels, and the pressure channel called supply_pressure (else the first).
     """
 
-    def __init__(self, signals: Sequence[Signal], window_s: float = ANALYSIS_WINDOW_S) -> None:
+    def __init__(self, signals: Sequence[Signal], window_s: float = ANALYSIS_WINDOW_S, every_s: float = 0.0) -> None:
         def first(measurement: str, prefer: str | None = None) -> Signal | None:
             found = [s for s in signals if s.measurement == measurement]
             named = [s for s in found if s.name == prefer]
@@ -331,16 +406,21 @@ class _Settling:
         self.roles = {"displacement": first("displacement"), "angular_velocity": first("angular_velocity"),
                       "pressure": first("pressure", "supply_pressure")}
         self.records = {role: np.empty(0) for role in self.roles}
-        self.window_s = window_s
+        self.window_s, self.every_s = window_s, every_s
+        self.estimated_at = -math.inf  # run time [s] of the last estimate
         disp = self.roles["displacement"]
         self.spectrum_path = None if disp is None else blueprint.entity_path(blueprint.SPECTRUM, disp.name)
 
-    def update(self, rec: rr.RecordingStream, block: Block) -> None:
+    def update(self, rec: rr.RecordingStream, block: Block) -> bool:
+        """Take the block into the record; estimate and log if it is time to (then True)."""
         pieces = {(s.kind, s.name): s for s in block.signals}
         for role, signal in self.roles.items():
             if signal is not None:
                 keep = max(1, int(round(self.window_s * signal.sample_rate)))
                 self.records[role] = np.concatenate([self.records[role], pieces[signal.kind, signal.name].data])[-keep:]
+        if block.end - self.estimated_at < self.every_s:
+            return False
+        self.estimated_at = block.end
         rec.set_time(blueprint.TIMELINE, duration=np.timedelta64(int(round(block.end * 1e9)), "ns"))
         for key, value in self._values().items():
             if value is not None and math.isfinite(value):
@@ -348,6 +428,7 @@ class _Settling:
         bars = self._spectrum()
         if bars is not None and self.spectrum_path is not None:
             rec.log(self.spectrum_path, rr.BarChart(bars[1], abscissa=bars[0], widths=np.full(bars[0].size, bars[2])))
+        return True
 
     def _values(self) -> dict[str, float | None]:
         values: dict[str, float | None] = {}

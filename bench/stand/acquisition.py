@@ -325,6 +325,8 @@ class StandBlock:
         ``table_dt`` at the instants in [start, end) (the last block: to the table's end).
     set_point_first : int
         Index of ``set_point[0]`` in the set-point table.
+    overload_counts : dict of str to int
+        Overloaded samples per channel up to the block's end.
     """
 
     index: int
@@ -337,6 +339,9 @@ class StandBlock:
     supply_pressure_pa: np.ndarray = field(default_factory=lambda: np.empty(0))
     set_point: np.ndarray = field(default_factory=lambda: np.empty(0))
     set_point_first: int = 0
+    #: Per channel, the samples counted as overloaded from the start to this block's end (a
+    #: channel's ``overload_count`` as the record up to here would state it).
+    overload_counts: dict = field(default_factory=dict)
 
 
 class Acquisition:

@@ -41,13 +41,26 @@ def _flatten(prefix: str, obj: Any) -> dict[str, object]:
 
 def channel_specs(run: Run) -> list[ChannelSpec]:
     """The run's channels as the one run-file writer takes them (the importers build the same)."""
+    return channel_specs_of(run.channels)
+
+
+def channel_specs_of(channels, *, written: bool = False) -> list[ChannelSpec]:
+    """The stand's channels as the run-file writer takes them.
+
+    ``written``: the channels' samples are in a growing file already
+    (:meth:`analysis.growing_runfile.GrowingRunFile.publish` describes them); the specs carry
+    one placeholder sample, never written.
+    """
+    import numpy as np
+
     specs = []
-    for ch in run.channels:
+    for ch in channels:
         attrs: dict[str, object] = dict(overload=bool(ch.overload), overload_count=int(ch.overload_count),
                                         sensor=ch.sensor)
         if ch.input_range is not None:
             attrs["input_range"] = float(ch.input_range)
-        specs.append(ChannelSpec(name=ch.name, data=ch.data, measurement=ch.measurement, units=ch.units,
+        data = np.zeros(1) if written else ch.data
+        specs.append(ChannelSpec(name=ch.name, data=data, measurement=ch.measurement, units=ch.units,
                                  sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
                                  sensitivity=None if ch.sensitivity is None else float(ch.sensitivity),
                                  attrs=attrs, sensor_name=ch.sensor, sensor_fields=ch.sensor_attributes))
@@ -92,46 +105,21 @@ def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decima
     from bench import __version__
 
     s = run.settings
-    items = s.file_items(run.device)
-    contract = {name: float(value) for name, value, _ in items if name in SETTINGS_SI_UNITS}
-    extra = [item for item in items if item[0] not in SETTINGS_SI_UNITS] + [("package_version", __version__, None)]
+    contract, extra = _file_settings(s.file_items(run.device))
 
     def add_truth(entry: h5py.Group) -> None:
         if step is None:
             return
-        group = entry.create_group("truth")
-        group.attrs["NX_class"] = "NXcollection"
-        group.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
-        group.attrs["kept"] = kept
-        write_scalar(group, "sample_rate", run.truth_rate / step, "Hz")
+        group = _truth_group(entry, kept, run.truth_rate / step)
         for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)):
             checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
             write_dataset(group, name, run.truth[::step, i], units)
         write_dataset(group, "regulator_set_point", run.set_point_table, "Pa").attrs["dt"] = run.table_dt
-        model = group.create_group("model")
-        model.attrs["NX_class"] = "NXparameters"
-        model.attrs["profile"] = s.profile
-        model.attrs["device_sha256"] = device_sha256(run.device)  # what a sweep checks before adopting a file
-        for key, value in _flatten("", run.device).items():
-            write_scalar(model, key, value, constant_unit(run.device, key))
-        model["solver"] = json.dumps(run.solver_stats)
+        _add_model(group, run.device, s.profile, run.solver_stats)
 
     def extend(entry: h5py.Group) -> None:
-        add_schedule(entry)
+        _add_schedule(entry, run.schedule)
         add_truth(entry)
-
-    def add_schedule(entry: h5py.Group) -> None:
-        # the operator's settings over time: only a run whose settings changed has them
-        if run.schedule is None or not run.schedule.changes:
-            return
-        group = entry.create_group("schedule")
-        group.attrs["NX_class"] = "NXparameters"
-        group.attrs["description"] = ("the operator's set points over time: linear between rows, held after the "
-                                      "last; two rows at one time are a step. The regulator follows them with "
-                                      "instrument/air_supply's response_time and slew_rate")
-        group.attrs["interpolation"] = "linear"
-        for name, values, units in run.schedule.file_items():
-            write_dataset(group, name, values, units)
 
     return write_runfile(
         path, channel_specs(run), mode="simulated", start_time=run.start_time, settings=contract,
@@ -140,3 +128,137 @@ def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decima
         collections={"air_supply": run.instruments.supply_for(s).nx_attributes(),
                      "analyser": run.instruments.analyser.nx_attributes()},
         extend=extend)
+
+
+def _file_settings(items) -> tuple[dict[str, float], list]:
+    """(contract settings, the others with the package's version) of ``RunSettings.file_items``."""
+    from bench import __version__
+
+    contract = {name: float(value) for name, value, _ in items if name in SETTINGS_SI_UNITS}
+    extra = [item for item in items if item[0] not in SETTINGS_SI_UNITS] + [("package_version", __version__, None)]
+    return contract, extra
+
+
+def _truth_group(entry: h5py.Group, kept: str, rate: float) -> h5py.Group:
+    group = entry.require_group("truth")
+    group.attrs["NX_class"] = "NXcollection"
+    group.attrs["description"] = "the model's true state; simulated files only, never read by the analysis"
+    group.attrs["kept"] = kept
+    write_scalar(group, "sample_rate", rate, "Hz")
+    return group
+
+
+def _add_model(truth: h5py.Group, device, profile: str, solver_stats: dict) -> None:
+    model = truth.create_group("model")
+    model.attrs["NX_class"] = "NXparameters"
+    model.attrs["profile"] = profile
+    model.attrs["device_sha256"] = device_sha256(device)  # what a sweep checks before adopting a file
+    for key, value in _flatten("", device).items():
+        write_scalar(model, key, value, constant_unit(device, key))
+    model["solver"] = json.dumps(solver_stats)
+
+
+def _add_schedule(entry: h5py.Group, schedule) -> None:
+    """The operator's settings over time: only a run whose settings changed has them."""
+    if schedule is None or not schedule.changes:
+        return
+    group = entry.create_group("schedule")
+    group.attrs["NX_class"] = "NXparameters"
+    group.attrs["description"] = ("the operator's set points over time: linear between rows, held after the "
+                                  "last; two rows at one time are a step. The regulator follows them with "
+                                  "instrument/air_supply's response_time and slew_rate")
+    group.attrs["interpolation"] = "linear"
+    for name, values, units in schedule.file_items():
+        write_dataset(group, name, values, units)
+
+
+class GrowingRecord:
+    """A served measurement of the running stand, written as it runs (``bench serve --record``, until stopped).
+
+    Each block's channels (as recorded: the analyser's volts, the manometer's bar), the true
+    state at about 4096 Hz (:data:`DECIMATED_TRUTH_RATE`) and the regulator's set point are
+    appended to the growing file (:class:`analysis.growing_runfile.GrowingRunFile`), so memory
+    stays bounded however long it runs; :meth:`close` adds the settings, the instruments, the
+    operator's schedule (``/entry/schedule``, when a setting was turned) and publishes it
+    atomically. The file is what ``bench run`` writes for the same run and schedule, but for
+    the channels' dataset chunking. The server's observer (:class:`bench.frontend.server.Observer`).
+
+    Parameters
+    ----------
+    stand : RunningStand
+        The stand being streamed (not yet iterated, or iterated by the server).
+    path : Path
+        The run file.
+    force : bool
+        Replace an existing file.
+    """
+
+    def __init__(self, stand, path: Path, *, force: bool = False) -> None:
+        from analysis.growing_runfile import GrowingRunFile
+
+        self.stand, self.path = stand, Path(path)
+        self.fs = float(stand.settings.sample_rate)
+        step = truth_step("decimated", self.fs)
+        assert step is not None  # "decimated" keeps a truth
+        self.step: int = step
+        self.file = GrowingRunFile(self.path, force=force)
+        self.schedule = stand.schedule
+        self.overloads: dict[str, int] = {}
+        self.blocks = 0
+
+    def block(self, block, schedule) -> None:
+        """Append one block; ``schedule`` is the operator's, as the block was made."""
+        f = self.file
+        for name, data in block.data.items():
+            f.append(f"entry/channels/{name}", data)
+        step = self.step
+        rows = block.truth[-block.truth_first % step::step]  # the analyser instants that are multiples of step
+        for i, (name, units) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)):
+            f.append(f"entry/truth/{name}", rows[:, i], units)
+        f.append("entry/truth/regulator_set_point", block.set_point, "Pa")
+        self.schedule = schedule if schedule is not None else self.schedule
+        self.overloads = dict(block.overload_counts)
+        self.blocks += 1
+
+    def turned(self, at_s: float, settings) -> None:
+        """Nothing to do: the schedule comes with each block."""
+
+    def close(self) -> str:
+        """Publish the file; the line the server logs."""
+        from dataclasses import replace
+
+        from bench import __version__
+
+        stand, f = self.stand, self.file
+        if self.blocks == 0 or f.size("entry/channels/supply_pressure") == 0:
+            self.abandon()
+            return f"not recorded: {self.blocks} block(s), no manometer reading yet (it reads every 0.1 s)"
+        channels = []
+        for ch in stand.channels():
+            count = self.overloads.get(ch.name, 0)
+            ch = replace(ch, overload=count > 0, overload_count=count)
+            channels.append(ch)
+        specs = channel_specs_of(channels, written=True)
+        recorded_s = f.size("entry/channels/displacement") / self.fs
+        items = [(n, recorded_s if n == "duration" else v, u) for n, v, u in stand.settings.file_items(stand.device)]
+        contract, extra = _file_settings(items)
+        schedule = self.schedule
+
+        def extend(entry: h5py.Group) -> None:
+            _add_schedule(entry, schedule)
+            group = _truth_group(entry, "decimated", self.fs / self.step)
+            group["regulator_set_point"].attrs["dt"] = stand.table_dt
+            _add_model(group, stand.device, stand.settings.profile, stand.solver_stats)
+
+        f.publish(specs, mode="simulated", start_time=stand.start_time, settings=contract,
+                  creator=f"vibrobench {__version__}", extra_settings=extra,
+                  entry_fields=[("duration", recorded_s, "s")],
+                  collections={"air_supply": stand.supply.nx_attributes(),
+                               "analyser": stand.instruments.analyser.nx_attributes()},
+                  extend=extend)
+        changed = " with its settings changes (/entry/schedule)" if schedule is not None and schedule.changes else ""
+        return f"recorded {self.path} ({recorded_s:.2f} s of run{changed})"
+
+    def abandon(self) -> None:
+        """Remove the temporary file: nothing is written."""
+        self.file.abandon()

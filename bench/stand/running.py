@@ -347,7 +347,7 @@ class RunningStand:
             set_point, next_entry = self._set_point_piece(k * b / fs, math.inf if last else hi / fs, entry)
             block = StandBlock(index=k, start=k * b / fs, end=hi / fs, data=data, first=first,
                                truth=truth, truth_first=truth_done, supply_pressure_pa=readings_pa,
-                               set_point=set_point, set_point_first=entry)
+                               set_point=set_point, set_point_first=entry, overload_counts=self._overload_counts())
             entry = next_entry
             truth_done += truth.shape[0]
             self.timings["model_s"] += t1 - t0
@@ -357,8 +357,8 @@ class RunningStand:
 
     @property
     def solver_stats(self) -> dict:
-        """The integrator's statistics (steps, rejected, evaluations) and its rate, once the run has ended."""
-        return self._stats
+        """The integrator's statistics (steps, rejected, evaluations) and its rate (so far, while it runs)."""
+        return self._stats or {**self._integrator.stats, "internal_rate_hz": self.fs_int}
 
     def channels(self, disp=None, spin=None, reading=None) -> tuple[Channel, ...]:
         """The stand's channels: recorded data when given, else empty (the layout before a run).
@@ -371,12 +371,8 @@ class RunningStand:
         empty = np.empty(0)
         fs = float(self.settings.sample_rate)
         adc_d, adc_r = self._adc["displacement"], self._adc["angular_velocity"]
-        # a transducer at its own output limit is an overload like the analyser's: counted in
-        # analyser output samples (internal samples over the oversampling, rounded up); the
-        # larger of the two counts, so at least that many samples are not valid readings
-        d = self.instruments.analyser.oversampling
-        over_d = max(adc_d.overload_count, -(-self._probe.over_range_count // d))
-        over_r = max(adc_r.overload_count, -(-self._tachometer.saturated_count // d))
+        counts = self._overload_counts()
+        over_d, over_r = counts["displacement"], counts["angular_velocity"]
         return (
             Channel(name="displacement", data=empty if disp is None else disp.samples, measurement="displacement",
                     units="V", sample_rate=fs, sensor="displacement_probe",
@@ -391,9 +387,19 @@ class RunningStand:
                     measurement="pressure", units=ins.manometer.record_units,
                     sample_rate=float(ins.manometer.sample_rate_hz), sensor="manometer",
                     sensor_attributes=ins.manometer.nx_attributes(), start_offset=0.5 / ins.manometer.sample_rate_hz,
-                    overload=self._manometer.over_range_count > 0,
-                    overload_count=self._manometer.over_range_count),
+                    overload=counts["supply_pressure"] > 0, overload_count=counts["supply_pressure"]),
         )
+
+    def _overload_counts(self) -> dict[str, int]:
+        """Overloaded samples per channel so far."""
+        # a transducer at its own output limit is an overload like the analyser's: counted in
+        # analyser output samples (internal samples over the oversampling, rounded up); the
+        # larger of the two counts, so at least that many samples are not valid readings
+        d = self.instruments.analyser.oversampling
+        return {"displacement": max(self._adc["displacement"].overload_count, -(-self._probe.over_range_count // d)),
+                "angular_velocity": max(self._adc["angular_velocity"].overload_count,
+                                        -(-self._tachometer.saturated_count // d)),
+                "supply_pressure": int(self._manometer.over_range_count)}
 
     def record(self, displacement: np.ndarray, angular_velocity: np.ndarray,
                supply_pressure_pa: np.ndarray) -> tuple[Channel, ...]:
