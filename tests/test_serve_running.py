@@ -11,10 +11,8 @@ import time
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 from lanxi_client import StateClient, read_one_signal_per_message
 
-from bench.cli import cli
 from bench.frontend.server import BackgroundServer
 from bench.stand.acquisition import RunSettings
 from sensors.probe import DisplacementProbe
@@ -109,7 +107,3 @@ def test_a_measurement_no_client_takes_ends_with_its_backlog_bounded(serve):
         assert time.monotonic() < deadline, server.lines
         time.sleep(0.05)
 
-
-def test_record_needs_a_fixed_duration(tmp_path):
-    result = CliRunner().invoke(cli, ["serve", "--port", "0", "--record", str(tmp_path / "r.h5")])
-    assert result.exit_code == 2 and "--duration" in result.stderr

@@ -65,6 +65,9 @@ LATENCY_WINDOW = 4096
 #: A measurement that runs until stopped keeps at most this much run for a stream connection not
 #: made yet [s]; then it ends (a client that never connects would grow the backlog for good).
 BACKLOG_S = 30.0
+#: The calls a measurement's observers (live view, record) may be behind its stream before the stream
+#: waits for them: a few blocks (at most 100 ms each), so what waits for them stays bounded.
+OBSERVER_BACKLOG = 8
 #: The settings PUT /vibrobench/settings may turn while a measurement of the running stand runs.
 OPERATING_SETTINGS = ("pressure_bar", "tightening_mm")
 
@@ -129,9 +132,11 @@ class _Measurement:
     source: object = None  # the stand it streams (the running stand's settings are turned on it)
     #: operating settings PUT while it runs, applied between two blocks (the stand is not made then)
     pending: list[RunSettings] = field(default_factory=list)
-    #: what follows it beside the stream (a live view, a record), and their latest call's future
+    #: what follows it beside the stream (a live view, a record), the calls waiting for them (None:
+    #: the end), and the event their worker sets each time it takes one
     observers: list[Observer] = field(default_factory=list)
-    observing: asyncio.Future | None = None
+    calls: deque = field(default_factory=deque)
+    taken: asyncio.Event = field(default_factory=asyncio.Event)
 
 
 class FrontendServer:
@@ -410,6 +415,11 @@ class FrontendServer:
                                                               until_stopped=self.until_stopped))
             m.source = source
             m.observers = list(await loop.run_in_executor(None, self._observers_of, m, source))
+            if m.observers:
+                # its own task: a stopped measurement's observers still get every block handed on, then close
+                task = asyncio.create_task(self._observing(m))
+                self._tasks.add(task)
+                task.add_done_callback(self._tasks.discard)
             family = m.plan.family
             # the measurement's start: its sample 0 in the stream's times, and the wall clock its blocks are due by
             t0, wall0 = loop.time(), time.time()
@@ -436,12 +446,14 @@ class FrontendServer:
                 due = t0 + block.end
                 if self.realtime and (delay := due - loop.time()) > 0:
                     await asyncio.sleep(delay)
+                # handed on before it is sent, so a stop while it is sent cannot lose it from the record;
+                # the observers work in their own thread meanwhile and never hold the client's data back
+                self._observe(m, "block", block, schedule)
+                if turned is not None:
+                    self._observe(m, "turned", *turned)
                 await self._emit(m, messages)
                 latency = loop.time() - (due if self.realtime else made)
-                # after the stream: a live view or a record never holds the client's data back
-                await self._observe(m, "block", block, schedule)
-                if turned is not None:
-                    await self._observe(m, "turned", *turned)
+                await self._keep_up(m)
                 m.latency_s.append(latency)
                 m.max_latency_s = max(m.max_latency_s, latency)
                 m.blocks, m.data_s = m.blocks + 1, block.end
@@ -473,11 +485,8 @@ class FrontendServer:
         except Exception as exc:  # noqa: BLE001 - one line, and the module goes on
             self.log(f"error: measurement {m.number}: {type(exc).__name__}: {exc}")
         finally:
-            if m.observers:
-                # its own task: a cancelled measurement still closes its live view and publishes its record
-                task = asyncio.create_task(self._close_observers(m))
-                self._tasks.add(task)
-                task.add_done_callback(self._tasks.discard)
+            m.calls.append(None)  # the end: the observers close once they have taken what came before
+            m.taken.set()
 
     def _observers_of(self, m: _Measurement, source: object) -> list[Observer]:
         """The measurement's observers: its growing record (a measurement until stopped), then the factory's."""
@@ -496,13 +505,21 @@ class FrontendServer:
             return []
         return found
 
-    async def _observe(self, m: _Measurement, method: str, *args: object) -> None:
-        """Hand ``method(*args)`` to the observers in a worker thread, once their previous call is done."""
-        if not m.observers:
-            return
-        if m.observing is not None:
-            await asyncio.shield(m.observing)  # a stop must not cut a call short: close() follows it
-        m.observing = asyncio.get_running_loop().run_in_executor(None, self._call_observers, m, method, args)
+    def _observe(self, m: _Measurement, method: str, *args: object) -> None:
+        """Hand ``method(*args)`` to the observers' worker (:meth:`_observing`), in order."""
+        if m.observers:
+            m.calls.append((method, args))
+            m.taken.set()
+
+    async def _keep_up(self, m: _Measurement) -> None:
+        """Wait while the observers are more than :data:`OBSERVER_BACKLOG` calls behind (memory stays bounded).
+
+        A paced stream that waits here is late, and says so (:meth:`_check_late`): the live view or
+        the record cannot keep up with real time on this machine.
+        """
+        while m.observers and len(m.calls) > OBSERVER_BACKLOG:
+            m.taken.clear()
+            await m.taken.wait()
 
     def _call_observers(self, m: _Measurement, method: str, args: tuple) -> list[str]:
         """Call each observer (in a worker thread); one that fails is logged, abandoned and dropped."""
@@ -519,12 +536,19 @@ class FrontendServer:
                 lines.append(line)
         return lines
 
-    async def _close_observers(self, m: _Measurement) -> None:
-        if m.observing is not None:
-            with contextlib.suppress(Exception):
-                await asyncio.shield(m.observing)
-        m.observing = None
-        for line in await asyncio.get_running_loop().run_in_executor(None, self._call_observers, m, "close", ()):
+    async def _observing(self, m: _Measurement) -> None:
+        """The observers' worker: each call in a worker thread, one at a time, then ``close`` at the end."""
+        loop = asyncio.get_running_loop()
+        while True:
+            while not m.calls:
+                m.taken.clear()
+                await m.taken.wait()
+            call = m.calls.popleft()
+            m.taken.set()  # a producer waiting in _keep_up looks again
+            if call is None:
+                break
+            await loop.run_in_executor(None, self._call_observers, m, *call)
+        for line in await loop.run_in_executor(None, self._call_observers, m, "close", ()):
             self.log(f"measurement {m.number}: {line}")
 
     def _record_path(self, m: _Measurement) -> Path:
