@@ -11,6 +11,12 @@ file appears under its name, or nothing does. An error, a stop before :meth:`pub
 or a killed process leaves the previous file at that name intact (a SIGKILL's temporary is
 removed by the next write to that name).
 
+Samples reach HDF5 a whole chunk at a time (each dataset keeps at most one chunk's worth,
+:data:`analysis.runfile_writer._CHUNK` samples, until it is full), with HDF5's chunk cache off:
+each chunk is compressed once, and memory stays flat. With HDF5's default cache and a partial chunk
+written per block, resident memory grew by 75 MiB over 5 simulated minutes before it levelled off
+(ten datasets; measured, docs/live.md).
+
 HDF5's own error path on a full disk is not clean (:mod:`analysis.atomic`), so before
 every append the folder's free space is checked for the data and a reserve
 (:data:`RESERVE_BYTES`); a disk that fills is one :class:`analysis.atomic.WriteError`
@@ -78,11 +84,14 @@ class GrowingRunFile:
         self._stack = ExitStack()
         tmp = self._stack.enter_context(atomic_target(self.path, replace=force))
         try:
-            self._h5 = h5py.File(tmp, "w")
+            self._h5 = h5py.File(tmp, "w", rdcc_nbytes=0)  # whole chunks only: no cache needed
         except BaseException:
             self._stack.close()
             raise
         self._datasets: dict[str, h5py.Dataset] = {}
+        #: per dataset, the samples not yet written (less than a chunk), and how many
+        self._pending: dict[str, list[np.ndarray]] = {}
+        self._held: dict[str, int] = {}
         self._done = False
 
     def __enter__(self) -> GrowingRunFile:  # noqa: PYI034 - not subclassed
@@ -95,7 +104,7 @@ class GrowingRunFile:
     def size(self, name: str) -> int:
         """Samples appended to dataset ``name`` so far (0 for one never appended to)."""
         ds = self._datasets.get(name)
-        return 0 if ds is None else int(ds.shape[0])
+        return 0 if ds is None else int(ds.shape[0]) + self._held[name]
 
     def append(self, name: str, data: np.ndarray, units: str | None = None) -> None:
         """Append 1-D finite ``data`` to the dataset ``name`` (``"entry/channels/x"``, made on the first call).
@@ -117,12 +126,26 @@ class GrowingRunFile:
             if units:
                 ds.attrs["units"] = units
             self._datasets[name] = ds
+            self._pending[name], self._held[name] = [], 0
         if not data.size:
             return
-        ensure_free_space(self.path, data.nbytes + RESERVE_BYTES)
-        n = ds.shape[0]
-        ds.resize((n + data.size,))
-        ds[n:] = data
+        self._pending[name].append(data.copy())  # the caller's array may be reused
+        self._held[name] += data.size
+        if self._held[name] >= _CHUNK:
+            self._write(name, whole_chunks=True)
+
+    def _write(self, name: str, *, whole_chunks: bool) -> None:
+        """Write the samples held for ``name``: the whole chunks of them, or all."""
+        held = np.concatenate(self._pending[name]) if self._pending[name] else np.empty(0)
+        n_write = held.size // _CHUNK * _CHUNK if whole_chunks else held.size
+        if n_write:
+            ensure_free_space(self.path, n_write * 8 + RESERVE_BYTES)
+            ds = self._datasets[name]
+            n = ds.shape[0]
+            ds.resize((n + n_write,))
+            ds[n:] = held[:n_write]
+        rest = held[n_write:]
+        self._pending[name], self._held[name] = ([rest] if rest.size else []), rest.size
 
     def publish(self, channels: Sequence[ChannelSpec], *, mode: str, start_time: str | None = None,
                 settings: Mapping[str, float] | None = None, creator: str = DEFAULT_CREATOR,
@@ -154,6 +177,8 @@ class GrowingRunFile:
             for spec in channels:
                 if self.size(f"entry/channels/{spec.name}") == 0:
                     raise ValueError(f"channel {spec.name!r} has no samples")
+            for name in self._datasets:
+                self._write(name, whole_chunks=False)
             ensure_free_space(self.path, RESERVE_BYTES)
             entry, instrument, chans = write_header(self._h5, mode=mode, start_time=start_time,
                                                     settings=check_settings(settings), creator=creator,

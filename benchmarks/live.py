@@ -12,7 +12,14 @@ the spectrum re-estimated after each block, as ``bench run --rrd/--connect`` doe
 3. ``server-realtime``: the same, paced to the wall clock as a real acquisition arrives;
 4. ``stand-server``: the stand itself (``bench run --pressure 1.8 --truth --connect``): a 2 s
    run simulated block by block, each block streamed to the server as it is produced (3
-   channels and 7 true states); its wall time includes the simulation.
+   channels and 7 true states); its wall time includes the simulation;
+5. ``served-server`` and ``served-server-realtime``: ``bench serve --connect`` (the running
+   stand as a module, in this process): a client takes :data:`SERVED_S` of run of the three
+   channels at 65536 Hz from the stream (blocks of 4096, 62.5 ms) while every block also goes
+   to the live view on the server, the derived values once per 0.25 s of run; unpaced, and
+   paced to the wall clock. Reported: the client's wall time, the module's own line (block
+   due- or made-to-sent, whether the stream was late) and the live view's (block
+   produced-to-sent), and the same unpaced measurement served without the view as its baseline.
 
 The baseline, in the same process, is the time to copy one block's arrays. Prints the
 per-block medians and maxima, their ratios to the baseline, the real-time factor (record
@@ -42,6 +49,7 @@ FS = 65536.0
 DURATION_S = 2.0
 BLOCK = 8192
 TARGET_LATENCY_S = 0.2
+SERVED_S = 10.0  #: run a served case's client takes [s]
 
 
 def signals() -> list[live.Signal]:
@@ -135,6 +143,46 @@ def run_case(name: str, sigs, rec, *, realtime=False, flush_wait_s=0.0, blocks=N
             "_last_block_in_stream_s": stats.latency_s[-1] + stats.analysis_s[-1], "_returned": time.perf_counter()}
 
 
+def serve_case(name: str, url: str | None, realtime: bool) -> dict:
+    """A client takes SERVED_S of run from ``bench serve`` (in this process), its live view streamed to ``url``."""
+    import requests
+    from frontend import read_values
+
+    from bench.cli.serve import live_observers
+    from bench.frontend.module import Module
+    from bench.frontend.server import BackgroundServer
+    from bench.stand.acquisition import RunSettings
+
+    lines: list[str] = []
+    observers = live_observers(None, url, False) if url else None
+    settings = RunSettings(seed=1, supply_pressure=1.8e5)
+    with BackgroundServer(Module(settings), realtime=realtime, until_stopped=True, log=lines.append,
+                          observers=observers) as server:
+        base = server.url
+        for path in ("/rest/rec/open", "/rest/rec/create"):
+            requests.put(base + path, timeout=30).raise_for_status()
+        setup = requests.get(base + "/rest/rec/channels/input/default", timeout=30).json()
+        for channel in setup["channels"]:
+            channel.update(destinations=["socket"], enabled=True)
+        requests.put(base + "/rest/rec/channels/input", json=setup, timeout=30).raise_for_status()
+        port = requests.get(base + "/rest/rec/destination/socket", timeout=30).json()["tcpPort"]
+        with socket.create_connection(("127.0.0.1", port), timeout=60) as sock:
+            t0 = time.perf_counter()
+            requests.post(base + "/rest/rec/measurements", timeout=30).raise_for_status()
+            read_values(sock, int(SERVED_S * FS))
+            wall = time.perf_counter() - t0
+            for path in ("/rest/rec/measurements/stop", "/rest/rec/finish", "/rest/rec/close"):
+                requests.put(base + path, timeout=30).raise_for_status()
+        deadline = time.monotonic() + 60.0
+        while url and not any(": live: " in line for line in lines) and time.monotonic() < deadline:
+            time.sleep(0.01)
+    module = next((line for line in lines if "streamed in" in line or "stopped after" in line), "")
+    return {"case": name, "wall_s": wall, "realtime_factor": SERVED_S / wall,
+            "late": any("the stream is late" in line for line in lines),
+            "module_line": module,
+            "live_line": next((line for line in lines if ": live: " in line), "")}
+
+
 def main() -> None:
     warnings.filterwarnings("ignore", message="RRD file has no footer")
     sigs = signals()
@@ -164,6 +212,15 @@ def main() -> None:
             finally:
                 stop_server(proc)
             results.append(result)
+        served = [serve_case("served-alone", None, False)]  # the baseline: the same measurement, no view
+        for case, realtime in (("served-server", False), ("served-server-realtime", True)):
+            folder = tmp / case
+            folder.mkdir()
+            proc, url, saved = start_server(folder)
+            try:
+                served.append(serve_case(case, url, realtime))
+            finally:
+                stop_server(proc)
     print(f"4 channels x {FS:.0f} Hz x {DURATION_S:g} s, blocks of {BLOCK} ({BLOCK / FS * 1e3:.0f} ms); "
           f"baseline copy of one block {baseline * 1e6:.0f} us")
     for r in results:
@@ -173,11 +230,17 @@ def main() -> None:
               f"produced->sent median {r['send_median_s'] * 1e3:.1f} ms (x{r['send_median_s'] / baseline:.0f} baseline), "
               f"max {r['send_max_s'] * 1e3:.1f} ms; analysis median {r['analysis_median_s'] * 1e3:.1f} ms, "
               f"max {r['analysis_max_s'] * 1e3:.1f} ms{extra}")
+    alone = served[0]["wall_s"]
+    for r in served:
+        print(f"{r['case']:>22}: {SERVED_S:g} s of run in {r['wall_s']:.2f} s (x{r['realtime_factor']:.1f} real time, "
+              f"x{r['wall_s'] / alone:.2f} the served-alone baseline){'; the stream was LATE' if r['late'] else ''}"
+              f"\n{'':>24}{r['module_line']}\n{'':>24}{r['live_line']}")
     worst = max(r["send_max_s"] for r in results)
     keeps_up = all(r["realtime_factor"] >= 1.0 for r in results if r["case"] != "server-realtime")
     print(json.dumps({"benchmark": "live", "channels": len(sigs), "sample_rate_hz": FS, "duration_s": DURATION_S,
                       "block_size": BLOCK, "baseline_copy_s": baseline,
                       "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results],
+                      "served": served,
                       "keeps_up_with_real_time": keeps_up, "max_block_to_sent_s": worst,
                       "meets_0_2_s_target": worst < TARGET_LATENCY_S}))
     sys.exit(0)

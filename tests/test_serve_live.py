@@ -235,7 +235,8 @@ def test_a_growing_record_has_the_layout_of_a_run_file(tmp_path):
     assert layout(tmp_path / "g.h5") == layout(tmp_path / "w.h5")
 
 
-def test_a_disk_that_fills_while_recording_leaves_no_file(tmp_path, monkeypatch):
+@pytest.mark.parametrize("fills_at", ["an append", "the publish"])
+def test_a_disk_that_fills_while_recording_leaves_no_file(tmp_path, monkeypatch, fills_at):
     from analysis import growing_runfile
     from analysis.atomic import WriteError, ensure_free_space
 
@@ -243,18 +244,21 @@ def test_a_disk_that_fills_while_recording_leaves_no_file(tmp_path, monkeypatch)
 
     def filling(path, nbytes):
         calls.append(nbytes)
-        if len(calls) > 40:
+        if fills_at == "the publish" or len(calls) > 5:
             raise WriteError(path, OSError(28, "No space left on device"))
         ensure_free_space(path, nbytes)
 
     monkeypatch.setattr(growing_runfile, "ensure_free_space", filling)
+    if fills_at == "an append":
+        monkeypatch.setattr(growing_runfile, "_CHUNK", 1024)  # chunks fill within the first blocks
     stand, blocks = _stand(1.0)
     record = GrowingRecord(stand, tmp_path / "g.h5")
     with pytest.raises(WriteError):
         for block in blocks:
             record.block(block, stand.schedule)
+        record.close()
     record.abandon()
-    assert list(tmp_path.iterdir()) == []
+    assert calls and list(tmp_path.iterdir()) == []
 
 
 def test_a_long_unpaced_measurement_turned_twice_is_recorded_whole_with_three_segments(serve, tmp_path):

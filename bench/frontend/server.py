@@ -464,10 +464,7 @@ class FrontendServer:
                     return
             m.wall_s = time.monotonic() - m.started
             self.last_measurement = m
-            self.log(f"measurement {m.number}: {m.data_s:.2f} s of run streamed in {m.wall_s:.2f} s, block "
-                     f"{'due' if self.realtime else 'made'}-to-sent median "
-                     f"{statistics.median(m.latency_s) * 1e3:.1f} ms, max {m.max_latency_s * 1e3:.1f} ms"
-                     f"{f', late {m.late_episodes} time(s)' if m.late_episodes else ''}")
+            self.log(f"measurement {m.number}: {m.data_s:.2f} s of run streamed in {m.wall_s:.2f} s{self._latencies(m)}")
             if self.record is not None and not self.until_stopped:
                 # its own task: a stop after the last block does not lose the file being written
                 task = asyncio.create_task(self._record(m, source))
@@ -480,13 +477,21 @@ class FrontendServer:
             self.log(f"measurement {m.number} failed: {exc}")
         except asyncio.CancelledError:
             if not m.ended:
-                self.log(f"measurement {m.number}: stopped after {m.data_s:.2f} s of run")
+                self.log(f"measurement {m.number}: stopped after {m.data_s:.2f} s of run{self._latencies(m)}")
             raise
         except Exception as exc:  # noqa: BLE001 - one line, and the module goes on
             self.log(f"error: measurement {m.number}: {type(exc).__name__}: {exc}")
         finally:
             m.calls.append(None)  # the end: the observers close once they have taken what came before
             m.taken.set()
+
+    def _latencies(self, m: _Measurement) -> str:
+        """", block due-to-sent median X ms, max Y ms[, late N time(s)]" of the blocks sent so far ("" if none)."""
+        if not m.latency_s:
+            return ""
+        return (f", block {'due' if self.realtime else 'made'}-to-sent median "
+                f"{statistics.median(m.latency_s) * 1e3:.1f} ms, max {m.max_latency_s * 1e3:.1f} ms"
+                f"{f', late {m.late_episodes} time(s)' if m.late_episodes else ''}")
 
     def _observers_of(self, m: _Measurement, source: object) -> list[Observer]:
         """The measurement's observers: its growing record (a measurement until stopped), then the factory's."""
