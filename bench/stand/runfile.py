@@ -180,8 +180,11 @@ class GrowingRecord:
     appended to the growing file (:class:`analysis.growing_runfile.GrowingRunFile`), so memory
     stays bounded however long it runs; :meth:`close` adds the settings, the instruments, the
     operator's schedule (``/entry/schedule``, when a setting was turned) and publishes it
-    atomically. The file is what ``bench run`` writes for the same run and schedule, but for
-    the channels' dataset chunking. The server's observer (:class:`bench.frontend.server.Observer`).
+    atomically. Its layout is that of ``bench run``'s files (the same groups, datasets and
+    attributes); its numbers are the running stand's, whose set point is drawn as a stream, not
+    for a known duration as ``bench run``'s is, so they are not those of ``bench run`` with the same
+    schedule. ``/entry/settings/duration`` and ``/entry/duration`` are the recorded length. The
+    server's observer (:class:`bench.frontend.server.Observer`).
 
     Parameters
     ----------
