@@ -24,10 +24,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import RunFileError
 from analysis.runfiles.hdf5_probe import probe
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 
 #: The most compact attributes built: h5py writes each after a scan of all the others.
 COMPACT_MAX = 10_000
@@ -36,7 +37,7 @@ COMPACT_MAX = 10_000
 def build(path: Path, kind: str, n: int) -> Path:
     """A valid run file with ``n`` string attributes (compact or dense) or ``n`` empty groups."""
     t = np.arange(4096) / 1024.0
-    write_run(path, [ChannelSpec(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
+    write_run(path, [RecordedChannel(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
                                  measurement="displacement", units="m", sample_rate=1024.0)], mode="measured")
     with h5py.File(path, "a", libver="latest" if kind == "dense" else "earliest") as h5:
         if kind == "groups":

@@ -29,10 +29,11 @@ import numpy as np
 import scipy.signal
 from click.testing import CliRunner
 
+from analysis.base.channel import RecordedChannel
 from analysis.pulse.fft_analyser import autospectrum
 from analysis.pulse.windows import window
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 from bench.cli.plot import plot
 
 # the known-answer signals are the tests' own support (tests/synth.py), not part of the package
@@ -59,7 +60,7 @@ def _file(folder: Path) -> Path:
     lift = add_noise(1.5e-3 + bouncing(t, 55.0, 1e-3), 40.0, rng)
     spin = 2.1 * (1 - np.exp(-t / 0.1)) + 1e-3 * rng.normal(size=t.size)
     accel = add_noise(np.gradient(np.gradient(lift, t), t), 30.0, rng)
-    channels = [ChannelSpec(name=n, data=d, measurement=m, units=u, sample_rate=fs)
+    channels = [RecordedChannel(name=n, data=d, measurement=m, units=u, sample_rate=fs)
                 for n, d, m, u in (("displacement", lift, "displacement", "m"),
                                    ("angular_velocity", spin, "angular_velocity", "rad/s"),
                                    ("acceleration", accel, "acceleration", "m/s2"))]

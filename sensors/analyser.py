@@ -179,22 +179,26 @@ class AcquisitionStream:
     def channel(self, samples: np.ndarray) -> AcquiredChannel:
         """The finished channel from all the samples this stream delivered."""
         samples.flags.writeable = False
-        return AcquiredChannel(samples=samples, sample_rate=float(self.analyser.sample_rate), range_v=self.range_v,
+        return AcquiredChannel(data=samples, sample_rate=float(self.analyser.sample_rate), input_range=self.range_v,
                                lsb_v=self.lsb_v, noise_rms_v=self.noise_rms_v, overload=self.overload_count > 0,
                                overload_count=self.overload_count)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class AcquiredChannel:
-    """One recorded channel.
+    """One channel as the analyser recorded it: its samples and the front end's settings.
+
+    Not yet a :class:`analysis.base.channel.RecordedChannel`: the analyser does not know what
+    its input measures (a probe's volts, a tachometer's), so the stand names the channel and
+    adds the transducer's part; the fields they share have the same names.
 
     Attributes
     ----------
-    samples : ndarray
+    data : ndarray
         Samples [V], multiples of ``lsb_v``, read-only; sample m is at m / sample_rate.
     sample_rate : float
         Output sample rate [Hz].
-    range_v : float
+    input_range : float
         Input range, peak [V].
     lsb_v : float
         ADC step, 2 range / 2**bits [V].
@@ -204,22 +208,22 @@ class AcquiredChannel:
         Whether the input went beyond +-range anywhere.
     overload_count : int
         Output samples whose interval [m D, (m+1) D) of input samples held an overload [-].
-    start_offset_s : float
+    start_offset : float
         Time of sample 0 after the input's sample 0 [s]: 0, the filter delay is compensated.
     """
 
-    samples: np.ndarray
+    data: np.ndarray
     sample_rate: float
-    range_v: float
+    input_range: float
     lsb_v: float
     noise_rms_v: float
     overload: bool
     overload_count: int
-    start_offset_s: float = 0.0
+    start_offset: float = 0.0
 
     def nx_attributes(self) -> NxAttributes:
         """Channel settings for the NXsensor group or the channel dataset."""
-        return {"input_range": (self.range_v, "V"), "adc_lsb": (self.lsb_v, "V"),
+        return {"input_range": (self.input_range, "V"), "adc_lsb": (self.lsb_v, "V"),
                 "input_noise_rms": (self.noise_rms_v, "V"), "sample_rate": (self.sample_rate, "Hz"),
                 "overload": (self.overload, None), "overload_count": (self.overload_count, None)}
 

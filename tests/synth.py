@@ -16,7 +16,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.base.channel import RecordedChannel
+from analysis.runfiles.writer import write_run
 
 PROBE_SENSITIVITY_V_PER_M = -4000.0  # -4 mV/um
 PROBE_OFFSET_V = -10.0
@@ -113,13 +114,13 @@ def simulated_style_run(
     slow = np.arange(int(duration_s * 10.0)) / 10.0
     pressure = supply_bar + 0.002 * rng.standard_normal(slow.size)
     channels = [
-        ChannelSpec(name="displacement", data=add_noise(volts, snr_db, rng, probe_rms).astype(dtype),
+        RecordedChannel(name="displacement", data=add_noise(volts, snr_db, rng, probe_rms).astype(dtype),
                     measurement="displacement", units="V", sample_rate=fs,
                     sensitivity=PROBE_SENSITIVITY_V_PER_M, sensor={"model": "synthetic probe"}),
-        ChannelSpec(name="angular_velocity", data=add_noise(tacho, snr_db, rng).astype(dtype),
+        RecordedChannel(name="angular_velocity", data=add_noise(tacho, snr_db, rng).astype(dtype),
                     measurement="angular_velocity", units="V", sample_rate=fs,
                     sensitivity=TACHO_SENSITIVITY_V_PER_RAD_S),
-        ChannelSpec(name="supply_pressure", data=pressure, measurement="pressure", units="bar",
+        RecordedChannel(name="supply_pressure", data=pressure, measurement="pressure", units="bar",
                     sample_rate=10.0),
     ]
     settings = {"supply_pressure": supply_bar * 1e5, "tightening": 1e-3, "hole_angle": 0.5,

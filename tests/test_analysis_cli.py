@@ -13,7 +13,8 @@ from click.testing import CliRunner
 from synth import bouncing, simulated_style_run
 
 import analysis.estimators.writeback
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.base.channel import RecordedChannel
+from analysis.runfiles.writer import write_run
 
 CONTRACT_KEYS = {
     "file", "mode", "supply_pressure_bar", "oscillation", "amplitude_mm", "peak_to_peak_mm",
@@ -72,17 +73,17 @@ def test_json_for_one_file_is_the_contract_object(bench, sim):
 def _bad_files(folder: Path) -> list[Path]:
     corrupt = folder / "corrupt.h5"
     corrupt.write_bytes(b"\x89HDF not really")
-    nan = write_run(folder / "nan.h5", [ChannelSpec(name="z", data=np.ones(100), measurement="displacement",
+    nan = write_run(folder / "nan.h5", [RecordedChannel(name="z", data=np.ones(100), measurement="displacement",
                                                     units="m", sample_rate=100.0)], mode="measured")
     with h5py.File(nan, "a") as h5:
         h5["entry/channels/z"][5] = np.nan
-    unitless = write_run(folder / "unitless.h5", [ChannelSpec(name="z", data=np.ones(100),
+    unitless = write_run(folder / "unitless.h5", [RecordedChannel(name="z", data=np.ones(100),
                          measurement="displacement", units="m", sample_rate=100.0)], mode="measured")
     with h5py.File(unitless, "a") as h5:
         del h5["entry/channels/z"].attrs["units"]
     empty = folder / "empty.h5"
     empty.write_bytes(b"")
-    channelless = write_run(folder / "none.h5", [ChannelSpec(name="z", data=np.ones(100),
+    channelless = write_run(folder / "none.h5", [RecordedChannel(name="z", data=np.ones(100),
                             measurement="displacement", units="m", sample_rate=100.0)], mode="measured")
     with h5py.File(channelless, "a") as h5:
         del h5["entry/channels/z"]
@@ -127,7 +128,7 @@ def test_usage_errors_exit_2(bench, args):
 def _two_probes(path):
     fs = 8192.0
     t = np.arange(int(2 * fs)) / fs
-    specs = [ChannelSpec(name=name, data=bouncing(t, 50.0, pp), measurement="displacement",
+    specs = [RecordedChannel(name=name, data=bouncing(t, 50.0, pp), measurement="displacement",
                          units="mm", sample_rate=fs) for name, pp in (("probe_a", 1.0), ("probe_b", 2.0))]
     return write_run(path, specs, mode="measured")
 

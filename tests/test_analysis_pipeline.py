@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from synth import bouncing, clipped_sine, simulated_style_run
 
+from analysis.base.channel import RecordedChannel
 from analysis.estimators.pipeline import analyze_file
 from analysis.estimators.results import RunAnalysis
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
@@ -40,7 +41,7 @@ def test_seated_lid_is_none_and_numbers_stay_finite(tmp_path):
 
 def test_overload_is_reported(tmp_path):
     t = np.arange(8192) / 4096.0
-    spec = ChannelSpec(name="probe", data=clipped_sine(t, 50.0, 1.0, 0.5), measurement="displacement",
+    spec = RecordedChannel(name="probe", data=clipped_sine(t, 50.0, 1.0, 0.5), measurement="displacement",
                        units="mm", sample_rate=4096.0, attrs={"overload": True, "overload_count": 12})
     d = analyze_file(write_run(tmp_path / "o.h5", [spec], mode="measured")).to_dict()
     assert d["channels"]["probe"]["overload"] is True
@@ -49,7 +50,7 @@ def test_overload_is_reported(tmp_path):
 
 
 def test_file_without_displacement_has_null_vibration_keys(tmp_path):
-    spec = ChannelSpec(name="acc", data=np.sin(np.arange(4096) / 3.0), measurement="acceleration",
+    spec = RecordedChannel(name="acc", data=np.sin(np.arange(4096) / 3.0), measurement="acceleration",
                        units="m/s2", sample_rate=1000.0)
     d = analyze_file(write_run(tmp_path / "a.h5", [spec], mode="measured")).to_dict()
     for key in ("oscillation", "amplitude_mm", "peak_to_peak_mm", "frequency_hz",
@@ -62,7 +63,7 @@ def test_channels_with_offsets_report_steady_start_on_the_file_clock(tmp_path):
     fs = 8192.0
     t = np.arange(int(2 * fs)) / fs
     lift = bouncing(t, 50.0, 1.0) * (1 - np.exp(-t / 0.1))
-    spec = ChannelSpec(name="z", data=lift, measurement="displacement", units="mm", sample_rate=fs,
+    spec = RecordedChannel(name="z", data=lift, measurement="displacement", units="mm", sample_rate=fs,
                        start_offset=10.0)
     d = analyze_file(write_run(tmp_path / "s.h5", [spec], mode="measured")).to_dict()
     assert 10.3 < d["steady_start_s"] < 10.6

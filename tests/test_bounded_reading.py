@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from analysis.base.channel import RecordedChannel
 from analysis.estimators.pipeline import analyze_file, analyze_run
 from analysis.runfiles.reader import read_run, samples_to_read
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 from bench.cli import cli
 
 FS = 8192.0
@@ -39,11 +40,11 @@ def _cycle() -> np.ndarray:
 def _write(path: Path, n: int, start_offset: float) -> Path:
     """A displacement channel of ``n`` samples and a manometer channel over the same time."""
     cycle = _cycle()
-    spec = ChannelSpec(name="displacement", data=np.zeros(1), measurement="displacement", units="m",
+    spec = RecordedChannel(name="displacement", data=np.zeros(1), measurement="displacement", units="m",
                        sample_rate=FS)
     first = round(start_offset * P_FS)  # the same readings at the same times in both files
     pressure = 1.8 + 0.001 * np.cos((first + np.arange(round(n * P_FS / FS))) * 0.7)
-    pspec = ChannelSpec(name="supply_pressure", data=pressure, measurement="pressure", units="bar",
+    pspec = RecordedChannel(name="supply_pressure", data=pressure, measurement="pressure", units="bar",
                         sample_rate=P_FS, start_offset=start_offset)
 
     def long_channel(group: h5py.Group) -> None:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.base.channel import RecordedChannel
+from analysis.runfiles.writer import write_run
 from bench.cli import cli
 
 
@@ -25,7 +26,7 @@ def test_one_default_profile():
 def test_a_recording_without_displacement_gets_per_channel_rows(tmp_path):
     t = np.arange(8192) / 8192.0
     path = write_run(tmp_path / "mic.h5", [
-        ChannelSpec(name="mic", measurement="sound_pressure", units="Pa", sample_rate=8192.0,
+        RecordedChannel(name="mic", measurement="sound_pressure", units="Pa", sample_rate=8192.0,
                     data=0.2 * np.sin(2 * np.pi * 440.0 * t)),
     ], mode="measured")
     out = CliRunner().invoke(cli, ["analyze", str(path)], terminal_width=200).output

@@ -22,10 +22,11 @@ import pytest
 
 import analysis.runfiles.reader
 from analysis.base.atomic import Interrupted, interrupt_handler, unhandled_signal
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import RunFileError
 from analysis.runfiles.hdf5_probe import PROBE_DEADLINE_S, probe, read_metadata
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="the probe needs os.fork")
 
@@ -38,9 +39,9 @@ SHORT = 0.5
 def valid(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("probe") / "valid.h5"
     t = np.arange(4096) / 1024.0
-    write_run(path, [ChannelSpec(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
+    write_run(path, [RecordedChannel(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
                                  measurement="displacement", units="m", sample_rate=1024.0),
-                     ChannelSpec(name="supply_pressure", data=np.full(20, 1.8e5), measurement="pressure",
+                     RecordedChannel(name="supply_pressure", data=np.full(20, 1.8e5), measurement="pressure",
                                  units="Pa", sample_rate=10.0)],
               mode="simulated", settings={"supply_pressure": 1.8e5}, compress=True)
     return path

@@ -21,16 +21,17 @@ import pytest
 import scipy.io
 from bench_cli import invoke, one_line
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import RunFileError, SourceFileError
 from analysis.exchange.exporters.uff58 import write_time
 from analysis.exchange.importers import import_file, read_source
 from analysis.runfiles.reader import SAMPLE_RATE_RANGE_HZ, read_run, sample_rate_problem
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 
 
 def a_run(path: Path, n: int = 4096, rate: float = 1024.0) -> Path:
     t = np.arange(n) / rate
-    return write_run(path, [ChannelSpec(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
+    return write_run(path, [RecordedChannel(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
                                         measurement="displacement", units="m", sample_rate=rate)],
                      mode="measured", force=True)
 

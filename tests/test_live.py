@@ -17,9 +17,9 @@ from rerun.chunk import RrdReader
 from rrd_series import expected_times_ns, free_port, run_bench, scalar_series, static_components
 
 import bench
+from analysis.base.channel import RecordedChannel
 from analysis.estimators.pipeline import analyze_file
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec
 from analysis.runfiles.writer import write_run as write_measured
 from bench.cli import cli
 from bench.live import blueprint
@@ -258,9 +258,9 @@ def test_a_measured_file_with_foreign_names_and_units_streams_in_si(tmp_path):
     fs = 8192.0
     t = np.arange(4096) / fs
     path = write_measured(tmp_path / "imported.h5", [
-        ChannelSpec(name="Ch 1 IN-081", data=2.0 + 0.5 * np.sin(2 * np.pi * 48 * t), measurement="displacement",
+        RecordedChannel(name="Ch 1 IN-081", data=2.0 + 0.5 * np.sin(2 * np.pi * 48 * t), measurement="displacement",
                     units="mm", sample_rate=fs, start_offset=0.01),
-        ChannelSpec(name="Ch 3 accel", data=np.cos(2 * np.pi * 48 * t), measurement="acceleration", units="g",
+        RecordedChannel(name="Ch 3 accel", data=np.cos(2 * np.pi * 48 * t), measurement="acceleration", units="g",
                     sample_rate=fs),
     ], mode="measured")
     blocks = live.blocks_from_file(path, 1024, truth=True)  # no /entry/truth: nothing extra

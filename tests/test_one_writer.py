@@ -5,9 +5,9 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.base.channel import RecordedChannel
+from analysis.runfiles.writer import write_run
 from bench.stand.acquisition import RunSettings, simulate
-from bench.stand.runfile import channel_specs
 from bench.stand.runfile import write_run as write_simulated
 
 CHANNEL_ATTRS = {"measurement", "units", "sample_rate", "start_offset"}
@@ -26,7 +26,7 @@ def _layout(path):
 def test_a_simulated_run_and_an_import_have_one_layout(tmp_path):
     run = simulate(RunSettings(duration=0.25, sample_rate=4096.0, profile="paper", seed=11))
     simulated = _layout(write_simulated(run, tmp_path / "sim.h5"))
-    imported = _layout(write_run(tmp_path / "imp.h5", [ChannelSpec(name="displacement", data=np.zeros(8),
+    imported = _layout(write_run(tmp_path / "imp.h5", [RecordedChannel(name="displacement", data=np.zeros(8),
                                                                      measurement="displacement", units="mm",
                                                                      sample_rate=4096.0)], mode="measured"))
     assert simulated["channels_class"] == imported["channels_class"] == "NXcollection"
@@ -36,8 +36,10 @@ def test_a_simulated_run_and_an_import_have_one_layout(tmp_path):
     assert imported["displacement"] == (True, "NXsensor", "/entry/channels/displacement")
 
 
-def test_the_specs_carry_the_runs_channels_unchanged():
+def test_the_stand_records_the_writers_own_channel_type():
+    # one channel value type: what the stand records is what the writer writes, no mapping between
+    from analysis.base.channel import RecordedChannel
+
     run = simulate(RunSettings(duration=0.25, sample_rate=4096.0, profile="paper", seed=11))
-    for spec, ch in zip(channel_specs(run), run.channels, strict=True):
-        assert spec.name == ch.name and spec.data is ch.data and spec.units == ch.units
-        assert spec.sensor_name == ch.sensor and spec.attrs["overload_count"] == ch.overload_count
+    assert all(type(ch) is RecordedChannel for ch in run.channels)
+    assert [ch.sensor_name for ch in run.channels] == ["displacement_probe", "angular_velocity_sensor", "manometer"]

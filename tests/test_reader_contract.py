@@ -9,17 +9,18 @@ import numpy as np
 import pytest
 from synth import simulated_style_run
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import RunFileError
 from analysis.estimators.pipeline import analyze_file
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 
 
 def _spec(name="displacement", data=None, **kw):
     defaults = dict(measurement="displacement", units="m", sample_rate=1000.0)
     defaults.update(kw)
     data = np.linspace(0.0, 1.0, 100) if data is None else data
-    return ChannelSpec(name=name, data=data, **defaults)
+    return RecordedChannel(name=name, data=data, **defaults)
 
 
 @pytest.fixture

@@ -19,9 +19,10 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import RunFileError
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 from bench.cli import cli
 
 #: The same 60 examples on every run: a random draw can hit a damaged global heap, on which libhdf5
@@ -35,9 +36,9 @@ FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
 def valid(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("fuzz") / "valid.h5"
     t = np.arange(4096) / 1024.0
-    write_run(path, [ChannelSpec(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t), measurement="displacement",
+    write_run(path, [RecordedChannel(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t), measurement="displacement",
                                  units="m", sample_rate=1024.0),
-                     ChannelSpec(name="supply_pressure", data=np.full(20, 1.8e5), measurement="pressure", units="Pa",
+                     RecordedChannel(name="supply_pressure", data=np.full(20, 1.8e5), measurement="pressure", units="Pa",
                                  sample_rate=10.0)],
               mode="simulated", settings={"supply_pressure": 1.8e5}, compress=True)
     return path

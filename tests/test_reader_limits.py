@@ -22,10 +22,11 @@ import pytest
 from bench_cli import invoke, one_line
 from h5py import h5p, h5s, h5t, h5z
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import RunFileError
 from analysis.runfiles.hdf5_probe import probe
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 
 SECRET = b"root:x:0:0:secret-bytes-of-another-file\n" * 4
 
@@ -34,9 +35,9 @@ SECRET = b"root:x:0:0:secret-bytes-of-another-file\n" * 4
 
 def valid_run(path: Path, **h5_options) -> Path:
     t = np.arange(4096) / 1024.0
-    return write_run(path, [ChannelSpec(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
+    return write_run(path, [RecordedChannel(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
                                         measurement="displacement", units="m", sample_rate=1024.0),
-                            ChannelSpec(name="supply_pressure", data=np.full(40, 1.8e5), measurement="pressure",
+                            RecordedChannel(name="supply_pressure", data=np.full(40, 1.8e5), measurement="pressure",
                                         units="Pa", sample_rate=10.0)],
                      mode="measured", settings={"supply_pressure": 1.8e5, "mass": 1.45}, compress=True)
 

@@ -29,9 +29,10 @@ from h5py import h5p, h5s, h5t, h5z
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import RunFileError
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 from bench.cli import cli
 
 pytestmark = pytest.mark.slow
@@ -49,9 +50,9 @@ def valid(tmp_path_factory) -> Path:
     (folder / "secret.txt").write_bytes(b"secret-bytes " * 64)
     t = np.arange(4096) / 1024.0
     path = folder / "valid.h5"
-    write_run(path, [ChannelSpec(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
+    write_run(path, [RecordedChannel(name="displacement", data=1e-3 * np.sin(2 * np.pi * 40 * t),
                                  measurement="displacement", units="m", sample_rate=1024.0),
-                     ChannelSpec(name="supply_pressure", data=np.full(20, 1.8e5), measurement="pressure",
+                     RecordedChannel(name="supply_pressure", data=np.full(20, 1.8e5), measurement="pressure",
                                  units="Pa", sample_rate=10.0)],
               mode="simulated", settings={"supply_pressure": 1.8e5, "mass": 1.45}, compress=True)
     return path

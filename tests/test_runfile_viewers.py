@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from analysis.base.channel import RecordedChannel
 from analysis.runfiles.reader import read_run
-from analysis.runfiles.writer import ChannelSpec
 from analysis.runfiles.writer import write_run as write_imported
 from bench.cli import cli
 from bench.stand.acquisition import RunSettings, simulate
@@ -93,7 +93,7 @@ def test_bench_run_keep_truth(tmp_path):
 def test_an_imported_file_has_the_same_viewer_shape(tmp_path):
     t = np.arange(4096) / 4096.0
     path = write_imported(tmp_path / "imp.h5", [
-        ChannelSpec(name="Ch 1 accel", measurement="acceleration", units="m/s2", sample_rate=4096.0,
+        RecordedChannel(name="Ch 1 accel", measurement="acceleration", units="m/s2", sample_rate=4096.0,
                     data=np.sin(2 * np.pi * 50 * t)),
     ], mode="measured")
     root = nexusformat.nxload(str(path))

@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from analysis.base.channel import RecordedChannel
 from analysis.estimators.pipeline import analyze_file
-from analysis.runfiles.writer import ChannelSpec, write_run
+from analysis.runfiles.writer import write_run
 from bench.cli import cli
 from bench.cli.run import summary_line
 from bench.stand.acquisition import Instruments, RunSettings, simulate
@@ -56,7 +57,7 @@ def test_a_manometer_at_its_display_limit_gives_a_lower_bound_supply(gauge_at_it
 
 
 def _record(tmp_path: Path, name: str, z: np.ndarray, fs: float, overload: bool) -> Path:
-    spec = ChannelSpec(name="displacement", data=z, measurement="displacement", units="m", sample_rate=fs,
+    spec = RecordedChannel(name="displacement", data=z, measurement="displacement", units="m", sample_rate=fs,
                        attrs={"overload": overload, "overload_count": int(overload) * 100})
     return write_run(tmp_path / name, [spec], mode="measured")
 
@@ -84,7 +85,7 @@ def test_no_displacement_channel_marks_an_overloaded_channels_amplitude(tmp_path
     fs = 4096.0
     t = np.arange(int(2 * fs)) / fs
     x = np.clip(3.0 * np.sin(2 * np.pi * 50.0 * t), -2.0, 2.0)
-    spec = ChannelSpec(name="acc", data=x, measurement="acceleration", units="m/s2", sample_rate=fs,
+    spec = RecordedChannel(name="acc", data=x, measurement="acceleration", units="m/s2", sample_rate=fs,
                        attrs={"overload": True, "overload_count": 10})
     path = write_run(tmp_path / "acc.h5", [spec], mode="measured")
     table = _analyze(path)

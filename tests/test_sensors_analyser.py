@@ -31,7 +31,7 @@ def tone(x, f_hz, fs_hz):
 @pytest.mark.parametrize("f_rel", [0.01, 0.3, 1 / 2.56])
 def test_tone_in_span_passes_within_0p1_db(f_rel):
     out = Analyser(**QUIET).acquire(sine(f_rel * FS, 0.9), FS_IN, R, np.random.default_rng(0))
-    gain_db = 20 * math.log10(tone(out.samples[1000:-1000], f_rel * FS, FS) / 0.9)
+    gain_db = 20 * math.log10(tone(out.data[1000:-1000], f_rel * FS, FS) / 0.9)
     assert abs(gain_db) < 0.1
     assert abs(gain_db) < 1e-3  # the design is in fact flat to ~1e-4 dB
 
@@ -39,19 +39,19 @@ def test_tone_in_span_passes_within_0p1_db(f_rel):
 @pytest.mark.parametrize("f_rel", [0.5, 0.55, 0.7, 1.0, 1.3, 1.9])
 def test_tone_above_nyquist_attenuated_80_db(f_rel):
     out = Analyser(**QUIET).acquire(sine(f_rel * FS, 0.9), FS_IN, R, np.random.default_rng(0))
-    level = np.abs(out.samples[1000:-1000]).max()  # whatever it folded to, at any phase
+    level = np.abs(out.data[1000:-1000]).max()  # whatever it folded to, at any phase
     assert 20 * math.log10(level / 0.9 + 1e-12) < -80
 
 
 def test_output_time_aligned_with_input():
     x = sine(1000.0, 0.5, phase=1.1)
-    out = Analyser(**QUIET).acquire(x, FS_IN, R, np.random.default_rng(0)).samples
+    out = Analyser(**QUIET).acquire(x, FS_IN, R, np.random.default_rng(0)).data
     np.testing.assert_allclose(out[500:-500], x[::4][500:-500], atol=2e-5)  # no delay, gain 1 +- 2e-5
 
 
 def test_dc_level_has_no_edge_transient():
     out = Analyser(**QUIET).acquire(np.full(N_IN, -10.0), FS_IN, 31.6, np.random.default_rng(0))
-    np.testing.assert_allclose(out.samples, -10.0, atol=out.lsb_v)
+    np.testing.assert_allclose(out.data, -10.0, atol=out.lsb_v)
 
 
 @pytest.mark.parametrize("factor", [2, 3, 4, 8])
@@ -68,14 +68,14 @@ def test_fir_decimate_equals_upfirdn_reference(factor):
 
 def test_output_length_is_ceil_of_input_over_oversampling():
     out = Analyser(**QUIET).acquire(np.zeros(4001), FS_IN, R, np.random.default_rng(0))
-    assert out.samples.size == 1001 and out.sample_rate == FS and out.start_offset_s == 0.0
+    assert out.data.size == 1001 and out.sample_rate == FS and out.start_offset == 0.0
 
 
 def test_overload_clipped_and_flagged():
     x = sine(100.0, 1.0)
     out = Analyser(**QUIET).acquire(x, FS_IN, 0.7071, np.random.default_rng(0))
     assert out.overload and out.overload_count > 0
-    assert out.samples.max() <= 0.7071 and out.samples.min() >= -0.7071
+    assert out.data.max() <= 0.7071 and out.data.min() >= -0.7071
     over_out = np.abs(x).reshape(-1, 4).max(axis=1) > 0.7071
     assert out.overload_count == int(over_out.sum())
     spike = np.zeros(N_IN)
@@ -92,9 +92,9 @@ def test_quantisation_step_is_24_bits_across_the_range(range_v):
     x = np.linspace(-0.9, 0.9, 4096) * range_v
     out = analyser.acquire(x, FS_IN, range_v, np.random.default_rng(0))
     assert out.lsb_v == 2 * range_v / 2**24
-    codes = out.samples / out.lsb_v
+    codes = out.data / out.lsb_v
     np.testing.assert_allclose(codes, np.round(codes), rtol=0, atol=1e-6)
-    assert np.max(np.abs(out.samples - x[::4])) <= out.lsb_v / 2 * (1 + 1e-9)
+    assert np.max(np.abs(out.data - x[::4])) <= out.lsb_v / 2 * (1 + 1e-9)
 
 
 @settings(max_examples=20, deadline=None)
@@ -102,22 +102,22 @@ def test_quantisation_step_is_24_bits_across_the_range(range_v):
 def test_ideal_equals_truth_to_half_an_lsb(values):
     x = np.repeat(np.asarray(values), 4)
     out = Analyser.ideal().acquire(x, FS_IN, 31.6, np.random.default_rng(0))
-    assert np.all(np.abs(out.samples - np.asarray(values)) <= out.lsb_v / 2 * (1 + 1e-9))
+    assert np.all(np.abs(out.data - np.asarray(values)) <= out.lsb_v / 2 * (1 + 1e-9))
 
 
 def test_noise_floor_on_a_quiet_input():
     analyser = Analyser()
     for range_v in (0.007071, 31.6):
         out = analyser.acquire(np.zeros(N_IN), FS_IN, range_v, np.random.default_rng(2))
-        assert out.samples.std() == pytest.approx(analyser.noise_rms_v(range_v), rel=0.05)
+        assert out.data.std() == pytest.approx(analyser.noise_rms_v(range_v), rel=0.05)
     assert analyser.noise_rms_v(0.007071) == pytest.approx(2.2e-6 * math.sqrt(32768 / 25600), rel=0.01)
 
 
 def test_same_seed_same_samples_other_seed_other_noise():
     analyser, x = Analyser(), sine(50.0, 5.0)
-    a = analyser.acquire(x, FS_IN, 7.071, np.random.default_rng(5)).samples
-    b = analyser.acquire(x, FS_IN, 7.071, np.random.default_rng(5)).samples
-    c = analyser.acquire(x, FS_IN, 7.071, np.random.default_rng(6)).samples
+    a = analyser.acquire(x, FS_IN, 7.071, np.random.default_rng(5)).data
+    b = analyser.acquire(x, FS_IN, 7.071, np.random.default_rng(5)).data
+    c = analyser.acquire(x, FS_IN, 7.071, np.random.default_rng(6)).data
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
 
@@ -167,9 +167,9 @@ def test_other_oversampling_ratios_keep_span_flat_and_aliases_out(oversampling):
     fs_in = oversampling * FS
     n = 1 << 16
     passed = analyser.acquire(sine(0.3 * FS, 0.9, n=n, fs=fs_in), fs_in, R, np.random.default_rng(0))
-    assert abs(20 * math.log10(tone(passed.samples[500:-500], 0.3 * FS, FS) / 0.9)) < 0.01
+    assert abs(20 * math.log10(tone(passed.data[500:-500], 0.3 * FS, FS) / 0.9)) < 0.01
     stopped = analyser.acquire(sine(0.7 * FS, 0.9, n=n, fs=fs_in), fs_in, R, np.random.default_rng(0))
-    assert 20 * math.log10(np.abs(stopped.samples[500:-500]).max() / 0.9 + 1e-12) < -80
+    assert 20 * math.log10(np.abs(stopped.data[500:-500]).max() / 0.9 + 1e-12) < -80
 
 
 @settings(max_examples=40, deadline=None)
@@ -184,5 +184,5 @@ def test_a_channel_fed_in_chunks_is_the_channel_acquired_whole(cuts, ideal, seed
     stream = analyser.stream(0.7071, np.random.default_rng(seed))
     edges = [0, *sorted(cuts), x.size]
     parts = [stream.push(x[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)] + [stream.finish()]
-    np.testing.assert_array_equal(np.concatenate(parts), whole.samples)
+    np.testing.assert_array_equal(np.concatenate(parts), whole.data)
     assert stream.overload_count == whole.overload_count > 0

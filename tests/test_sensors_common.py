@@ -83,10 +83,10 @@ def test_ideal_chain_reproduces_the_truth_to_the_adc_step():
     rng = np.random.default_rng(0)
     probe, tach, analyser = DisplacementProbe.ideal(), AngularVelocitySensor.ideal(), Analyser.ideal()
     ch = analyser.acquire(probe.output(lift, 0.0, fs_in, rng), fs_in, 31.6, rng)
-    recovered = ch.samples / probe.sensitivity_v_per_m - probe.gap_at_seat_m
+    recovered = ch.data / probe.sensitivity_v_per_m - probe.gap_at_seat_m
     assert np.max(np.abs(recovered - lift[::4])) <= ch.lsb_v / 2 / 4000.0 * (1 + 1e-6)
     ch = analyser.acquire(tach.output(np.cumsum(omega) / fs_in, omega, fs_in, rng), fs_in, 12.0, rng)
-    assert np.max(np.abs(ch.samples / tach.sensitivity_v_per_rad_s - omega[::4])) <= (
+    assert np.max(np.abs(ch.data / tach.sensitivity_v_per_rad_s - omega[::4])) <= (
         ch.lsb_v / 2 / tach.sensitivity_v_per_rad_s * (1 + 1e-6))
     p = 1.8e5 + 500.0 * np.sin(2 * np.pi * 45.0 * t)
     reading = Manometer.ideal().read(p, fs_in, rng)

@@ -34,12 +34,12 @@ import h5py
 import numpy as np
 
 from analysis.base.atomic import atomic_target, ensure_free_space, expect
+from analysis.base.channel import RecordedChannel
 from analysis.runfiles.reader import MODES
 from analysis.runfiles.writer import (
     _CHUNK,
     _COMPRESSION,
     DEFAULT_CREATOR,
-    ChannelSpec,
     Field,
     _nx_data,
     check_settings,
@@ -147,7 +147,7 @@ class GrowingRunFile:
         rest = held[n_write:]
         self._pending[name], self._held[name] = ([rest] if rest.size else []), rest.size
 
-    def publish(self, channels: Sequence[ChannelSpec], *, mode: str, start_time: str | None = None,
+    def publish(self, channels: Sequence[RecordedChannel], *, mode: str, start_time: str | None = None,
                 settings: Mapping[str, float] | None = None, creator: str = DEFAULT_CREATOR,
                 extra_settings: Sequence[tuple[str, object, str | None]] = (),
                 entry_fields: Sequence[tuple[str, object, str | None]] = (),
@@ -175,6 +175,7 @@ class GrowingRunFile:
             if not channels:
                 raise ValueError("a run file needs at least one channel")
             for spec in channels:
+                spec.check(samples=False)
                 if self.size(f"entry/channels/{spec.name}") == 0:
                     raise ValueError(f"channel {spec.name!r} has no samples")
             for name in self._datasets:

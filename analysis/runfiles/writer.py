@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
@@ -23,18 +22,18 @@ import h5py
 import numpy as np
 
 from analysis.base.atomic import checkpoint, expect, hdf5_target
-from analysis.base.units import SI_UNIT_OF_MEASUREMENT, to_si
+from analysis.base.channel import Field, RecordedChannel
+from analysis.base.units import SI_UNIT_OF_MEASUREMENT
 from analysis.runfiles.reader import MODES, SETTINGS_SI_UNITS
 
-__all__ = ["ChannelSpec", "check_settings", "describe_channel", "write_dataset", "write_header", "write_run",
+__all__ = ["RecordedChannel", "check_settings", "describe_channel", "write_dataset", "write_header", "write_run",
            "write_scalar"]
 
 DEFAULT_CREATOR = "vibrobench analysis"
 _CHUNK = 65536
 #: gzip level 1 with byte shuffling: most of the gain of higher levels at a fraction of the time.
 _COMPRESSION: dict[str, object] = dict(compression="gzip", compression_opts=1, shuffle=True)
-#: A field to write: (value, unit or None).
-Field = tuple[object, "str | None"]
+
 
 
 def write_dataset(group: h5py.Group, name: str, data: np.ndarray, units: str | None = None, *,
@@ -61,7 +60,7 @@ def write_scalar(group: h5py.Group, name: str, value: object, units: str | None 
         group[name].attrs["units"] = units
 
 
-def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec, *, piece: int | None = None) -> None:
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: RecordedChannel, *, piece: int | None = None) -> None:
     """``/entry/data``: one channel (the displacement if there is one) against time.
 
     The NXdata group a NeXus viewer plots by default (the entry's ``@default``). ``piece``:
@@ -93,68 +92,9 @@ def _collection(parent: h5py.Group, name: str, nx_class: str, fields: Mapping[st
     return g
 
 
-@dataclass(frozen=True, kw_only=True)
-class ChannelSpec:
-    """One channel to write.
-
-    Attributes
-    ----------
-    name : str
-        Dataset name under ``/entry/channels`` (no ``/``).
-    data : numpy.ndarray
-        1-D finite samples in :attr:`units`.
-    measurement : str
-        Measurement word, e.g. ``"acceleration"``.
-    units : str
-        Unit of the stored numbers, e.g. ``"m/s2"``.
-    sample_rate : float
-        [Hz].
-    start_offset : float
-        First sample after start_time [s].
-    sensitivity : float or None
-        Volts per SI unit of the measurement; required when ``units == "V"``.
-    sensor : Mapping
-        Extra NXsensor fields (``model``, ``serial``, ...) written as datasets.
-    attrs : Mapping
-        Extra channel attributes (``original_units``, ``overload`` ...).
-    sensor_name : str or None
-        Name of the channel's NXsensor group; None: the channel's name.
-    sensor_fields : Mapping or None
-        The sensor's parameters as name -> (value, unit or None), as an instrument model
-        states them (``nx_attributes()``); they replace the ``measurement``, ``model`` and
-        ``sensitivity`` fields written otherwise.
-    """
-
-    name: str
-    data: np.ndarray
-    measurement: str
-    units: str
-    sample_rate: float
-    start_offset: float = 0.0
-    sensitivity: float | None = None
-    sensor: Mapping[str, object] = field(default_factory=dict)
-    attrs: Mapping[str, object] = field(default_factory=dict)
-    sensor_name: str | None = None
-    sensor_fields: Mapping[str, Field] | None = None
-
-    def __post_init__(self) -> None:
-        data = np.asarray(self.data)
-        if "/" in self.name or not self.name.strip():
-            raise ValueError(f"channel name={self.name!r} must be non-empty without '/'")
-        if data.ndim != 1 or data.size == 0:
-            raise ValueError(f"channel {self.name!r}: data must be 1-D, non-empty ({data.shape=})")
-        if not np.all(np.isfinite(data)):
-            raise ValueError(f"channel {self.name!r}: data must be finite")
-        if not (math.isfinite(self.sample_rate) and self.sample_rate > 0):
-            raise ValueError(f"channel {self.name!r}: sample_rate={self.sample_rate} must be > 0")
-        if self.units == "V" and self.measurement != "voltage" and not self.sensitivity:
-            raise ValueError(f"channel {self.name!r}: units 'V' need a sensitivity")
-        to_si(self.units)  # an unknown unit raises here, not in the reader later
-
-
 def write_run(
     path: str | PathLike[str],
-    channels: Sequence[ChannelSpec],
+    channels: Sequence[RecordedChannel],
     *,
     mode: str,
     start_time: str | None = None,
@@ -173,7 +113,7 @@ def write_run(
     ----------
     path : str or path-like
         Destination ``.h5`` file.
-    channels : sequence of ChannelSpec
+    channels : sequence of RecordedChannel
         At least one channel.
     mode : {"simulated", "measured"}
     start_time : str, optional
@@ -220,6 +160,8 @@ def write_run(
         raise ValueError(f"{mode=} must be one of {MODES}")
     if not channels:
         raise ValueError("a run file needs at least one channel")
+    for spec in channels:
+        spec.check()
     names = [c.name for c in channels]
     if len(set(names)) != len(names):
         raise ValueError(f"channel names must be unique, got {names}")
@@ -289,7 +231,7 @@ def write_header(h5: h5py.File, *, mode: str, start_time: str | None, settings: 
     return entry, instrument, chans
 
 
-def describe_channel(ds: h5py.Dataset, instrument: h5py.Group, spec: ChannelSpec) -> None:
+def describe_channel(ds: h5py.Dataset, instrument: h5py.Group, spec: RecordedChannel) -> None:
     """The channel dataset's attributes and its NXsensor group, as ``spec`` states them (its data already in ``ds``)."""
     ds.attrs["units"] = spec.units
     ds.attrs.update(
@@ -299,6 +241,14 @@ def describe_channel(ds: h5py.Dataset, instrument: h5py.Group, spec: ChannelSpec
     )
     if spec.sensitivity is not None:
         ds.attrs["sensitivity"] = float(spec.sensitivity)
+    if spec.overload is not None:
+        ds.attrs["overload"] = bool(spec.overload)
+    if spec.overload_count is not None:
+        ds.attrs["overload_count"] = int(spec.overload_count)
+    if spec.sensor_name is not None:
+        ds.attrs["sensor"] = spec.sensor_name
+    if spec.input_range is not None:
+        ds.attrs["input_range"] = float(spec.input_range)
     ds.attrs.update(dict(spec.attrs))
     if spec.sensor_fields is not None:
         sensor = _collection(instrument, spec.sensor_name or spec.name, "NXsensor", spec.sensor_fields)

@@ -30,7 +30,8 @@ from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
 if TYPE_CHECKING:
-    from bench.stand.acquisition import Acquisition, Channel, StandBlock
+    from analysis.base.channel import RecordedChannel
+    from bench.stand.acquisition import Acquisition, StandBlock
 
 MEASURED, TRUTH = "measured", "truth"
 #: Which channel a true state is shown beside (by measurement word); others stand alone.
@@ -162,7 +163,7 @@ def _index(s: Signal, t: float) -> int:
     return min(s.data.size, max(0, math.ceil((t - s.start_offset) * s.sample_rate - 1e-9)))
 
 
-def measured_signals(channels: Sequence[Channel], block: StandBlock | None = None) -> tuple[Signal, ...]:
+def measured_signals(channels: Sequence[RecordedChannel], block: StandBlock | None = None) -> tuple[Signal, ...]:
     """The stand block's samples of ``channels`` (the stand's channel list, or some of it), in SI.
 
     Converted by the reader's rule (:func:`analysis.base.units.si_samples`), so what is shown

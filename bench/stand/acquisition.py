@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from analysis.base.channel import RecordedChannel
 from bench.device import profiles
 from bench.device.model import initial_state, pack
 from bench.device.params import Device, OperatingPoint
@@ -255,24 +256,6 @@ def device_motion(settings: RunSettings, instruments: Instruments) -> DeviceMoti
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
-class Channel:
-    """One recorded channel as the analyser stored it."""
-
-    name: str
-    data: np.ndarray
-    measurement: str
-    units: str
-    sample_rate: float
-    sensor: str
-    sensor_attributes: dict
-    sensitivity: float | None = None
-    start_offset: float = 0.0
-    input_range: float | None = None
-    overload: bool = False
-    overload_count: int = 0
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
 class SimulatedRun:
     """A finished simulated acquisition: settings, channels and the true state.
 
@@ -284,7 +267,7 @@ class SimulatedRun:
     settings: RunSettings
     device: Device
     instruments: Instruments
-    channels: tuple[Channel, ...]
+    channels: tuple[RecordedChannel, ...]
     truth: np.ndarray          # (n, 6) state at the analyser's sample instants, SI
     truth_rate: float          # Hz
     set_point_table: np.ndarray
@@ -453,7 +436,7 @@ class Acquisition:
                    set_point_table=self.table, table_dt=_SET_POINT_DT, start_time=self.start_time,
                    solver_stats=self._stand.solver_stats, timings=dict(self.timings), schedule=self.schedule)
 
-    def channels(self, disp=None, spin=None, reading=None) -> tuple[Channel, ...]:
+    def channels(self, disp=None, spin=None, reading=None) -> tuple[RecordedChannel, ...]:
         """The run's channels: recorded data when given, else empty (the layout before a run).
 
         ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.

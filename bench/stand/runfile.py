@@ -19,7 +19,7 @@ import h5py
 
 from analysis.base.atomic import checkpoint, expect
 from analysis.runfiles.reader import SETTINGS_SI_UNITS
-from analysis.runfiles.writer import ChannelSpec, write_dataset, write_scalar
+from analysis.runfiles.writer import write_dataset, write_scalar
 from analysis.runfiles.writer import write_run as write_runfile
 from bench.device.model import STATE_NAMES, STATE_UNITS
 from bench.device.profiles import device_sha256
@@ -37,34 +37,6 @@ def _flatten(prefix: str, obj: Any) -> dict[str, object]:
         else:
             out[f"{prefix}{f.name}"] = value
     return out
-
-
-def channel_specs(run: SimulatedRun) -> list[ChannelSpec]:
-    """The run's channels as the one run-file writer takes them (the importers build the same)."""
-    return channel_specs_of(run.channels)
-
-
-def channel_specs_of(channels, *, written: bool = False) -> list[ChannelSpec]:
-    """The stand's channels as the run-file writer takes them.
-
-    ``written``: the channels' samples are in a growing file already
-    (:meth:`analysis.runfiles.growing.GrowingRunFile.publish` describes them); the specs carry
-    one placeholder sample, never written.
-    """
-    import numpy as np
-
-    specs = []
-    for ch in channels:
-        attrs: dict[str, object] = dict(overload=bool(ch.overload), overload_count=int(ch.overload_count),
-                                        sensor=ch.sensor)
-        if ch.input_range is not None:
-            attrs["input_range"] = float(ch.input_range)
-        data = np.zeros(1) if written else ch.data
-        specs.append(ChannelSpec(name=ch.name, data=data, measurement=ch.measurement, units=ch.units,
-                                 sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
-                                 sensitivity=None if ch.sensitivity is None else float(ch.sensitivity),
-                                 attrs=attrs, sensor_name=ch.sensor, sensor_fields=ch.sensor_attributes))
-    return specs
 
 
 #: What a run file keeps of the true state (``bench run --keep-truth``): the state at
@@ -122,7 +94,7 @@ def write_run(run: SimulatedRun, path: Path, *, force: bool = False, truth: str 
         add_truth(entry)
 
     return write_runfile(
-        path, channel_specs(run), mode="simulated", start_time=run.start_time, settings=contract,
+        path, run.channels, mode="simulated", start_time=run.start_time, settings=contract,
         creator=f"vibrobench {__version__}", force=force, compress=True, extra_settings=extra,
         entry_fields=[("duration", s.duration, "s")],
         collections={"air_supply": run.instruments.supply_for(s).nx_attributes(),
@@ -236,12 +208,10 @@ class GrowingRecord:
         if self.blocks == 0 or f.size("entry/channels/supply_pressure") == 0:
             self.abandon()
             return f"not recorded: {self.blocks} block(s), no manometer reading yet (it reads every 0.1 s)"
-        channels = []
-        for ch in stand.channels():
-            count = self.overloads.get(ch.name, 0)
-            ch = replace(ch, overload=count > 0, overload_count=count)
-            channels.append(ch)
-        specs = channel_specs_of(channels, written=True)
+        # their samples are the growing file's (a channel's own data is not written); the
+        # overload counts are the record's, counted block by block
+        specs = [replace(ch, overload=self.overloads.get(ch.name, 0) > 0, overload_count=self.overloads.get(ch.name, 0))
+                 for ch in stand.channels()]
         recorded_s = f.size("entry/channels/displacement") / self.fs
         items = [(n, recorded_s if n == "duration" else v, u) for n, v, u in stand.settings.file_items(stand.device)]
         contract, extra = _file_settings(items)

@@ -31,7 +31,8 @@ from bench.stand.supply import SetPointStream, table_length
 from sensors.manometer import Manometer
 
 if TYPE_CHECKING:
-    from bench.stand.acquisition import Channel, Instruments, RunSettings, StandBlock
+    from analysis.base.channel import RecordedChannel
+    from bench.stand.acquisition import Instruments, RunSettings, StandBlock
 
 #: Spacing of the regulator's set-point table [s]: resolves its noise band (200 Hz) with margin.
 SET_POINT_DT = 2.5e-4
@@ -360,12 +361,12 @@ class RunningStand:
         """The integrator's statistics (steps, rejected, evaluations) and its rate (so far, while it runs)."""
         return self._stats or {**self._integrator.stats, "internal_rate_hz": self.fs_int}
 
-    def channels(self, disp=None, spin=None, reading=None) -> tuple[Channel, ...]:
+    def channels(self, disp=None, spin=None, reading=None) -> tuple[RecordedChannel, ...]:
         """The stand's channels: recorded data when given, else empty (the layout before a run).
 
         ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.
         """
-        from bench.stand.acquisition import Channel
+        from analysis.base.channel import RecordedChannel
 
         ins = self.instruments
         empty = np.empty(0)
@@ -374,19 +375,19 @@ class RunningStand:
         counts = self._overload_counts()
         over_d, over_r = counts["displacement"], counts["angular_velocity"]
         return (
-            Channel(name="displacement", data=empty if disp is None else disp.samples, measurement="displacement",
-                    units="V", sample_rate=fs, sensor="displacement_probe",
-                    sensor_attributes=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
+            RecordedChannel(name="displacement", data=empty if disp is None else disp.data, measurement="displacement",
+                    units="V", sample_rate=fs, sensor_name="displacement_probe",
+                    sensor_fields=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
                     input_range=adc_d.range_v, overload=over_d > 0, overload_count=over_d),
-            Channel(name="angular_velocity", data=empty if spin is None else spin.samples,
-                    measurement="angular_velocity", units="V", sample_rate=fs, sensor="angular_velocity_sensor",
-                    sensor_attributes=ins.tachometer.nx_attributes(),
+            RecordedChannel(name="angular_velocity", data=empty if spin is None else spin.data,
+                    measurement="angular_velocity", units="V", sample_rate=fs, sensor_name="angular_velocity_sensor",
+                    sensor_fields=ins.tachometer.nx_attributes(),
                     sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
                     overload=over_r > 0, overload_count=over_r),
-            Channel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
+            RecordedChannel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
                     measurement="pressure", units=ins.manometer.record_units,
-                    sample_rate=float(ins.manometer.sample_rate_hz), sensor="manometer",
-                    sensor_attributes=ins.manometer.nx_attributes(), start_offset=0.5 / ins.manometer.sample_rate_hz,
+                    sample_rate=float(ins.manometer.sample_rate_hz), sensor_name="manometer",
+                    sensor_fields=ins.manometer.nx_attributes(), start_offset=0.5 / ins.manometer.sample_rate_hz,
                     overload=counts["supply_pressure"] > 0, overload_count=counts["supply_pressure"]),
         )
 
@@ -402,7 +403,7 @@ class RunningStand:
                 "supply_pressure": int(self._manometer.over_range_count)}
 
     def record(self, displacement: np.ndarray, angular_velocity: np.ndarray,
-               supply_pressure_pa: np.ndarray) -> tuple[Channel, ...]:
+               supply_pressure_pa: np.ndarray) -> tuple[RecordedChannel, ...]:
         """The channels of a record the caller kept: the blocks' analyser samples [V] and manometer readings [Pa]."""
         disp = self._adc["displacement"].channel(displacement)
         spin = self._adc["angular_velocity"].channel(angular_velocity)

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from analysis.runfiles.writer import ChannelSpec
+from analysis.base.channel import RecordedChannel
 
 #: Rates of FFT analysers (2^k and 2.56 x 10^k families) and other common acquisition
 #: rates. A rate computed from a time step written with few digits (1.52588e-05 s) is
@@ -29,7 +29,7 @@ class Recording:
 
     Attributes
     ----------
-    channels : list of ChannelSpec
+    channels : list of RecordedChannel
         In SI units.
     start_time : str
         ISO 8601 with time zone.
@@ -37,7 +37,7 @@ class Recording:
         Importer name, e.g. ``"uff"``.
     """
 
-    channels: list[ChannelSpec] = field(default_factory=list)
+    channels: list[RecordedChannel] = field(default_factory=list)
     start_time: str = ""
     source_format: str = ""
 

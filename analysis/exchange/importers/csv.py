@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import SourceFileError
 from analysis.base.units import measurement_of_unit, to_si
 from analysis.exchange.importers._common import Recording, iso_time, over_budget, snap_sample_rate, unique_names
 from analysis.runfiles.reader import read_budget_bytes, sample_rate_problem
-from analysis.runfiles.writer import ChannelSpec
 
 #: The widest CSV an import takes (a time column and channels): wider is refused before parsing.
 MAX_COLUMNS = 1024
@@ -183,7 +183,7 @@ def _time_axis(path: Path, t: np.ndarray, unit: str) -> tuple[float, float]:
 
 
 def _channel(path: Path, data: np.ndarray, name: str, unit: str | None, fs: float,
-             offset: float) -> ChannelSpec:
+             offset: float) -> RecordedChannel:
     part = f"column {name!r}"
     if not unit:
         raise SourceFileError(path, part, f"no unit (write '{name} [mm]' or add a units row)")
@@ -194,6 +194,6 @@ def _channel(path: Path, data: np.ndarray, name: str, unit: str | None, fs: floa
         raise SourceFileError(path, part, exc.args[0]) from None
     if measurement is None:
         raise SourceFileError(path, part, f"cannot tell what {unit!r} measures")
-    return ChannelSpec(name=name, data=data * factor, measurement=measurement, units=si_unit,
+    return RecordedChannel(name=name, data=data * factor, measurement=measurement, units=si_unit,
                        sample_rate=fs, start_offset=offset, sensor={"model": name},
                        attrs={"original_units": unit, "source": f"{path.name} {part}"})

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import scipy.io
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import SourceFileError
 from analysis.base.units import measurement_of_unit, to_si
 from analysis.exchange.importers._common import (
@@ -39,7 +40,6 @@ from analysis.exchange.importers._common import (
 )
 from analysis.exchange.importers.mat_sizes import TooLarge, declared_sizes
 from analysis.runfiles.reader import read_budget_bytes, sample_rate_problem
-from analysis.runfiles.writer import ChannelSpec
 
 _RATE_KEYS = ("SampleFrequency", "SampleRate", "SamplingFrequency", "Fs")
 _STEP_KEYS = ("Delta", "DeltaX", "XDelta", "SampleInterval", "dt", "Increment")
@@ -96,7 +96,7 @@ def read(path: Path) -> Recording:
             measurement = "sound_pressure"
         if measurement is None:
             raise SourceFileError(path, f"Channel_{n}_Header/Unit", f"cannot tell what {unit!r} measures")
-        channels.append(ChannelSpec(
+        channels.append(RecordedChannel(
             name=name, data=data * factor, measurement=measurement, units=si_unit, sample_rate=fs,
             start_offset=_number(header.get("StartOffset")) or 0.0,
             sensor={"model": str(header.get("SignalName", name))},

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pyuff
 
+from analysis.base.channel import RecordedChannel
 from analysis.base.errors import SourceFileError
 from analysis.base.units import SI_UNIT_OF_MEASUREMENT, measurement_of_unit, to_si
 from analysis.exchange.importers._common import (
@@ -33,7 +34,6 @@ from analysis.exchange.importers._common import (
     unique_names,
 )
 from analysis.runfiles.reader import read_budget_bytes, sample_rate_problem
-from analysis.runfiles.writer import ChannelSpec
 
 SPEC_DATA_TYPES = {
     8: "displacement",
@@ -119,7 +119,7 @@ def _label(s: dict) -> str:
     return ""
 
 
-def _channel(path: Path, i: int, s: dict, name: str) -> ChannelSpec:
+def _channel(path: Path, i: int, s: dict, name: str) -> RecordedChannel:
     part = f"dataset {i}"
     data = np.asarray(s.get("data", []))
     if np.iscomplexobj(data):
@@ -141,7 +141,7 @@ def _channel(path: Path, i: int, s: dict, name: str) -> ChannelSpec:
         raise SourceFileError(path, f"{part} abscissa_inc", f"{dt:g} s gives {problem}")
     measurement, unit = _quantity(path, part, s)
     si_unit, factor = to_si(unit)
-    return ChannelSpec(
+    return RecordedChannel(
         name=name,
         data=data * factor,
         measurement=measurement,
