@@ -121,7 +121,7 @@ def _signal_inside(monkeypatch, target: str, signum: int, *, swallowed: bool = F
                                                  (signal.SIGTERM, 143, "stopped by SIGTERM")])
 def test_a_signal_while_the_run_file_is_written_leaves_nothing_and_says_so(tmp_path, monkeypatch, signum, code,
                                                                            words):
-    _signal_inside(monkeypatch, "analysis.runfiles.writer:_write_channel", signum)
+    _signal_inside(monkeypatch, "analysis.runfiles.writer:describe_channel", signum)
     out = tmp_path / "x.h5"
     result = invoke("run", *FAST, "--out", out)
     assert result.exit_code == code
@@ -165,7 +165,7 @@ def test_a_ctrl_c_a_library_swallows_after_the_work_still_sets_the_status(tmp_pa
 def test_a_ctrl_c_while_an_import_writes_leaves_nothing(tmp_path, monkeypatch):
     src = tmp_path / "rec.csv"
     src.write_text("time [s],z [mm]\n" + "".join(f"{i / 1000},{np.sin(i / 10):.6f}\n" for i in range(2000)))
-    _signal_inside(monkeypatch, "analysis.runfiles.writer:_write_channel", signal.SIGINT)
+    _signal_inside(monkeypatch, "analysis.runfiles.writer:describe_channel", signal.SIGINT)
     result = invoke("import", src, "-o", tmp_path / "rec.h5")
     assert result.exit_code == 130 and one_line(result) == "error: interrupted; no file written"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rec.csv"]
