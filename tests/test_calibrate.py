@@ -32,6 +32,7 @@ from bench.studies.sweep import Task, run_task
 
 NAMES = constant_names()
 TABLE2 = Path(__file__).resolve().parents[1] / "bench" / "studies" / "data" / "table2.csv"
+TABLE3 = TABLE2.with_name("table3.csv")
 
 # --- pure parts -------------------------------------------------------------------------------
 
@@ -144,9 +145,32 @@ def test_a_half_amplitude_column_is_doubled_and_a_measured_w_is_taken(tmp_path):
     assert a.label == "m.csv line 3"
 
 
+def test_the_lab_spin_table_gives_settled_spins_only():
+    # Table 3: the lab measured the spin alone; a table needs one measured column, not A and f
+    targets, skipped = targets_from_csv(TABLE3)
+    assert not skipped and len(targets) == 5
+    assert [t.settled_angular_velocity for t in targets] == pytest.approx([0.6, 1.5, 1.9, 2.0, 2.4])
+    assert all(t.peak_to_peak is None and t.frequency is None and t.angular_velocity is None for t in targets)
+    assert {t.hole_radius for t in targets} == {0.5e-3}
+    assert [t.hole_angle for t in targets] == pytest.approx([math.radians(15)] * 5)
+    terms = residual_terms(targets, Weights(angular_velocity=2.0))
+    assert [t.quantity for t in terms] == ["settled_angular_velocity"] * 5 and terms[0].weight == 2.0
+
+
+def test_a_settled_spin_is_scored_even_when_the_lid_does_not_lift():
+    # the jets turn a seated lid only through uncovered ports; a spin is a spin, lifted or not
+    t = Target(label="x", source="x", supply_pressure=1.3e5, tightening=0.5e-3, settled_angular_velocity=1.0)
+    terms = residual_terms([t], Weights())
+    still = Prediction(oscillation="none", peak_to_peak=float("nan"), frequency=float("nan"),
+                       angular_velocity=float("nan"), settled_angular_velocity=0.5)
+    assert residuals(terms, [still]) == pytest.approx([-0.5])
+
+
 @pytest.mark.parametrize("text, match", [
-    ("p1_over_patm,hz_mm,exp_A_mm\n1.8,0.5,2.1\n", "no column for frequency"),
+    ("p1_over_patm,hz_mm,model_A_mm\n1.8,0.5,2.1\n", "no measured column"),
     ("hz_mm,exp_A_mm,exp_f_hz\n0.5,2.1,41\n", "no column for supply pressure"),
+    ("p1_over_patm,hz_mm,exp_w_settled_rad_s,settled_angular_velocity_rpm\n1.8,0.5,2,19\n",
+     "all give the settled angular velocity"),
     ("p1_over_patm,hz_mm,exp_A_mm,peak_to_peak_mm,exp_f_hz\n1.8,0.5,2.1,2.1,41\n", "all give the peak to peak"),
     ("p1_over_patm,hz_mm,exp_A_mm,exp_f_hz\n1.8,,2.1,41\n", "line 2: missing hz_mm"),
     ("p1_over_patm,hz_mm,exp_A_mm,exp_f_hz\n1.8,0.5,-2.1,41\n", "must be positive"),
@@ -295,14 +319,14 @@ def liftless_file(tmp_path_factory):
     ("unknown", "unknown constant 'coefficients.stiffness'"),
     ("bounds", "leave the physical range"),
     ("channel", "no displacement channel"),
-    ("column", "no column for frequency"),
+    ("column", "no measured column"),
     ("suffix", "a target is a run file"),
 ])
 def test_bad_calibrations_fail_in_one_line_and_write_nothing(tmp_path, liftless_file, case, match):
     csv = tmp_path / "lab.csv"
     csv.write_text("p1_over_patm,hz_mm,exp_A_mm,exp_f_hz\n1.8,0.5,2.1,41.1\n1.9,1.0,1.8,52.2\n")
     nof = tmp_path / "nof.csv"
-    nof.write_text("p1_over_patm,hz_mm,exp_A_mm\n1.8,0.5,2.1\n")
+    nof.write_text("p1_over_patm,hz_mm,model_A_mm\n1.8,0.5,2.1\n")
     args = {
         "unknown": [str(csv), "--free", "coefficients.stiffness"],
         "bounds": [str(csv), "--free", "coefficients.spring_rate=1e3:2e4"],

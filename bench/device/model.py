@@ -53,9 +53,15 @@ P_PORT = P_FLOW + N_FLOW
 # The set-point table's first entry's index [-] (a float holding an integer): 0 for a table
 # that starts at t = 0; a running stand keeps only a window of its table (bench.stand.running).
 P_TAB_FIRST = P_PORT + N_COEF + 7
-N_PARAM = P_TAB_FIRST + 1
+# The rotation's Coulomb friction torque [N m] (docs/model.md §5), last so the layout above is unchanged.
+P_BEARING = P_TAB_FIRST + 1
+N_PARAM = P_BEARING + 1
 #: Velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2)) [m/s].
 FRICTION_VELOCITY = 1.0e-3
+#: Angular velocity below which the rotation's Coulomb torque is regularised (w / sqrt(w^2 + w_s^2))
+#: [rad/s]: a numerical constant, far below any spin the tachometer reads (docs/model.md §5 shows the
+#: settled spin converged in it).
+SPIN_FRICTION_VELOCITY = 1.0e-3
 
 GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
 GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
@@ -159,6 +165,7 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
         p[P_LAND_A] = device.land_area
         p[P_LAND_H] = g.land_relief_height
     p[P_FILM_FLOOR] = g.film_floor
+    p[P_BEARING] = c.bearing_torque
     p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0) else 0.0
     return p
 
@@ -375,6 +382,8 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
         drag = p[P_DRAG] * w * abs(w)
     else:
         drag = p[P_DRAG] * w
+    if p[P_BEARING] > 0.0:
+        drag += p[P_BEARING] * w / math.sqrt(w * w + SPIN_FRICTION_VELOCITY * SPIN_FRICTION_VELOCITY)
 
     inv_vol = 1.0 / (p[P_V0] + p[P_AREA] * z)
     dy[0] = v

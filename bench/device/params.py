@@ -160,6 +160,9 @@ class Coefficients:
     guide_friction : float
         Coulomb friction of the guide per newton of spring force [-] (the spring's side
         load grows with its compression); 0 is a frictionless guide.
+    bearing_torque : float
+        Coulomb friction torque of the lid's rotation, independent of the axial load [N m]
+        (the lid does not turn until the jets' torque exceeds it); 0 is a frictionless axis.
     """
 
     mu_supply: float = _si(0.9, "1")
@@ -175,9 +178,10 @@ class Coefficients:
     spring_contact: float = _si(0.0, "m")
     spring_progression: float = _si(0.0, "m")
     guide_friction: float = _si(0.0, "1")
+    bearing_torque: float = _si(0.0, "N m")
     def __post_init__(self) -> None:
         _check_positive(self, allow_zero=("damping", "residual_damping", "spring_contact", "spring_progression",
-                                          "guide_friction"))
+                                          "guide_friction", "bearing_torque"))
         for name in ("mu_supply", "mu_gap", "mu_holes", "mu_skirt"):
             value = getattr(self, name)
             if not 0.0 < value <= 1.0:

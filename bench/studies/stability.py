@@ -42,6 +42,7 @@ from bench.device.model import (
     DRAG_QUADRATIC,
     N_STATE,
     P_AREA,
+    P_BEARING,
     P_DAMP,
     P_DAMP_LAW,
     P_DRAG,
@@ -65,6 +66,7 @@ from bench.device.model import (
     pack,
     rhs,
 )
+from bench.device.rotation import settled_angular_velocity
 from bench.device.params import Device, OperatingPoint
 
 #: Central-difference step relative to each state's scale: eps^(1/3), which balances the
@@ -256,11 +258,9 @@ class Equilibria:
 
 
 def _omega(torque: float, p: np.ndarray) -> float:
-    """Steady angular velocity where drag balances the jets' torque [rad/s]."""
-    b = p[P_DRAG]
-    if int(p[P_DRAG_LAW]) == DRAG_QUADRATIC:
-        return math.copysign(math.sqrt(abs(torque) / b), torque)
-    return torque / b
+    """Steady angular velocity where drag and the bearing's torque balance the jets' torque [rad/s]."""
+    return settled_angular_velocity(torque, float(p[P_DRAG]), int(p[P_DRAG_LAW]) == DRAG_QUADRATIC,
+                                    float(p[P_BEARING]))
 
 
 def _state(kind: str, z: float, pk: float, p: np.ndarray, table: np.ndarray, setting_: Setting) -> Equilibrium:

@@ -153,6 +153,9 @@ class Task:
     defaults: Mapping[str, float] = field(default_factory=dict)
     #: measure the device's own motion, no instruments and no file (bench.studies.fast)
     fast: bool = False
+    #: add the settled spin of the steady cycles (bench.device.rotation) as
+    #: ``settled_angular_velocity_rad_s`` (in-memory runs: a calibration's settled-spin targets)
+    settled_spin: bool = False
 
     @property
     def key(self) -> str:
@@ -205,7 +208,13 @@ def run_task(task: Task) -> dict:
         run = simulate(task.settings)
         _check_device(task, run.device)
         if task.path is None:
-            return result_row(task, analyze_run(analysis_run(run, name=task.key)))
+            result = analyze_run(analysis_run(run, name=task.key))
+            row = result_row(task, result)
+            if task.settled_spin:
+                from bench.device.rotation import settled_spin_of_run
+
+                row["settled_angular_velocity_rad_s"] = settled_spin_of_run(run, result.steady_start_s)
+            return row
         write_run(run, task.path, force=True)
         return result_row(task, analyze_file(task.path))
     except (RunFailed, OSError, KeyboardInterrupt):

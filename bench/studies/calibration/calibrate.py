@@ -10,7 +10,7 @@ by the same pipeline as ``bench analyze``).
 
 The error minimised is ``1/2 sum r_i^2`` over every measured quantity of every target,
 
-    r = w_q (y_model - y_measured) / y_measured,   q in {peak-to-peak, frequency, omega},
+    r = w_q (y_model - y_measured) / y_measured,   q in {peak-to-peak, frequency, omega, settled omega},
 
 a relative error, so that a 10 % miss in amplitude counts as much as a 10 % miss in
 frequency whatever their units; the weights ``w_q`` (:class:`Weights`, 1 by default)
@@ -72,8 +72,10 @@ class Weights:
                 raise ValueError(f"weight {name}={value!r} must be >= 0")
 
 
-#: Quantity -> (Target and Prediction attribute, Weights attribute).
-QUANTITIES = {"peak_to_peak": "amplitude", "frequency": "frequency", "angular_velocity": "angular_velocity"}
+#: Quantity -> (Target and Prediction attribute, Weights attribute). A settled spin (a lab's
+#: tachometer read once the lid has spun up) weighs as the record's spin does.
+QUANTITIES = {"peak_to_peak": "amplitude", "frequency": "frequency", "angular_velocity": "angular_velocity",
+              "settled_angular_velocity": "angular_velocity"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,13 +112,17 @@ class Prediction:
     frequency : float
         [Hz].
     angular_velocity : float
-        Steady mean [rad/s].
+        Steady mean of the record [rad/s].
+    settled_angular_velocity : float
+        Where the rotation's resistance balances the steady cycles' mean jet torque
+        (bench.device.rotation) [rad/s]; NaN when no target asked for it.
     """
 
     oscillation: str
     peak_to_peak: float
     frequency: float
     angular_velocity: float
+    settled_angular_velocity: float = float("nan")
 
     @property
     def lifts(self) -> bool:
@@ -134,7 +140,7 @@ def residuals(terms: Sequence[Term], predictions: Sequence[Prediction]) -> np.nd
     for k, term in enumerate(terms):
         p = predictions[term.target]
         model = getattr(p, term.quantity)
-        if term.quantity != "angular_velocity" and not p.lifts:
+        if term.quantity in ("peak_to_peak", "frequency") and not p.lifts:
             model = 0.0
         if not math.isfinite(model):
             model = 0.0
@@ -218,7 +224,8 @@ def _prediction(row: dict) -> Prediction:
         return float("nan") if v is None else float(v) * scale
 
     return Prediction(oscillation=row["oscillation"], peak_to_peak=num("peak_to_peak_mm", 1e-3),
-                      frequency=num("frequency_hz"), angular_velocity=num("angular_velocity_rad_s"))
+                      frequency=num("frequency_hz"), angular_velocity=num("angular_velocity_rad_s"),
+                      settled_angular_velocity=num("settled_angular_velocity_rad_s"))
 
 
 class Evaluator:
@@ -233,6 +240,7 @@ class Evaluator:
         self.executor, self.progress = executor, progress
         self.terms = residual_terms(self.targets, weights)
         self.base = [target_settings(t, i, self.free, setup) for i, t in enumerate(self.targets)]
+        self.settled = [t.settled_angular_velocity is not None for t in self.targets]
         self._cache: dict[tuple, tuple[np.ndarray, tuple[Prediction, ...]]] = {}
         self.runs = 0
         self.failures = 0
@@ -247,7 +255,8 @@ class Evaluator:
         for k, key in enumerate(todo):
             ov = self.overrides(key)
             for i, s in enumerate(self.base):
-                tasks.append(Task(index=k * nt + i, point={}, settings=replace(s, overrides=ov), path=None))
+                tasks.append(Task(index=k * nt + i, point={}, settings=replace(s, overrides=ov), path=None,
+                                  settled_spin=self.settled[i]))
         rows: dict[int, dict] = {}
         for row in self.executor.map(_run, tasks):
             rows[row["index"]] = row

@@ -20,8 +20,9 @@ from bench.device.profiles import Profile
 from bench.studies.calibration.calibrate import FD_STEP, MAX_CORRELATION, Fit
 
 _GROUPS = ("gas", "geometry", "coefficients")
-_UNITS = {"peak_to_peak": ("mm", MM_PER_M), "frequency": ("Hz", 1.0), "angular_velocity": ("rpm", RPM_PER_RAD_S)}
-_SHORT = {"peak_to_peak": "A_pp", "frequency": "f", "angular_velocity": "w"}
+_UNITS = {"peak_to_peak": ("mm", MM_PER_M), "frequency": ("Hz", 1.0), "angular_velocity": ("rpm", RPM_PER_RAD_S),
+          "settled_angular_velocity": ("rpm", RPM_PER_RAD_S)}
+_SHORT = {"peak_to_peak": "A_pp", "frequency": "f", "angular_velocity": "w", "settled_angular_velocity": "w_settled"}
 
 
 def _toml_value(value) -> str:

@@ -129,6 +129,10 @@ _RANGES: dict[str, PhysicalRange] = {
     "geometry.film_floor": _r(0.5e-6, 10.0e-6, "log",
                               "thinnest film of a seat pressed in: the combined roughness of a lapped face on an "
                               "elastomer (0.5 um) to turned faces (10 um)", off=0.0),
+    "coefficients.bearing_torque": _r(0.0, 5.0e-4, "linear",
+                                      "Coulomb torque of the lid's axis, independent of the axial load: none to "
+                                      "the running torque of a small greased ball bearing or a light contact seal "
+                                      "(1e-5 to 5e-4 N m)"),
     "gas.polytropic_index": _r(1.0, 1.405, "linear", "isothermal (1) to adiabatic (beta)"),
 }
 PHYSICAL_RANGES: dict[str, PhysicalRange] = {name: replace(r, unit=_unit(name)) for name, r in _RANGES.items()}

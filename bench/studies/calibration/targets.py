@@ -39,8 +39,10 @@ MEASURED_COLUMNS: dict[str, tuple[tuple[str, float], ...]] = {
     "peak_to_peak": (("exp_A_mm", M_PER_MM), ("peak_to_peak_mm", M_PER_MM), ("amplitude_mm", 2.0e-3)),
     "frequency": (("exp_f_hz", 1.0), ("frequency_hz", 1.0)),
     "angular_velocity": (("exp_w_rpm", RAD_S_PER_RPM), ("angular_velocity_rpm", RAD_S_PER_RPM)),
+    # a tachometer read once the lid has spun up (the lab's Table 3), not the record's window
+    "settled_angular_velocity": (("exp_w_settled_rad_s", 1.0), ("settled_angular_velocity_rpm", RAD_S_PER_RPM)),
 }
-REQUIRED = ("supply_pressure", "tightening", "peak_to_peak", "frequency")
+REQUIRED = ("supply_pressure", "tightening")
 LABEL_COLUMNS = ("test", "label")
 RUN_FILE_SUFFIXES = (".h5", ".hdf5", ".nxs")
 
@@ -76,7 +78,10 @@ class Target:
     frequency : float or None
         Measured vibration frequency [Hz].
     angular_velocity : float or None
-        Measured steady angular velocity [rad/s].
+        Measured steady angular velocity over the record [rad/s].
+    settled_angular_velocity : float or None
+        Measured angular velocity once the lid has spun up, however long that takes [rad/s];
+        the model's is the settled spin of its steady cycles (bench.device.rotation).
     """
 
     label: str
@@ -90,6 +95,7 @@ class Target:
     peak_to_peak: float | None = None
     frequency: float | None = None
     angular_velocity: float | None = None
+    settled_angular_velocity: float | None = None
 
 
 def load_targets(paths: Sequence[Path]) -> tuple[list[Target], list[str]]:
@@ -166,9 +172,11 @@ def targets_from_csv(path: Path) -> tuple[list[Target], list[str]]:
     ``tightening_mm`` [mm], optional ``gamma_deg``/``hole_angle_deg`` [deg] (default 25),
     ``hole_radius_mm``, ``mass_kg``, ``duration_s`` (default 2 s, the lab's run length).
     Measured: ``exp_A_mm`` or ``peak_to_peak_mm`` [mm peak-to-peak] or ``amplitude_mm``
-    [mm, half of it]; ``exp_f_hz`` or ``frequency_hz`` [Hz]; optional ``exp_w_rpm`` or
-    ``angular_velocity_rpm`` [rpm]. Empty cells are unmeasured: that quantity of the row
-    is not fitted, and a row with none measured is skipped (noted).
+    [mm, half of it]; ``exp_f_hz`` or ``frequency_hz`` [Hz]; ``exp_w_rpm`` or
+    ``angular_velocity_rpm`` [rpm] (over the record); ``exp_w_settled_rad_s`` [rad/s] or
+    ``settled_angular_velocity_rpm`` [rpm] (once spun up). At least one measured column; empty
+    cells are unmeasured: that quantity of the row is not fitted, and a row with none measured
+    is skipped (noted).
 
     Raises
     ------
@@ -193,6 +201,9 @@ def targets_from_csv(path: Path) -> tuple[list[Target], list[str]]:
                               f"(one of {', '.join(n for n, _ in options)})")
         if col is not None:
             columns[quantity] = col
+    if not any(q in columns for q in MEASURED_COLUMNS):
+        names = ", ".join(n for options in MEASURED_COLUMNS.values() for n, _ in options)
+        raise TargetError(f"{path}: no measured column (one or more of {names})")
     label_col = next((c for c in LABEL_COLUMNS if c in header), None)
     targets, skipped = [], []
     for (lineno, _), cells in zip(numbered[1:], reader[1:], strict=False):
