@@ -112,3 +112,18 @@ def test_the_settled_spin_is_where_the_integrated_rotation_stays(spun):
     assert abs(w - w0) / w0 < 0.01 and (hi - lo) / w0 < 0.02
     # and a record from rest has not spun up within 2 s: why Table 3 is read as settled (§5)
     assert run.truth[-1, 3] < 0.8 * w0
+
+
+def test_the_law_comparison_recovers_a_law_it_was_given():
+    from bench.studies.spin_laws import SteadyLoads, fit_law, settled
+
+    loads = [SteadyLoads(torque=t, spring_force=200.0 * t / 1e-4, seat_force=3e5 * t, free_spin=0.0)
+             for t in (5.5e-5, 7.8e-5, 1.07e-4, 1.34e-4, 1.67e-4)]
+    truth = settled("drag + coulomb", (1.8e-5, 4.9e-5), loads)
+    fit = fit_law("drag + coulomb", loads, truth)
+    assert fit.params == pytest.approx((1.8e-5, 4.9e-5), rel=1e-5) and fit.rms < 1e-6
+    # a friction in proportion to a load that scales with the torque only rescales the drag:
+    # it cannot give the jump, and the fit reports the drag alone's residuals
+    alone = fit_law("drag", loads, truth)
+    seat = fit_law("drag + seat friction", loads, truth)
+    assert alone.rms > 0.1 and seat.rms == pytest.approx(alone.rms, rel=1e-3)

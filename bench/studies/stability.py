@@ -66,8 +66,8 @@ from bench.device.model import (
     pack,
     rhs,
 )
-from bench.device.rotation import settled_angular_velocity
 from bench.device.params import Device, OperatingPoint
+from bench.device.rotation import settled_angular_velocity
 
 #: Central-difference step relative to each state's scale: eps^(1/3), which balances the
 #: truncation error (h^2) against rounding (eps / h).
