@@ -55,8 +55,11 @@ P_PORT = P_FLOW + N_FLOW
 P_TAB_FIRST = P_PORT + N_COEF + 7
 # The rotation's Coulomb friction torque [N m] (docs/model.md §5), last so the layout above is unchanged.
 P_BEARING = P_TAB_FIRST + 1
-N_PARAM = P_BEARING + 1
-#: Velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2)) [m/s].
+# The guide friction's regularisation velocity [m/s] (a numerical parameter, docs/model.md §13).
+P_FRICTION_V = P_BEARING + 1
+N_PARAM = P_FRICTION_V + 1
+#: The default velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2))
+#: [m/s]: ``coefficients.friction_velocity``'s default.
 FRICTION_VELOCITY = 1.0e-3
 #: Angular velocity below which the rotation's Coulomb torque is regularised (w / sqrt(w^2 + w_s^2))
 #: [rad/s]: a numerical constant, far below any spin the tachometer reads (docs/model.md §5 shows the
@@ -166,6 +169,7 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
         p[P_LAND_H] = g.land_relief_height
     p[P_FILM_FLOOR] = g.film_floor
     p[P_BEARING] = c.bearing_torque
+    p[P_FRICTION_V] = c.friction_velocity
     p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0) else 0.0
     return p
 
@@ -319,7 +323,7 @@ def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
     - coil contact: beyond the compression s_b the rate rises as C (1 + (s - s_b) / s_p), i.e. an
       extra force C (s - s_b)^2 / (2 s_p) downwards;
     - guide friction: Coulomb friction mu_g times the spring force (the side load of a compressed
-      coil spring grows with its force), against the motion, regularised below FRICTION_VELOCITY;
+      coil spring grows with its force), against the motion, regularised below the friction velocity;
     - land relief: the land r_k..R_1 carries chamber pressure while seated and loses it as the
       curtain opens, (P_K - Patm) A_land h / (h + h_r) less lift at lift h.
     """
@@ -332,7 +336,7 @@ def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
         spring += extra
         f -= extra
     if p[P_GUIDE_MU] > 0.0:
-        f -= p[P_GUIDE_MU] * abs(spring) * v / math.sqrt(v * v + FRICTION_VELOCITY * FRICTION_VELOCITY)
+        f -= p[P_GUIDE_MU] * abs(spring) * v / math.sqrt(v * v + p[P_FRICTION_V] * p[P_FRICTION_V])
     if p[P_LAND_A] > 0.0 and z > 0.0:
         f -= (pk - p[P_PATM]) * p[P_LAND_A] * z / (z + p[P_LAND_H])
     return f

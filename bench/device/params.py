@@ -163,6 +163,9 @@ class Coefficients:
     bearing_torque : float
         Coulomb friction torque of the lid's rotation, independent of the axial load [N m]
         (the lid does not turn until the jets' torque exceeds it); 0 is a frictionless axis.
+    friction_velocity : float
+        Numerical, not physical: the velocity below which the guide's Coulomb law is regularised,
+        v / sqrt(v^2 + v_s^2) [m/s]. Results converge as it goes to 0 (docs/model.md §13).
     """
 
     mu_supply: float = _si(0.9, "1")
@@ -179,6 +182,7 @@ class Coefficients:
     spring_progression: float = _si(0.0, "m")
     guide_friction: float = _si(0.0, "1")
     bearing_torque: float = _si(0.0, "N m")
+    friction_velocity: float = _si(1.0e-3, "m/s")
     def __post_init__(self) -> None:
         _check_positive(self, allow_zero=("damping", "residual_damping", "spring_contact", "spring_progression",
                                           "guide_friction", "bearing_torque"))
