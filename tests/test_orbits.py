@@ -115,3 +115,26 @@ def test_the_floats_stable_window_is_sampled_inside():
     assert points == sorted(points)
     # a Hopf point more than a step above lift-off bounds no window: only the fine points around each
     assert len(window_points(lift_off, [1.40e5], 0.05e5)) == 25 + 5
+
+
+def test_a_branch_started_on_the_ranges_end_lists_its_start_once():
+    # issue 26: at H_z 0 the run from rest's cycle was written three times (both directions' start
+    # and the downward direction's closing cycle at the bound)
+    from bench.studies.orbits import diagram
+
+    d = diagram(setting(2.5e5, 0.0, profile="lab"), "tightening", 0.0, 0.2e-3, 0.1e-3)
+    values = [v for br in d.branches for v in br.values]
+    assert len(d.branches) == 1 and values.count(0.0) == 1
+    assert len(set(values)) == len(values) and values == sorted(values)
+
+
+def test_the_zoom_goes_where_it_hides_no_curve_and_not_on_what_it_magnifies():
+    from bench.studies.orbits import INSET_PLACES, inset_place
+
+    t = np.linspace(0.0, 1.0, 200)
+    falling = np.column_stack([0.5 * t, 0.9 - 0.7 * t])  # from the upper left to the middle
+    assert inset_place(falling, (0.6, 0.0, 0.75, 0.2)) == INSET_PLACES[0]  # upper right: empty, off the zoom
+    # the zoom itself in the upper right: the emptiest corner that leaves it visible
+    chosen = inset_place(falling, (0.7, 0.7, 0.8, 0.9))
+    assert chosen != INSET_PLACES[0]
+    assert chosen == INSET_PLACES[2]  # lower right: no point of the falling curve

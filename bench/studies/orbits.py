@@ -420,12 +420,14 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
             continue
         lam = xs[n] * pscale
         if not lo <= lam <= hi:
-            # close the branch at the range's end with a cycle at the bound itself
+            # close the branch at the range's end with a cycle at the bound itself, unless the
+            # branch already ends there (it started on the bound and stepped out of the range)
             bound = hi if lam > hi else lo
-            try:
-                orbits.append(shoot(with_param(s, name, bound), xs[:n] * scale[:n], max_iter=6))
-            except ShootingError:
-                pass
+            if _param(orbits[-1].setting, name) != bound:
+                try:
+                    orbits.append(shoot(with_param(s, name, bound), xs[:n] * scale[:n], max_iter=6))
+                except ShootingError:
+                    pass
             end = "reached the range's end"
             break
         st = with_param(s, name, lam)
@@ -562,10 +564,28 @@ def diagram(s: Setting, name: str, lo: float, hi: float, step: float) -> Diagram
                 continue
         if not parts:
             continue
-        for br in parts:
+        for br in _without_shared_start(parts):
             branches.append(br)
             covered.append((float(br.values.min()), float(br.values.max())))
     return Diagram(parameter=name, floats=floats, lift_off=tuple(lift_off), hopf=tuple(hopf), branches=tuple(branches))
+
+
+def _without_shared_start(parts: list[Branch]) -> list[Branch]:
+    """The two directions from one start as one branch, the start cycle listed once.
+
+    Both directions begin with the cycle the run from rest settled on: the second is reversed and
+    put before the first without its start, so the branch runs along the curve from one end to the
+    other. A direction that found nothing beyond its start (a start on the range's end) adds nothing.
+    """
+    if len(parts) < 2:
+        return parts
+    first, second = parts[0], parts[1]
+    if not (first.orbits and second.orbits and second.values[0] == first.values[0]):
+        return parts
+    before = second.orbits[1:][::-1]
+    ends = first.end if len(before) == 0 else f"{second.end} / {first.end}"
+    return [Branch(parameter=first.parameter, values=np.concatenate([second.values[1:][::-1], first.values]),
+                   orbits=(*before, *first.orbits), folds=(*second.folds, *first.folds), end=ends)]
 
 
 def write_csv(d: Diagram, path: Path, per_unit: float, unit: str) -> None:
@@ -622,7 +642,50 @@ def _draw(ax, d: Diagram, per_unit: float, legend: bool) -> None:
         ax.plot(v / per_unit, 0, "s", color="k", ms=6, label=labels.pop("lift", "_"))
     ax.grid(alpha=0.3)
     if legend:
-        ax.legend(fontsize=8, loc="upper left")
+        # beside the axes, where no curve can be
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
+#: Where a zoom may go, in axes fractions (x0, y0, width, height): the four corners.
+INSET_PLACES = ((0.56, 0.54, 0.42, 0.42), (0.04, 0.54, 0.42, 0.42), (0.56, 0.12, 0.42, 0.40),
+                (0.04, 0.12, 0.42, 0.40))
+
+
+def inset_place(points: np.ndarray, zoom: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    """The corner for a zoom: off the region it magnifies, covering the fewest of the curves' points.
+
+    Parameters
+    ----------
+    points : ndarray (n, 2)
+        The drawn curves sampled along their length, in axes fractions.
+    zoom : (x0, y0, x1, y1)
+        The magnified region, in axes fractions.
+    """
+    def covered(box):
+        x0, y0, w, h = box
+        inside = (points[:, 0] >= x0) & (points[:, 0] <= x0 + w) & (points[:, 1] >= y0) & (points[:, 1] <= y0 + h)
+        overlaps_zoom = not (zoom[2] < x0 or zoom[0] > x0 + w or zoom[3] < y0 or zoom[1] > y0 + h)
+        return (overlaps_zoom, int(inside.sum()))
+
+    return min(INSET_PLACES, key=covered)
+
+
+def _curve_points(ax, d: Diagram, per_unit: float) -> np.ndarray:
+    """The diagram's drawn curves, densely sampled, in ``ax``'s axes fractions."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    xs_list, ys_list = [np.array([fp.value for fp in d.floats]) / per_unit], [np.zeros(len(d.floats))]
+    for br in d.branches:
+        v = br.values / per_unit
+        pp = np.array([o.peak_to_peak for o in br.orbits]) * 1e3
+        if v.size > 1:
+            t = np.linspace(0.0, v.size - 1.0, 20 * (v.size - 1) + 1)
+            xs_list.append(np.interp(t, np.arange(v.size), v))
+            ys_list.append(np.interp(t, np.arange(v.size), pp))
+        else:
+            xs_list.append(v)
+            ys_list.append(pp)
+    xs, ys = np.concatenate(xs_list), np.concatenate(ys_list)
+    return np.column_stack([(xs - x0) / (x1 - x0), (ys - y0) / (y1 - y0)])
 
 
 def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str) -> None:
@@ -635,7 +698,7 @@ def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9.5, 6.5), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
     _draw(ax, d, per_unit, legend=True)
     ax.set(ylabel="peak-to-peak [mm]", title=title)
     xs = np.array([fp.value for fp in d.floats]) / per_unit
@@ -645,14 +708,16 @@ def plot_diagram(d: Diagram, png: Path, per_unit: float, label: str, title: str)
         span = xs.max() - xs.min()
         pad = max(0.25 * (hi_m - lo_m), 0.004 * span)
         if hi_m - lo_m + 2 * pad < 0.15 * span:
-            inset = ax.inset_axes((0.56, 0.08, 0.42, 0.42))
-            _draw(inset, d, per_unit, legend=False)
             top = [o.peak_to_peak * 1e3 for br in d.branches for o in br.orbits
-                   if lo_m - pad <= o.setting.op.supply_pressure / per_unit <= hi_m + pad] if d.parameter == "supply_pressure" \
-                else [o.peak_to_peak * 1e3 for br in d.branches for o in br.orbits
-                      if lo_m - pad <= _param(o.setting, d.parameter) / per_unit <= hi_m + pad]
+                   if lo_m - pad <= _param(o.setting, d.parameter) / per_unit <= hi_m + pad]
+            y_lo, y_hi = -0.03 * (max(top) if top else 1), 1.1 * (max(top) if top else 1)
+            (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+            zoom = ((lo_m - pad - x0) / (x1 - x0), (y_lo - y0) / (y1 - y0),
+                    (hi_m + pad - x0) / (x1 - x0), (y_hi - y0) / (y1 - y0))
+            inset = ax.inset_axes(inset_place(_curve_points(ax, d, per_unit), zoom))
+            _draw(inset, d, per_unit, legend=False)
             inset.set_xlim(lo_m - pad, hi_m + pad)
-            inset.set_ylim(-0.03 * (max(top) if top else 1), 1.1 * (max(top) if top else 1))
+            inset.set_ylim(y_lo, y_hi)
             inset.tick_params(labelsize=7)
             ax.indicate_inset_zoom(inset, edgecolor="0.5")
     g = np.array([fp.growth_rate for fp in d.floats])
