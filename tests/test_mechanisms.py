@@ -22,7 +22,7 @@ PAPER = profiles.load("paper").device
 OP = OperatingPoint(supply_pressure=1.9e5, tightening=1.0e-3)
 TABLE = np.full(2, OP.supply_pressure)
 NEW = ("coefficients.spring_contact", "coefficients.spring_progression", "coefficients.guide_friction",
-       "geometry.land_relief_height")
+       "geometry.land_relief_height", "geometry.seal_taper")
 
 
 def accel(device, y, op=OP):
@@ -143,6 +143,33 @@ def test_land_relief_needs_the_lid_pressure_area():
     assert chamber_area.land_area == 0.0
 
 
+@pytest.mark.parametrize("press, share", [(0.0, 1.0), (5e-6, None), (20e-6, 0.0), (1e-3, 0.0)])
+def test_the_seal_band_takes_the_sealed_share_of_the_land(press, share):
+    # pressed in by 5 um against a 20 um taper the band is a quarter of the land's width, from R_1 in
+    t = 20e-6
+    dev = with_(PAPER, **{"geometry.seal_taper": t})
+    g = PAPER.geometry
+    pk, z = 1.6e5, -press
+    w = (g.lid_chamber_radius - g.chamber_radius) * min(1.0, press / t)
+    phi = ((g.lid_chamber_radius - w) ** 2 - g.chamber_radius**2) / (g.lid_chamber_radius**2 - g.chamber_radius**2)
+    if share is not None:
+        assert phi == pytest.approx(share)
+    diff = (accel(dev, state(z, pk=pk))[1] - accel(PAPER, state(z, pk=pk))[1]) * PAPER.mass
+    assert diff == pytest.approx(-(pk - 1e5) * dev.land_area * (1 - phi), rel=1e-9, abs=1e-12)
+
+
+def test_the_seal_band_leaves_the_lifted_lid_and_the_lift_off_pressure_alone():
+    # unloaded (z -> 0) the band is empty: the lift-off balance is the one without it, so the
+    # mechanism cannot move the onset (docs/model.md §13)
+    from bench.studies.stability import analyse, setting
+
+    dev = with_(PAPER, **{"geometry.seal_taper": 20e-6})
+    for z in (0.0, 0.1e-3):
+        assert np.array_equal(accel(dev, state(z)), accel(PAPER, state(z)))
+    on, off = (analyse(setting(1.3e5, 1.0e-3, device=d, ideal_supply=True)).equilibria.seated for d in (dev, PAPER))
+    assert on.lift_pressure == off.lift_pressure
+
+
 @pytest.mark.parametrize("name", NEW)
 def test_every_mechanism_has_a_physical_range(name):
     r = PHYSICAL_RANGES[name]
@@ -151,7 +178,8 @@ def test_every_mechanism_has_a_physical_range(name):
 
 @pytest.mark.parametrize("name, value", [("coefficients.spring_progression", -1e-3),
                                          ("coefficients.guide_friction", -0.01),
-                                         ("geometry.land_relief_height", -1e-4)])
+                                         ("geometry.land_relief_height", -1e-4),
+                                         ("geometry.seal_taper", -1e-6)])
 def test_negative_mechanism_constants_are_refused(name, value):
     from bench.stand.acquisition import SettingsError
 
@@ -161,7 +189,8 @@ def test_negative_mechanism_constants_are_refused(name, value):
 
 def test_every_mechanism_on_runs_from_rest_and_stays_finite():
     dev = with_(PAPER, **{"coefficients.spring_contact": 1e-3, "coefficients.spring_progression": 1e-3,
-                          "coefficients.guide_friction": 0.01, "geometry.land_relief_height": 0.2e-3})
+                          "coefficients.guide_friction": 0.01, "geometry.land_relief_height": 0.2e-3,
+                          "geometry.seal_taper": 20e-6})
     traj = solve(initial_state(dev, OP.supply_pressure), pack(dev, OP), TABLE, 0.5, 8192.0)
     assert np.isfinite(traj.y).all()
 

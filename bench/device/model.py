@@ -57,7 +57,10 @@ P_TAB_FIRST = P_PORT + N_COEF + 7
 P_BEARING = P_TAB_FIRST + 1
 # The guide friction's regularisation velocity [m/s] (a numerical parameter, docs/model.md §13).
 P_FRICTION_V = P_BEARING + 1
-N_PARAM = P_FRICTION_V + 1
+# The seat's seal band (docs/model.md, Mechanisms): the land's taper [m] (0: off), the land's
+# area [m^2], its outer radius R_1 [m] and width R_1 - r_k [m].
+P_SEAL_T, P_SEAL_A, P_SEAL_R, P_SEAL_W = range(P_FRICTION_V + 1, P_FRICTION_V + 5)
+N_PARAM = P_SEAL_W + 1
 #: The default velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2))
 #: [m/s]: ``coefficients.friction_velocity``'s default.
 FRICTION_VELOCITY = 1.0e-3
@@ -170,7 +173,13 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_FILM_FLOOR] = g.film_floor
     p[P_BEARING] = c.bearing_torque
     p[P_FRICTION_V] = c.friction_velocity
-    p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0) else 0.0
+    if g.seal_taper > 0.0:
+        p[P_SEAL_T] = g.seal_taper
+        p[P_SEAL_A] = device.land_area
+        p[P_SEAL_R] = g.lid_chamber_radius
+        p[P_SEAL_W] = g.lid_chamber_radius - g.chamber_radius
+    p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0
+                        or p[P_SEAL_T] > 0.0) else 0.0
     return p
 
 
@@ -325,7 +334,10 @@ def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
     - guide friction: Coulomb friction mu_g times the spring force (the side load of a compressed
       coil spring grows with its force), against the motion, regularised below the friction velocity;
     - land relief: the land r_k..R_1 carries chamber pressure while seated and loses it as the
-      curtain opens, (P_K - Patm) A_land h / (h + h_r) less lift at lift h.
+      curtain opens, (P_K - Patm) A_land h / (h + h_r) less lift at lift h;
+    - seal band: pressed in by z < 0, the tapered land touches from R_1 inwards over
+      w = W min(1, -z / t) and seals there; the band's share of the land loses the chamber
+      pressure, (P_K - Patm) A_land (1 - phi) less lift with phi = ((R_1 - w)^2 - r_k^2) / (R_1^2 - r_k^2).
     """
     s = z + p[P_TIGHT]
     spring = p[P_PRELOAD] - p[P_MASS] * GRAVITY + p[P_SPRING] * z
@@ -339,6 +351,12 @@ def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
         f -= p[P_GUIDE_MU] * abs(spring) * v / math.sqrt(v * v + p[P_FRICTION_V] * p[P_FRICTION_V])
     if p[P_LAND_A] > 0.0 and z > 0.0:
         f -= (pk - p[P_PATM]) * p[P_LAND_A] * z / (z + p[P_LAND_H])
+    if p[P_SEAL_T] > 0.0 and z < 0.0:
+        w = p[P_SEAL_W] * min(1.0, -z / p[P_SEAL_T])
+        r_in = p[P_SEAL_R] - p[P_SEAL_W]
+        r_s = p[P_SEAL_R] - w
+        outer = p[P_SEAL_R] * p[P_SEAL_R] - r_in * r_in
+        f -= (pk - p[P_PATM]) * p[P_SEAL_A] * (1.0 - (r_s * r_s - r_in * r_in) / outer)
     return f
 
 

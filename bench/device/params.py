@@ -105,7 +105,11 @@ class Geometry:
     pressure it carries while seated (the force area falls as h / (h + land_relief_height));
     0 keeps the whole lid area pressurised at any lift. ``film_floor`` [m] > 0 lets the
     seated film close as a compliant seat is pressed in (h = max(leak_height + z, film_floor)
-    for z < 0); 0 keeps it at ``leak_height`` below the seat.
+    for z < 0); 0 keeps it at ``leak_height`` below the seat. ``seal_taper`` [m] > 0 is the
+    rise of the lid's land from its outer edge R_1 to its inner edge r_k: pressed into the seat
+    by z < 0 the land touches over a band of width W min(1, -z / seal_taper) from R_1 inwards
+    (W = R_1 - r_k), which seals there, so only the land inside the band carries the chamber
+    pressure (docs/model.md, Mechanisms); 0 keeps the whole land pressurised while seated.
     """
 
     chamber_radius: float = _si(10.0e-3, "m")
@@ -124,8 +128,9 @@ class Geometry:
     gyration_radius: float = _si(10.96e-3, "m")
     land_relief_height: float = _si(0.0, "m")
     film_floor: float = _si(0.0, "m")
+    seal_taper: float = _si(0.0, "m")
     def __post_init__(self) -> None:
-        _check_positive(self, allow_zero=("land_relief_height", "film_floor"), signed=("hole_cover",))
+        _check_positive(self, allow_zero=("land_relief_height", "film_floor", "seal_taper"), signed=("hole_cover",))
         if int(self.hole_count) != self.hole_count:
             raise ValueError(f"{self.hole_count=} must be a whole number")
 

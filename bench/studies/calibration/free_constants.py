@@ -129,6 +129,9 @@ _RANGES: dict[str, PhysicalRange] = {
     "geometry.film_floor": _r(0.5e-6, 10.0e-6, "log",
                               "thinnest film of a seat pressed in: the combined roughness of a lapped face on an "
                               "elastomer (0.5 um) to turned faces (10 um)", off=0.0),
+    "geometry.seal_taper": _r(1.0e-6, 50.0e-6, "log",
+                              "rise of the lid's land across its width: a lapped face's flatness (1 um) to a "
+                              "turned face's taper or dishing (50 um)", off=0.0),
     "coefficients.bearing_torque": _r(0.0, 5.0e-4, "linear",
                                       "Coulomb torque of the lid's axis, independent of the axial load: none to "
                                       "the running torque of a small greased ball bearing or a light contact seal "
