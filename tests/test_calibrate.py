@@ -394,3 +394,20 @@ def test_a_regime_change_within_the_difference_step_is_flagged():
     flipped = steady + [[("none", "sustained"), ("sustained", "sustained")]]
     why = regime_changes(base, flipped, labels)
     assert why[0] is None and why[1].startswith("test 1 turns none (from sustained)")
+
+
+def test_cli_fits_the_bearing_torque_to_settled_spins(tmp_path):
+    # two of Table 3's rows, short runs: the plumbing from a settled-spin column to a fitted,
+    # sourced bearing torque and a report that shows the settled spins
+    rows = [line for line in TABLE3.read_text().splitlines() if not line.startswith("#")]
+    csv = tmp_path / "spin.csv"
+    csv.write_text("\n".join([rows[0] + ",duration_s", rows[1] + ",1.0", rows[3] + ",1.0"]) + "\n")
+    out = tmp_path / "spin.toml"
+    result = CliRunner().invoke(cli, ["calibrate", str(csv), "--free", "coefficients.bearing_torque", "--profile", "lab",
+                                      "--starts", "1", "--executor", "inprocess", "--out", str(out), "--no-progress"])
+    assert result.exit_code == 0, result.output
+    fitted = profiles.load(str(out))
+    assert 0.0 < fitted.device.coefficients.bearing_torque < 2e-4
+    assert fitted.sources["coefficients.bearing_torque"].startswith("fitted by bench calibrate")
+    report = out.with_suffix(".fit.md").read_text()
+    assert "w_settled meas [rpm]" in report and "| 5.73 |" in report and "| 18.14 |" in report  # 0.6, 1.9 rad/s

@@ -91,8 +91,9 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     """Fit device constants to measured runs or a table; write the fitted profile and a fit report.
 
     TARGETS are run files (read and analysed as `bench analyze` does) or CSV tables of
-    settings and measured peak-to-peak amplitude, frequency and (optionally) angular
-    velocity, e.g. bench/studies/data/table2.csv (its lab columns exp_A_mm, exp_f_hz).
+    settings and any of measured peak-to-peak amplitude, frequency, angular velocity and
+    settled angular velocity, e.g. bench/studies/data/table2.csv (its lab columns exp_A_mm,
+    exp_f_hz) and table3.csv (the lab's settled spin, exp_w_settled_rad_s).
     """
     from analysis.atomic import atomic_targets
     from analysis.cli_common import writing
