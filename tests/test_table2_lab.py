@@ -37,8 +37,9 @@ def test_peak_to_peak_within_15_percent_of_the_lab(results, test):
 
 
 @pytest.mark.parametrize("test", [
-    pytest.param(1, marks=_miss("test 1: 49 Hz against 40 (+22 %): the lid bounces on its compliant seat instead "
-                                "of dwelling; no mechanism tried lengthens the dwell without killing the orbit")),
+    pytest.param(1, marks=_miss("test 1: 49 Hz against 40 (+22 %): the lid rebounds in the seat's half period "
+                                "(3.8 ms) instead of resting ~8 ms; no contact law of physical sharpness loses the "
+                                "rebound at test 1's landing speed (0.097 m/s) and keeps it at test 2's (0.174)")),
     2, 3, 4,
     pytest.param(5, marks=_miss("test 5: 46.7 Hz against 52.2 (-11 %): the coil-contact progression sits at its "
                                 "physical bound, s_p = 0.5 mm")),
