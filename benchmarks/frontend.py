@@ -36,7 +36,8 @@ import requests
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.stand.acquisition import Acquisition, RunSettings
+from bench.stand.acquisition import Acquisition
+from bench.stand.settings import RunSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -129,7 +129,8 @@ def arrived(saved: Path, n: int) -> bool:
 
 def stand_blocks():
     """The stand's blocks as it simulates them, with the true state (a warm compile cache)."""
-    from bench.stand.acquisition import Acquisition, RunSettings
+    from bench.stand.acquisition import Acquisition
+    from bench.stand.settings import RunSettings
 
     Acquisition(RunSettings(duration=0.2)).run()  # load the compiled model before timing
     return live.blocks_from_acquisition(Acquisition(RunSettings(duration=DURATION_S, seed=1), block_size=BLOCK),
@@ -154,7 +155,7 @@ def serve_case(name: str, url: str | None, realtime: bool) -> dict:
     from bench.cli.serve import live_observers
     from bench.frontend.module import Module
     from bench.frontend.server import BackgroundServer
-    from bench.stand.acquisition import RunSettings
+    from bench.stand.settings import RunSettings
 
     lines: list[str] = []
     observers = live_observers(None, url, False) if url else None

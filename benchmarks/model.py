@@ -46,7 +46,7 @@ def timed(fn) -> tuple[float, object]:
 
 
 def main() -> None:
-    from bench.stand.acquisition import RunSettings
+    from bench.stand.settings import RunSettings
 
     device = profiles.load(sys.argv[1] if len(sys.argv) > 1 else RunSettings().profile).device
     op = OperatingPoint(supply_pressure=1.8e5, tightening=0.5e-3)

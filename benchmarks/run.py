@@ -25,7 +25,8 @@ t1 = time.perf_counter(); import scipy.signal; t['import scipy.signal'] = time.p
 t1 = time.perf_counter(); import h5py; t['import h5py'] = time.perf_counter() - t1
 t1 = time.perf_counter()
 import bench.cli.run
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.settings import RunSettings
+from bench.stand.acquisition import simulate
 from bench.stand.runfile import write_run
 from analysis.estimators.pipeline import analyze_file
 t['import bench (rest)'] = time.perf_counter() - t1

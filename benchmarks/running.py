@@ -25,8 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.running import RunningStand
+from bench.stand.settings import RunSettings
 
 SETTINGS = RunSettings(supply_pressure=1.8e5, tightening=0.5e-3, duration=2.0, sample_rate=65536.0, seed=1)
 BLOCK = 8192

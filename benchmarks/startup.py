@@ -71,7 +71,8 @@ import h5py
 marks.append(time.perf_counter())
 from analysis.base import compiled
 from analysis.estimators.pipeline import analyze_file
-from bench.stand.acquisition import Acquisition, RunSettings
+from bench.stand.acquisition import Acquisition
+from bench.stand.settings import RunSettings
 from bench.stand.runfile import write_run
 marks.append(time.perf_counter())
 if sys.argv[2] == "numba":

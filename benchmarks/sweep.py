@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 from bench.studies.sweep import Executor, grid, make_tasks, run_sweep
 
 BASE = RunSettings(duration=1.0, sample_rate=8192.0)

@@ -31,9 +31,10 @@ def hysteresis(path: Path = IMG / "hysteresis.png", seed: int = 1) -> Path:
     from analysis.estimators.pipeline import analyze_file
     from analysis.estimators.transitions import envelope
     from analysis.runfiles.reader import read_run
-    from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.acquisition import simulate
     from bench.stand.runfile import write_run
     from bench.stand.schedule import Schedule
+    from bench.stand.settings import RunSettings
     from bench.studies.orbits import _draw, diagram
     from bench.studies.stability import setting
 
@@ -95,9 +96,10 @@ def hysteresis_tightening(path: Path = IMG / "hysteresis-tightening.png", seed: 
     from analysis.estimators.pipeline import analyze_file
     from analysis.estimators.transitions import envelope
     from analysis.runfiles.reader import read_run
-    from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.acquisition import simulate
     from bench.stand.runfile import write_run
     from bench.stand.schedule import Schedule
+    from bench.stand.settings import RunSettings
     from bench.studies.orbits import _draw, diagram
     from bench.studies.stability import setting
 

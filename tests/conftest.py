@@ -6,7 +6,7 @@ import pytest
 from bench.cli.analyze import analyze, import_cmd
 from bench.frontend.module import Module
 from bench.frontend.server import BackgroundServer
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 REAL = SHARED / "reference" / "real"

@@ -22,8 +22,9 @@ import pytest
 
 from analysis.base import compiled
 from bench.device.model import STATE_NAMES
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.runfile import write_run
+from bench.stand.settings import RunSettings
 
 FIXTURE = Path(__file__).parent / "data" / "fixture-paper-0.25s-4096hz-seed20261217.h5"
 SETTINGS = RunSettings(supply_pressure=1.8e5, tightening=0.5e-3, duration=0.25, sample_rate=4096.0,
@@ -49,7 +50,8 @@ def _datasets(h5: h5py.File, group: str) -> dict[str, object]:
 #: The same settings in a fresh interpreter, which runs the compiled functions' extension modules.
 _MODULE_ROUTE = f"""
 import sys
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.settings import RunSettings
+from bench.stand.acquisition import simulate
 from bench.stand.runfile import write_run
 write_run(simulate(RunSettings(**{SETTINGS.__dict__!r})), sys.argv[1], truth="full", force=True)
 print("numba" in sys.modules)

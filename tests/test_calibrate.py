@@ -13,8 +13,9 @@ from click.testing import CliRunner
 
 from bench.cli import cli
 from bench.device import profiles
-from bench.stand.acquisition import RunSettings, constant_names, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.runfile import write_run
+from bench.stand.settings import RunSettings, constant_names
 from bench.studies.calibration.calibrate import (
     PHYSICAL_RANGES,
     CalibrationError,

@@ -85,7 +85,7 @@ def test_a_bench_error_no_command_caught_is_one_line_with_its_exit_status(monkey
 
 
 def test_a_settings_error_names_its_setting():
-    from bench.stand.acquisition import RunSettings, SettingsError
+    from bench.stand.settings import RunSettings, SettingsError
 
     with pytest.raises(SettingsError) as info:
         RunSettings(supply_pressure=50e5)

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from bench.device import profiles
-from bench.stand.acquisition import RunSettings, device_motion, stand_instruments
+from bench.stand.instruments import stand_instruments
+from bench.stand.motion import device_motion
+from bench.stand.settings import RunSettings
 from bench.studies.dwell import contacts
 
 

@@ -16,8 +16,9 @@ from hypothesis import strategies as st
 
 from analysis.estimators.pipeline import analyze_run
 from bench.cli import cli
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.inmemory import analysis_run
+from bench.stand.settings import RunSettings
 from bench.studies.fast import hermite_extrema, simulate_and_measure, zigzag
 
 

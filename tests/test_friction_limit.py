@@ -10,7 +10,7 @@ import pytest
 from bench.device import profiles
 from bench.device.model import FRICTION_VELOCITY, N_STATE, P_FRICTION_V, pack, rhs
 from bench.device.params import OperatingPoint
-from bench.stand.acquisition import apply_overrides
+from bench.stand.settings import apply_overrides
 from bench.studies.friction_limit import from_rest, kicked_swing
 
 P1, HZ = 2.5e5, 1.5e-3  # test 7

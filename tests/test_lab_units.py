@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from bench.stand.acquisition import RunSettings, SettingsError
 from bench.stand.lab_units import lab_message, settings_from_lab, settings_to_lab
+from bench.stand.settings import RunSettings, SettingsError
 
 
 def test_lab_units_are_converted_to_si_once():

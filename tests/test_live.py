@@ -24,8 +24,9 @@ from analysis.runfiles.writer import write_run as write_measured
 from bench.cli import cli
 from bench.live import blueprint
 from bench.live import stream as live
-from bench.stand.acquisition import Acquisition, RunSettings, simulate
+from bench.stand.acquisition import Acquisition, simulate
 from bench.stand.runfile import write_run
+from bench.stand.settings import RunSettings
 
 NO_DISPLAY = "error: cannot start the rerun viewer (no display); use --rrd PATH to save a recording\n"
 

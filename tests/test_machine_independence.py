@@ -33,7 +33,8 @@ _DIGESTS = f"""
 import hashlib, json
 import numpy as np
 from bench.device import gas, model
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.settings import RunSettings
+from bench.stand.acquisition import simulate
 from bench.stand.inmemory import analysis_run
 from analysis.estimators.pipeline import analyze_run
 

@@ -15,7 +15,7 @@ from bench.device import profiles
 from bench.device.model import FRICTION_VELOCITY, GRAVITY, N_STATE, P_MECH, P_PORT, initial_state, pack, rhs
 from bench.device.params import OperatingPoint
 from bench.device.solver import solve
-from bench.stand.acquisition import apply_overrides
+from bench.stand.settings import apply_overrides
 from bench.studies.calibration.free_constants import PHYSICAL_RANGES
 
 PAPER = profiles.load("paper").device
@@ -181,7 +181,7 @@ def test_every_mechanism_has_a_physical_range(name):
                                          ("geometry.land_relief_height", -1e-4),
                                          ("geometry.seal_taper", -1e-6)])
 def test_negative_mechanism_constants_are_refused(name, value):
-    from bench.stand.acquisition import SettingsError
+    from bench.stand.settings import SettingsError
 
     with pytest.raises(SettingsError):
         with_(PAPER, **{name: value})

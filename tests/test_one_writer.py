@@ -7,8 +7,9 @@ import numpy as np
 
 from analysis.base.channel import RecordedChannel
 from analysis.runfiles.writer import write_run
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.runfile import write_run as write_simulated
+from bench.stand.settings import RunSettings
 
 CHANNEL_ATTRS = {"measurement", "units", "sample_rate", "start_offset"}
 

@@ -27,7 +27,8 @@ from bench.frontend.stream import (
     signal_data_message,
     time_family_for,
 )
-from bench.stand.acquisition import RunSettings, StandBlock
+from bench.stand.running import StandBlock
+from bench.stand.settings import RunSettings
 
 INT24 = st.integers(-(2**23), 2**23 - 1)
 

@@ -26,7 +26,7 @@ from bench_cli import invoke, one_line
 import analysis.base.atomic
 from analysis.base.atomic import atomic_target, remove_stale_temporaries
 from analysis.runfiles.reader import read_run
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 from bench.studies.sweep import Executor, grid, make_tasks, read_journal, run_sweep
 from bench.studies.sweep_folder import locked
 

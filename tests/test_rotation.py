@@ -14,7 +14,8 @@ from bench.device import profiles
 from bench.device.model import N_STATE, P_BEARING, SPIN_FRICTION_VELOCITY, pack, rhs
 from bench.device.params import OperatingPoint
 from bench.device.rotation import mean_jet_torque, resistance, settled_angular_velocity, settled_spin_of_run
-from bench.stand.acquisition import RunSettings, apply_overrides, simulate
+from bench.stand.acquisition import simulate
+from bench.stand.settings import RunSettings, apply_overrides
 
 PAPER = profiles.load("paper").device
 OP = OperatingPoint(supply_pressure=1.8e5, tightening=0.5e-3, hole_angle=math.radians(15))

@@ -13,8 +13,9 @@ from analysis.base.channel import RecordedChannel
 from analysis.runfiles.reader import read_run
 from analysis.runfiles.writer import write_run as write_imported
 from bench.cli import cli
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.runfile import DECIMATED_TRUTH_RATE, TRUTH_CHOICES, write_run
+from bench.stand.settings import RunSettings
 
 nexusformat = pytest.importorskip("nexusformat.nexus")
 

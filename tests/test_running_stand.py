@@ -17,10 +17,11 @@ from hypothesis import strategies as st
 from analysis.estimators.pipeline import analyze_file
 from analysis.estimators.transitions import WINDOW_S
 from bench.cli.group import cli
-from bench.stand.acquisition import Acquisition, RunSettings, simulate
+from bench.stand.acquisition import Acquisition, simulate
 from bench.stand.runfile import write_run
 from bench.stand.running import SET_POINT_DT, RunningStand
 from bench.stand.schedule import TIGHTENING_RATE, Schedule, ScheduleError, chain, parse_ramp, read_schedule_csv
+from bench.stand.settings import RunSettings
 from bench.stand.supply import AirSupply, SetPointStream, table_length
 
 SHORT = RunSettings(supply_pressure=1.8e5, duration=0.5, sample_rate=8192.0, seed=3)

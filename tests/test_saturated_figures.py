@@ -21,8 +21,10 @@ from analysis.estimators.pipeline import analyze_file
 from analysis.runfiles.writer import write_run
 from bench.cli import cli
 from bench.cli.run import summary_line
-from bench.stand.acquisition import Instruments, RunSettings, simulate
+from bench.stand.acquisition import simulate
+from bench.stand.instruments import Instruments
 from bench.stand.runfile import write_run as write_stand_run
+from bench.stand.settings import RunSettings
 from sensors.manometer import Manometer
 
 

@@ -25,7 +25,7 @@ from lanxi_client import Decoded, Rest, read_message, read_stream
 
 from analysis.runfiles.reader import read_run
 from bench.cli import cli
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = [sys.executable, "-m", "bench"]

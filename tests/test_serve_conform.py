@@ -25,7 +25,7 @@ from lanxi_client import (
 from bench.cli import cli
 from bench.frontend.module import Module
 from bench.frontend.server import LATE_S, FrontendServer
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 
 ANALYSER = ("displacement", "angular_velocity")
 

@@ -19,7 +19,7 @@ from lanxi_client import TIMEOUT_S, Rest
 from bench.frontend.access import Access, format_host, is_loopback, is_wildcard
 from bench.frontend.module import Module
 from bench.frontend.server import MAX_BODY_BYTES, BackgroundServer
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 
 SETTINGS = RunSettings(seed=3, duration=0.4, sample_rate=8192.0)
 

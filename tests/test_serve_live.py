@@ -23,10 +23,10 @@ from test_serve_running import _recording, _stop
 from analysis.estimators.pipeline import analyze_run
 from analysis.runfiles.reader import read_run
 from bench.cli.serve import live_observers
-from bench.stand.acquisition import RunSettings
 from bench.stand.runfile import GrowingRecord, truth_step
 from bench.stand.running import RunningStand
 from bench.stand.schedule import PA_PER_BAR
+from bench.stand.settings import RunSettings
 from sensors.probe import DisplacementProbe
 
 pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")

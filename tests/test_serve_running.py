@@ -14,7 +14,7 @@ import pytest
 from lanxi_client import StateClient, read_one_signal_per_message
 
 from bench.frontend.server import BackgroundServer
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 from sensors.probe import DisplacementProbe
 
 RATE = 8192

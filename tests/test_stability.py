@@ -241,8 +241,9 @@ def test_the_linear_growth_rate_is_the_envelope_growth_of_a_run_near_the_float(p
 def test_the_prediction_matches_the_regime_of_a_run_from_rest(pressure_bar, tightening_mm):
     """Cells far from the boundaries (seated margin > 5 kPa, or a float growing faster than 50 1/s)."""
     from analysis.estimators.pipeline import analyze_run
-    from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.acquisition import simulate
     from bench.stand.inmemory import analysis_run
+    from bench.stand.settings import RunSettings
 
     a = analyse(setting(pressure_bar * 1e5, tightening_mm * 1e-3))
     if a.prediction == "seated":

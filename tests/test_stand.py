@@ -6,7 +6,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bench.stand.acquisition import Instruments, RunSettings, SettingsError, simulate
+from bench.stand.acquisition import simulate
+from bench.stand.instruments import Instruments
+from bench.stand.settings import RunSettings, SettingsError
 from sensors.probe import DisplacementProbe
 
 SHORT = dict(duration=0.4, sample_rate=8192.0)

@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 from analysis.runfiles.reader import read_run
 from bench.cli import cli
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 from bench.studies.sweep import (
     Executor,
     SweepError,

@@ -6,8 +6,9 @@ Reference values: the paper's Table 2 (bench/studies/data/table2.csv).
 import pytest
 
 from analysis.estimators.pipeline import analyze_run
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.inmemory import analysis_run
+from bench.stand.settings import RunSettings
 from bench.studies.paper import table2
 
 ROWS = {int(r["test"]): r for r in table2()}

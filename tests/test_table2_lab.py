@@ -7,8 +7,9 @@ the term that limits it (docs/model.md, Mechanisms).
 import pytest
 
 from analysis.estimators.pipeline import analyze_run
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.inmemory import analysis_run
+from bench.stand.settings import RunSettings
 from bench.studies.paper import table2
 from bench.studies.sweep import run_seed
 

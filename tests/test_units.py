@@ -8,9 +8,10 @@ import pytest
 
 from analysis.base.units import UnitError, si_samples, si_scale
 from analysis.runfiles.reader import read_run
-from bench.stand.acquisition import RunSettings, simulate
+from bench.stand.acquisition import simulate
 from bench.stand.inmemory import analysis_run
 from bench.stand.runfile import write_run
+from bench.stand.settings import RunSettings
 
 
 def test_known_answers():

@@ -50,7 +50,7 @@ def _check_loads(text: str, fit, base) -> None:
     from dataclasses import replace
 
     from bench.device import profiles
-    from bench.stand.acquisition import apply_overrides
+    from bench.stand.settings import apply_overrides
     from bench.studies.calibration.fit_report import rounded
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -65,7 +65,7 @@ def _check_loads(text: str, fit, base) -> None:
 @click.command()
 @click.argument("targets", nargs=-1, required=True, type=click.Path(path_type=Path, dir_okay=False))
 @click.option("--free", "free_specs", multiple=True, required=True, metavar="NAME[=LO:HI]",
-              help="A constant to fit, by dotted name (as in bench.stand.acquisition.constant_names(), e.g. "
+              help="A constant to fit, by dotted name (as in bench.stand.settings.constant_names(), e.g. "
                    "coefficients.spring_rate, mass), with bounds in its SI unit [N/m, kg, m, kg/s, -]  "
                    "[default bounds: its physical range]. Repeat for each constant.")
 @click.option("--profile", default="lab", show_default=True,
@@ -98,7 +98,7 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     from analysis.base.atomic import atomic_targets
     from bench.cli.reading import writing
     from bench.device import profiles
-    from bench.stand.acquisition import constant_names
+    from bench.stand.settings import constant_names
     from bench.studies.calibration.calibrate import (
         CalibrationError,
         Setup,

@@ -181,7 +181,7 @@ def settings_options(command: F) -> F:
 def settings_from_options(pressure_bar: float, tightening_mm: float, hole_angle_deg: float,
                           hole_radius_mm: float | None, mass_kg: float | None, duration_s: float,
                           sample_rate_hz: str | float, profile: str, seed: int | None, ideal: bool) -> Any:
-    """The :class:`bench.stand.acquisition.RunSettings` of :func:`settings_options`' values, the profile checked.
+    """The :class:`bench.stand.settings.RunSettings` of :func:`settings_options`' values, the profile checked.
 
     A seed of None is a fresh one.
 
@@ -193,8 +193,8 @@ def settings_from_options(pressure_bar: float, tightening_mm: float, hole_angle_
     import secrets  # here, not at the top: --help needs none of it
 
     from bench.device.profiles import ProfileError
-    from bench.stand.acquisition import SettingsError
     from bench.stand.lab_units import settings_from_lab
+    from bench.stand.settings import SettingsError
 
     values = {"pressure_bar": pressure_bar, "tightening_mm": tightening_mm, "hole_angle_deg": hole_angle_deg,
               "hole_radius_mm": hole_radius_mm, "mass_kg": mass_kg, "duration_s": duration_s,

@@ -20,7 +20,7 @@ from bench.cli.options import ANALYSER_RATES, UserError, _range, executor_option
 from bench.studies.axes import AXES
 
 if TYPE_CHECKING:
-    from bench.stand.acquisition import RunSettings
+    from bench.stand.settings import RunSettings
     from bench.studies.sweep import Executor
 
 MANIFEST = "sweep.json"  # bench.studies.sweep_folder.MANIFEST, named here without importing the studies
@@ -83,7 +83,7 @@ def _points(axes_text: dict[str, str | None], settings_csv: Path | None) -> list
 
 def _base(duration_s, sample_rate_hz, profile) -> RunSettings:
     from bench.device.profiles import ProfileError
-    from bench.stand.acquisition import RunSettings
+    from bench.stand.settings import RunSettings
 
     settings = RunSettings(duration=duration_s, sample_rate=float(sample_rate_hz), profile=profile)
     try:

@@ -31,7 +31,9 @@ from bench.frontend.stream import (
     signal_data_message,
     time_family_for,
 )
-from bench.stand.acquisition import Acquisition, RunSettings, StandBlock
+from bench.stand.acquisition import Acquisition
+from bench.stand.running import StandBlock
+from bench.stand.settings import RunSettings
 from sensors.analyser import SAMPLE_RATES
 
 MODULE_TYPE = "vibrobench virtual LAN-XI (Open API subset)"

@@ -43,9 +43,10 @@ from bench.frontend.module import (
     StreamEncoder,
 )
 from bench.frontend.source import MAX_BLOCK_S, block_size_for, stand_source
-from bench.stand.acquisition import RunSettings, StandBlock
 from bench.stand.lab_units import lab_message, settings_from_lab, settings_to_lab
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
+from bench.stand.running import StandBlock
+from bench.stand.settings import RunSettings
 
 #: The bench's own resource: under a path no LAN-XI module uses.
 SETTINGS_PATH = "/vibrobench/settings"
@@ -351,7 +352,7 @@ class FrontendServer:
 
     async def _put_settings(self, request: web.Request) -> web.StreamResponse:
         from bench.device.profiles import ProfileError
-        from bench.stand.acquisition import SettingsError
+        from bench.stand.settings import SettingsError
 
         body = await _json(request, self.request_timeout_s)
         if not isinstance(body, dict):

@@ -18,8 +18,9 @@ record written as it goes: both are the server's to add when it lands.
 
 from __future__ import annotations
 
-from bench.stand.acquisition import Acquisition, RunSettings
+from bench.stand.acquisition import Acquisition
 from bench.stand.running import RunningStand
+from bench.stand.settings import RunSettings
 
 #: The longest a block may span [s]: a module's blocks leave at least this often, at any rate.
 MAX_BLOCK_S = 0.1

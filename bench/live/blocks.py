@@ -31,7 +31,8 @@ from bench.stand.limits import DEFAULT_BLOCK_SIZE
 
 if TYPE_CHECKING:
     from analysis.base.channel import RecordedChannel
-    from bench.stand.acquisition import Acquisition, StandBlock
+    from bench.stand.acquisition import Acquisition
+    from bench.stand.running import StandBlock
 
 MEASURED, TRUTH = "measured", "truth"
 #: Which channel a true state is shown beside (by measurement word); others stand alone.

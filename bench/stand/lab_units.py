@@ -13,7 +13,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the stand is imported when used: the command line imports this module at start
-    from bench.stand.acquisition import RunSettings
+    from bench.stand.settings import RunSettings
 
 from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 
@@ -51,7 +51,7 @@ def settings_from_lab(values: Mapping[str, object], base: RunSettings | None = N
         An unknown name, a value of the wrong type (named by its lab name), or a setting the
         stand refuses (named by its SI field: :func:`lab_message` says it in lab terms).
     """
-    from bench.stand.acquisition import RunSettings, SettingsError
+    from bench.stand.settings import RunSettings, SettingsError
 
     changes: dict[str, Any] = {}
     for name, value in values.items():

@@ -17,7 +17,7 @@ import itertools
 import math
 import time
 from collections.abc import Iterator
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from typing import TYPE_CHECKING
 
@@ -32,7 +32,55 @@ from sensors.manometer import Manometer
 
 if TYPE_CHECKING:
     from analysis.base.channel import RecordedChannel
-    from bench.stand.acquisition import Instruments, RunSettings, StandBlock
+    from bench.stand.instruments import Instruments
+    from bench.stand.settings import RunSettings
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class StandBlock:
+    """What the stand delivered during one analyser block.
+
+    Attributes
+    ----------
+    index : int
+    start, end : float
+        [s after start_time]: analyser samples k B .. (k+1) B - 1 of block k (the last block
+        ends with the record).
+    data : dict of str to ndarray
+        Per channel, the samples delivered during the block, as recorded (record units):
+        the analyser channels' samples with times in [start, end); the manometer's
+        readings completed by ``end`` (a reading is made when its interval is over).
+    first : dict of str to int
+        Index of each ``data`` array's first sample within its channel.
+    truth : ndarray (m, 6)
+        The true state at the analyser's instants in [start, end), SI.
+    truth_first : int
+        Index of ``truth[0]`` at the analyser's rate.
+    supply_pressure_pa : ndarray
+        The manometer's readings of ``data["supply_pressure"]`` in SI [Pa], before rounding to
+        the record's unit.
+    set_point : ndarray
+        The regulator's set point [Pa] (no-flow output, ripple and noise included) every
+        ``table_dt`` at the instants in [start, end) (the last block: to the table's end).
+    set_point_first : int
+        Index of ``set_point[0]`` in the set-point table.
+    overload_counts : dict of str to int
+        Overloaded samples per channel up to the block's end.
+    """
+
+    index: int
+    start: float
+    end: float
+    data: dict
+    first: dict
+    truth: np.ndarray
+    truth_first: int
+    supply_pressure_pa: np.ndarray = field(default_factory=lambda: np.empty(0))
+    set_point: np.ndarray = field(default_factory=lambda: np.empty(0))
+    set_point_first: int = 0
+    #: Per channel, the samples counted as overloaded from the start to this block's end (a
+    #: channel's ``overload_count`` as the record up to here would state it).
+    overload_counts: dict = field(default_factory=dict)
+
 
 #: Spacing of the regulator's set-point table [s]: resolves its noise band (200 Hz) with margin.
 SET_POINT_DT = 2.5e-4
@@ -94,7 +142,7 @@ class TighteningScrew:
 class RunningStand:
     """The stand, block by block, until it is stopped (or after ``duration``).
 
-    Iterate it for :class:`bench.stand.acquisition.StandBlock` s; stop by leaving the loop.
+    Iterate it for :class:`bench.stand.running.StandBlock` s; stop by leaving the loop.
     Each block also carries the regulator's set point [Pa] over the block (``set_point``,
     every :data:`SET_POINT_DT`). Not a value object: the stand while it runs.
 
@@ -125,7 +173,8 @@ class RunningStand:
     def __init__(self, settings: RunSettings, instruments: Instruments | None = None, *,
                  schedule: Schedule | None = None, duration: float | None = None,
                  block_size: int = DEFAULT_BLOCK_SIZE, table: np.ndarray | None = None) -> None:
-        from bench.stand.acquisition import SettingsError, _range_for, _rng, stand_instruments
+        from bench.stand.instruments import range_for, stand_instruments, stream_rng
+        from bench.stand.settings import SettingsError
 
         if not (isinstance(block_size, int) and not isinstance(block_size, bool) and block_size >= 1):
             raise SettingsError(f"block_size={block_size!r} must be an integer >= 1 (analyser samples)")
@@ -150,7 +199,7 @@ class RunningStand:
             self._source: _Drawn | SetPointStream = _Drawn(np.ascontiguousarray(table, dtype=np.float64))
         else:
             n_total = None if duration is None else table_length(duration, SET_POINT_DT)
-            self._source = SetPointStream(supply, SET_POINT_DT, _rng(settings.seed, "supply"),
+            self._source = SetPointStream(supply, SET_POINT_DT, stream_rng(settings.seed, "supply"),
                                           command=self._command, n_total=n_total)
         self.fs_int = analyser.sample_rate * analyser.oversampling
         params = pack(self.device, settings.operating_point(), supply.line(), SET_POINT_DT)
@@ -164,7 +213,7 @@ class RunningStand:
         self.timings["model_s"] += t1 - t0
         # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
         # from its own stream, so the file records the unit that made the channel.
-        rngs = {name: _rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
+        rngs = {name: stream_rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
         probe = instruments.probe.realize(rngs["probe"])
         tachometer = instruments.tachometer.realize(rngs["tachometer"])
         manometer = instruments.manometer.realize(rngs["manometer"])
@@ -175,10 +224,10 @@ class RunningStand:
         # Ranges are set for the transducers' full-scale outputs, as an operator sets them
         # before a run; a signal beyond that is clipped and flagged, not re-ranged.
         self._adc = {
-            "displacement": analyser.stream(_range_for(analyser, abs(probe.saturation_v)),
-                                            _rng(settings.seed, "analyser_displacement")),
-            "angular_velocity": analyser.stream(_range_for(analyser, tachometer.output_limit_v),
-                                                _rng(settings.seed, "analyser_angular_velocity")),
+            "displacement": analyser.stream(range_for(analyser, abs(probe.saturation_v)),
+                                            stream_rng(settings.seed, "analyser_displacement")),
+            "angular_velocity": analyser.stream(range_for(analyser, tachometer.output_limit_v),
+                                                stream_rng(settings.seed, "analyser_angular_velocity")),
         }
         # Look-ahead [internal samples] for block k's last analyser sample: the FIR's half
         # length, the tachometer's hold-back, and one output period of rounding.
@@ -305,7 +354,6 @@ class RunningStand:
         return self._window[lo:stop - self._window_first].copy(), stop
 
     def _blocks(self) -> Iterator[StandBlock]:
-        from bench.stand.acquisition import StandBlock
 
         d, b = self.instruments.analyser.oversampling, self.block_size
         fs = self.settings.sample_rate

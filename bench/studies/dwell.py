@@ -60,7 +60,9 @@ def contacts(z: np.ndarray, v: np.ndarray, pk: np.ndarray, fs: float) -> Contact
 
 def main(argv: Sequence[str]) -> None:
     """Print the table for the profile in ``argv`` (default ``lab``)."""
-    from bench.stand.acquisition import RunSettings, device_motion, stand_instruments
+    from bench.stand.instruments import stand_instruments
+    from bench.stand.motion import device_motion
+    from bench.stand.settings import RunSettings
     from bench.studies.fast import analyze_motion
     from bench.studies.stability import analyse, setting
 

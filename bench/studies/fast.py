@@ -36,7 +36,9 @@ from analysis.estimators.regime import classify, cycle_series
 from analysis.estimators.results import RunAnalysis
 from analysis.estimators.rotation import steady_mean
 from analysis.estimators.spectrum import dominant_frequency
-from bench.stand.acquisition import RunSettings, device_motion, stand_instruments
+from bench.stand.instruments import stand_instruments
+from bench.stand.motion import device_motion
+from bench.stand.settings import RunSettings
 
 #: Rows of the model's state (bench.device.model.STATE_NAMES) the fast path reads.
 _LIFT, _VELOCITY, _ANGULAR_VELOCITY, _SUPPLY = 0, 1, 3, 5

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 from bench.studies.axes import AXES
 from bench.studies.sweep import Executor, SweepError, Task, run_seed, run_task
 
@@ -51,7 +51,7 @@ def sweep_frame(points: Sequence[Mapping[str, float]], base: RunSettings | None 
     ------
     SweepError
         A point names a setting that cannot be swept.
-    bench.stand.acquisition.SettingsError
+    bench.stand.settings.SettingsError
         A value outside the stand's range.
     """
     import pandas as pd

@@ -47,7 +47,7 @@ class LimitRow:
 
 def _device(profile: str, friction: float, velocity: float):
     from bench.device import profiles
-    from bench.stand.acquisition import apply_overrides
+    from bench.stand.settings import apply_overrides
 
     return apply_overrides(profiles.load(profile).device,
                            (("coefficients.guide_friction", friction), ("coefficients.friction_velocity", velocity)))
@@ -82,7 +82,7 @@ def kicked_swing(device, supply_pressure: float, tightening: float, kick: float,
 def from_rest(profile: str, friction: float, velocity: float, supply_pressure: float, tightening: float,
               seed: int = 0):
     """The stand's run from rest, measured without instruments (bench.studies.fast)."""
-    from bench.stand.acquisition import RunSettings
+    from bench.stand.settings import RunSettings
     from bench.studies.fast import simulate_and_measure
 
     s = RunSettings(supply_pressure=supply_pressure, tightening=tightening, profile=profile, sample_rate=8192.0,

@@ -19,8 +19,9 @@ from collections.abc import Sequence
 def row(profile: str, overrides: tuple[tuple[str, float], ...] = ()) -> str:
     """The markdown row for ``profile`` with ``overrides`` (dotted name, SI value)."""
     from analysis.estimators.pipeline import analyze_run
-    from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.acquisition import simulate
     from bench.stand.inmemory import analysis_run
+    from bench.stand.settings import RunSettings
     from bench.studies.paper import table2
     from bench.studies.sweep import run_seed
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.base.atomic import atomic_target
-from bench.stand.acquisition import RunSettings
+from bench.stand.settings import RunSettings
 from bench.studies.sweep import Executor, make_tasks, run_sweep
 
 #: The paper folder's manifest: the seed and profiles its runs, tables, figures and report are of.

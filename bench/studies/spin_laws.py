@@ -192,8 +192,9 @@ def predict(profile: str = "lab") -> list[str]:
     from analysis.estimators.pipeline import analyze_run
     from bench.device.model import pack
     from bench.device.rotation import mean_jet_torque, settled_angular_velocity
-    from bench.stand.acquisition import RunSettings, simulate
+    from bench.stand.acquisition import simulate
     from bench.stand.inmemory import analysis_run
+    from bench.stand.settings import RunSettings
     from bench.studies.sweep import run_seed
 
     rows = []

@@ -33,7 +33,8 @@ if TYPE_CHECKING:
 
 from analysis.base.atomic import atomic_target
 from bench.errors import BadInput, BenchError
-from bench.stand.acquisition import LIMITS, RunSettings
+from bench.stand.limits import LIMITS
+from bench.stand.settings import RunSettings
 from bench.studies.axes import AXES
 
 JOURNAL = "journal.jsonl"

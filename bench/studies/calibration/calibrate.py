@@ -165,7 +165,7 @@ def target_settings(target: Target, index: int, free: Sequence[FreeConstant], se
     ripple and instrument noise (common random numbers): the cost surface is then as
     smooth as the physics, not re-drawn at each evaluation.
     """
-    from bench.stand.acquisition import RunSettings
+    from bench.stand.settings import RunSettings
 
     names = {c.name for c in free}
     return RunSettings(
@@ -186,7 +186,7 @@ def check_targets(targets: Sequence[Target], free: Sequence[FreeConstant], setup
         No targets; a fitted mass or hole radius while the targets were recorded at
         different ones; settings outside the stand's range.
     """
-    from bench.stand.acquisition import SettingsError
+    from bench.stand.settings import SettingsError
 
     if not targets:
         raise CalibrationError("no targets with a measurement")
