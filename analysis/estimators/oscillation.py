@@ -19,6 +19,7 @@ from analysis.estimators.harmonics import band_noise_rms, harmonic_extent
 from analysis.estimators.peaks import LOWPASS_MIN_MULTIPLE, find_extrema, from_extrema
 from analysis.estimators.regime import classify, cycle_series
 from analysis.estimators.spectrum import FftSetup, dominant_frequency
+from analysis.estimators.uncertainty import measurement_sigma
 
 #: Fewer samples than this give no spectrum worth the name (a 10 S/s manometer over 2 s).
 MIN_SAMPLES = 64
@@ -54,7 +55,9 @@ class Oscillation:
     n_cycles : int
         Cycles found in the whole record.
     frequency_sigma_hz : float
-        1-sigma of :attr:`frequency_hz` [Hz] (Cramer-Rao bound at the measured SNR).
+        1-sigma of :attr:`frequency_hz` [Hz]: the sine fit's white-noise figure at the instrument's
+        noise floor (:func:`analysis.estimators.uncertainty.measurement_sigma`): it covers the
+        difference from the same estimate on the lid's true motion over the same window.
     peak_to_peak_sigma : float
         1-sigma of :attr:`peak_to_peak` (standard error over the cycles), channel units;
         NaN when fewer than two cycles were measured.
@@ -92,7 +95,7 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
         return None
     duration = x.size / fs
     line, props = dominant_frequency(x, fs)
-    record_line = line
+    record_line, record_props = line, props
     extrema = _extrema(x, fs, line, props) if line.is_significant else _no_extrema()
     regime = classify(cycle_series(extrema), duration, line.frequency_hz,
                       significant=line.is_significant)
@@ -108,7 +111,7 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
         start = min(start, x.size - MIN_SAMPLES)
         line, props = dominant_frequency(x[start:], fs)
         if regime.oscillation == "decaying" and not line.is_significant:
-            line = record_line
+            line, props = record_line, record_props
         pp = pp_sigma = float("nan")
         if line.is_significant:
             tail = from_extrema(_extrema(x[start:], fs, line, props, share=0.0))
@@ -117,6 +120,9 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
             # no cycle stands above the noise: report the noise by the peak-to-peak of a
             # sine of the same RMS (zero for a flat record), not by extremes of nothing
             pp = float(2.0 * np.sqrt(2.0) * detrend(x[start:]).std())
+    # the instrument's noise, not the lid's own skirt around the line (module uncertainty)
+    f_sigma = (measurement_sigma(line.frequency_sigma_hz, float(props["power"][props["bin"]]), line.line_to_noise,
+                                 props, line.frequency_hz) if line.is_significant else float("nan"))
     return Oscillation(
         oscillation=regime.oscillation,
         frequency_hz=line.frequency_hz,
@@ -126,7 +132,7 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
         window_start_s=start / fs,
         fft=line.setup,
         n_cycles=regime.n_cycles,
-        frequency_sigma_hz=line.frequency_sigma_hz if line.is_significant else float("nan"),
+        frequency_sigma_hz=f_sigma,
         peak_to_peak_sigma=pp_sigma,
     )
 
