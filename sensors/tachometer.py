@@ -124,6 +124,16 @@ class AngularVelocitySensor:
             check_finite("gain_error", self.gain_error)
 
     @property
+    def calibration_uncertainty(self) -> float:
+        """Standard uncertainty of the gain, relative [-]: ``gain_tolerance / sqrt(3)``.
+
+        What the unit's data sheet tells a user who does not know its realised gain error (a
+        uniform band of +-``gain_tolerance``); written with the channel so that an analysis can
+        state the calibration's share of an angular velocity's 1-sigma.
+        """
+        return self.gain_tolerance / math.sqrt(3.0)
+
+    @property
     def pitch_rad(self) -> float:
         """Nominal tooth pitch, 2 pi / teeth [rad]."""
         return 2.0 * math.pi / self.teeth

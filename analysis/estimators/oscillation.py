@@ -19,7 +19,7 @@ from analysis.estimators.harmonics import band_noise_rms, harmonic_extent
 from analysis.estimators.peaks import LOWPASS_MIN_MULTIPLE, find_extrema, from_extrema
 from analysis.estimators.regime import classify, cycle_series
 from analysis.estimators.spectrum import FftSetup, dominant_frequency
-from analysis.estimators.uncertainty import measurement_sigma
+from analysis.estimators.uncertainty import measurement_sigma, peak_to_peak_sigma
 
 #: Fewer samples than this give no spectrum worth the name (a 10 S/s manometer over 2 s).
 MIN_SAMPLES = 64
@@ -59,8 +59,9 @@ class Oscillation:
         noise floor (:func:`analysis.estimators.uncertainty.measurement_sigma`): it covers the
         difference from the same estimate on the lid's true motion over the same window.
     peak_to_peak_sigma : float
-        1-sigma of :attr:`peak_to_peak` (standard error over the cycles), channel units;
-        NaN when fewer than two cycles were measured.
+        1-sigma of :attr:`peak_to_peak`, channel units: the instrument's noise on the mean crest
+        and the mean trough (:func:`analysis.estimators.uncertainty.peak_to_peak_sigma`); NaN
+        when fewer than two cycles were measured.
     """
 
     oscillation: str
@@ -104,7 +105,9 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
         if start > 0:
             line, props = dominant_frequency(x[start:], fs)
         steady = from_extrema(extrema, regime.steady_start_s)
-        pp, pp_sigma = steady.peak_to_peak, steady.sigma
+        pp = steady.peak_to_peak
+        pp_sigma = peak_to_peak_sigma(record_props, record_line.frequency_hz, _noise_band(extrema, fs), steady.n_crests,
+                                      steady.n_troughs)
     else:
         # the last part of the record, on its own: its line (the record's when an
         # oscillation has died out into noise) and every cycle above the noise in it
@@ -114,8 +117,10 @@ def analyze_oscillation(x: np.ndarray, fs: float) -> Oscillation | None:
             line, props = record_line, record_props
         pp = pp_sigma = float("nan")
         if line.is_significant:
-            tail = from_extrema(_extrema(x[start:], fs, line, props, share=0.0))
-            pp, pp_sigma = tail.peak_to_peak, tail.sigma
+            window = _extrema(x[start:], fs, line, props, share=0.0)
+            tail = from_extrema(window)
+            pp = tail.peak_to_peak
+            pp_sigma = peak_to_peak_sigma(props, line.frequency_hz, _noise_band(window, fs), tail.n_crests, tail.n_troughs)
         if not np.isfinite(pp):
             # no cycle stands above the noise: report the noise by the peak-to-peak of a
             # sine of the same RMS (zero for a flat record), not by extremes of nothing
@@ -150,6 +155,12 @@ def _extrema(x, fs, line, props, *, share: float = PROMINENCE_FRACTION,
     sigma_band = band_noise_rms(props, 0.0, band)
     prominence = max(share * line.amplitude, noise * sigma_band)
     return find_extrema(x, fs, f0, lowpass_hz=lowpass, prominence=prominence)
+
+
+def _noise_band(extrema: dict, fs: float) -> float:
+    """The band [Hz] the extremes were read in: the low-pass corner, else the decimated Nyquist."""
+    lowpass = extrema.get("lowpass_hz", float("nan"))
+    return float(lowpass) if np.isfinite(lowpass) else fs / (2.0 * extrema.get("decimation", 1))
 
 
 def _no_extrema() -> dict:

@@ -172,10 +172,22 @@ def _analyze(run: Run, channel: str | None, max_duration: float | None) -> RunAn
         # lid the jets turn keeps its rate
         if not (still and abs(spin.mean) < STILL_RAD_S):
             result.update(angular_velocity_rad_s=spin.mean + 0.0, angular_velocity_settled=spin.settled,
-                          angular_velocity_status=spin.status)
+                          angular_velocity_status=spin.status,
+                          angular_velocity_sigma_rad_s=_spin_sigma(spin.sigma, spin.mean, spins[0]),
+                          angular_velocity_calibration_stated=spins[0].calibration_uncertainty is not None)
             if spins[0].overload:  # the converter at its output limit reads less than the lid turns
                 lower_bounds.add("angular_velocity")
     return RunAnalysis(**result, lower_bounds=frozenset(lower_bounds))
+
+
+def _spin_sigma(scatter: float, mean: float, channel: Channel) -> float:
+    """The steady spin's 1-sigma [rad/s]: the record's scatter and the tachometer's stated calibration.
+
+    The calibration (``@calibration_uncertainty``, relative) is the larger share on a steady
+    record: a gain error moves every sample alike, so no scatter shows it.
+    """
+    u = channel.calibration_uncertainty
+    return scatter if u is None else float(np.hypot(scatter, u * mean))
 
 
 def _displacement(run: Run, name: str | None) -> Channel | None:

@@ -107,10 +107,16 @@ class RunAnalysis:
         Whether the angular velocity reached a steady value within the record.
     channels : dict[str, ChannelResult]
     frequency_sigma_hz : float or None
-        1-sigma of :attr:`frequency_hz` [Hz]: the Cramer-Rao bound for the SNR measured
-        around the line (a lower bound: drift and non-stationarity are not in it).
+        1-sigma of :attr:`frequency_hz` [Hz], the record's measurement: the instrument's noise
+        (:data:`SIGMA_COVERS`); the lid's own variation between runs is not in it.
     peak_to_peak_sigma_m : float or None
-        1-sigma of :attr:`peak_to_peak_m` [m]: standard error over the measured cycles.
+        1-sigma of :attr:`peak_to_peak_m` [m], the record's measurement likewise.
+    angular_velocity_sigma_rad_s : float or None
+        1-sigma of a settled :attr:`angular_velocity_rad_s` [rad/s]: the record's scatter and the
+        tachometer's stated calibration; None while the spin was still changing.
+    angular_velocity_calibration_stated : bool or None
+        Whether the file stated the tachometer's calibration uncertainty (else it is not in
+        :attr:`angular_velocity_sigma_rad_s`).
     angular_velocity_status : str or None
         ``"settled"``, ``"still rising"`` or ``"still falling"``.
     lower_bounds : frozenset of str
@@ -146,6 +152,8 @@ class RunAnalysis:
     channels: dict[str, ChannelResult] = field(default_factory=dict)
     frequency_sigma_hz: float | None = None
     peak_to_peak_sigma_m: float | None = None
+    angular_velocity_sigma_rad_s: float | None = None
+    angular_velocity_calibration_stated: bool | None = None
     angular_velocity_status: str | None = None
     lower_bounds: frozenset[str] = frozenset()
     max_duration_s: float | None = None
@@ -189,6 +197,10 @@ class RunAnalysis:
             "peak_to_peak_sigma_mm": _num(self.peak_to_peak_sigma_m, MM_PER_M),
             "amplitude_sigma_mm": _num(self.peak_to_peak_sigma_m, MM_PER_M / 2.0),
             "angular_velocity_status": self.angular_velocity_status,
+            "angular_velocity_sigma_rpm": _num(self.angular_velocity_sigma_rad_s, RPM_PER_RAD_S),
+            "angular_velocity_sigma_rad_s": _num(self.angular_velocity_sigma_rad_s),
+            # what each 1-sigma describes: the record's measurement, not the device's spread
+            "sigma_covers": self.sigma_covers(),
             "analysis_version": ANALYSIS_VERSION,
             # keys whose value is only a lower bound: the instrument was at its limit
             "lower_bounds": sorted(key for name in self.lower_bounds for key in LOWER_BOUND_KEYS[name]),
@@ -197,6 +209,21 @@ class RunAnalysis:
             "record_cut": self.record_cut,
             **self._schedule_dict(),
         }
+
+    def sigma_covers(self) -> dict[str, str | None]:
+        """What each reported 1-sigma describes (JSON key -> sentence; None: no 1-sigma)."""
+        covers: dict[str, str | None] = {
+            key: SIGMA_COVERS["measurement"] if value is not None and math.isfinite(value) else None
+            for key, value in (("frequency_hz", self.frequency_sigma_hz),
+                               ("peak_to_peak_mm", self.peak_to_peak_sigma_m),
+                               ("amplitude_mm", self.peak_to_peak_sigma_m))}
+        spin = None
+        if self.angular_velocity_sigma_rad_s is not None and math.isfinite(self.angular_velocity_sigma_rad_s):
+            spin = SIGMA_COVERS["spin" if self.angular_velocity_calibration_stated else "spin_uncalibrated"]
+        elif self.angular_velocity_rad_s is not None:
+            spin = None if self.angular_velocity_settled else SIGMA_COVERS["spin_changing"]
+        covers["angular_velocity_rpm"] = spin
+        return covers
 
     def _schedule_dict(self) -> dict:
         """``schedule``, ``segments`` and ``transitions`` of a file whose settings changed (nothing otherwise)."""
@@ -233,6 +260,18 @@ class RunAnalysis:
         row = {k: v for k, v in self.to_dict().items() if not isinstance(v, dict)}
         return pd.DataFrame([row])
 
+
+#: The sentences of ``sigma_covers`` in the JSON (docs/analysis.md, "Uncertainty of the analysed figures").
+SIGMA_COVERS = {
+    "measurement": "the record's measurement: the instrument's noise; the same estimate on the lid's true "
+                   "motion over the same window lies within 1 sigma in about 68 % of runs. Not the lid's "
+                   "variation from run to run (a sweep's seeds show that)",
+    "spin": "a steady spin's measurement: the record's scatter and the tachometer's stated calibration",
+    "spin_uncalibrated": "a steady spin's scatter only: the file states no calibration uncertainty for its "
+                         "tachometer, whose gain error moves every reading alike",
+    "spin_changing": "no 1-sigma: the spin was still changing, and a period-measuring tachometer's reading "
+                     "lags a changing spin",
+}
 
 #: What each segment of a run with a schedule reports, as the run's own JSON keys.
 SEGMENT_KEYS = ("oscillation", "amplitude_mm", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm",

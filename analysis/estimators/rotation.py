@@ -14,6 +14,7 @@ import numpy as np
 from analysis.base.units import RPM_PER_RAD_S
 from analysis.dsp import lite
 from analysis.estimators._signal import slope
+from analysis.estimators.uncertainty import batch_means_sigma
 
 #: Blocks the record is cut into (fewer for very short channels: one sample per block).
 N_BLOCKS = 64
@@ -39,12 +40,17 @@ class SteadyMean:
     trend : str
         Where an unsettled signal was heading over the final part: ``"rising"`` or
         ``"falling"`` (``""`` when settled).
+    sigma : float
+        1-sigma of :attr:`mean` from the record's scatter (batch means over the steady
+        stretch), signal units; NaN when not settled (the mean of a stretch still changing is
+        no steady value) or too short. A sensor's calibration is not in it.
     """
 
     mean: float
     steady_start_s: float
     settled: bool = True
     trend: str = ""
+    sigma: float = float("nan")
 
     @property
     def status(self) -> str:
@@ -104,6 +110,7 @@ def steady_mean(x: np.ndarray, fs: float) -> tuple[SteadyMean, dict]:
     if not settled:
         rate = slope(times[latest:], final) if final.size > 1 else 0.0
         trend = "rising" if rate > 0 else "falling"
+    sigma = batch_means_sigma(x[start:]) if settled else float("nan")
     result = SteadyMean(mean=float(x[start:].mean()), steady_start_s=start / fs, settled=settled,
-                        trend=trend)
+                        trend=trend, sigma=sigma)
     return result, {"block_times": times, "block_means": means}

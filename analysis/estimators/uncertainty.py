@@ -1,4 +1,4 @@
-"""What a record's frequency 1-sigma covers: the instrument's noise, not the lid's own wander.
+"""What a record's 1-sigmas cover: the instrument's noise, not the lid's own wander.
 
 A self-excited oscillator is not a tone in white noise. Its period and swing wander from cycle
 to cycle (the regulator's ripple, the supply's noise, the spin), which spreads its line into a
@@ -9,6 +9,9 @@ simulated stand 25-30 dB below it at 1.8 bar). It shows where the lid's motion h
 left: above its highest harmonic. The white-noise 1-sigma of the sine fit, taken at that floor,
 is the record's measurement error; taken at the skirt, it was 20 times too large for that and
 still 50 times too small for the spread between runs (which is the device's, not the record's).
+The peak-to-peak's 1-sigma is likewise the instrument's noise on the crests and troughs, not the
+scatter of the cycles (the true motion has the same cycles: that scatter was 10-20 times the
+error).
 """
 
 from __future__ import annotations
@@ -25,6 +28,43 @@ from analysis.estimators.harmonics import harmonic_extent
 FLOOR_BAND = (1.5, 3.0)
 #: Fewer bins than this in that band: the floor around the line stands (a conservative figure).
 MIN_FLOOR_BINS = 32
+
+
+#: Batches a steady stretch is cut into for :func:`batch_means_sigma`: enough to estimate a spread
+#: (7 degrees of freedom), few enough that each batch is long against the signal's own memory.
+N_BATCHES = 8
+
+
+def batch_means_sigma(values: np.ndarray, n_batches: int = N_BATCHES) -> float:
+    """Standard error of the mean of a correlated series, by batch means.
+
+    The series is cut into ``n_batches`` consecutive batches of (nearly) equal length; the
+    standard error is the standard deviation of the batch means over the square root of
+    their number (batches long against the series' memory have nearly independent means, so
+    neighbouring samples that move together are not counted as independent evidence).
+
+    Parameters
+    ----------
+    values : array_like
+        The series, any unit.
+    n_batches : int
+        Batches.
+
+    Returns
+    -------
+    float
+        1-sigma of the series' mean, in its unit; NaN with fewer than two values per batch.
+
+    Examples
+    --------
+    >>> round(batch_means_sigma(np.array([1.0, 3.0] * 8)), 3)  # every batch has mean 2
+    0.0
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.size < 2 * n_batches:
+        return float("nan")
+    means = np.array([b.mean() for b in np.array_split(v, n_batches)])
+    return float(means.std(ddof=1) / math.sqrt(n_batches))
 
 
 def instrument_floor(properties: dict, f0: float) -> float:
@@ -52,6 +92,53 @@ def instrument_floor(properties: dict, f0: float) -> float:
     if hi - lo < MIN_FLOOR_BINS:
         return float("nan")
     return lite.median(power[lo:hi])
+
+
+def noise_var(properties: dict, f0: float) -> float:
+    """Variance of the instrument's white noise per sample (signal units^2), from its floor.
+
+    :func:`instrument_floor` read as white noise under the Hann window: a chi-square(2) bin has
+    median ln 2 times its mean, sigma^2 sum(w^2) = sigma^2 3N/8. Where the band above the
+    harmonics is too narrow, the median of the whole spectrum stands in (a conservative figure:
+    it holds the lid's skirt as well). NaN for an empty spectrum.
+    """
+    power = properties["power"]
+    floor = instrument_floor(properties, f0)
+    if not math.isfinite(floor):
+        floor = lite.median(power[1:]) if power.size > 1 else float("nan")
+    n = 2 * (power.size - 1)
+    return float(floor / math.log(2.0) / (3.0 * n / 8.0))
+
+
+def peak_to_peak_sigma(properties: dict, f0: float, band_hz: float, n_crests: int, n_troughs: int) -> float:
+    """1-sigma of mean crest minus mean trough for the instrument's noise, signal units.
+
+    Each crest and trough is read off the low-passed signal, so each carries the instrument's
+    noise in the low-pass band (:func:`noise_var` times band over Nyquist); their means carry it
+    over the square root of their numbers. The lid's own cycle-to-cycle swing is not in it: the
+    true motion has the same cycles.
+
+    Parameters
+    ----------
+    properties : dict
+        Of the record's spectrum (:func:`analysis.estimators.spectrum.dominant_frequency`).
+    f0 : float
+        Fundamental [Hz].
+    band_hz : float
+        The low-pass band the extremes were read in [Hz].
+    n_crests, n_troughs : int
+        Extremes averaged.
+
+    Returns
+    -------
+    float
+        NaN with fewer than two crests or troughs.
+    """
+    if n_crests < 2 or n_troughs < 2:
+        return float("nan")
+    nyquist = properties["resolution_hz"] * (properties["power"].size - 1)
+    var_band = noise_var(properties, f0) * min(band_hz / nyquist, 1.0)
+    return math.sqrt(var_band * (1.0 / n_crests + 1.0 / n_troughs))
 
 
 def measurement_sigma(white_sigma_hz: float, line_power: float, line_to_noise: float,

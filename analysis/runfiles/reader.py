@@ -129,6 +129,9 @@ class Channel:
     skipped : int
         Samples at the record's start that were not read (a maximum duration asked only for
         the last ones); :attr:`start_offset` is that of ``data[0]`` [-].
+    calibration_uncertainty : float or None
+        ``@calibration_uncertainty``: the standard uncertainty of the channel's sensitivity,
+        relative [-]; None when the file does not say.
     """
 
     name: str
@@ -141,6 +144,7 @@ class Channel:
     overload: bool | None = None
     overload_count: int | None = None
     skipped: int = 0
+    calibration_uncertainty: float | None = None
 
     @property
     def duration(self) -> float:
@@ -342,6 +346,11 @@ def _read_channel(group: h5py.Group, name: str | bytes, path: Path, max_duration
     data.flags.writeable = False
     overload = attr(ds, "overload")
     count: Any = attr(ds, "overload_count")
+    calibration = (None if attr(ds, "calibration_uncertainty") is None
+                   else number(ds, "calibration_uncertainty", path, part))
+    if calibration is not None and not 0.0 <= calibration < 1.0:
+        raise RunFileError(path, f"{part}/@calibration_uncertainty",
+                           f"{calibration!r} is not a relative uncertainty (0 <= u < 1)")
     return Channel(
         name=name_text(name),
         measurement=measurement,
@@ -353,6 +362,7 @@ def _read_channel(group: h5py.Group, name: str | bytes, path: Path, max_duration
         overload=None if overload is None else bool(overload),
         overload_count=None if count is None else int(count),
         skipped=skipped,
+        calibration_uncertainty=calibration,
     )
 
 

@@ -270,6 +270,8 @@ class Channel:
     input_range: float | None = None
     overload: bool = False
     overload_count: int = 0
+    #: Standard uncertainty of the sensitivity, relative [-] (None: not stated).
+    calibration_uncertainty: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

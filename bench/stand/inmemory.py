@@ -22,7 +22,8 @@ def analysis_run(run: Run, name: str = "<memory>") -> AnalysisRun:
         data.setflags(write=False)
         channels[ch.name] = Channel(name=ch.name, measurement=ch.measurement, units=units, stored_units=ch.units,
                                     sample_rate=ch.sample_rate, start_offset=ch.start_offset, data=data,
-                                    overload=ch.overload, overload_count=ch.overload_count)
+                                    overload=ch.overload, overload_count=ch.overload_count,
+                                    calibration_uncertainty=ch.calibration_uncertainty)
     settings = {name: float(value) for name, value, units in run.settings.file_items(run.device)
                 if units is not None}
     schedule = None

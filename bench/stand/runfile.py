@@ -47,6 +47,8 @@ def channel_specs(run: Run) -> list[ChannelSpec]:
                                         sensor=ch.sensor)
         if ch.input_range is not None:
             attrs["input_range"] = float(ch.input_range)
+        if ch.calibration_uncertainty is not None:
+            attrs["calibration_uncertainty"] = float(ch.calibration_uncertainty)
         specs.append(ChannelSpec(name=ch.name, data=ch.data, measurement=ch.measurement, units=ch.units,
                                  sample_rate=float(ch.sample_rate), start_offset=float(ch.start_offset),
                                  sensitivity=None if ch.sensitivity is None else float(ch.sensitivity),
