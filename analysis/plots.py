@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.base.text import with_sigma
 from analysis.base.units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 from analysis.estimators.peaks import find_extrema
 from analysis.estimators.results import RunAnalysis
@@ -60,7 +61,9 @@ def omega_label(analysis: RunAnalysis) -> str:
     w = analysis.angular_velocity_rad_s
     if w is None or not math.isfinite(w):
         return "no angular velocity"
-    text = (">= " if "angular_velocity" in analysis.lower_bounds else "") + f"{w * RPM_PER_RAD_S:.1f} rpm"
+    sigma = analysis.angular_velocity_sigma_rad_s
+    rpm = with_sigma(w * RPM_PER_RAD_S, None if sigma is None else sigma * RPM_PER_RAD_S, 1, compact=True)
+    text = (">= " if "angular_velocity" in analysis.lower_bounds else "") + f"{rpm} rpm"
     return text if analysis.angular_velocity_settled is not False else f"{text}, {analysis.angular_velocity_status}"
 
 
@@ -251,11 +254,12 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
     f0 = result.frequency_hz if c.name == result.displacement_channel else None
     text = label
     if f0 and result.oscillation != "none":
-        sigma = result.frequency_sigma_hz
-        pm = f" \u00b1 {sigma:.2g}" if sigma is not None and math.isfinite(sigma) else ""
-        text += f": {result.oscillation}, f = {f0:.3f}{pm} Hz"
+        # no more digits than the 1-sigma supports (a legend keeps at most three decimals, and
+        # states the sigma only where it limits them)
+        text += f": {result.oscillation}, f = {with_sigma(f0, result.frequency_sigma_hz, 3, compact=True)} Hz"
         if result.peak_to_peak_m is not None:
-            text += f", p-p {result.peak_to_peak_m * MM_PER_M:.3f} mm"
+            pp_sigma = None if result.peak_to_peak_sigma_m is None else result.peak_to_peak_sigma_m * MM_PER_M
+            text += f", p-p {with_sigma(result.peak_to_peak_m * MM_PER_M, pp_sigma, 3, compact=True)} mm"
     a_full.plot(*_envelope(t, c.data * scale), lw=0.6, color=color, label=text)
     if f0 and result.oscillation != "none" and f0 > 0:
         span = min(_ZOOM_CYCLES / f0, c.duration)

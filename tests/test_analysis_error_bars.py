@@ -12,11 +12,16 @@ from __future__ import annotations
 
 import math
 
+import h5py
 import numpy as np
 import pytest
+from bench_cli import invoke
 from scipy import stats
+from synth import simulated_style_run
 
-from analysis import analyze
+from analysis import analyze, read_run
+from analysis.base.errors import RunFileError
+from analysis.base.text import supported_decimals
 from analysis.estimators.oscillation import PROMINENCE_FRACTION, _extrema, analyze_oscillation
 from analysis.estimators.peaks import find_extrema, from_extrema
 from analysis.estimators.rotation import steady_mean
@@ -132,9 +137,39 @@ def _spin_z(pressure_bar: float, seed: int) -> float:
 
 def test_a_settled_spins_sigma_covers_the_truth_with_the_tachometers_calibration():
     """The gain error (uniform in +-0.1 %) is most of the error: the scatter alone covered 2 of 12
-    runs (seeds 20-25 at 2.5 and 3 bar) before the file stated the calibration. Measured: 9 of 16 inside, band 5-13."""
+    runs (seeds 20-25 at 2.5 and 3 bar) before the file stated the calibration. Measured: 9 of 16 inside, band 5-13.
+    """
     z = np.array([_spin_z(p, s) for p, s in SPIN_CASES])
     inside = int(np.count_nonzero(np.abs(z) < 1.0))
     lo, hi = _band(z.size, coverage=SPIN_COVERAGE)
     assert lo <= inside <= hi, f"{inside} of {z.size} within 1 sigma (band {lo}-{hi}); z = {z}"
     assert np.max(np.abs(z)) < 4.0
+
+
+def test_the_table_prints_no_more_digits_than_the_sigma_supports(tmp_path):
+    """A noisy short record: its frequency's 1-sigma is centi-hertz, so the table gives two decimals,
+    not four; a quiet one keeps the column's four.
+    """
+    noisy = simulated_style_run(tmp_path / "noisy.h5", duration_s=0.25, fs=8192.0, snr_db=3.0, seed=1)
+    quiet = simulated_style_run(tmp_path / "quiet.h5", duration_s=0.25, fs=8192.0, snr_db=60.0, seed=1)
+    for path, decimals in ((noisy, None), (quiet, 4)):
+        result = invoke("analyze", path)
+        assert result.exit_code == 0, result.output
+        row = result.output.splitlines()[1].split()
+        d = analyze(path).to_dict()
+        expected = supported_decimals(d["frequency_sigma_hz"], 4) if decimals is None else decimals
+        assert row[2] == f"{d['frequency_hz']:.{expected}f}"
+        if decimals is None:
+            assert expected < 4, d["frequency_sigma_hz"]
+
+
+def test_a_calibration_uncertainty_is_read_and_a_bad_one_refused(tmp_path):
+    path = simulated_style_run(tmp_path / "run.h5", duration_s=0.25, fs=8192.0)
+    assert read_run(path).channels["angular_velocity"].calibration_uncertainty is None
+    with h5py.File(path, "r+") as f:
+        f["entry/channels/angular_velocity"].attrs["calibration_uncertainty"] = 5.8e-4
+    assert read_run(path).channels["angular_velocity"].calibration_uncertainty == 5.8e-4
+    with h5py.File(path, "r+") as f:
+        f["entry/channels/angular_velocity"].attrs["calibration_uncertainty"] = -0.1
+    with pytest.raises(RunFileError, match="calibration_uncertainty: -0.1 is not a relative uncertainty"):
+        read_run(path)

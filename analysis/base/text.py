@@ -9,7 +9,9 @@ message and table that shows a file's or a user's string goes through it.
 
 from __future__ import annotations
 
-__all__ = ["counted", "format_number", "name_text", "printable"]
+import math
+
+__all__ = ["counted", "format_number", "name_text", "printable", "supported_decimals", "with_sigma"]
 
 #: Escapes Python's repr uses, kept so an escaped name reads as the reader expects.
 _SHORT = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
@@ -98,3 +100,41 @@ def format_number(value: float, spec: str) -> str:
         except ValueError:  # a format float() does not read back (a thousands separator): as it is
             return text
     return text
+
+
+def supported_decimals(sigma: float | None, most: int, *, significant: int = 2) -> int:
+    """Decimals a value with 1-sigma ``sigma`` may be printed with: at most ``most``.
+
+    A value is worth the decimal of its 1-sigma's ``significant``-th digit, no finer; a column
+    or a legend keeps its own ``most`` (a sigma of micro-hertz does not make a table 9 wide).
+    No finite sigma: ``most``.
+
+    Examples
+    --------
+    >>> supported_decimals(0.56, 4), supported_decimals(2.5e-5, 4), supported_decimals(30.0, 4)
+    (2, 4, 0)
+    """
+    if sigma is None or not math.isfinite(sigma) or sigma <= 0:
+        return most
+    decimals = significant - 1 - math.floor(math.log10(sigma))
+    return max(0, min(most, decimals))
+
+
+def with_sigma(value: float, sigma: float | None, most: int, *, compact: bool = False) -> str:
+    """``value ± sigma`` with the value to :func:`supported_decimals` and the sigma to 2 digits.
+
+    ``compact`` (a legend): the sigma only where it limits the digits printed; a value whose
+    every printed digit is certain stands alone.
+
+    Examples
+    --------
+    >>> with_sigma(40.38553, 0.0123, 4), with_sigma(40.38553, 2.5e-7, 4), with_sigma(40.38553, None, 3)
+    ('40.386 ± 0.012', '40.3855 ± 2.5e-07', '40.386')
+    >>> with_sigma(40.38553, 2.5e-7, 3, compact=True), with_sigma(40.38553, 0.56, 3, compact=True)
+    ('40.386', '40.39 ± 0.56')
+    """
+    decimals = supported_decimals(sigma, most)
+    text = format_number(value, f".{decimals}f")
+    if sigma is None or not math.isfinite(sigma) or (compact and decimals == most):
+        return text
+    return f"{text} \u00b1 {sigma:.2g}"

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import click
 
 from analysis.base.errors import FileError
-from analysis.base.text import format_number, printable
+from analysis.base.text import format_number, printable, supported_decimals
 from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
 from bench.cli.reading import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, FiniteFloatRange
 
@@ -40,10 +40,14 @@ _COLUMNS = (  # header, JSON key, format
     ("p-p 1-sigma [mm]", "peak_to_peak_sigma_mm", "{:.2g}"),
     ("A [mm]", "amplitude_mm", "{:.4f}"),
     ("spin [rpm]", "angular_velocity_rpm", "{:.2f}"),
+    ("spin 1-sigma [rpm]", "angular_velocity_sigma_rpm", "{:.2g}"),
     ("supply [bar (absolute)]", "supply_pressure_bar", "{:.4f}"),
     ("mode", "mode", "{}"),
     ("channels", "channels", "{}"),
 )
+#: A figure's 1-sigma key: the figure is printed to the digits its sigma supports, no finer.
+_SIGMA_OF = {"frequency_hz": "frequency_sigma_hz", "peak_to_peak_mm": "peak_to_peak_sigma_mm",
+             "amplitude_mm": "amplitude_sigma_mm", "angular_velocity_rpm": "angular_velocity_sigma_rpm"}
 
 
 @click.command("analyze")
@@ -194,7 +198,8 @@ def _table(results: list[RunAnalysis]) -> str:
     for r in results:
         d = r.to_dict()
         bounds = set(d["lower_bounds"])  # figures from a saturated instrument: at least this
-        cells = [(">=" if key in bounds else "") + _cell(d[key], fmt) for _, key, fmt in _COLUMNS]
+        cells = [(">=" if key in bounds else "") + _cell(d[key], _supported(fmt, d.get(_SIGMA_OF.get(key, ""))))
+                 for _, key, fmt in _COLUMNS]
         status = d.get("angular_velocity_status")
         if status and status != "settled" and d["angular_velocity_rpm"] is not None:
             # a spin that has not settled is never shown as final
@@ -253,6 +258,13 @@ def _schedule_tables(r: RunAnalysis) -> str:
 def _aligned(rows: list[list[str]]) -> str:
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows)
+
+
+def _supported(fmt: str, sigma: float | None) -> str:
+    """``fmt`` ("{:.Nf}") with no more decimals than ``sigma`` supports (:func:`supported_decimals`)."""
+    if sigma is None or not (fmt.startswith("{:.") and fmt.endswith("f}")):
+        return fmt
+    return f"{{:.{supported_decimals(sigma, int(fmt[3:-2]))}f}}"
 
 
 def _cell(value, fmt: str) -> str:
