@@ -22,8 +22,10 @@ from bench.studies.sweep import (
     parse_values,
     read_journal,
     read_settings_csv,
+    repeated,
     run_seed,
     run_sweep,
+    with_spread,
 )
 
 FAST = RunSettings(duration=0.3, sample_rate=2048.0)
@@ -162,3 +164,29 @@ def test_results_only_and_files_give_the_same_numbers(tmp_path):
     only = run_sweep(make_tasks(points, FAST, 3, None), tmp_path / "r", Executor("inprocess"))
     cols = ["oscillation", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm", "supply_pressure_bar"]
     pd.testing.assert_frame_equal(with_files[cols], only[cols], check_exact=True)
+
+
+def test_repeated_settings_give_the_run_to_run_spread_beside_each_run(tmp_path):
+    out = tmp_path / "rep"
+    result = CliRunner().invoke(cli, ["sweep", "--pressure", "1.6,2.0", "--repeat", "3", "--duration", "0.3",
+                                      "--sample-rate", "2048", "--results-only", "--no-progress", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    frame = pd.read_csv(out / "results.csv")
+    assert len(frame) == 6 and frame["seed"].nunique() == 6  # three runs a setting, each its own seed
+    assert list(frame["runs_at_setting"]) == [3] * 6
+    for pressure, runs in frame.groupby("pressure_bar"):
+        for key in ("frequency_hz", "peak_to_peak_mm", "angular_velocity_rpm"):
+            expected = runs[key].std(ddof=1)
+            assert runs[f"{key}_spread"].tolist() == pytest.approx([expected] * 3, rel=1e-12, nan_ok=True)
+        # the device's spread between runs is far above a run's measurement 1-sigma (docs/analysis.md)
+        assert (runs["frequency_hz_spread"] > 3 * runs["frequency_sigma_hz"]).all(), pressure
+
+
+def test_one_run_a_setting_adds_no_spread_columns():
+    frame = pd.DataFrame({"index": [0, 1], "pressure_bar": [1.6, 2.0], "frequency_hz": [40.1, 41.0]})
+    assert list(with_spread(frame).columns) == list(frame.columns)
+
+
+def test_too_many_repeated_runs_are_refused():
+    with pytest.raises(SweepError, match="101 settings x 1000 runs each is 101000 runs, more than a sweep may hold"):
+        repeated([{"pressure": 1.5}] * 101, 1000)

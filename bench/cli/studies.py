@@ -147,16 +147,21 @@ def _run(tasks, folder: Path, ex: Executor, progress, force: bool):
               help="CSV of settings, one run per row; columns named like the axis options (units as theirs).")
 @_common_options
 @click.option("--results-only", is_flag=True, help="Keep the results table only, no run files (big maps).")
+@click.option("--repeat", "runs_per_setting", type=click.IntRange(1, 1000), default=1, show_default=True,
+              help="Runs per setting, each with its own seed [int]; from 2 on, results.csv gives the run-to-run "
+                   "spread at each setting (runs_at_setting, frequency_hz_spread, ...).")
 @click.option("--out", type=click.Path(path_type=Path, file_okay=False), default=None,
               help="Sweep folder, created if missing  [default: runs/sweep-<hash of the sweep>]")
 def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress,
-          restart, force, results_only, out, **axes):
+          restart, force, results_only, runs_per_setting, out, **axes):
     """Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."""
-    from bench.studies.sweep import SweepError, make_executor, make_tasks
+    from bench.studies.sweep import SweepError, make_executor, make_tasks, repeated
 
     axes_text = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES}
     try:
         points = _points(axes_text, settings_csv)
+        if runs_per_setting > 1:  # the manifest holds the repeated points: another sweep, another folder
+            points = repeated(points, runs_per_setting)
     except SweepError as exc:
         raise UserError(str(exc)) from None
     base = _base(duration_s, sample_rate_hz, profile)

@@ -134,6 +134,48 @@ def grid(axes: Mapping[str, Sequence[float]]) -> list[dict[str, float]]:
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
+def repeated(points: Sequence[Mapping[str, float]], runs: int) -> list[dict[str, float]]:
+    """Each point ``runs`` times in a row (each run then gets its own seed from its index).
+
+    Raises
+    ------
+    SweepError
+        More runs than a sweep may hold.
+    """
+    if len(points) * runs > MAX_RUNS:
+        raise SweepError(f"{len(points)} settings x {runs} runs each is {len(points) * runs} runs, more than a "
+                         f"sweep may hold ({MAX_RUNS})")
+    return [dict(p) for p in points for _ in range(runs)]
+
+
+#: The figures whose spread between runs at one setting ``results.csv`` gives (``<key>_spread``).
+SPREAD_KEYS = ("frequency_hz", "peak_to_peak_mm", "amplitude_mm", "angular_velocity_rpm")
+
+
+def with_spread(frame: pandas.DataFrame) -> pandas.DataFrame:
+    """``frame`` with the run-to-run spread at each setting, where a setting has several runs.
+
+    Runs with the same settings (every axis column) but their own seeds show how much the device
+    itself varies from run to run, which no run's 1-sigma holds (that is the record's measurement:
+    docs/analysis.md). Added columns: ``runs_at_setting`` and, per :data:`SPREAD_KEYS`,
+    ``<key>_spread``: the sample standard deviation over the setting's runs (NaN where fewer than
+    two have a value). A sweep of one run per setting is returned as it is.
+    """
+    settings = [f"{axis}_{unit}" for axis, (_, _, unit) in AXES.items() if f"{axis}_{unit}" in frame]
+    if frame.empty or not settings:
+        return frame
+    groups = frame.groupby(settings, dropna=False, sort=False)
+    counts = groups["index"].transform("size")
+    if int(counts.max()) < 2:
+        return frame
+    out = frame.copy()
+    out["runs_at_setting"] = counts
+    for key in SPREAD_KEYS:
+        if key in out:
+            out[f"{key}_spread"] = groups[key].transform(lambda v: v.astype(float).std(ddof=1))
+    return out
+
+
 def run_seed(sweep_seed: int, index: int) -> int:
     """The seed of run ``index`` of a sweep: independent streams, same for every executor."""
     return int(np.random.SeedSequence(sweep_seed, spawn_key=(index,)).generate_state(1, np.uint64)[0] >> 1)
@@ -628,7 +670,7 @@ def _run_locked(tasks, folder, executor, progress):
         if close is not None:
             close()  # an interrupt or a failed run: end the workers now, not at exit
     wanted = {t.index for t in tasks}
-    frame = pd.DataFrame([journal[i] for i in sorted(wanted)])
+    frame = with_spread(pd.DataFrame([journal[i] for i in sorted(wanted)]))
     with atomic_target(folder / "results.csv") as tmp:
         frame.to_csv(tmp, index=False)
     with atomic_target(folder / "results.parquet") as tmp:
