@@ -32,16 +32,27 @@ def written(run, tmp_path_factory):
     return {kept: write_run(run, folder / f"{kept}.h5", truth=kept) for kept in TRUTH_CHOICES}
 
 
-def test_nexusformat_finds_the_displacement_against_time_as_the_default_plot(written, run):
+def test_nexusformat_finds_the_displacement_in_metres_against_time_as_the_default_plot(written, run):
     root = nexusformat.nxload(str(written["decimated"]))
     data = root.plottable_data  # what nexpy plots when the file is opened: @default all the way down
     assert data is not None and data.nxclass == "NXdata" and data.nxpath == "/entry/data"
     assert data.nxsignal.nxname == "displacement" and [a.nxname for a in data.nxaxes] == ["time"]
     displacement = next(c for c in run.channels if c.name == "displacement")
-    np.testing.assert_array_equal(data.nxsignal.nxvalue, displacement.data)
+    # the gap in metres, as the reader converts the probe's volts (not the raw, falling -4 to -10 V)
+    signal = data.nxsignal
+    assert signal.attrs["units"] == "m" and signal.nxvalue.dtype == np.float32
+    np.testing.assert_array_equal(signal.nxvalue, (displacement.data / displacement.sensitivity).astype(np.float32))
+    assert read_run(written["decimated"]).channels["displacement"].data == pytest.approx(signal.nxvalue, rel=1e-6)
+    assert 0.0 < signal.nxvalue.min() < signal.nxvalue.max() < 0.01  # a gap of millimetres, positive
     time = data.nxaxes[0]
     assert time.attrs["units"] == "s" and time.nxvalue[1] == pytest.approx(1 / 16384.0)
-    assert time.shape == data.nxsignal.shape
+    assert time.shape == signal.shape
+    from nexusformat.nexus.plot import label  # what the default plot writes on its axes
+
+    assert label(signal) == "displacement [m]" and label(time) == "time after start_time [s]"
+    with h5py.File(written["decimated"]) as h5:  # the raw volts stay where they are
+        assert h5["entry/channels/displacement"].attrs["units"] == "V"
+        np.testing.assert_array_equal(h5["entry/channels/displacement"][()], displacement.data)
 
 
 def test_strings_read_as_str_and_every_number_has_a_unit(written):
@@ -99,8 +110,10 @@ def test_an_imported_file_has_the_same_viewer_shape(tmp_path):
     root = nexusformat.nxload(str(path))
     data = root.plottable_data
     assert data.nxsignal.nxname == "Ch 1 accel" and data.nxaxes[0].nxname == "time"
+    assert data.nxsignal.attrs["units"] == "m/s2"  # already physical: the channel itself, linked
     with h5py.File(path) as h5:
         assert h5["entry/channels"].attrs["NX_class"] == "NXcollection"
+        assert h5["entry/data"].get("Ch 1 accel", getlink=True).path == "/entry/channels/Ch 1 accel"
 
 
 def test_the_reader_still_reads_a_file_written_before_these_groups():

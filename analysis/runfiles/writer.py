@@ -23,7 +23,7 @@ import h5py
 import numpy as np
 
 from analysis.base.atomic import checkpoint, expect, hdf5_target
-from analysis.base.units import SI_UNIT_OF_MEASUREMENT, to_si
+from analysis.base.units import SI_UNIT_OF_MEASUREMENT, si_samples, to_si
 from analysis.runfiles.reader import MODES, SETTINGS_SI_UNITS
 
 __all__ = ["ChannelSpec", "write_dataset", "write_run", "write_scalar"]
@@ -60,16 +60,28 @@ def write_scalar(group: h5py.Group, name: str, value: object, units: str | None 
         group[name].attrs["units"] = units
 
 
-def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec) -> None:
-    """``/entry/data``: one channel (the displacement if there is one) against time.
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: ChannelSpec, compress: bool) -> None:
+    """``/entry/data``: one channel (the displacement if there is one) against time, in its SI unit.
 
-    The NXdata group a NeXus viewer plots by default (the entry's ``@default``).
+    The NXdata group a NeXus viewer plots by default (the entry's ``@default``). A viewer plots the
+    stored numbers as they are, so a channel stored in volts (a probe's raw output: -4 to -10.6 V,
+    falling as the lid rises) is shown as its measurement in SI (volts over ``@sensitivity``, the
+    reader's rule), as float32; the raw volts stay in ``/entry/channels``. A channel already in a
+    unit of its measurement is linked.
     """
     data = entry.create_group("data")
     data.attrs.update(NX_class="NXdata", signal=spec.name, axes="time")
-    data[spec.name] = h5py.SoftLink(channel.name)
+    if spec.units == "V" and spec.sensitivity is not None:
+        unit, values = si_samples(channel[()], spec.measurement, spec.units, spec.sensitivity)
+        # a copy to look at, in float32: 7 digits (0.1 nm on a millimetre, far below any probe's
+        # noise) at half the bytes of float64; the analysis reads the channel itself
+        shown = write_dataset(data, spec.name, values.astype(np.float32), unit, compress=compress)
+        # a viewer labels its axes with long_name as it stands: the unit in it
+        shown.attrs.update(long_name=f"{spec.measurement} [{unit}]", source=f"{channel.name} / @sensitivity")
+    else:
+        data[spec.name] = h5py.SoftLink(channel.name)
     time = write_dataset(data, "time", float(spec.start_offset) + np.arange(channel.shape[0]) / spec.sample_rate, "s")
-    time.attrs["long_name"] = "time after start_time"
+    time.attrs["long_name"] = "time after start_time [s]"
     entry.attrs["default"] = "data"
 
 
@@ -244,7 +256,7 @@ def write_run(
             checkpoint()  # a deferred Ctrl-C stops the write here, never inside h5py
             _write_channel(chans, instrument, spec, compress)
         shown = next((c for c in channels if c.measurement == "displacement"), channels[0])
-        _nx_data(entry, chans[shown.name], shown)
+        _nx_data(entry, chans[shown.name], shown, compress)
         if extend is not None:
             extend(entry)
     return path
