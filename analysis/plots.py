@@ -314,14 +314,21 @@ def plot_spectra(
     ax = list(axes[:, 0])
     if autos:
         a = ax.pop(0)
+        references = []
         for s in autos:
             ref = db_reference((measurements or {}).get(s.channel, ""))
             y = s.db(ref) if db else s.values
-            a.plot(s.frequency_hz, y, lw=0.7, label=f"{s.channel} [{s.units}]")
+            # dB name their reference: ISO 1683's for the measurement, per Hz for a density
+            reference = f"dB re {ref:g} {s.signal_units}{'' if s.kind == 'autospectrum' else ' per Hz'}"
+            references.append(reference)
+            a.plot(s.frequency_hz, y, lw=0.7, label=f"{s.channel} [{reference if db else s.units}]")
         st = autos[0].setup
-        unit = "dB re ISO 1683 reference" if db else "EU^2 (per line)" if autos[0].kind == "autospectrum" else "EU^2/Hz"
+        if db:
+            unit = references[0] if len(set(references)) == 1 else "dB re each channel's reference (legend)"
+        else:
+            unit = "EU^2 (per line)" if autos[0].kind == "autospectrum" else "EU^2/Hz"
         a.set(xlabel="f [Hz]", ylabel=f"{autos[0].kind} [{unit}]", yscale="linear" if db else "log",
-              title=f"{autos[0].kind} [{unit}]: {st.window_info().pulse_name}, {st.lines} lines, "
+              title=f"{autos[0].kind} [{unit}]: {st.window_info().pulse_name}, {st.shown_lines} lines, "
                     f"{averaging_text(st, autos[0].n_averages)}")
     if cross:
         a_mag, a_phase, a_coh = ax

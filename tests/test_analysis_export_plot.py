@@ -136,7 +136,8 @@ def test_spectrum_prints_setup_and_lines_and_writes_csv_png(bench, sim, tmp_path
     result = _invoke(bench, "spectrum", sim, "--channel", "displacement", "--window", "flattop", "--db",
                      "--averages", "exp:4", "--out", tmp_path / "s.csv")
     assert result.exit_code == 0, result.output
-    assert result.stdout.startswith("Flat Top, 6400 lines, span 25600 Hz, df 4 Hz, exponential")
+    # the set-up chosen for the record's 52.5 Hz line (tests/test_analysis_spectrum_band.py)
+    assert result.stdout.startswith("Flat Top, 800 lines, span 800 Hz (32x decimation), df 1 Hz, exponential")
     assert "dB re 1e-12 m" in result.stdout
     header = (tmp_path / "s.csv").read_text().splitlines()[0]
     assert header == "frequency [Hz],displacement autospectrum [m^2]"

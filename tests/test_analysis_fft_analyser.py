@@ -138,7 +138,6 @@ def test_span_by_decimation_keeps_a_tone_in_band():
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"span_hz": 30000.0}, "above fs/2.56"),
-    ({"span_hz": 10000.0}, r"not fs/2\.56/2\^k"),
     ({"lines": 300}, "not one of"),
     ({"lines": 51200}, "the record has"),
     ({"overlap": 0.8}, "outside 0"),

@@ -75,7 +75,10 @@ class AnalyserSetup:
         N: records averaged (linear; None: all that fit), or the time constant in records
         (exponential).
     decimation : int
-        2^k: the span is fs / (2.56 decimation).
+        2^k: the baseband span is fs / (2.56 decimation).
+    shown_span_hz : float or None
+        A span between two binary ones [Hz]: the baseband span is the smallest fs / (2.56 2^k)
+        above it and the lines up to it are kept (None: the baseband span itself).
     """
 
     sample_rate_hz: float
@@ -85,6 +88,7 @@ class AnalyserSetup:
     averaging: str
     averages: int | None
     decimation: int = 1
+    shown_span_hz: float | None = None
 
     @property
     def n_fft(self) -> int:
@@ -97,9 +101,21 @@ class AnalyserSetup:
         return self.sample_rate_hz / self.decimation
 
     @property
-    def span_hz(self) -> float:
-        """Frequency span fs / (2.56 decimation) [Hz]."""
+    def baseband_span_hz(self) -> float:
+        """The alias-free span of the decimated record, fs / (2.56 decimation) [Hz]."""
         return self.analysed_rate_hz / 2.56
+
+    @property
+    def span_hz(self) -> float:
+        """Frequency span [Hz]: :attr:`shown_span_hz`, else the baseband span."""
+        return self.baseband_span_hz if self.shown_span_hz is None else self.shown_span_hz
+
+    @property
+    def shown_lines(self) -> int:
+        """Lines kept: :attr:`lines`, or those up to a shown span (the spectra hold these + 1, DC)."""
+        if self.shown_span_hz is None:
+            return self.lines
+        return min(self.lines, int(self.shown_span_hz / self.resolution_hz + 1e-9))
 
     @property
     def resolution_hz(self) -> float:
@@ -129,7 +145,8 @@ class AnalyserSetup:
         """The set-up in PULSE's words, JSON-ready."""
         info = self.window_info()
         return {
-            "span_hz": self.span_hz, "lines": self.lines, "resolution_hz": self.resolution_hz,
+            "span_hz": self.span_hz, "lines": self.shown_lines, "resolution_hz": self.resolution_hz,
+            "baseband_span_hz": self.baseband_span_hz, "baseband_lines": self.lines,
             "window": info.pulse_name, "amplitude_correction": info.amplitude_correction,
             "noise_bandwidth_hz": info.noise_bandwidth_hz(self.analysed_rate_hz),
             "overlap_percent": 100.0 * self.overlap, "averaging": self.averaging,
@@ -161,7 +178,9 @@ def analyser_setup(
     lines : int, optional
         100 x 2^k; default the largest up to :data:`DEFAULT_LINES` that fits the record.
     span_hz : float, optional
-        fs / (2.56 x 2^k) [Hz]; default fs / 2.56.
+        Up to fs / 2.56 [Hz]; default fs / 2.56. A binary span fs / (2.56 x 2^k) is the
+        decimated baseband itself; any other is shown from the smallest binary span above it
+        (baseband decimation, then the lines up to ``span_hz``: :attr:`AnalyserSetup.shown_span_hz`).
     window : str
         ``uniform``, ``hann``, ``flattop``, ``kaiser-bessel`` (or an alias).
     overlap : float
@@ -183,6 +202,7 @@ def analyser_setup(
         raise ValueError(f"sample rate {fs} Hz must be > 0")
     full_span = fs / 2.56
     decimation = 1
+    shown: float | None = None
     if span_hz is not None:
         if not span_hz > 0:
             raise ValueError(f"span {span_hz} Hz must be > 0")
@@ -191,8 +211,9 @@ def analyser_setup(
         ratio = full_span / span_hz
         decimation = 2 ** round(math.log2(ratio))
         if abs(ratio / decimation - 1.0) > 1e-6:
-            raise ValueError(f"span {span_hz:g} Hz is not fs/2.56/2^k "
-                             f"({', '.join(f'{full_span / 2**k:g}' for k in range(4))} ... Hz)")
+            # between two binary spans: decimate to the one above, show the lines up to span_hz
+            decimation = 2 ** math.floor(math.log2(ratio))
+            shown = float(span_hz)
     if averaging not in AVERAGING:
         raise ValueError(f"averaging {averaging!r} is not one of {', '.join(AVERAGING)}")
     if not 0.0 <= overlap <= MAX_OVERLAP:
@@ -207,7 +228,7 @@ def analyser_setup(
         raise ValueError(f"lines {lines} is not one of {', '.join(map(str, LINES))}")
     setup = AnalyserSetup(sample_rate_hz=float(fs), lines=int(lines), window=canonical(window),
                           overlap=float(overlap), averaging=averaging, averages=averages,
-                          decimation=decimation)
+                          decimation=decimation, shown_span_hz=shown)
     if need_records:
         records = setup.records_in(n_samples)
         if records == 0:
@@ -459,7 +480,7 @@ def _spectra(x, fs, records, full, settings) -> tuple[AnalyserSetup, np.ndarray]
     y = segments - segments.mean(axis=1, keepdims=True)
     y *= window(setup.window, setup.n_fft)
     spectra = scipy.fft.rfft(y, axis=1, overwrite_x=True)
-    return setup, spectra if full else spectra[:, : setup.lines + 1]
+    return setup, spectra if full else spectra[:, : setup.shown_lines + 1]
 
 
 def _lines_of(n: int) -> int:

@@ -152,6 +152,9 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
     from analysis.pulse.fft_analyser import analyser_setup, autospectrum, cross_spectra, psd
 
     notes: list[str] = []
+    if settings.get("span_hz") is None and settings.get("lines") is None and trigger is None:
+        settings, chosen_note = _fitting(run, names, settings)
+        notes += chosen_note
     ref = pick(run, [reference])[0] if reference else None
     trig_channel = pick(run, [trigger[0]])[0] if trigger else None
     if names:
@@ -197,6 +200,27 @@ def compute_spectra(run: Run, names: tuple[str, ...], settings: dict, *, density
     return spectra, notes
 
 
+def _fitting(run: Run, names: tuple[str, ...], settings: dict) -> tuple[dict, list[str]]:
+    """Span and lines chosen from the record's dominant line (:func:`analysis.pulse.band.fitting_band`).
+
+    The line is the displacement's when there is one (else the first channel's asked for, else
+    the first channel's); a record without a line keeps the analyser's default (fs / 2.56).
+    """
+    from analysis.base.text import with_sigma
+    from analysis.pulse.band import fitting_band
+
+    candidates = pick(run, names) if names else list(run.channels.values())
+    shown = next((c for c in candidates if c.measurement == "displacement"), candidates[0] if candidates else None)
+    if shown is None:
+        return settings, []
+    band = fitting_band(shown.data, shown.sample_rate)
+    if band is None:
+        return settings, []
+    note = (f"note: {run.path}: span {band.span_hz:g} Hz and {band.lines} lines chosen for the "
+            f"{with_sigma(band.line_hz, None, 2)} Hz line of channel {shown.name!r} (--span, --lines to choose)")
+    return {**settings, "span_hz": band.span_hz, "lines": band.lines}, [note]
+
+
 def _coherence_notes(run: Run, spectra: list) -> list[str]:
     """One note when an FRF's coherence comes from too few averages to mean anything."""
     from analysis.base.text import counted
@@ -233,17 +257,29 @@ def _records(c: Channel, trig_channel: Channel | None, trigger, settings: dict,
     return cut.time_average()[None, :] if trigger_average == "time" else cut.records
 
 
-def summary(spectra: list[Spectrum | CrossSpectra], measurements: dict[str, str], db: bool) -> list[str]:
-    """One line for the set-up and one per spectrum: its largest line (above 1 Hz)."""
+def summary(spectra: list[Spectrum | CrossSpectra], measurements: dict[str, str], db: bool,
+            lines_hz: dict[str, tuple[float, float]] | None = None) -> list[str]:
+    """One line for the set-up and one per spectrum: its largest line (above 1 Hz).
+
+    ``lines_hz`` (channel -> frequency and 1-sigma [Hz], as ``bench analyze`` finds the line) places
+    the largest line between the spectrum's lines where it is the same line (within two lines):
+    the text then says analyze's frequency, to the digits its 1-sigma supports.
+    """
     import numpy as np
 
+    from analysis.base.text import with_sigma
     from analysis.pulse.fft_analyser import Spectrum, averaging_text, db_reference
 
     if not spectra:
         return []
     s0 = spectra[0]
     st = s0.setup
-    lines = [f"{st.window_info().pulse_name}, {st.lines} lines, span {st.span_hz:g} Hz, "
+    span = f"span {st.span_hz:g} Hz"
+    if st.shown_span_hz is not None:  # between two binary spans: the baseband above it, shown to the span
+        span += f" (baseband {st.baseband_span_hz:g} Hz, {st.decimation}x decimation, {st.lines} lines)"
+    elif st.decimation > 1:
+        span += f" ({st.decimation}x decimation)"
+    lines = [f"{st.window_info().pulse_name}, {st.shown_lines} lines, {span}, "
              f"df {st.resolution_hz:g} Hz, {averaging_text(st, s0.n_averages)}, "
              f"{100 * st.overlap:g} % overlap"]
     for s in spectra:
@@ -257,13 +293,37 @@ def summary(spectra: list[Spectrum | CrossSpectra], measurements: dict[str, str]
                 ref = db_reference(measurements.get(s.channel, ""))
                 per = "" if s.kind == "autospectrum" else " per Hz"  # a PSD's dB are re ref^2/Hz
                 value += f" ({float(s.db(ref)[k]):.1f} dB re {ref:g} {s.signal_units}{per})"
-            lines.append(f"{s.channel}: {s.kind}, largest line {f[k]:.3f} Hz: {value}")
+            at = f"{f[k]:.3f} Hz"
+            found = (lines_hz or {}).get(s.channel)
+            if found is not None and abs(found[0] - f[k]) <= 2.0 * s.setup.resolution_hz:
+                at = f"{with_sigma(found[0], found[1], 3, compact=True)} Hz (interpolated, as bench analyze)"
+            lines.append(f"{s.channel}: {s.kind}, largest line {at}: {value}")
         else:
             k = int(np.flatnonzero(band)[np.argmax(s.gyy[band])])
             h1 = s.h1[k]
             lines.append(f"{s.output}/{s.input}: at {f[k]:.3f} Hz |H1| {abs(h1):.4g} {s.frf_units}, "
                          f"phase {math.degrees(np.angle(h1)):.1f} deg, coherence {s.coherence[k]:.3f}")
     return lines
+
+
+def analysed_lines(run: Run, spectra: list) -> dict[str, tuple[float, float]]:
+    """Each autospectrum's channel's line as ``bench analyze`` finds it: frequency and 1-sigma [Hz].
+
+    The file's analysed frequency (its steady window) for the displacement channel analyze uses,
+    the channel's own oscillation for the others; channels without an oscillation are left out.
+    """
+    from analysis.estimators.oscillation import analyze_oscillation
+    from analysis.pulse.fft_analyser import Spectrum
+
+    found: dict[str, tuple[float, float]] = {}
+    for s in spectra:
+        if not isinstance(s, Spectrum) or s.channel not in run.channels or s.channel in found:
+            continue
+        c = run.channels[s.channel]
+        osc = analyze_oscillation(c.data, c.sample_rate)
+        if osc is not None and osc.oscillation != "none":
+            found[s.channel] = (osc.frequency_hz, osc.frequency_sigma_hz)
+    return found
 
 
 @click.command("spectrum")
@@ -296,7 +356,7 @@ def spectrum(file: Path, channels: tuple[str, ...], lines: str | None, span_hz: 
     measurements = {name: c.measurement for name, c in run.channels.items()}
     if out is not None:
         write_spectra_out(run, spectra, out, measurements, db=db, force=force)
-    for line in summary(spectra, measurements, db):
+    for line in summary(spectra, measurements, db, analysed_lines(run, spectra)):
         click.echo(line)
     if out is not None:
         click.echo(f"-> {out}")

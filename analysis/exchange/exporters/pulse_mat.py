@@ -43,7 +43,7 @@ def write_spectra(path: Path, run: Run, spectra: list) -> list[str]:
     for s in spectra:
         setup = s.setup
         common = {"XUnit": "Hz", "Domain": "Frequency", "Delta": repr(setup.resolution_hz),
-                  "Window": setup.window_info().pulse_name, "Lines": str(setup.lines),
+                  "Window": setup.window_info().pulse_name, "Lines": str(setup.shown_lines),
                   "Span": repr(setup.span_hz), "Averages": str(s.n_averages),
                   "Averaging": setup.averaging, "NumberOfSamples": str(s.frequency_hz.size)}
         if isinstance(s, Spectrum):

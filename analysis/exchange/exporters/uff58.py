@@ -67,7 +67,7 @@ def write_spectra(path: Path, run: Run, spectra: list, *, binary: bool = False) 
     for s in spectra:
         setup = s.setup
         abscissa = (HERTZ, "Frequency", "Hz", 0.0, setup.resolution_hz)
-        describe = (f"{setup.window_info().pulse_name}, {setup.lines} lines, span "
+        describe = (f"{setup.window_info().pulse_name}, {setup.shown_lines} lines, span "
                     f"{setup.span_hz:g} Hz, {averaging_text(setup, s.n_averages)}")
         common: dict[str, Any] = dict(binary=binary, id3=_when(run), id4=f"vibrobench {run.mode} run {Path(run.path).name}",
                       id5=describe, abscissa=abscissa)
