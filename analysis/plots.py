@@ -19,6 +19,7 @@ from analysis.base.text import with_sigma
 from analysis.base.units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 from analysis.estimators.peaks import find_extrema
 from analysis.estimators.results import RunAnalysis
+from analysis.pulse.band import binary_span
 from analysis.pulse.fft_analyser import (
     CrossSpectra,
     Spectrum,
@@ -31,6 +32,8 @@ from analysis.runfiles.reader import Channel, Run
 #: Points per drawn line of a long record (min and max of each of ~1000 columns).
 _ENVELOPE_COLUMNS = 1000
 _ZOOM_CYCLES = 5
+#: The spectrum panel reaches this many times the highest line of the runs that have one.
+_SPECTRUM_MULTIPLE = 20.0
 #: Lab units at the plotting edge: SI unit -> (unit, factor).
 _LAB = {"m": ("mm", MM_PER_M), "rad/s": ("rpm", RPM_PER_RAD_S), "Pa": ("bar", BAR_PER_PA)}
 
@@ -79,16 +82,65 @@ def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tt, yy
 
 
-def _settings_text(run: Run) -> str:
-    s = run.settings
-    parts = []
-    for key, label, scale, unit, fmt in (("supply_pressure", "P1", BAR_PER_PA, "bar", ".2f"),
-                                         ("tightening", "H_z", MM_PER_M, "mm", ".2f"),
-                                         ("hole_angle", "gamma", 180 / math.pi, "deg", ".0f")):
-        value = s.get(key, math.nan)
+#: The settings a title names: key, symbol, factor to the lab's unit, unit, format.
+_TITLE_SETTINGS = (("supply_pressure", "P1", BAR_PER_PA, "bar", ".2f"), ("tightening", "H_z", MM_PER_M, "mm", ".2f"),
+                   ("hole_angle", "gamma", 180 / math.pi, "deg", ".0f"), ("hole_radius", "r_h", MM_PER_M, "mm", ".2f"),
+                   ("mass", "M", 1.0, "kg", ".2f"))
+#: Runs whose differing values a title lists one by one (more: their range).
+_LISTED_VALUES = 5
+
+
+def _setting_texts(run: Run) -> dict[str, str]:
+    """Each known setting as the title writes it (``"P1 1.80 bar"``), by key; unknown (NaN) ones left out."""
+    out = {}
+    for key, label, scale, unit, fmt in _TITLE_SETTINGS:
+        value = run.settings.get(key, math.nan)
         if math.isfinite(value):
-            parts.append(f"{label} {value * scale:{fmt}} {unit}")
-    return ", ".join(parts) or "settings not known"
+            out[key] = f"{label} {value * scale:{fmt}} {unit}"
+    return out
+
+
+def _settings_text(run: Run) -> str:
+    texts = _setting_texts(run)
+    shown = [texts[k] for k in ("supply_pressure", "tightening", "hole_angle") if k in texts]
+    return ", ".join(shown) or "settings not known"
+
+
+def overlay_title(runs: Sequence[Run]) -> str:
+    """What differs between the runs' settings (in legend order), then what they share.
+
+    ``"P1 1.40 | 1.80 | 2.50 bar; all: H_z 0.50 mm, gamma 25 deg"``; one run: its settings;
+    runs with the same settings say so (they differ in what the title does not show: seed,
+    instruments, mode).
+    """
+    if len(runs) <= 1:
+        return _settings_text(runs[0]) if runs else ""
+    texts = [_setting_texts(r) for r in runs]
+    differ: list[str] = []
+    same: list[str] = []
+    for key, label, scale, unit, fmt in _TITLE_SETTINGS:
+        values = [t.get(key) for t in texts]
+        first = values[0]
+        if all(v is None for v in values):
+            continue
+        if len(set(values)) == 1 and first is not None:
+            if key in ("supply_pressure", "tightening", "hole_angle"):
+                same.append(first)
+            continue
+        numbers = [r.settings.get(key, math.nan) * scale for r in runs]
+        words = [format(v, fmt) if math.isfinite(v) else "?" for v in numbers]
+        finite = [v for v in numbers if math.isfinite(v)]
+        if len(runs) <= _LISTED_VALUES or not finite:
+            differ.append(f"{label} {' | '.join(words)} {unit}")
+        else:
+            differ.append(f"{label} {min(finite):{fmt}} to {max(finite):{fmt}} {unit}")
+    modes = [r.mode for r in runs]
+    if len(set(modes)) > 1:
+        differ.append(" | ".join(modes))
+    shared = ", ".join(same)
+    if not differ:
+        return f"same settings ({shared or 'not known'}), {len(runs)} runs"
+    return "; ".join(differ) + (f"; all: {shared}" if shared else "")
 
 
 def plot_runs(
@@ -101,6 +153,11 @@ def plot_runs(
 ) -> Path:
     """Quick look at one or several runs overlaid: lift, its last cycles, its spectrum, the spin.
 
+    One legend below the panels, one line per run (its colour in every panel): file, mode,
+    regime, frequency and peak-to-peak to the digits their 1-sigmas support, spin. The spectrum's
+    axis is set by the runs that have a line (20 times the highest of them), so a run without an
+    oscillation does not stretch it to the analyser's whole span.
+
     Parameters
     ----------
     items : sequence of (Run, RunAnalysis)
@@ -112,37 +169,48 @@ def plot_runs(
     labels : sequence of str, optional
         Legend label per run (default: file name and mode); e.g. with the profile.
     title : str, optional
-        Figure title (default: the first run's settings).
+        Figure title (default: :func:`overlay_title`, what differs between the runs).
     """
     plt = _pyplot()
-    fig, ax = plt.subplots(2, 2, figsize=(12, 7.5))
+    rows = len(items)
+    legend_in = 0.2 + 0.17 * rows  # [in] below the panels, one line per run
+    height = 7.2 + legend_in
+    fig, ax = plt.subplots(2, 2, figsize=(12, height))
     (a_full, a_zoom), (a_spec, a_spin) = ax
+    lines = [res.frequency_hz for _, res in items if res.frequency_hz and res.oscillation not in (None, "none")]
+    f_max = _SPECTRUM_MULTIPLE * max(lines) if lines else None
+    handles, texts = [], []
     for i, (run, result) in enumerate(items):
-        color = f"C{i}"
+        color = f"C{i % 10}"
         label = labels[i] if labels else f"{Path(run.path).name} ({run.mode})"
+        text = label
         disp = _displacement(run, result, channel)
         if disp is not None:
-            _plot_displacement(a_full, a_zoom, a_spec, disp, result, label, color, row=i)
+            text = _plot_displacement(a_full, a_zoom, a_spec, disp, result, label, color, row=i, f_max=f_max)
         spins = run.by_measurement("angular_velocity")
         if spins:
             w = spins[0]
             t = w.start_offset + np.arange(w.data.size) / w.sample_rate
-            a_spin.plot(*_envelope(t, w.data * RPM_PER_RAD_S), lw=0.8, color=color,
-                        label=f"{label}: {omega_label(result)}")
+            a_spin.plot(*_envelope(t, w.data * RPM_PER_RAD_S), lw=0.8, color=color)
+            text += f", {omega_label(result)}"
+        handles.append(plt.Line2D([], [], color=color, lw=1.5))
+        texts.append(text)
     a_full.set(xlabel="t [s]", ylabel="z [mm]", title="lift z(t) [mm], measured probe channel")
     a_zoom.set(xlabel="t [s]", ylabel="z [mm]", title=f"last {_ZOOM_CYCLES} cycles [mm], crests and troughs marked")
     a_spec.set(xlabel="f [Hz]", ylabel="z [mm rms]", yscale="log",
                title="autospectrum of z [mm rms per line], Hanning, dominant line marked")
+    if f_max is not None:
+        a_spec.set_xlim(0.0, f_max)
     a_spin.set(xlabel="t [s]", ylabel="omega [rpm]", title="angular velocity omega(t) [rpm]")
     a_zoom.margins(y=0.12)
     for a in ax.ravel():
         a.grid(alpha=0.3)
-        if a is not a_zoom and a.get_legend_handles_labels()[0]:  # the zoom's labels are the panel above's
-            a.legend(fontsize=7, loc="upper right")  # "best" searches every drawn point: slow
-    first = items[0][0] if items else None
-    fig.suptitle(title or (_settings_text(first) if first else ""), fontsize=10)
-    # fixed margins: tight_layout draws the whole figure once more just to measure it
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.92, wspace=0.2, hspace=0.32)
+    # one legend for the figure, outside the axes: it never covers the data
+    fig.legend(handles, texts, loc="lower left", bbox_to_anchor=(0.07, 0.0), fontsize=7, frameon=False)
+    fig.suptitle(title or overlay_title([run for run, _ in items]), fontsize=10)
+    # fixed margins (in inches below: the legend): tight_layout draws the whole figure once more to measure it
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=(legend_in + 0.5) / height, top=1 - 0.55 / height,
+                        wspace=0.2, hspace=0.32)
     return _save(fig, png)
 
 
@@ -247,7 +315,8 @@ def _displacement(run: Run, result: RunAnalysis, channel: str | None) -> Channel
 
 
 def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, label: str, color: str,
-                       row: int = 0) -> None:
+                       row: int = 0, f_max: float | None = None) -> str:
+    """Draw one run's lift, last cycles and spectrum; return its legend text."""
     unit, scale = lab_units(c.units)
     fs = c.sample_rate
     t = c.start_offset + np.arange(c.data.size) / fs
@@ -260,11 +329,13 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
         if result.peak_to_peak_m is not None:
             pp_sigma = None if result.peak_to_peak_sigma_m is None else result.peak_to_peak_sigma_m * MM_PER_M
             text += f", p-p {with_sigma(result.peak_to_peak_m * MM_PER_M, pp_sigma, 3, compact=True)} mm"
-    a_full.plot(*_envelope(t, c.data * scale), lw=0.6, color=color, label=text)
+    elif result.oscillation == "none":
+        text += ": no oscillation"
+    a_full.plot(*_envelope(t, c.data * scale), lw=0.6, color=color)
     if f0 and result.oscillation != "none" and f0 > 0:
         span = min(_ZOOM_CYCLES / f0, c.duration)
         tail = slice(max(0, c.data.size - int(round(span * fs))), None)
-        a_zoom.plot(t[tail], c.data[tail] * scale, lw=0.8, color=color, label=text)
+        a_zoom.plot(t[tail], c.data[tail] * scale, lw=0.8, color=color)
         amplitude = result.amplitude_m if result.amplitude_m else float(np.ptp(c.data[tail])) / 2
         ext = find_extrema(c.data[tail], fs, f0, prominence=0.25 * amplitude)
         # the extremes are found on the conditioned signal (its running mean removed): mark
@@ -274,13 +345,16 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
             at = t_tail[0] + times
             a_zoom.plot(at, np.interp(at, t_tail, y_tail), marker, ms=5, color=color, ls="none")
     if c.data.size >= 256:
-        s = autospectrum(c.data, fs, window="hann")
-        keep = s.frequency_hz <= (min(20 * f0, s.setup.span_hz) if f0 else s.setup.span_hz)
-        a_spec.plot(s.frequency_hz[keep], np.sqrt(s.values[keep]) * scale, lw=0.7, color=color, label=label)
+        # the band the runs with a line need (a baseband decimated to it), else the analyser's whole span
+        span_hz = None if f_max is None else binary_span(fs, f_max, c.data.size)
+        s = autospectrum(c.data, fs, window="hann", span_hz=span_hz)
+        keep = s.frequency_hz <= (f_max if f_max is not None else s.setup.span_hz)
+        a_spec.plot(s.frequency_hz[keep], np.sqrt(s.values[keep]) * scale, lw=0.7, color=color)
         if f0:
             a_spec.axvline(f0, color=color, ls=":", lw=0.8)
             a_spec.annotate(f"{f0:.2f} Hz", (f0, 1.0 - 0.05 * row), xycoords=("data", "axes fraction"),
                             fontsize=7, color=color, ha="left", va="top")
+    return text
 
 
 def plot_spectra(

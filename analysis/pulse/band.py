@@ -43,6 +43,22 @@ class Band:
     line_hz: float
 
 
+def binary_span(fs: float, at_least_hz: float, n_samples: int) -> float:
+    """The smallest binary span fs / (2.56 2^k) [Hz] holding ``at_least_hz``.
+
+    Never so narrow that a record of ``n_samples`` no longer fills one record of the fewest
+    lines; fs / 2.56 at most.
+
+    >>> binary_span(65536.0, 404.0, 131072), binary_span(65536.0, 404.0, 2048)
+    (800.0, 3200.0)
+    """
+    full = fs / 2.56
+    decimation = 1
+    while full / (2 * decimation) >= at_least_hz and n_samples // (2 * decimation) >= round(2.56 * LINES[0]):
+        decimation *= 2
+    return full / decimation
+
+
 def fitting_band(x: np.ndarray, fs: float) -> Band | None:
     """Span and lines for the record ``x`` at ``fs`` [Hz] from its dominant line.
 
@@ -73,12 +89,8 @@ def fitting_band(x: np.ndarray, fs: float) -> Band | None:
     if not line.is_significant:
         return None
     f0 = line.frequency_hz
-    full = fs / 2.56
-    decimation = 1
-    while full / (2 * decimation) >= SPAN_MULTIPLE * f0 and x.size // (2 * decimation) >= round(2.56 * LINES[0]):
-        decimation *= 2
-    span = full / decimation
-    available = x.size // decimation
+    span = binary_span(fs, SPAN_MULTIPLE * f0, x.size)
+    available = x.size // round(fs / 2.56 / span)
     fitting = [n for n in LINES if n <= DEFAULT_LINES and round(2.56 * n) <= available]
     if not fitting:
         return None
