@@ -290,7 +290,7 @@ def result_row(task: Task, result) -> dict:
                file=None if task.path is None else task.path.name)
     for key in ("oscillation", "amplitude_mm", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm",
                 "angular_velocity_rad_s", "supply_pressure_bar", "frequency_sigma_hz", "peak_to_peak_sigma_mm",
-                "angular_velocity_settled", "angular_velocity_status"):
+                "angular_velocity_sigma_rpm", "angular_velocity_settled", "angular_velocity_status"):
         row[key] = d.get(key)
     row["lower_bounds"] = ",".join(d.get("lower_bounds") or ()) or None
     return row
