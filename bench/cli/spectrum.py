@@ -33,9 +33,12 @@ def spectrum_options(command: Callable) -> Callable:
         click.option("--channel", "channels", multiple=True, metavar="NAME",
                      help="Channel to analyse (repeat for several)  [default: every channel the set-up fits]"),
         click.option("--lines", type=click.Choice(LINE_CHOICES), default=None,
-                     help="FFT lines (record = 2.56 x lines samples)  [default: 6400, or the most that fit]"),
+                     help="FFT lines of the baseband (record = 2.56 x lines samples)  [default: without --span, "
+                          "chosen from the record's line (df <= f0/40); with it, 6400 or the most that fit]"),
         click.option("--span", "span_hz", type=FiniteFloatRange(), default=None,
-                     help="Frequency span [Hz]: fs/2.56 or that over 2^k (decimation)  [default: fs/2.56]"),
+                     help="Frequency span [Hz], up to fs/2.56: fs/2.56/2^k is a decimated baseband, any other "
+                          "is shown from the binary span above it  [default: without --lines, the smallest binary "
+                          "span holding 10 x the record's line; fs/2.56 with --lines or without a line]"),
         click.option("--window", type=click.Choice(WINDOW_CHOICES), default="hann", show_default=True,
                      help="Time window (amplitude and noise-bandwidth corrected)."),
         click.option("--overlap", "overlap_pct", type=FiniteFloatRange(0.0, 75.0), default=50.0, show_default=True,
@@ -340,9 +343,11 @@ def spectrum(file: Path, channels: tuple[str, ...], lines: str | None, span_hz: 
              out: Path | None, force: bool) -> None:
     """Averaged autospectrum or PSD of a run file's channels; FRF and coherence with --reference.
 
-    The set-up is an FFT analyser's: span fs/2.56, lines 100 ... 51200, window, overlap,
-    linear, exponential or peak-hold averaging; optionally records started by a level
-    trigger. Prints the set-up and each channel's largest line; --out writes the spectra.
+    The set-up is an FFT analyser's: span, lines 100 ... 51200, window, overlap, linear,
+    exponential or peak-hold averaging; optionally records started by a level trigger. Span
+    and lines default to the record's dominant line (a note says what was chosen). Prints the
+    set-up and each channel's largest line (placed as bench analyze places it); --out writes
+    the spectra.
     """
     if out is not None:
         target("--out", out, OUT_SUFFIXES, force)
