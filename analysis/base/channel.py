@@ -49,6 +49,8 @@ class RecordedChannel:
         Whether the input went beyond its range anywhere; None where the source does not say.
     overload_count : int or None
         Output samples that held an overload [-]; None where the source does not say.
+    calibration_uncertainty : float or None
+        Standard uncertainty of :attr:`sensitivity`, relative [-]; None where not stated.
     sensor_name : str or None
         Name of the channel's NXsensor group (also the channel's ``@sensor``); None: the
         channel's name, and no ``@sensor``.
@@ -73,6 +75,7 @@ class RecordedChannel:
     input_range: float | None = None
     overload: bool | None = None
     overload_count: int | None = None
+    calibration_uncertainty: float | None = None
     sensor_name: str | None = None
     sensor_fields: Mapping[str, Field] | None = None
     sensor: Mapping[str, object] = field(default_factory=dict)

@@ -23,7 +23,7 @@ import numpy as np
 
 from analysis.base.atomic import checkpoint, expect, hdf5_target
 from analysis.base.channel import Field, RecordedChannel
-from analysis.base.units import SI_UNIT_OF_MEASUREMENT
+from analysis.base.units import SI_UNIT_OF_MEASUREMENT, si_samples
 from analysis.runfiles.reader import MODES, SETTINGS_SI_UNITS
 
 __all__ = ["RecordedChannel", "check_settings", "describe_channel", "write_dataset", "write_header", "write_run",
@@ -60,16 +60,40 @@ def write_scalar(group: h5py.Group, name: str, value: object, units: str | None 
         group[name].attrs["units"] = units
 
 
-def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: RecordedChannel, *, piece: int | None = None) -> None:
-    """``/entry/data``: one channel (the displacement if there is one) against time.
+def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: RecordedChannel, *, compress: bool = False,
+             piece: int | None = None) -> None:
+    """``/entry/data``: one channel (the displacement if there is one) against time, in its SI unit.
 
-    The NXdata group a NeXus viewer plots by default (the entry's ``@default``). ``piece``:
-    write the time axis that many samples at a time (a long growing file), else at once.
+    The NXdata group a NeXus viewer plots by default (the entry's ``@default``). A viewer plots the
+    stored numbers as they are, so a channel stored in volts (a probe's raw output: -4 to -10.6 V,
+    falling as the lid rises) is shown as its measurement in SI (volts over ``@sensitivity``, the
+    reader's rule), as float32; the raw volts stay in ``/entry/channels``. A channel already in a
+    unit of its measurement is linked. ``piece``: write the copy and the time axis that many
+    samples at a time (a long growing file), else at once.
     """
     data = entry.create_group("data")
     data.attrs.update(NX_class="NXdata", signal=spec.name, axes="time")
-    data[spec.name] = h5py.SoftLink(channel.name)
     n = channel.shape[0]
+    if spec.units == "V" and spec.sensitivity is not None:
+        unit = si_samples(channel[:0], spec.measurement, spec.units, spec.sensitivity)[0]
+        if piece is None:
+            values = si_samples(channel[()], spec.measurement, spec.units, spec.sensitivity)[1]
+            # a copy to look at, in float32: 7 digits (0.1 nm on a millimetre, far below any probe's
+            # noise) at half the bytes of float64; the analysis reads the channel itself
+            shown = write_dataset(data, spec.name, values.astype(np.float32), unit, compress=compress)
+        else:
+            shown = data.create_dataset(spec.name, shape=(n,), dtype=np.float32, chunks=(min(_CHUNK, max(n, 1)),),
+                                        **_COMPRESSION)
+            shown.attrs["units"] = unit
+            for lo in range(0, n, piece):
+                checkpoint()
+                hi = min(n, lo + piece)
+                shown[lo:hi] = si_samples(channel[lo:hi], spec.measurement, spec.units,
+                                          spec.sensitivity)[1].astype(np.float32)
+        # a viewer labels its axes with long_name as it stands: the unit in it
+        shown.attrs.update(long_name=f"{spec.measurement} [{unit}]", source=f"{channel.name} / @sensitivity")
+    else:
+        data[spec.name] = h5py.SoftLink(channel.name)
     if piece is None:
         time = write_dataset(data, "time", float(spec.start_offset) + np.arange(n) / spec.sample_rate, "s")
     else:
@@ -80,7 +104,7 @@ def _nx_data(entry: h5py.Group, channel: h5py.Dataset, spec: RecordedChannel, *,
             checkpoint()
             hi = min(n, lo + piece)
             time[lo:hi] = float(spec.start_offset) + np.arange(lo, hi) / spec.sample_rate
-    time.attrs["long_name"] = "time after start_time"
+    time.attrs["long_name"] = "time after start_time [s]"
     entry.attrs["default"] = "data"
 
 
@@ -178,7 +202,7 @@ def write_run(
             describe_channel(write_dataset(chans, spec.name, spec.data, spec.units, compress=compress),
                              instrument, spec)
         shown = next((c for c in channels if c.measurement == "displacement"), channels[0])
-        _nx_data(entry, chans[shown.name], shown)
+        _nx_data(entry, chans[shown.name], shown, compress=compress)
         if extend is not None:
             extend(entry)
     return path
@@ -249,6 +273,8 @@ def describe_channel(ds: h5py.Dataset, instrument: h5py.Group, spec: RecordedCha
         ds.attrs["sensor"] = spec.sensor_name
     if spec.input_range is not None:
         ds.attrs["input_range"] = float(spec.input_range)
+    if spec.calibration_uncertainty is not None:
+        ds.attrs["calibration_uncertainty"] = float(spec.calibration_uncertainty)
     ds.attrs.update(dict(spec.attrs))
     if spec.sensor_fields is not None:
         sensor = _collection(instrument, spec.sensor_name or spec.name, "NXsensor", spec.sensor_fields)
