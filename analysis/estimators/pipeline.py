@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 from os import PathLike
-from typing import Any
 
 import numpy as np
 
@@ -134,8 +133,8 @@ def _analyze(run: Run, channel: str | None, max_duration: float | None) -> RunAn
     disp = _displacement(run, channel)
     oscillations = {name: _oscillation(c) for name, c in run.channels.items()}
     channels = {name: _summary(c, oscillations[name]) for name, c in run.channels.items()}
-    result: dict[str, Any] = {"file": run.path, "mode": run.mode, "channels": channels,
-                              "max_duration_s": max_duration}
+    # built up by dataclasses.replace, so every field is named as the class declares it (typed)
+    result = RunAnalysis(file=run.path, mode=run.mode, channels=channels, max_duration_s=max_duration)
     lower_bounds: set[str] = set()
     still = False
     osc = oscillations[disp.name] if disp is not None else None
@@ -146,7 +145,9 @@ def _analyze(run: Run, channel: str | None, max_duration: float | None) -> RunAn
             oscillations[disp.name] = osc
             channels[disp.name] = _summary(disp, osc)
         still = osc.oscillation == "none"
-        result.update(
+        result = dataclasses.replace(
+            result,
+            channels=channels,
             displacement_channel=disp.name,
             oscillation=osc.oscillation,
             # no oscillation has no frequency: the strongest noise bin is not one
@@ -162,7 +163,7 @@ def _analyze(run: Run, channel: str | None, max_duration: float | None) -> RunAn
             lower_bounds |= {"amplitude", "peak_to_peak"}
     pressure = _supply_pressure(run)
     if pressure is not None:
-        result["supply_pressure_pa"] = float(pressure.data.mean())
+        result = dataclasses.replace(result, supply_pressure_pa=float(pressure.data.mean()))
         if pressure.overload:  # readings past the range, held at the display limit: at least this
             lower_bounds.add("supply_pressure")
     spins = run.by_measurement("angular_velocity")
@@ -171,13 +172,13 @@ def _analyze(run: Run, channel: str | None, max_duration: float | None) -> RunAn
         # a seated lid that does not turn has no angular velocity (not "-0.0 rpm"); a seated
         # lid the jets turn keeps its rate
         if not (still and abs(spin.mean) < STILL_RAD_S):
-            result.update(angular_velocity_rad_s=spin.mean + 0.0, angular_velocity_settled=spin.settled,
+            result = dataclasses.replace(result, angular_velocity_rad_s=spin.mean + 0.0, angular_velocity_settled=spin.settled,
                           angular_velocity_status=spin.status,
                           angular_velocity_sigma_rad_s=_spin_sigma(spin.sigma, spin.mean, spins[0]),
                           angular_velocity_calibration_stated=spins[0].calibration_uncertainty is not None)
             if spins[0].overload:  # the converter at its output limit reads less than the lid turns
                 lower_bounds.add("angular_velocity")
-    return RunAnalysis(**result, lower_bounds=frozenset(lower_bounds))
+    return dataclasses.replace(result, lower_bounds=frozenset(lower_bounds))
 
 
 def _spin_sigma(scatter: float, mean: float, channel: Channel) -> float:
