@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import h5py
 import numpy as np
@@ -36,7 +36,9 @@ SETTINGS_SI_UNITS: dict[str, str] = {
     "hole_radius": "m",
     "mass": "kg",
 }
-MODES = ("simulated", "measured")
+#: A run file's ``/entry/mode``.
+Mode = Literal["simulated", "measured"]
+MODES: tuple[Mode, ...] = get_args(Mode)
 #: Memory the channels of one file may take once read (float64) [bytes]: 1 GiB, about 34 min
 #: of two channels at 65536 Hz. ``VIBROBENCH_READ_BUDGET_MB`` sets another budget.
 READ_BUDGET_BYTES = 1 << 30

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import h5py
 
@@ -42,7 +42,8 @@ def _flatten(prefix: str, obj: Any) -> dict[str, object]:
 #: What a run file keeps of the true state (``bench run --keep-truth``): the state at
 #: :data:`DECIMATED_TRUTH_RATE` (the default: a 40-70 Hz cycle in 60-100 points), every
 #: analyser sample, or nothing (the file then looks like a measurement with its settings).
-TRUTH_CHOICES = ("decimated", "full", "none")
+TruthKept = Literal["decimated", "full", "none"]
+TRUTH_CHOICES: tuple[TruthKept, ...] = get_args(TruthKept)
 DECIMATED_TRUTH_RATE = 4096.0
 
 
@@ -55,7 +56,7 @@ def truth_step(truth: str, truth_rate: float) -> int | None:
     return 1 if truth == "full" else max(1, int(truth_rate // DECIMATED_TRUTH_RATE))
 
 
-def write_run(run: SimulatedRun, path: Path, *, force: bool = False, truth: str = "decimated") -> Path:
+def write_run(run: SimulatedRun, path: Path, *, force: bool = False, truth: TruthKept = "decimated") -> Path:
     """Write ``run`` to ``path`` (.h5) atomically, by :func:`analysis.runfiles.writer.write_run`.
 
     ``truth`` says what ``/entry/truth`` keeps of the true state: ``"decimated"`` (the state

@@ -24,7 +24,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 
@@ -572,12 +572,13 @@ def _reachable(scheduler: str, timeout_s: float = 10.0) -> None:
 
 #: Where a study's runs may execute; ``auto`` is in-process below :data:`AUTO_INPROCESS_BELOW`
 #: runs (a pool costs more than it saves), else local processes.
-EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
+ExecutorKind = Literal["auto", "inprocess", "processes", "dask"]
+EXECUTOR_KINDS: tuple[ExecutorKind, ...] = get_args(ExecutorKind)
 AUTO_INPROCESS_BELOW = 8
 
 
 @contextmanager
-def make_executor(kind: str = "auto", workers: int | None = None, scheduler: str | None = None, *,
+def make_executor(kind: ExecutorKind = "auto", workers: int | None = None, scheduler: str | None = None, *,
                   n_tasks: int = AUTO_INPROCESS_BELOW) -> Iterator[Executor]:
     """The executor of a study (sweep, map, paper, calibration), for the length of a ``with``.
 
