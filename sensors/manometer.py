@@ -4,6 +4,11 @@ Each reading is the mean pressure over its sampling interval (an integrating con
 40-70 Hz chamber and line ripple cannot alias into the slow channel), plus a fixed calibration
 error within the class band, reading noise, and rounding to the display resolution. Readings
 beyond the range are counted; past a small over-range margin the display holds at its limit.
+
+The gauge also has an analogue output (:class:`AnalogueOutputStream`): a DAC that the gauge
+updates with each reading and holds until the next (a zero-order hold of its readings, 0-10 V
+over its range), which an analyser input can sample at the analyser's own rate. Its constants
+are typical of a digital gauge's analogue output, not a data sheet of the lab's unit.
 """
 from __future__ import annotations
 
@@ -80,6 +85,12 @@ class Manometer:
         before it holds at its limit [-].
     zero_error_pa, span_error_pa : float or None
         Realised calibration error: offset, and extra error at full scale [Pa]; None: drawn.
+    analogue_output_v : (float, float)
+        Analogue output at the range's minimum and maximum [V] (0-10 V: typical of a digital
+        gauge's analogue output); linear in between and on into the over-range margin.
+    analogue_output_bits : int
+        Resolution of the output's DAC over that span [bit] (16: typical of a digital gauge's
+        analogue output); the DAC is loaded with each reading as displayed.
     """
 
     model: str = "digital manometer 0-4 bar abs, class 1.0"
@@ -92,6 +103,8 @@ class Manometer:
     over_range_fraction: float = 0.05
     zero_error_pa: float | None = None
     span_error_pa: float | None = None
+    analogue_output_v: tuple[float, float] = (0.0, 10.0)
+    analogue_output_bits: int = 16
     record_units: ClassVar[str] = "bar"
 
     def __post_init__(self) -> None:
@@ -101,6 +114,15 @@ class Manometer:
         for name in ("accuracy_class", "resolution_pa", "noise_pa_rms", "over_range_fraction"):
             check_non_negative(name, getattr(self, name))
         check_positive("sample_rate_hz", self.sample_rate_hz)
+        v_lo, v_hi = self.analogue_output_v
+        check_finite("analogue_output_v[0]", v_lo)
+        check_finite("analogue_output_v[1]", v_hi)
+        if not v_lo < v_hi:
+            raise ValueError(f"analogue_output_v={self.analogue_output_v!r} must be (V at range min, V at range max), "
+                             "rising")
+        bits = self.analogue_output_bits
+        if isinstance(bits, bool) or not isinstance(bits, int) or not 2 <= bits <= 32:
+            raise ValueError(f"analogue_output_bits={bits!r} must be an integer in 2..32")
         for name in ("zero_error_pa", "span_error_pa"):
             if getattr(self, name) is not None:
                 check_finite(name, getattr(self, name))
@@ -206,6 +228,39 @@ class Manometer:
             v = np.round(v / self.resolution_pa) * self.resolution_pa
         return v, int(over.sum())
 
+    @property
+    def analogue_sensitivity_v_per_pa(self) -> float:
+        """Slope of the analogue output [V/Pa]."""
+        return (self.analogue_output_v[1] - self.analogue_output_v[0]) / self.span_pa
+
+    @property
+    def analogue_offset_v(self) -> float:
+        """The analogue output at 0 Pa absolute [V] (0 for a range starting at 0 Pa and 0 V)."""
+        return self.analogue_output_v[0] - self.range_pa[0] * self.analogue_sensitivity_v_per_pa
+
+    @property
+    def analogue_full_scale_v(self) -> float:
+        """The largest output magnitude: a reading held at either over-range limit [V]."""
+        margin = self.over_range_fraction * self.span_pa
+        lo, hi = self.range_pa
+        return float(np.abs(self.analogue_output(np.array([lo - margin, hi + margin]))).max())
+
+    def analogue_output(self, readings_pa: np.ndarray) -> np.ndarray:
+        """The DAC's output for readings [Pa]: linear over the range, rounded to the DAC's step [V]."""
+        v_lo, v_hi = self.analogue_output_v
+        v = v_lo + (np.asarray(readings_pa, dtype=np.float64) - self.range_pa[0]) * self.analogue_sensitivity_v_per_pa
+        step = (v_hi - v_lo) / 2.0**self.analogue_output_bits
+        return v_lo + np.round((v - v_lo) / step) * step
+
+    def analogue_stream(self, fs_hz: float, rng: np.random.Generator,
+                        before_rng: np.random.Generator) -> AnalogueOutputStream:
+        """The gauge fed chunk by chunk, with its analogue output at ``fs_hz`` (see :class:`AnalogueOutputStream`).
+
+        ``rng`` is :meth:`stream`'s (the readings are the same as the digital ones);
+        ``before_rng`` draws the noise of the reading the output holds when the record starts.
+        """
+        return AnalogueOutputStream(self.stream(fs_hz, rng), as_generator(before_rng))
+
     def nx_attributes(self) -> NxAttributes:
         """The parameters in use, for the NXsensor group: name -> (value, unit or None)."""
         lo, hi = self.range_pa
@@ -224,6 +279,11 @@ class Manometer:
             "averaging": ("mean over each reading interval", None),
             "over_range_limit": (self.over_range_fraction * self.span_pa, "Pa"),
             "record_units": (self.record_units, None),
+            "analogue_output_min": (self.analogue_output_v[0], "V"),
+            "analogue_output_max": (self.analogue_output_v[1], "V"),
+            "analogue_output_bits": (self.analogue_output_bits, None),
+            "analogue_output_source": ("typical of a digital gauge's analogue output (not the lab unit's data sheet)",
+                                     None),
         }
         if self.zero_error_pa is not None:
             attrs["zero_error"] = (self.zero_error_pa, "Pa")
@@ -278,3 +338,49 @@ class ManometerStream:
         m = self.manometer
         return ManometerReading(values_pa=values_pa, sample_rate_hz=float(m.sample_rate_hz),
                                 start_offset_s=0.5 / m.sample_rate_hz, over_range_count=self.over_range_count)
+
+
+class AnalogueOutputStream:
+    """The gauge's analogue output as a stream at the input rate: a zero-order hold of its readings.
+
+    Each reading (the one :class:`ManometerStream` makes, the same numbers as the digital
+    channel) loads the DAC at the first sample after its averaging interval, and the output
+    holds it until the next one: the output lags the pressure by half an interval on average
+    and moves in steps every ``1 / sample_rate_hz``. Before the record's first reading the
+    output holds the reading of the pressure at the record's start (the gauge was on before
+    the record began), drawn with its own noise from ``before_rng`` so that the readings'
+    noise is that of the digital channel. The DAC's settling (microseconds) is not modelled:
+    a step's edge in the record is the analyser's anti-alias filter's. Chunking-invariant:
+    pushed in pieces, the same samples as pushed whole. Not a value object.
+    """
+
+    def __init__(self, readings: ManometerStream, before_rng: np.random.Generator) -> None:
+        self.readings = readings
+        self.manometer = readings.manometer
+        self._before_rng = before_rng
+        self._held: float | None = None  # the DAC's output now [V]
+        self._position = 0               # input samples pushed so far
+
+    @property
+    def over_range_count(self) -> int:
+        """Readings beyond the range so far [-] (each held on the output for one interval)."""
+        return self.readings.over_range_count
+
+    def push(self, p_pa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(readings [Pa] completed by this chunk, the output [V] at each of the chunk's samples)."""
+        p = np.asarray(p_pa, dtype=np.float64)
+        if p.size == 0:
+            return np.empty(0), np.empty(0)
+        if self._held is None:
+            before, _ = self.manometer._display(p[:1].copy(), self._before_rng)
+            self._held = float(self.manometer.analogue_output(before)[0])
+        first = self.readings._readings
+        readings = self.readings.push(p)
+        levels = np.concatenate([[self._held], self.manometer.analogue_output(readings)])
+        # reading k loads the DAC at the sample that ends its interval (ManometerStream's bounds)
+        loads = np.round(np.arange(first + 1, first + readings.size + 1) * self.readings.ratio).astype(np.int64)
+        edges = np.clip(loads - self._position, 0, p.size)
+        counts = np.diff(np.concatenate([[0], edges, [p.size]]))
+        self._held = float(levels[-1])
+        self._position += p.size
+        return readings, np.repeat(levels, counts)

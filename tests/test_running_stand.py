@@ -186,6 +186,29 @@ def test_a_constant_schedule_is_the_run_without_one():
         assert np.array_equal(a.data, b.data), a.name
 
 
+def test_the_gauge_s_analogue_output_is_one_more_analyser_channel_and_leaves_the_others_alone():
+    # a ramp, so the held readings step: the record in blocks is the record at once
+    analogue = replace(SHORT, manometer_output="analogue")
+    ramp = ramps("pressure:1.6:1.8:0.5")
+    at_once = simulate(analogue, schedule=ramp, block_size=10**6)
+    in_blocks = simulate(analogue, schedule=ramp, block_size=777)
+    digital = simulate(SHORT, schedule=ramp)
+    for a, b, c in zip(at_once.channels, in_blocks.channels, digital.channels, strict=True):
+        assert np.array_equal(a.data, b.data), a.name
+        if a.name != "supply_pressure":  # its own random streams: the other channels are the digital run's
+            assert np.array_equal(a.data, c.data), a.name
+    gauge, readings = at_once.channels[2], digital.channels[2]
+    assert gauge.units == "V" and gauge.sample_rate == SHORT.sample_rate and gauge.input_range == 12.0
+    assert gauge.data.size == at_once.channels[0].data.size
+    # in the middle of each hold the analyser's volts are the reading before it, to the DAC's step and its noise
+    fs, held = SHORT.sample_rate, gauge.data / gauge.sensitivity / 1e5  # bar
+    for k, reading_bar in enumerate(readings.data[:-1]):
+        middle = held[int((k + 1.3) * fs / 10):int((k + 1.9) * fs / 10)]
+        assert abs(middle.mean() - reading_bar) < 0.5 * 4e5 / 2**16 / 1e5 + 1e-6
+    with pytest.raises(ValueError, match="manometer_output='volts'"):
+        replace(SHORT, manometer_output="volts")
+
+
 # -- the command line and the analysis -------------------------------------------------------------
 
 def test_bench_run_with_a_ramp_records_the_schedule_and_analyze_reports_its_segments(tmp_path):

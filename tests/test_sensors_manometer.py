@@ -125,3 +125,55 @@ def test_a_record_read_in_chunks_gives_the_readings_of_the_record_read_whole(cut
     got = np.concatenate([stream.push(p[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)])
     np.testing.assert_array_equal(got, whole.values_pa)
     assert stream.over_range_count == whole.over_range_count
+
+
+# --- the analogue output: a zero-order hold of the readings ---------------------------------------
+
+def test_the_analogue_output_holds_each_reading_from_the_end_of_its_interval():
+    gauge = Manometer.ideal()  # no calibration error or noise: the readings are the interval means
+    fs = 1000.0  # 100 samples per reading
+    p = np.concatenate([np.full(100, 1.0e5), np.full(100, 2.0e5), np.full(150, 3.0e5)])
+    stream = gauge.analogue_stream(fs, np.random.default_rng(0), np.random.default_rng(1))
+    readings, volts = stream.push(p)
+    np.testing.assert_array_equal(readings, [1.0e5, 2.0e5, 3.0e5])
+    step = 10.0 / 2**16
+    # 0-10 V over 0-4 bar: 2.5 V per bar, rounded to the DAC's step; before the first reading, the reading of
+    # the pressure at the record's start (the gauge was on before)
+    expected = np.concatenate([np.full(100, 2.5), np.full(100, 2.5), np.full(100, 5.0), np.full(50, 7.5)])
+    np.testing.assert_allclose(volts, expected, rtol=0, atol=step / 2)
+    assert gauge.analogue_sensitivity_v_per_pa == 2.5e-5 and gauge.analogue_offset_v == 0.0
+    assert gauge.analogue_full_scale_v == pytest.approx(10.5, abs=step / 2)  # held at the over-range limit
+
+
+def test_the_analogue_output_is_rounded_to_the_dac_step():
+    gauge = Manometer.ideal(analogue_output_bits=4)  # 16 steps of 0.625 V
+    np.testing.assert_allclose(gauge.analogue_output(np.array([0.0, 0.1e5, 0.2e5, 3.99e5])), [0.0, 0.0, 0.625, 10.0])
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(cuts=st.lists(st.integers(min_value=0, max_value=50_000), max_size=8), seed=st.integers(0, 2**32))
+def test_the_analogue_output_pushed_in_chunks_is_the_output_pushed_whole(cuts, seed):
+    fs = 26214.4 * 1.5  # interval lengths alternate
+    rng = np.random.default_rng(seed)
+    p = 1.8e5 + 3e3 * np.sin(np.arange(50_001) * 0.01) + 500.0 * rng.standard_normal(50_001)
+
+    def stream():
+        return Manometer().analogue_stream(fs, np.random.default_rng(seed), np.random.default_rng(seed + 1))
+
+    whole_readings, whole = stream().push(p)
+    pieces = stream()
+    edges = [0, *sorted(cuts), p.size]
+    got = [pieces.push(p[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    np.testing.assert_array_equal(np.concatenate([r for r, _ in got]), whole_readings)
+    np.testing.assert_array_equal(np.concatenate([v for _, v in got]), whole)
+    # the readings are the digital channel's, the same seed's
+    np.testing.assert_array_equal(whole_readings, Manometer().read(p, fs, np.random.default_rng(seed)).values_pa)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(analogue_output_v=(10.0, 0.0)), r"analogue_output_v=\(10.0, 0.0\)"),
+    (dict(analogue_output_bits=1), "analogue_output_bits=1"),
+])
+def test_invalid_analogue_output_parameters_echo_the_value(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Manometer(**kwargs)

@@ -21,6 +21,7 @@ from lanxi_client import (
     read_one_signal_per_message,
     read_stream,
 )
+from rrd_series import wait_until
 
 from bench.cli import cli
 from bench.frontend.module import Module
@@ -79,6 +80,41 @@ def test_the_single_socket_sequence_of_the_tested_clients(serve, tmp_path):
     with h5py.File(expected) as h5:
         for signal_id, name in enumerate(ANALYSER, start=1):
             np.testing.assert_array_equal(decoded.physical(signal_id)[:n], h5[f"entry/channels/{name}"][()])
+
+
+def test_an_analyser_bandwidth_on_the_gauge_s_input_streams_its_analogue_output_as_bench_run_records_it(serve, tmp_path):
+    # the vendor's InputStreaming sets one bandwidth on every input: on input 3 the analyser samples the gauge's
+    # analogue output (12 Vpeak), at the analyser's rate; the record says so in the channel's sensor fields
+    seed, duration, rate = 22, 0.5, 32768
+    record = tmp_path / "served.h5"
+    server = serve(RunSettings(seed=seed, duration=duration), record=record)
+    rest = StateClient(server.url)
+    setup = open_and_create(rest)
+    for channel in setup["channels"]:
+        channel.update(VENDOR_EXTRA_KEYS, destinations=["socket"], bandwidth="12.8 kHz", transducer=VENDOR_TRANSDUCER)
+    setup["channels"][2]["range"] = "12 Vpeak"
+    rest.put("/rest/rec/channels/input", setup, state="RecorderStreaming")
+    port = rest.call("GET", "/rest/rec/destination/socket").json()["tcpPort"]
+    rest.call("POST", "/rest/rec/measurements")
+    rest.wait_for("RecorderRecording")
+    n = int(duration * rate)
+    with socket.create_connection(("127.0.0.1", port), timeout=60) as sock:
+        decoded = read_one_signal_per_message(sock, lambda d: all(d.values(i).size >= n for i in (1, 2, 3)))
+        rest.put("/rest/rec/measurements/stop", state="RecorderStreaming")
+    rest.put("/rest/rec/finish", state="RecorderOpened")
+    assert decoded.order_ok and set(decoded.raw) == {1, 2, 3}
+    assert decoded.values(3).size == decoded.values(1).size  # one rate on every input
+    expected = bench_run(tmp_path, "--seed", str(seed), "--duration", str(duration), "--sample-rate", str(rate),
+                         "--manometer-output", "analogue")
+    with h5py.File(expected) as h5:
+        for signal_id, name in enumerate((*ANALYSER, "supply_pressure"), start=1):
+            np.testing.assert_array_equal(decoded.physical(signal_id)[:n], h5[f"entry/channels/{name}"][()])
+        gauge = h5["entry/channels/supply_pressure"]
+        assert gauge.attrs["units"] == "V" and gauge.attrs["sample_rate"] == rate
+    wait_until(record.exists, 60.0, "the served record")
+    with h5py.File(record) as h5:
+        assert h5["entry/instrument/manometer/recorded_output"][()].decode().startswith("analogue output")
+        np.testing.assert_array_equal(h5["entry/channels/supply_pressure"][:n], decoded.physical(3)[:n])
 
 
 def test_the_multi_socket_sequence_streams_each_channel_on_its_own_port(serve, tmp_path):

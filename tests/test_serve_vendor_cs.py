@@ -99,31 +99,42 @@ def test_input_streaming_multi_socket_runs_unmodified_to_its_end(tmp_path, kill_
     rows = np.loadtxt(tmp_path / "LANXI.out", dtype=np.int64, ndmin=2)
     # it writes as many lines as its last channel has samples: the gauge's, about 10 a second
     assert rows.shape[1] == 3 and 10 <= rows.shape[0] <= 30
+    np.testing.assert_array_equal(rows[:, :2], expected_codes(tmp_path, rows.shape[0],
+                                                                ("displacement", "angular_velocity")))
+
+
+def expected_codes(tmp_path: Path, n: int, names: tuple[str, ...], *options: str) -> np.ndarray:
+    """The first ``n`` 24-bit codes of the analyser channels ``names`` of ``bench run`` with the served seed and duration.
+
+    The default setup has no transducers: the codes are the analyser's volts in steps of range / 2^23.
+    """
     expected = tmp_path / "expected.h5"
     result = CliRunner().invoke(cli, ["run", "--seed", str(SEED), "--duration", str(DURATION_S), "--out",
-                                      str(expected), "--force"])
+                                      str(expected), "--force", *options])
     assert result.exit_code == 0, result.output
     with h5py.File(expected) as h5:
-        # the default setup has no transducers: the codes are the analyser's volts in steps of range / 2^23
-        for column, name in enumerate(("displacement", "angular_velocity")):
+        columns = []
+        for name in names:
             stored = h5[f"entry/channels/{name}"]
-            codes = np.rint(stored[: rows.shape[0]] * 2**23 / float(stored.attrs["input_range"]))
-            np.testing.assert_array_equal(rows[:, column], codes)
+            columns.append(np.rint(stored[:n] * 2**23 / float(stored.attrs["input_range"])))
+        return np.stack(columns, axis=1).astype(np.int64)
 
 
-def test_input_streaming_runs_every_call_and_streams_then_fails_writing_its_file(tmp_path):
-    # its setup file is the one the vendor prepared for a 3160, with this module's bandwidths and ranges
+def test_input_streaming_runs_unmodified_to_its_end_with_the_gauge_through_the_analyser(tmp_path):
+    # its setup file is the one the vendor prepared for a 3160: every bandwidth "25.6 kHz", ranges this module's
+    # (input 3 at an analyser bandwidth: the analyser samples the gauge's analogue output, docs/frontend.md)
     import json
 
     setup = json.loads((EXAMPLES / "InputStreaming" / "InputStreaming_InputChannelSetup.json").read_text())
-    for channel, bandwidth, input_range in zip(setup["channels"], ("25.6 kHz", "25.6 kHz", "0.00390625 kHz"),
-                                               ("31.6 Vpeak", "12 Vpeak", "digital"), strict=True):
-        channel.update(bandwidth=bandwidth, range=input_range)
+    for channel, input_range in zip(setup["channels"], ("31.6 Vpeak", "12 Vpeak", "12 Vpeak"), strict=True):
+        channel.update(bandwidth="25.6 kHz", range=input_range)
     (tmp_path / "InputStreaming_InputChannelSetup.json").write_text(json.dumps(setup))
     rc, out, served = compile_and_run(tmp_path, "InputStreaming", "20")
-    # syncmode (its PTP body), the states, bridge nulling, the stream: all as on a module ...
+    # syncmode (its PTP body), the states, bridge nulling, the stream, its file: all as on a module
+    assert rc == 0, out + served
     assert "Nulling: 0, 0, 0" in out and "Idle, got Idle" in out, out + served
-    assert "Samples received: " in out and " 20 0" in out.split("Samples received: ")[-1].splitlines()[0]
-    # ... then it writes one line per sample of signal 1 with signals 2 and 3 indexed alike (a 3160's three
-    # channels at one rate); this module's third signal is the 10 Hz gauge, so it fails there (docs/frontend.md)
-    assert rc != 0 and "ArgumentOutOfRangeException" in out
+    rows = np.loadtxt(tmp_path / "LANXI.out", dtype=np.int64, ndmin=2)
+    # one line per value of signal 1, signals 2 and 3 indexed alike: all three at the analyser's rate
+    assert rows.shape[1] == 4 and rows.shape[0] >= 20 and not rows[:, 3].any()
+    np.testing.assert_array_equal(rows[:, :3], expected_codes(
+        tmp_path, rows.shape[0], ("displacement", "angular_velocity", "supply_pressure"), "--manometer-output", "analogue"))

@@ -10,6 +10,7 @@ import errno
 import os
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
+from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -170,10 +171,14 @@ def live_report(stats, rrd: Path | None) -> str:
 @click.option("--schedule", "schedule_csv", type=click.Path(path_type=Path, dir_okay=False), default=None,
               help="Settings over time from a CSV file: columns time_s [s], pressure_bar [bar (absolute)], optional "
                    "tightening_mm [mm]; linear between rows, two rows at one time are a step.")
+@click.option("--manometer-output", type=click.Choice(["reading", "analogue"]), default="reading", show_default=True,
+              help="What the supply_pressure channel records: the gauge's readings at its own 10 Hz [bar], or its "
+                   "analogue output (a zero-order hold of the same readings, 0-10 V) sampled by an analyser input at "
+                   "the analyser's rate [V] (docs/instruments.md).")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, keep_truth, force, view, ramps, schedule_csv, rrd, connect, realtime, block_size,
-        truth) -> None:
+        profile, seed, ideal, out, keep_truth, force, view, ramps, schedule_csv, manometer_output, rrd, connect,
+        realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     import signal
 
@@ -189,6 +194,7 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
             ramps, schedule_csv, pressure_bar, tightening_mm, duration_s)
     settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
                                      duration_s, sample_rate_hz, profile, seed, ideal)
+    settings = replace(settings, manometer_output=manometer_output)
     seed = settings.seed
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)
     rrd = rrd_output(rrd, force, n_samples=int(duration_s * float(sample_rate_hz)) * (8 if truth else 2))

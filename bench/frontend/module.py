@@ -7,7 +7,9 @@ module answers with), and :class:`StreamEncoder` turns the blocks of a
 channels are the stand's instruments as the analyser sees them: the displacement
 probe's voltage and the tachometer's (each 24-bit at the analyser's rate, on the range
 the stand sets for the transducer's full scale), and the manometer's readings (a digital
-gauge: its own reading rate, delivered in Pa). docs/frontend.md says what is emulated and how.
+gauge: its own reading rate, delivered in Pa), or, when the setup gives input 3 an analyser
+bandwidth, the gauge's analogue output sampled by the analyser (volts at the analyser's rate).
+docs/frontend.md says what is emulated and how.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from bench.frontend.stream import (
     signal_data_message,
     time_family_for,
 )
-from bench.stand.acquisition import Acquisition, RunSettings, StandBlock
+from bench.stand.acquisition import Acquisition, RunSettings, StandBlock, _range_for
 from sensors.analyser import SAMPLE_RATES
 
 MODULE_TYPE = "vibrobench virtual LAN-XI (Open API subset)"
@@ -124,6 +126,10 @@ class InputChannel:
         The gauge's reading rate [Hz]; None: the analyser's rate.
     start_offset : Fraction
         Time of sample 0 after the measurement's start [s].
+    analogue : InputChannel or None
+        The gauge's channel: the same input sampling the gauge's analogue output through the
+        analyser (its range, the analyser's rate), which a setup selects by giving it an
+        analyser bandwidth. None for the analyser's own channels.
     """
 
     number: int
@@ -134,6 +140,7 @@ class InputChannel:
     detected: bool = True
     fixed_rate_hz: float | None = None
     start_offset: Fraction = Fraction(0)
+    analogue: InputChannel | None = None
 
     def bandwidth(self, rate_hz: float) -> str:
         """The channel's bandwidth at the analyser's rate [Hz] (the gauge's is fixed), as the setup writes it."""
@@ -161,6 +168,14 @@ def input_channels(settings: RunSettings) -> tuple[InputChannel, ...]:
     lo, hi = gauge.range_pa
     margin = gauge.over_range_fraction * gauge.span_pa
     gauge_rate = Fraction(gauge.sample_rate_hz)
+    analogue_range = _range_for(ins.analyser, gauge.analogue_full_scale_v)
+    analogue = InputChannel(number=3, name=GAUGE_CHANNEL, range_v=analogue_range, full_scale=analogue_range,
+                            detected=False,
+                            transducer={"requiresCcld": False, "sensitivity": gauge.analogue_sensitivity_v_per_pa,
+                                        "unit": "Pa", "serialNumber": gauge.serial, "type": _type_record(gauge.model),
+                                        "description": "digital absolute-pressure gauge's analogue output "
+                                                       f"({gauge.analogue_output_v[0]:g}-{gauge.analogue_output_v[1]:g}"
+                                                       " V over its range), V per Pa"})
     return (
         InputChannel(number=1, name="displacement", range_v=ranges["displacement"],
                      full_scale=ranges["displacement"],
@@ -174,6 +189,7 @@ def input_channels(settings: RunSettings) -> tuple[InputChannel, ...]:
                                  "description": "toothed-wheel angular velocity sensor, V per rad/s"}),
         InputChannel(number=3, name=GAUGE_CHANNEL, range_v=None, full_scale=max(hi + margin, abs(lo - margin)),
                      detected=False, fixed_rate_hz=float(gauge.sample_rate_hz), start_offset=Fraction(1, 2) / gauge_rate,
+                     analogue=analogue,
                      transducer={"requiresCcld": False, "sensitivity": None, "unit": "Pa",
                                  "serialNumber": gauge.serial, "type": _type_record(gauge.model),
                                  "description": "digital absolute-pressure gauge: readings in Pa, no voltage"}),
@@ -277,6 +293,14 @@ def raw_values(channel: InputChannel, data: np.ndarray) -> np.ndarray:
     return np.clip(codes, -INT24_FULL_SCALE, INT24_FULL_SCALE - 1).astype(np.int32)
 
 
+def _is_bandwidth(value: object, hz: float) -> bool:
+    """Whether a setup's bandwidth is ``hz`` [Hz] (False for one that does not parse: checked later)."""
+    try:
+        return math.isclose(parse_bandwidth(value), hz, rel_tol=1e-9)
+    except ValueError:
+        return False
+
+
 def _record(channel: InputChannel) -> dict:
     return dict(channel.transducer, type=dict(channel.transducer["type"]))
 
@@ -376,7 +400,8 @@ class Module:
                 "numberOfInputChannels": len(self.channels), "numberOfOutputChannels": 0,
                 "supportedSampleRates": [int(r) for r in SAMPLE_RATES],
                 "supportedBandwidths": [format_bandwidth(bandwidth_of_rate(r)) for r in SAMPLE_RATES],
-                "supportedRanges": sorted({c.range_text() for c in self.channels}),
+                "supportedRanges": sorted({c.range_text() for c in self.channels}
+                                          | {c.analogue.range_text() for c in self.channels if c.analogue}),
                 "supportedFilters": ["DC"], "destinations": [SOCKET, MULTI_SOCKET]}
 
     def onchange(self) -> dict:
@@ -454,6 +479,7 @@ class Module:
         if len(entries) != len(self.channels):
             raise bad(f"the setup has {counted(len(entries), 'channel')}; the module has {len(self.channels)}")
         rates, enabled, kinds = set(), [], set()
+        analogue_gauge = False
         for channel, entry in zip(self.channels, entries, strict=True):
             where = f"channel {channel.number} ({channel.name})"
             if not isinstance(entry, dict):
@@ -472,9 +498,22 @@ class Module:
                 raise bad(f"{where}: ccld must be false: the stand's transducers are not CCLD (they have their own supply)")
             if entry.get("filter", "DC") != "DC":
                 raise bad(f"{where}: filter {entry['filter']!r} is not supported; the analyser is DC coupled ('DC')")
+            if channel.analogue is not None and "bandwidth" in entry and not _is_bandwidth(
+                    entry["bandwidth"], bandwidth_of_rate(channel.fixed_rate_hz or 0.0)):
+                # an analyser bandwidth on the gauge's input: the analyser samples its analogue output
+                channel = channel.analogue
+                analogue_gauge = True
             if entry.get("range", channel.range_text()) != channel.range_text():
+                analogue_hint = ""
+                if channel.analogue is not None:
+                    analogue_hint = (f" at the gauge's bandwidth {channel.bandwidth(0.0)} (its readings); at an analyser "
+                                     f"bandwidth the analyser samples its analogue output on "
+                                     f"{channel.analogue.range_text()!r}")
+                elif channel.name == GAUGE_CHANNEL:
+                    analogue_hint = (" at an analyser bandwidth (the analyser samples the gauge's analogue output); at "
+                                     f"the gauge's bandwidth {self._gauge().bandwidth(0.0)} its readings are 'digital'")
                 raise bad(f"{where}: range {entry['range']!r} is not supported; the stand sets "
-                          f"{channel.range_text()!r} for the transducer's full scale")
+                          f"{channel.range_text()!r}{analogue_hint}")
             destinations = entry.get("destinations", ["sd"])
             if not (isinstance(destinations, list) and all(isinstance(d, str) for d in destinations)):
                 raise bad(f"{where}: 'destinations' must be a list of strings")
@@ -495,6 +534,8 @@ class Module:
                             None)
                 if rate is None:
                     supported = ", ".join(format_bandwidth(bandwidth_of_rate(r)) for r in SAMPLE_RATES)
+                    if channel.name == GAUGE_CHANNEL:
+                        supported += f" (the gauge's analogue output), or {self._gauge().bandwidth(0.0)} (its readings)"
                     raise bad(f"{where}: bandwidth {entry['bandwidth']!r} is not supported; supported: {supported}")
             if destinations not in ([SOCKET], [MULTI_SOCKET]):
                 raise bad(f"{where}: destinations {destinations!r} are not supported; the virtual module has no "
@@ -518,8 +559,12 @@ class Module:
                 signal_id=i, scale_factor=scale, unit=unit,
                 period=Fraction(1) / Fraction(channel.fixed_rate_hz or rate)))
             for i, (channel, scale, unit) in enumerate(enabled, start=1))
-        return MeasurementPlan(settings=replace(self.settings, sample_rate=rate), signals=signals, family=self.family,
+        settings = replace(self.settings, sample_rate=rate, manometer_output="analogue" if analogue_gauge else "reading")
+        return MeasurementPlan(settings=settings, signals=signals, family=self.family,
                                multi_socket=kinds == {MULTI_SOCKET})
+
+    def _gauge(self) -> InputChannel:
+        return next(c for c in self.channels if c.name == GAUGE_CHANNEL)
 
     @staticmethod
     def _scaling(channel: InputChannel, transducer: object, where: str) -> tuple[float, str]:

@@ -32,7 +32,10 @@ from sensors.tachometer import AngularVelocitySensor
 
 #: Keys of the random streams; never renumber (it would change every run's noise).
 STREAMS = {"supply": 1, "probe": 2, "tachometer": 3, "manometer": 4, "analyser_displacement": 5,
-           "analyser_angular_velocity": 6}
+           "analyser_angular_velocity": 6, "manometer_before": 7, "analyser_supply_pressure": 8}
+#: What the supply_pressure channel records: the gauge's readings at its own rate, or its
+#: analogue output sampled by an analyser input at the analyser's rate.
+MANOMETER_OUTPUTS = ("reading", "analogue")
 
 _SET_POINT_DT = SET_POINT_DT  # s: resolves the regulator noise band (200 Hz) with margin
 #: The analogue world is simulated at least this fast [Hz] whatever the analyser's rate,
@@ -113,6 +116,11 @@ class RunSettings:
         Device constants replacing the profile's, by dotted
         name (``"coefficients.restitution"``, ``"geometry.leak_height"``, ``"mass"``), SI;
         what a calibration varies.
+    manometer_output : str
+        ``"reading"``: the supply_pressure channel is the gauge's readings at its own rate
+        [bar]; ``"analogue"``: its analogue output (a zero-order hold of the same readings)
+        through an analyser input, at the analyser's rate [V]. The channel's sensor fields
+        record which.
     """
 
     supply_pressure: float = 1.8e5
@@ -126,6 +134,7 @@ class RunSettings:
     seed: int = 0
     ideal: bool = False
     overrides: tuple[tuple[str, float], ...] = ()
+    manometer_output: str = "reading"
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in LIMITS.items():
@@ -140,6 +149,9 @@ class RunSettings:
                                 f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}", setting="sample_rate")
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
             raise SettingsError(f"seed={self.seed!r} must be a non-negative integer", setting="seed")
+        if self.manometer_output not in MANOMETER_OUTPUTS:
+            raise SettingsError(f"manometer_output={self.manometer_output!r} must be one of "
+                                f"{', '.join(MANOMETER_OUTPUTS)}", setting="manometer_output")
 
     def device(self) -> Device:
         """The profile's device with this run's overrides, hole radius and mass."""
@@ -434,7 +446,8 @@ class Acquisition:
         for block in self._stand:
             self._pieces["displacement"].append(block.data["displacement"])
             self._pieces["angular_velocity"].append(block.data["angular_velocity"])
-            self._pieces["supply_pressure"].append(block.supply_pressure_pa)
+            self._pieces["supply_pressure"].append(block.data["supply_pressure"] if self._stand.analogue
+                                                   else block.supply_pressure_pa)
             self._truth_pieces.append(block.truth)
             yield block
         self._done = True

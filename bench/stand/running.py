@@ -33,6 +33,12 @@ from sensors.manometer import Manometer
 if TYPE_CHECKING:
     from bench.stand.acquisition import Channel, Instruments, RunSettings, StandBlock
 
+#: The manometer channel's sensor fields that say what it records (``RunSettings.manometer_output``).
+RECORDED_READING = {"recorded_output": ("readings at the gauge's own rate (its display)", None)}
+RECORDED_ANALOGUE = {"recorded_output": ("analogue output (zero-order hold of the readings, 0-10 V over the "
+                                         "range) sampled by an analyser input at the analyser's rate", None),
+                     "wiring": ("assumed: the lab's wiring of the gauge is not known", None)}
+
 #: Spacing of the regulator's set-point table [s]: resolves its noise band (200 Hz) with margin.
 SET_POINT_DT = 2.5e-4
 #: Spacing of the screw's moves while the tightening changes [s]: at TIGHTENING_RATE a step of
@@ -170,7 +176,14 @@ class RunningStand:
         self.instruments = replace(instruments, probe=probe, tachometer=tachometer, manometer=manometer)
         self._probe = probe.stream(self.fs_int, rngs["probe"])
         self._tachometer = tachometer.stream(self.fs_int, rngs["tachometer"])
-        self._manometer = manometer.stream(self.fs_int, rngs["manometer"])
+        #: the supply_pressure channel is the gauge's analogue output through an analyser input
+        self.analogue = settings.manometer_output == "analogue"
+        if self.analogue:
+            self._gauge_output = manometer.analogue_stream(self.fs_int, rngs["manometer"],
+                                                           _rng(settings.seed, "manometer_before"))
+            self._manometer = self._gauge_output.readings
+        else:
+            self._manometer = manometer.stream(self.fs_int, rngs["manometer"])
         # Ranges are set for the transducers' full-scale outputs, as an operator sets them
         # before a run; a signal beyond that is clipped and flagged, not re-ranged.
         self._adc = {
@@ -179,6 +192,9 @@ class RunningStand:
             "angular_velocity": analyser.stream(_range_for(analyser, tachometer.output_limit_v),
                                                 _rng(settings.seed, "analyser_angular_velocity")),
         }
+        if self.analogue:
+            self._adc["supply_pressure"] = analyser.stream(_range_for(analyser, manometer.analogue_full_scale_v),
+                                                           _rng(settings.seed, "analyser_supply_pressure"))
         # Look-ahead [internal samples] for block k's last analyser sample: the FIR's half
         # length, the tachometer's hold-back, and one output period of rounding.
         self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
@@ -309,7 +325,7 @@ class RunningStand:
         d, b = self.instruments.analyser.oversampling, self.block_size
         fs = self.settings.sample_rate
         pending = {name: np.empty(0) for name in self._adc}
-        delivered = {name: 0 for name in (*self._adc, "supply_pressure")}
+        delivered = {name: 0 for name in ("displacement", "angular_velocity", "supply_pressure")}
         pending_truth, truth_done = np.empty((0, N_STATE)), 0
         entry = 0
         n_blocks = self.n_blocks
@@ -327,6 +343,10 @@ class RunningStand:
                         "angular_velocity": self._tachometer.push(theta, omega)}
             if last:
                 voltages["angular_velocity"] = np.concatenate([voltages["angular_velocity"], self._tachometer.finish()])
+            if self.analogue:
+                readings_pa, voltages["supply_pressure"] = self._gauge_output.push(p1)
+            else:
+                readings_pa = self._manometer.push(p1)
             data = {}
             for name, stream in self._adc.items():
                 got = stream.push(voltages[name])
@@ -335,8 +355,8 @@ class RunningStand:
                 have = np.concatenate([pending[name], got]) if pending[name].size else got
                 keep = hi - delivered[name]
                 data[name], pending[name] = have[:keep], have[keep:]
-            readings_pa = self._manometer.push(p1)
-            data["supply_pressure"] = Manometer.to_record_units(readings_pa)
+            if not self.analogue:
+                data["supply_pressure"] = Manometer.to_record_units(readings_pa)
             first = dict(delivered)
             for name in delivered:
                 delivered[name] += data[name].size
@@ -373,6 +393,7 @@ class RunningStand:
         adc_d, adc_r = self._adc["displacement"], self._adc["angular_velocity"]
         counts = self._overload_counts()
         over_d, over_r = counts["displacement"], counts["angular_velocity"]
+        analogue = (ins.manometer, self._adc["supply_pressure"]) if self.analogue else None
         return (
             Channel(name="displacement", data=empty if disp is None else disp.samples, measurement="displacement",
                     units="V", sample_rate=fs, sensor="displacement_probe",
@@ -386,7 +407,14 @@ class RunningStand:
             Channel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
                     measurement="pressure", units=ins.manometer.record_units,
                     sample_rate=float(ins.manometer.sample_rate_hz), sensor="manometer",
-                    sensor_attributes=ins.manometer.nx_attributes(), start_offset=0.5 / ins.manometer.sample_rate_hz,
+                    sensor_attributes={**ins.manometer.nx_attributes(), **RECORDED_READING},
+                    start_offset=0.5 / ins.manometer.sample_rate_hz,
+                    overload=counts["supply_pressure"] > 0, overload_count=counts["supply_pressure"])
+            if analogue is None else
+            Channel(name="supply_pressure", data=empty if reading is None else reading.samples,
+                    measurement="pressure", units="V", sample_rate=fs, sensor="manometer",
+                    sensor_attributes={**analogue[0].nx_attributes(), **RECORDED_ANALOGUE},
+                    sensitivity=analogue[0].analogue_sensitivity_v_per_pa, input_range=analogue[1].range_v,
                     overload=counts["supply_pressure"] > 0, overload_count=counts["supply_pressure"]),
         )
 
@@ -399,12 +427,25 @@ class RunningStand:
         return {"displacement": max(self._adc["displacement"].overload_count, -(-self._probe.over_range_count // d)),
                 "angular_velocity": max(self._adc["angular_velocity"].overload_count,
                                         -(-self._tachometer.saturated_count // d)),
-                "supply_pressure": int(self._manometer.over_range_count)}
+                "supply_pressure": self._gauge_overloads()}
+
+    def _gauge_overloads(self) -> int:
+        """The manometer's channel: readings beyond the range, or (analogue) the analyser samples that held one."""
+        over = int(self._manometer.over_range_count)
+        if not self.analogue:
+            return over
+        per_reading = round(self.settings.sample_rate / self.instruments.manometer.sample_rate_hz)
+        return max(self._adc["supply_pressure"].overload_count, over * per_reading)
 
     def record(self, displacement: np.ndarray, angular_velocity: np.ndarray,
-               supply_pressure_pa: np.ndarray) -> tuple[Channel, ...]:
-        """The channels of a record the caller kept: the blocks' analyser samples [V] and manometer readings [Pa]."""
+               supply_pressure: np.ndarray) -> tuple[Channel, ...]:
+        """The channels of a record the caller kept: the blocks' analyser samples [V] and manometer readings [Pa].
+
+        With ``manometer_output="analogue"``, ``supply_pressure`` is the blocks' analyser samples of the
+        gauge's analogue output [V] (their ``data["supply_pressure"]``).
+        """
         disp = self._adc["displacement"].channel(displacement)
         spin = self._adc["angular_velocity"].channel(angular_velocity)
-        reading = self._manometer.reading(supply_pressure_pa)
-        return self.channels(disp, spin, reading)
+        gauge = self._adc["supply_pressure"].channel(supply_pressure) if self.analogue \
+            else self._manometer.reading(supply_pressure)
+        return self.channels(disp, spin, gauge)
