@@ -270,23 +270,60 @@ def test_bad_schedule_input_is_one_line_and_exit_2(tmp_path, args):
 LIFT_OFF, HOPF, FOLD_UP, FOLD_LOW = 1.2559e5, 1.2584e5, 1.2620e5, 1.2410e5
 LOOP = Schedule((0.0, 1.5, 28.5, 30.5, 57.5, 59.0), (1.22e5, 1.22e5, 1.285e5, 1.285e5, 1.22e5, 1.22e5), (0.5e-3,) * 6)
 RAMP_RATE = (1.285e5 - 1.22e5) / 27.0  # Pa/s
-#: The device's own delay at a bifurcation passed at RAMP_RATE [s]: the float stays near its unstable
-#: state past the Hopf point (a delayed Hopf bifurcation) and the cycle dies slowly past its fold;
-#: measured with the ideal supply at this rate (docs/model.md, "Hysteresis"): 1.4 s up, 0.75 s down.
-DEVICE_DELAY_S = 1.5
+#: The first zero of Ai(-t) [-]: u' = t + u^2 started on its slow branch (t -> -inf) blows up there.
+AIRY_ZERO = 2.338107
 
 
-def _tolerances(supply: AirSupply) -> tuple[float, float]:
-    """(of the regulator's output, of the scheduled set point) [Pa] at a transition.
+def fold_passage_s(multiplier: float, frequency_hz: float, distance: float, rate: float) -> float:
+    """How long past a fold of limit cycles, passed at ``rate`` [unit/s], the state leaves the fold's ghost [s].
 
-    The output lags the schedule by the time constant, the detector reports a window's start,
-    and the device takes its own delay: (response_time + window + delay) x ramp rate; the fast
-    noise moves the output by up to 3 sigma; the schedule's set point differs from the output by
-    the ripple too (supply_effect x half the receiver's swing).
+    The normal form u' = a mu + b u^2 (mu: the distance past the fold): a stable cycle ``distance``
+    [unit] inside it has the Floquet exponent lambda = -2 sqrt(a b distance), so a b = lambda^2 /
+    (4 distance) from its critical ``multiplier`` at ``frequency_hz``; passed at ``rate`` it blows up
+    AIRY_ZERO (a b rate)^(-1/3) after the crossing (docs/model.md, "Hysteresis": the tolerance).
     """
-    dynamic = (supply.response_time + WINDOW_S + DEVICE_DELAY_S) * RAMP_RATE + 3.0 * supply.noise_rms
-    ripple = supply.supply_effect * 0.5 * (supply.receiver_high - supply.receiver_low)
-    return dynamic, dynamic + ripple
+    exponent = math.log(multiplier) * frequency_hz  # [1/s]
+    return AIRY_ZERO * (exponent * exponent / (4.0 * distance) * rate) ** (-1.0 / 3.0)
+
+
+def test_the_fold_passage_has_its_known_scaling():
+    # u' = t + u^2 itself (a = b = 1, rate 1): a cycle at distance d has exponent -2 sqrt(d)
+    d = 0.04
+    assert fold_passage_s(math.exp(-2.0 * math.sqrt(d)), 1.0, d, 1.0) == pytest.approx(AIRY_ZERO)
+    assert fold_passage_s(0.9, 50.0, 1.0, 8.0) == pytest.approx(fold_passage_s(0.9, 50.0, 1.0, 1.0) / 2.0)
+
+
+#: The continuation's stable cycles nearest each fold (``bench stability --tightening 0.5 --continue
+#: pressure:1.2:1.3:0.01``; ``--pressure 2.5 --continue tightening:3.2:3.8:0.05``): (largest multiplier,
+#: frequency [Hz], setting [Pa or m]).
+NEAR_FOLD_LOW, NEAR_FOLD_UP = (0.87551, 54.7877, 1.24465e5), (0.86920, 37.6779, 1.26147e5)
+#: Delayed Hopf going up: on the stable float from lift-off a perturbation shrinks as exp(int sigma dt),
+#: past the Hopf point it grows back; it reaches the detector's amplitude (OSCILLATING_PP_M / 2 =
+#: 0.05 mm) from the integrator's lift tolerance (1 nm: the model holds the lid no nearer the float)
+#: where int_{lift-off} sigma dP / RAMP_RATE = ln(0.05 mm / 1 nm) = 10.8, sigma the float's growth rate
+#: of ``bench stability`` every 0.05 mbar (docs/model.md) [Pa].
+HOPF_EXIT = 1.26445e5
+
+
+def _bands(supply: AirSupply) -> dict[str, tuple[float, float]]:
+    """The derived bands [Pa] of onset and quench: of the regulator's output, and of the schedule's set point.
+
+    The device: the onset after lift-off and by the later of the delayed Hopf's exit and the
+    small cycle's fold passed (:func:`fold_passage_s`); the quench at the large cycle's fold, up to
+    its passage later. The detector reports a window's start (one window x rate either way), the fast
+    noise moves the output by up to 3 sigma. The schedule lags the output by the regulator's
+    time constant (a first-order lag: tau x rate on a ramp slower than its slew limit) and differs
+    from it by the compressor's ripple (supply_effect x half the receiver's swing).
+    """
+    assert RAMP_RATE < supply.slew_rate  # the slew limit does not act: the lag is tau x rate
+    up = max(FOLD_UP + fold_passage_s(*NEAR_FOLD_UP[:2], FOLD_UP - NEAR_FOLD_UP[2], RAMP_RATE) * RAMP_RATE, HOPF_EXIT)
+    down = FOLD_LOW - fold_passage_s(*NEAR_FOLD_LOW[:2], NEAR_FOLD_LOW[2] - FOLD_LOW, RAMP_RATE) * RAMP_RATE
+    output = WINDOW_S * RAMP_RATE + 3.0 * supply.noise_rms
+    schedule = output + supply.response_time * RAMP_RATE + supply.supply_effect * 0.5 * (
+        supply.receiver_high - supply.receiver_low)
+    return {"onset output": (LIFT_OFF - output, up + output), "quench output": (down - output, FOLD_LOW + output),
+            "onset schedule": (LIFT_OFF - schedule, up + schedule),
+            "quench schedule": (down - schedule, FOLD_LOW + schedule)}
 
 
 @pytest.mark.slow
@@ -301,17 +338,18 @@ def test_ramping_up_and_down_across_the_onset_shows_the_hysteresis_of_the_contin
     assert kinds == ["onset", "quench"], result.transitions
     onset, quench = result.transitions
     assert [s.analysis.oscillation for s in result.segments] == ["none", "sustained", "none"]
-    of_output, of_schedule = _tolerances(run.instruments.supply_for(settings_))
+    bands = _bands(run.instruments.supply_for(settings_))
     # what the analysis reports (the schedule's set point): the loop is there, at the continuation's values
     assert onset.set_point_pa > quench.set_point_pa
-    assert LIFT_OFF - of_schedule <= onset.set_point_pa <= FOLD_UP + of_schedule
-    assert abs(quench.set_point_pa - FOLD_LOW) <= of_schedule
+    for t in (onset, quench):
+        lo, hi = bands[f"{t.kind} schedule"]
+        assert lo <= t.set_point_pa <= hi, (t, lo, hi)
     # the regulator's true output then (the truth, which the analysis never reads): tighter
     output = run.set_point_table
-    at = {t.kind: float(np.interp(t.time_s, np.arange(output.size) * run.table_dt, output))
-          for t in result.transitions}
-    assert LIFT_OFF - of_output <= at["onset"] <= FOLD_UP + of_output
-    assert abs(at["quench"] - FOLD_LOW) <= of_output
+    for t in (onset, quench):
+        at = float(np.interp(t.time_s, np.arange(output.size) * run.table_dt, output))
+        lo, hi = bands[f"{t.kind} output"]
+        assert lo <= at <= hi, (t.kind, at, lo, hi)
 
 
 #: ``bench stability --pressure 2.5 --continue tightening:0:5:0.1`` on ``lab`` (docs/model.md §11) [m]: the
@@ -321,9 +359,9 @@ LIFT_OFF_HZ, FOLD_LOW_HZ, FOLD_UP_HZ = 3.346e-3, 3.337e-3, 3.677e-3
 SCREW_LOOP = Schedule((0.0, 1.5, 28.5, 30.5, 57.5, 59.0), (2.5e5,) * 6,
                       (3.2e-3, 3.2e-3, 3.8e-3, 3.8e-3, 3.2e-3, 3.2e-3))
 SCREW_RATE = 0.6e-3 / 27.0  # m/s
-#: The device's own delay past the upper fold at SCREW_RATE [s]: the cycle dies slowly past its fold,
-#: measured with the ideal supply at this rate (docs/model.md §14): 2.0 s up, 0.55 s down.
-SCREW_DELAY_S = 2.1
+#: The large cycle's stable neighbour of its fold (multiplier, frequency [Hz], H_z [m]) and the delayed Hopf's
+#: exit turning down (int_{lift-off} sigma dH / SCREW_RATE = 10.8, as HOPF_EXIT) [m].
+NEAR_FOLD_UP_HZ, HOPF_EXIT_HZ = (0.90111, 91.3687, 3.66397e-3), 3.3270e-3
 
 
 @pytest.mark.slow
@@ -344,9 +382,10 @@ def test_turning_the_screw_up_and_down_at_2_5_bar_shows_the_tightening_hysteresi
     spring_rate = c.spring_rate * (1 + max(0.0, FOLD_LOW_HZ - c.spring_contact) / c.spring_progression)
     dp_dh = spring_rate / run.device.pressure_area
     ripple = supply.supply_effect * 0.5 * (supply.receiver_high - supply.receiver_low)
-    tolerance = (ripple + 3.0 * supply.noise_rms) / dp_dh + (WINDOW_S + SCREW_DELAY_S) * SCREW_RATE
-    assert abs(quench.tightening_m - FOLD_UP_HZ) <= tolerance
-    assert FOLD_LOW_HZ - tolerance <= onset.tightening_m <= LIFT_OFF_HZ + tolerance
+    tolerance = (ripple + 3.0 * supply.noise_rms) / dp_dh + WINDOW_S * SCREW_RATE
+    passage = fold_passage_s(*NEAR_FOLD_UP_HZ[:2], FOLD_UP_HZ - NEAR_FOLD_UP_HZ[2], SCREW_RATE) * SCREW_RATE
+    assert FOLD_UP_HZ - tolerance <= quench.tightening_m <= FOLD_UP_HZ + passage + tolerance
+    assert HOPF_EXIT_HZ - tolerance <= onset.tightening_m <= LIFT_OFF_HZ + tolerance
     assert quench.tightening_m - onset.tightening_m > 0.5 * (FOLD_UP_HZ - LIFT_OFF_HZ)  # the loop is there
 
 
