@@ -15,8 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from analysis.estimators.pipeline import analyze_file
-from analysis.estimators.transitions import WINDOW_S
+from analysis.estimators.transitions import OSCILLATING_PP_M, WINDOW_S
 from bench.cli.group import cli
+from bench.device.solver import DEFAULT_ATOL
 from bench.stand.acquisition import Acquisition, RunSettings, simulate
 from bench.stand.runfile import write_run
 from bench.stand.running import SET_POINT_DT, RunningStand
@@ -311,11 +312,12 @@ def _bands(supply: AirSupply) -> dict[str, tuple[float, float]]:
     The device: the onset after lift-off and by the later of the delayed Hopf's exit and the
     small cycle's fold passed (:func:`fold_passage_s`); the quench at the large cycle's fold, up to
     its passage later. The detector reports a window's start (one window x rate either way), the fast
-    noise moves the output by up to 3 sigma. The schedule lags the output by the regulator's
+    noise moves the output by up to 3 sigma. The output lags the schedule by the regulator's
     time constant (a first-order lag: tau x rate on a ramp slower than its slew limit) and differs
     from it by the compressor's ripple (supply_effect x half the receiver's swing).
     """
     assert RAMP_RATE < supply.slew_rate  # the slew limit does not act: the lag is tau x rate
+    assert math.log(OSCILLATING_PP_M / 2 / DEFAULT_ATOL[0]) == pytest.approx(10.82, abs=0.01)  # HOPF_EXIT's floor
     up = max(FOLD_UP + fold_passage_s(*NEAR_FOLD_UP[:2], FOLD_UP - NEAR_FOLD_UP[2], RAMP_RATE) * RAMP_RATE, HOPF_EXIT)
     down = FOLD_LOW - fold_passage_s(*NEAR_FOLD_LOW[:2], NEAR_FOLD_LOW[2] - FOLD_LOW, RAMP_RATE) * RAMP_RATE
     output = WINDOW_S * RAMP_RATE + 3.0 * supply.noise_rms

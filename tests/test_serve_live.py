@@ -237,8 +237,8 @@ def test_a_growing_record_has_the_layout_of_a_run_file(tmp_path):
 
 @pytest.mark.parametrize("fills_at", ["an append", "the publish"])
 def test_a_disk_that_fills_while_recording_leaves_no_file(tmp_path, monkeypatch, fills_at):
-    from analysis.runfiles import growing as growing_runfile
     from analysis.base.atomic import WriteError, ensure_free_space
+    from analysis.runfiles import growing as growing_runfile
 
     calls = []
 
