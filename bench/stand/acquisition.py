@@ -131,7 +131,8 @@ class Acquisition:
         for block in self._stand:
             self._pieces["displacement"].append(block.data["displacement"])
             self._pieces["angular_velocity"].append(block.data["angular_velocity"])
-            self._pieces["supply_pressure"].append(block.supply_pressure_pa)
+            self._pieces["supply_pressure"].append(block.data["supply_pressure"] if self._stand.analogue
+                                                   else block.supply_pressure_pa)
             self._truth_pieces.append(block.truth)
             yield block
         self._done = True

@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
 #: Keys of the random streams; never renumber (it would change every run's noise).
 STREAMS = {"supply": 1, "probe": 2, "tachometer": 3, "manometer": 4, "analyser_displacement": 5,
-           "analyser_angular_velocity": 6}
+           "analyser_angular_velocity": 6, "manometer_before": 7, "analyser_supply_pressure": 8}
 
 
 #: The analogue world is simulated at least this fast [Hz] whatever the analyser's rate,

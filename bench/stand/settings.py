@@ -17,6 +17,10 @@ from bench.errors import BadInput
 from bench.stand.limits import LIMITS
 from sensors.analyser import SAMPLE_RATES
 
+#: What the supply_pressure channel records: the gauge's readings at its own rate, or its
+#: analogue output sampled by an analyser input at the analyser's rate.
+MANOMETER_OUTPUTS = ("reading", "analogue")
+
 
 class SettingsError(BadInput, ValueError):
     """A setting outside what the stand can do."""
@@ -86,6 +90,11 @@ class RunSettings:
         Device constants replacing the profile's, by dotted
         name (``"coefficients.restitution"``, ``"geometry.leak_height"``, ``"mass"``), SI;
         what a calibration varies.
+    manometer_output : str
+        ``"reading"``: the supply_pressure channel is the gauge's readings at its own rate
+        [bar]; ``"analogue"``: its analogue output (a zero-order hold of the same readings)
+        through an analyser input, at the analyser's rate [V]. The channel's sensor fields
+        record which.
     """
 
     supply_pressure: float = 1.8e5
@@ -99,6 +108,7 @@ class RunSettings:
     seed: int = 0
     ideal: bool = False
     overrides: tuple[tuple[str, float], ...] = ()
+    manometer_output: str = "reading"
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in LIMITS.items():
@@ -113,6 +123,9 @@ class RunSettings:
                                 f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}", setting="sample_rate")
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
             raise SettingsError(f"seed={self.seed!r} must be a non-negative integer", setting="seed")
+        if self.manometer_output not in MANOMETER_OUTPUTS:
+            raise SettingsError(f"manometer_output={self.manometer_output!r} must be one of "
+                                f"{', '.join(MANOMETER_OUTPUTS)}", setting="manometer_output")
 
     def device(self) -> Device:
         """The profile's device with this run's overrides, hole radius and mass."""
