@@ -385,7 +385,7 @@ def _commit(pending: list[_Pending], replace: bool, state: _Deferral) -> list[Pa
     (they are this writer's own, new files).
     """
     for p in pending:
-        _fsync(p.tmp)
+        fsync(p.tmp)
         os.chmod(p.tmp, p.mode)
     done: list[Path] = []
     replaced: list[Path] = []
@@ -498,7 +498,8 @@ def atomic_target(path: Path, *, copy_of: Path | None = None, defer_body: bool =
         yield tmp
 
 
-def _fsync(path: Path) -> None:
+def fsync(path: Path) -> None:
+    """Flush a file's (or a folder's) data to disk: before it is renamed into place, and after."""
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)

@@ -47,6 +47,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from analysis.base.atomic import fsync
+
 #: Environment variable naming the folder of compiled code (default ``~/.cache/vibrobench``).
 CACHE_ENV = "VIBROBENCH_CACHE"
 
@@ -450,14 +452,14 @@ class KernelSet:
                 cc = self._compiler(tmp)
                 cc.compile()
             built = Path(tmp) / cc.output_file
-            _fsync(built)
+            fsync(built)
             # the digest first, then the module, each renamed into place only once on disk
             digest = Path(tmp) / "digest"
             digest.write_text(_sha256(built))
-            _fsync(digest)
+            fsync(digest)
             os.replace(digest, _digest_path(path))
             os.replace(built, path)
-            _fsync(path.parent)
+            fsync(path.parent)
 
     def _compiler(self, output_dir: str) -> Any:
         """The ahead-of-time compiler (``numba.pycc.CC``) set up for the set's exports."""
@@ -492,15 +494,6 @@ def _intact(path: Path) -> bool:
         return _digest_path(path).read_text().strip() == _sha256(path)
     except OSError:
         return False
-
-
-def _fsync(path: Path) -> None:
-    """Flush a file's (or a folder's) data to disk before it is renamed into place."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 _SAID: set[str] = set()
