@@ -115,6 +115,7 @@ def trigger_points(x: np.ndarray, fs: float, trigger: Trigger) -> tuple[np.ndarr
     fs : float
         Sample rate [Hz].
     trigger : Trigger
+        Level, slope, hysteresis and pretrigger.
 
     Returns
     -------
@@ -160,6 +161,7 @@ def triggered_records(
     fs : float
         Sample rate of ``x`` and of the trigger signal [Hz].
     trigger : Trigger
+        Level, slope, hysteresis and pretrigger.
     length : int
         Record length [samples].
     n_records : int, optional

@@ -140,6 +140,7 @@ def write_run(
     channels : sequence of RecordedChannel
         At least one channel.
     mode : {"simulated", "measured"}
+        Where the channels come from: the simulator, or a measurement (imported included).
     start_time : str, optional
         ISO 8601 with time zone; now (UTC) if omitted.
     settings : Mapping[str, float], optional

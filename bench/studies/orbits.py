@@ -61,9 +61,12 @@ class Return:
 
     Attributes
     ----------
-    x : ndarray  Section coordinates where it returns.
-    period : float  Time taken [s].
-    z_max, z_min : float  Highest and lowest lift on the way [m] (z_min < 0: it hit the seat).
+    x : ndarray
+        Section coordinates where it returns.
+    period : float
+        Time taken [s].
+    z_max, z_min : float
+        Highest and lowest lift on the way [m] (z_min < 0: it hit the seat).
     """
 
     x: np.ndarray
@@ -170,12 +173,18 @@ class Orbit:
     Attributes
     ----------
     setting : Setting
-    x : ndarray  Its point on the section (z [m], P_K [Pa][, P_1 [Pa]]) at the top of the flight.
-    period : float  [s].
-    z_max, z_min : float  Highest and lowest lift [m]; z_min < 0 means it impacts the seat.
-    multipliers : tuple of complex  The nontrivial Floquet multipliers (eigenvalues of dP/dx).
-    residual : float  |P(x) - x| in section scales [-].
-    jacobian : ndarray  dP/dx at x.
+    x : ndarray
+        Its point on the section (z [m], P_K [Pa][, P_1 [Pa]]) at the top of the flight.
+    period : float
+        [s].
+    z_max, z_min : float
+        Highest and lowest lift [m]; z_min < 0 means it impacts the seat.
+    multipliers : tuple of complex
+        The nontrivial Floquet multipliers (eigenvalues of dP/dx).
+    residual : float
+        |P(x) - x| in section scales [-].
+    jacobian : ndarray
+        dP/dx at x.
     """
 
     setting: Setting
@@ -234,9 +243,15 @@ def shoot(s: Setting, x0: np.ndarray, *, z_level: float | None = None, tol: floa
     Parameters
     ----------
     s : Setting
-    x0 : ndarray  A first guess on the section (z [m], P_K [Pa][, P_1 [Pa]]).
-    z_level : float or None  The section's lower limit [m]; None: :func:`section_level`.
-    tol : float  Newton stops when |P(x) - x| is below this in section scales [-].
+        Where the cycle is sought.
+    x0 : ndarray
+        A first guess on the section (z [m], P_K [Pa][, P_1 [Pa]]).
+    z_level : float or None
+        The section's lower limit [m]; None: :func:`section_level`.
+    tol : float
+        Newton stops when |P(x) - x| is below this in section scales [-].
+    max_iter : int
+        Newton steps at most.
 
     Raises
     ------
@@ -326,11 +341,15 @@ class Branch:
 
     Attributes
     ----------
-    parameter : str  The parameter's name (a Setting field, SI).
-    values : ndarray  Its values [SI].
+    parameter : str
+        The parameter's name (a Setting field, SI).
+    values : ndarray
+        Its values [SI].
     orbits : tuple of Orbit
-    folds : tuple of float  Parameter values where the branch turns back (a multiplier crosses +1) [SI].
-    end : str  Why continuation stopped.
+    folds : tuple of float
+        Parameter values where the branch turns back (a multiplier crosses +1) [SI].
+    end : str
+        Why continuation stopped.
     """
 
     parameter: str
@@ -351,11 +370,20 @@ def continue_cycles(s: Setting, name: str, lo: float, hi: float, x0: np.ndarray,
 
     Parameters
     ----------
-    s : Setting  Where to start.  name : str  supply_pressure, tightening or hole_radius.
-    lo, hi : float  The parameter's range [SI].
-    x0 : ndarray  A section point near a cycle at ``s``.
-    direction : float  +1 towards ``hi`` first, -1 towards ``lo``.
-    ds, ds_max, ds_min : float  Arclength steps in scaled units [-].
+    s : Setting
+        Where to start.
+    name : str
+        The parameter: supply_pressure, tightening or hole_radius.
+    lo, hi : float
+        The parameter's range [SI].
+    x0 : ndarray
+        A section point near a cycle at ``s``.
+    direction : float
+        +1 towards ``hi`` first, -1 towards ``lo``.
+    ds, ds_max, ds_min : float
+        Arclength steps in scaled units [-].
+    max_points : int
+        Cycles on the branch at most.
     """
     pscale = PARAM_SCALE[name]
     n = _section_dim(s)
@@ -487,11 +515,16 @@ class Diagram:
     Attributes
     ----------
     parameter : str
-    floats : tuple of FloatPoint  On the parameter grid.
-    lift_off : tuple of float  Where the seat stops holding [SI].
-    hopf : tuple of float  Where the float's mode crosses the imaginary axis [SI].
-    branches : tuple of Branch  Cycle branches found (from runs from rest, then continued).
-    from_rest : tuple of (float, float)  Peak-to-peak [m] of the run from rest at each grid value
+    floats : tuple of FloatPoint
+        On the parameter grid.
+    lift_off : tuple of float
+        Where the seat stops holding [SI].
+    hopf : tuple of float
+        Where the float's mode crosses the imaginary axis [SI].
+    branches : tuple of Branch
+        Cycle branches found (from runs from rest, then continued).
+    from_rest : tuple of (float, float)
+        Peak-to-peak [m] of the run from rest at each grid value
         (0 when it does not fly), as the apex-to-apex range of its second half.
     """
 

@@ -84,9 +84,12 @@ class Setting:
 
     Parameters
     ----------
-    device : Device  The lid, chamber, gas and closures.
-    op : OperatingPoint  Set-point [Pa], tightening [m], hole angle [rad].
-    line : SupplyLine  Regulator conductance and line volume; conductance 0 is an ideal supply.
+    device : Device
+        The lid, chamber, gas and closures.
+    op : OperatingPoint
+        Set-point [Pa], tightening [m], hole angle [rad].
+    line : SupplyLine
+        Regulator conductance and line volume; conductance 0 is an ideal supply.
     """
 
     device: Device
@@ -118,15 +121,23 @@ def setting(supply_pressure: float, tightening: float, *, hole_radius: float | N
 
     Parameters
     ----------
-    supply_pressure : float  Regulator set-point, absolute [Pa].
-    tightening : float  H_z [m].
-    hole_radius : float or None  r_h [m]; None keeps the profile's.
-    hole_angle : float  gamma [rad].
-    mass : float or None  Lid mass M [kg]; None keeps the profile's.
-    profile : str  Profile name or .toml path (ignored when ``device`` is given).
-    ideal_supply : bool  P_1 pinned to the set-point; else the stand's regulator and line
+    supply_pressure : float
+        Regulator set-point, absolute [Pa].
+    tightening : float
+        H_z [m].
+    hole_radius : float or None
+        r_h [m]; None keeps the profile's.
+    hole_angle : float
+        gamma [rad].
+    mass : float or None
+        Lid mass M [kg]; None keeps the profile's.
+    profile : str
+        Profile name or .toml path (ignored when ``device`` is given).
+    ideal_supply : bool
+        P_1 pinned to the set-point; else the stand's regulator and line
         (:class:`bench.stand.supply.AirSupply`), whose droop is the line's pressure state.
-    device : Device or None  A device to use instead of the profile's.
+    device : Device or None
+        A device to use instead of the profile's.
     """
     from bench.stand.supply import AirSupply
 
@@ -212,13 +223,20 @@ class Equilibrium:
 
     Attributes
     ----------
-    kind : str  ``"seated"`` or ``"floating"``.
-    state : ndarray (6,)  The full state there, SI (theta = 0).
-    lift : float  z [m] (< 0 seated: the contact's compression).
-    chamber_pressure, inlet_pressure : float  P_K and P_1 [Pa].
-    lift_pressure : float  The P_K at which the seated lid lifts [Pa].
-    inflow, gap_flow, hole_flow : float  W1, W2, W3 [kg/s].
-    residual : float  Largest |rhs| of (v', P_K', P_1') over its scale: v' in g, P_K' in P_K per second [-].
+    kind : str
+        ``"seated"`` or ``"floating"``.
+    state : ndarray (6,)
+        The full state there, SI (theta = 0).
+    lift : float
+        z [m] (< 0 seated: the contact's compression).
+    chamber_pressure, inlet_pressure : float
+        P_K and P_1 [Pa].
+    lift_pressure : float
+        The P_K at which the seated lid lifts [Pa].
+    inflow, gap_flow, hole_flow : float
+        W1, W2, W3 [kg/s].
+    residual : float
+        Largest |rhs| of (v', P_K', P_1') over its scale: v' in g, P_K' in P_K per second [-].
     """
 
     kind: str
@@ -244,8 +262,10 @@ class Equilibria:
 
     Attributes
     ----------
-    seated : Equilibrium  The seated balance, computed whether or not it holds (its margin says).
-    floats : tuple of Equilibrium  Floating states, lowest lift first (empty: nothing lifts).
+    seated : Equilibrium
+        The seated balance, computed whether or not it holds (its margin says).
+    floats : tuple of Equilibrium
+        Floating states, lowest lift first (empty: nothing lifts).
     """
 
     seated: Equilibrium
@@ -284,7 +304,9 @@ def equilibria(setting_: Setting, n_scan: int = 160) -> Equilibria:
     Parameters
     ----------
     setting_ : Setting
-    n_scan : int  Points of the lift scan that brackets the floats (geometric, 1 nm to the top);
+        The device on its supply at one operating point.
+    n_scan : int
+        Points of the lift scan that brackets the floats (geometric, 1 nm to the top);
         0 skips the floats (only the seated balance is wanted).
     """
     p, table = setting_.packed()
@@ -337,12 +359,18 @@ def jacobian(p: np.ndarray, table: np.ndarray, y: np.ndarray, states: tuple[int,
 
     Parameters
     ----------
-    p, table : ndarray  Packed parameters and set-point table.
-    y : ndarray (6,)  Where to linearise, SI.
-    states : tuple of int  The state indices kept (rows and columns).
-    steps : ndarray (6,) or None  Steps per state [SI]; None: :func:`difference_steps`.
-    t : float  Time [s] (the set-point table's).
-    fn : callable  A right-hand side with :func:`bench.device.model.rhs`'s signature (tests pass a known one).
+    p, table : ndarray
+        Packed parameters and set-point table.
+    y : ndarray (6,)
+        Where to linearise, SI.
+    states : tuple of int
+        The state indices kept (rows and columns).
+    steps : ndarray (6,) or None
+        Steps per state [SI]; None: :func:`difference_steps`.
+    t : float
+        Time [s] (the set-point table's).
+    fn : callable
+        A right-hand side with :func:`bench.device.model.rhs`'s signature (tests pass a known one).
     """
     h = difference_steps(y, p) if steps is None else steps
     n = len(states)
@@ -383,19 +411,31 @@ class ReducedTerms:
 
     Attributes
     ----------
-    area : float  A [m^2].  mass : float  M [kg].
-    stiffness : float  C, the spring (and seat, if seated) [N/m].
-    damping : float  c at the equilibrium (squeeze film + residual) [kg/s].
-    gas_factor : float  a = n R T / V [J/(kg m^3)] = [Pa/kg].
-    flow_lift : float  W_z = d(W2 + W3)/dz [kg/(s m)].
-    flow_pressure : float  K_a = d(W2 + W3)/dP_K - dW1/dP_K [kg/(s Pa)].
-    tau : float  Chamber time constant 1 / (a K_a) [s].
-    gas_spring : float  K_g = n A^2 P_K / V [N/m].
-    aerostatic_stiffness : float  k_a = A W_z / K_a [N/m].
-    critical_damping : float  The c that puts the cubic's roots on the imaginary axis [kg/s]
+    area : float
+        A [m^2].  mass : float  M [kg].
+    stiffness : float
+        C, the spring (and seat, if seated) [N/m].
+    damping : float
+        c at the equilibrium (squeeze film + residual) [kg/s].
+    gas_factor : float
+        a = n R T / V [J/(kg m^3)] = [Pa/kg].
+    flow_lift : float
+        W_z = d(W2 + W3)/dz [kg/(s m)].
+    flow_pressure : float
+        K_a = d(W2 + W3)/dP_K - dW1/dP_K [kg/(s Pa)].
+    tau : float
+        Chamber time constant 1 / (a K_a) [s].
+    gas_spring : float
+        K_g = n A^2 P_K / V [N/m].
+    aerostatic_stiffness : float
+        k_a = A W_z / K_a [N/m].
+    critical_damping : float
+        The c that puts the cubic's roots on the imaginary axis [kg/s]
         (0 when stable without damping).
-    cubic : tuple of 4 floats  M, M/tau + c, C + c/tau + K_g, C/tau + A a W_z (s^3 .. s^0).
-    roots : tuple of complex  The cubic's roots [1/s].
+    cubic : tuple of 4 floats
+        M, M/tau + c, C + c/tau + K_g, C/tau + A a W_z (s^3 .. s^0).
+    roots : tuple of complex
+        The cubic's roots [1/s].
     """
 
     area: float
@@ -455,11 +495,16 @@ class Linearisation:
     Attributes
     ----------
     equilibrium : Equilibrium
-    states : tuple of str  Names of the lift block's states (rows and columns of ``jacobian``).
-    jacobian : ndarray  d(rhs)/dy over the lift block, SI.
-    eigenvalues : tuple of complex  The lift block's eigenvalues, largest real part first [1/s].
-    rotation : float  omega's own eigenvalue, -2 b |omega| / I or -b / I [1/s] (decoupled).
-    mode : Mode  The float mode: the oscillatory eigenvalue with the largest real part (the
+    states : tuple of str
+        Names of the lift block's states (rows and columns of ``jacobian``).
+    jacobian : ndarray
+        d(rhs)/dy over the lift block, SI.
+    eigenvalues : tuple of complex
+        The lift block's eigenvalues, largest real part first [1/s].
+    rotation : float
+        omega's own eigenvalue, -2 b |omega| / I or -b / I [1/s] (decoupled).
+    mode : Mode
+        The float mode: the oscillatory eigenvalue with the largest real part (the
         largest real eigenvalue if none oscillates).
     reduced : ReducedTerms
     """
@@ -519,8 +564,10 @@ class StabilityAnalysis:
     ----------
     setting : Setting
     equilibria : Equilibria
-    seated : Linearisation  At the seated balance (meaningful when it holds).
-    floats : tuple of Linearisation  One per floating equilibrium.
+    seated : Linearisation
+        At the seated balance (meaningful when it holds).
+    floats : tuple of Linearisation
+        One per floating equilibrium.
     """
 
     setting: Setting
@@ -585,8 +632,10 @@ def boundaries(at: Callable[[float], Setting], grid: np.ndarray) -> tuple[tuple[
 
     Parameters
     ----------
-    at : callable  Parameter value -> Setting.
-    grid : ndarray  Increasing parameter values to scan.
+    at : callable
+        Parameter value -> Setting.
+    grid : ndarray
+        Increasing parameter values to scan.
 
     Returns
     -------

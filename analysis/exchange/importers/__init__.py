@@ -70,6 +70,7 @@ def import_file(
     Parameters
     ----------
     src, dst : str or path-like
+        The foreign recording, and the run file to write.
     fmt : str, optional
         A :data:`FORMATS` key; default from the extension of ``src``.
     force : bool

@@ -393,7 +393,8 @@ def fit(targets: Sequence[Target], free: Sequence[FreeConstant], *, setup: Setup
         Of the relative residuals [-].
     starts : int
         Number of starts; the first is the base profile's values.
-    progress : object with ``update(n)`` and ``set_postfix_str(s)``, optional (a tqdm bar).
+    progress : object with ``update(n)`` and ``set_postfix_str(s)``, optional
+        A progress bar (tqdm's) told of every run and the best cost so far.
 
     Raises
     ------
