@@ -1,4 +1,8 @@
-"""Figures of docs/model.md that no command draws by itself: ``python docs/make_figures.py [hysteresis]``.
+"""The README's and docs/model.md's figures from today's code: ``python docs/make_figures.py [NAME ...]``.
+
+``readme``: the README's two pictures, made by the commands a user runs: ``bench run --pressure
+1.8 --seed 1`` drawn by ``bench plot`` (docs/img/run.png), and ``bench map --pressure
+1.1:2.5:0.1 --tightening 0:2:0.25 --fast`` (docs/img/map.png), both on the default profile.
 
 ``hysteresis``: the running stand turned up and down across the onset at H_z 0.5 mm (`lab`), its
 displacement's peak-to-peak against the regulator's output, going up and coming down, over the
@@ -137,6 +141,44 @@ def hysteresis_tightening(path: Path = IMG / "hysteresis-tightening.png", seed: 
     for tr in result.transitions:
         print(f"{tr.kind}: t {tr.time_s:.2f} s, tightening {tr.tightening_m * 1e3:.4f} mm")
     return path
+
+
+def _bench(*args: str) -> None:
+    """One ``bench`` command in its own process, as a user runs it; its failure is this script's."""
+    import subprocess
+
+    subprocess.run([sys.executable, "-m", "bench", *args], check=True, stdout=subprocess.DEVNULL)
+
+
+#: The README's map: the default profile over pressure [bar] and tightening [mm], by the fast path.
+README_MAP = ("--pressure", "1.1:2.5:0.1", "--tightening", "0:2:0.25")
+
+
+def readme(folder: Path = IMG, *, duration_s: float = 2.0, map_axes: tuple[str, ...] = README_MAP) -> list[Path]:
+    """The README's run and map figures into ``folder``; returns their paths.
+
+    Parameters
+    ----------
+    folder : Path
+        Where run.png and map.png go.
+    duration_s : float
+        Length of the run and of each map cell [s].
+    map_axes : tuple of str
+        The map's two axes as ``bench map`` takes them.
+    """
+    import shutil
+    import tempfile
+
+    folder.mkdir(parents=True, exist_ok=True)
+    run_png, map_png = folder / "run.png", folder / "map.png"
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Path(tmp) / "run.h5"
+        _bench("run", "--pressure", "1.8", "--seed", "1", "--duration", str(duration_s), "--out", str(run))
+        _bench("plot", str(run), "-o", str(run_png), "--force")
+        _bench("map", *map_axes, "--fast", "--duration", str(duration_s), "--no-progress", "--out",
+               str(Path(tmp) / "map"))
+        shutil.copyfile(Path(tmp) / "map" / "map.png", map_png)
+    return [run_png, map_png]
 
 
 if __name__ == "__main__":
