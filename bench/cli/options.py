@@ -101,11 +101,21 @@ def check_output(option: str, path: Path, suffixes: tuple[str, ...], what: str, 
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{option} {path}: cannot create folder {parent}: {exc.strerror or exc}") from None
+    return free_to_write(option, path, force)
+
+
+def free_to_write(option: str, path: Path, force: bool) -> Path:
+    """``path`` in a writable folder (which exists), not there or to be replaced (``force``).
+
+    The check every output shares, before any work: the write's last step compares what it
+    finds with what was seen here, so a file written meanwhile is refused or reported.
+    """
+    parent = path.parent
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{option} {path}: folder {parent} is not writable")
     from analysis.base.atomic import expect
 
-    expect(path)  # the write's last step compares: a file written meanwhile is refused or reported
+    expect(path)
     if path.exists() and not force:
         raise UserError(f"{option} {path}: file exists; use --force to replace it")
     return path

@@ -7,7 +7,6 @@ is :class:`bench.cli.options.UserError`, exit status 2; a file that cannot be re
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,7 +16,7 @@ import click
 
 from analysis.base.errors import FileError
 from analysis.base.text import printable
-from bench.cli.options import UserError
+from bench.cli.options import UserError, free_to_write
 
 if TYPE_CHECKING:  # the reader imports h5py and numpy: not for --help
     from analysis.runfiles.reader import Channel, Run
@@ -85,17 +84,9 @@ def target(option: str, path: Path, suffixes: tuple[str, ...], force: bool) -> P
     """Check an output file before any work: its suffix, a writable folder, no unasked replacing."""
     if path.suffix.lower() not in suffixes:
         raise UserError(f"{option} {path}: must end in {' or '.join(suffixes)}")
-    parent = path.parent
-    if not parent.is_dir():
-        raise UserError(f"{option} {path}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{option} {path}: folder {parent} is not writable")
-    from analysis.base.atomic import expect
-
-    expect(path)  # the write's last step compares: a file written meanwhile is refused or reported
-    if path.exists() and not force:
-        raise UserError(f"{option} {path}: file exists; use --force to replace it")
-    return path
+    if not path.parent.is_dir():
+        raise UserError(f"{option} {path}: folder {path.parent} does not exist")
+    return free_to_write(option, path, force)
 
 
 @contextmanager

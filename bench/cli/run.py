@@ -86,6 +86,19 @@ def rrd_guarded(blocks: Any, rrd: Path | None) -> Any:
     return guarded(blocks, rrd, RRD_BYTES_PER_SAMPLE)
 
 
+def reachable(connect: str) -> str:
+    """``--connect``'s address, checked before any work: a bad URL or no server there is bad input."""
+    from bench.live.stream import LiveError, check_reachable
+
+    try:
+        check_reachable(connect)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--connect") from None
+    except LiveError as exc:
+        raise UserError(f"--connect {connect}: {exc}") from None
+    return connect
+
+
 @contextmanager
 def live_session(*, view: bool, connect: str | None, rrd: Path | None, force: bool = False) -> Iterator[Any]:
     """The open recording for the block (None when nothing is to be streamed).
@@ -99,15 +112,10 @@ def live_session(*, view: bool, connect: str | None, rrd: Path | None, force: bo
         return
     from analysis.base.atomic import WriteError, atomic_target
     from bench.live.rrd_file import abandon, disk_full
-    from bench.live.stream import LiveError, ViewerUnavailable, check_reachable, close_recording, open_recording
+    from bench.live.stream import LiveError, ViewerUnavailable, close_recording, open_recording
 
     if connect:
-        try:
-            check_reachable(connect)
-        except ValueError as exc:
-            raise click.BadParameter(str(exc), param_hint="--connect") from None
-        except LiveError as exc:
-            raise UserError(f"--connect {connect}: {exc}") from None
+        reachable(connect)
     with ExitStack() as stack:
         stack.enter_context(_refused_if_taken(rrd))
         tmp = stack.enter_context(atomic_target(rrd, replace=force)) if rrd else None

@@ -28,17 +28,11 @@ def live_observers(rrd: Path | None, connect: str | None, force: bool):
     """The factory of each measurement's live view (``--rrd``, ``--connect``), the sinks checked now; None: no view."""
     if rrd is None and connect is None:
         return None
-    from bench.cli.run import rrd_output
-    from bench.live.stream import LiveError, check_reachable
+    from bench.cli.run import reachable, rrd_output
 
     rrd = rrd_output(rrd, force)
     if connect:
-        try:
-            check_reachable(connect)
-        except ValueError as exc:
-            raise click.BadParameter(str(exc), param_hint="--connect") from None
-        except LiveError as exc:
-            raise UserError(f"--connect {connect}: {exc}") from None
+        reachable(connect)
 
     def views(number: int, plan, stand):
         from bench.cli.serve_view import ServedView
