@@ -21,6 +21,7 @@ import click
 from analysis.base.errors import FileError
 from analysis.base.text import format_number, printable
 from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from bench.cli.options import UserError
 from bench.cli.reading import FILE_FORMATS, FORMAT_ALIASES, AliasedChoice, FiniteFloatRange
 
 if TYPE_CHECKING:
@@ -49,30 +50,53 @@ _COLUMNS = (  # header, JSON key, format
 @click.command("analyze")
 @click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print the contract JSON (an array for several files).")
+@click.option("--csv", "as_csv", is_flag=True,
+              help="Print one CSV row per file: its settings and analysis (the fields of bench runs --json).")
+@click.option("--parquet", "parquet", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Also write those rows as this Parquet file (.parquet).")
+@click.option("--force", is_flag=True, help="Replace the --parquet file if it exists.")
 @click.option("--channel", metavar="NAME", help="Displacement channel to use when there are several.")
 @click.option("--write-back", "write", is_flag=True, help="Store the results in each file as /entry/analysis.")
 @click.option("--max-duration", "max_duration_s", type=FiniteFloatRange(min=0.0, min_open=True), default=None,
               help="Read and analyse only the last S seconds of each channel (the steady state is at the "
                    "end) [s]; a longer record is reported as cut  [default: the whole record]")
-def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: bool,
-            max_duration_s: float | None) -> None:
+def analyze(files: tuple[Path, ...], as_json: bool, as_csv: bool, parquet: Path | None, force: bool,
+            channel: str | None, write: bool, max_duration_s: float | None) -> None:
     """Analyse run files: vibration regime, frequency, amplitude, spin, supply pressure.
 
-    Prints a table (one row per file), or with --json the contract's JSON. A bad file gets
-    a one-line error on stderr and the others are still analysed; the exit status is 1 if
-    any file failed.
+    A FILE may be a folder: every run file in it. Prints a table (one row per file), with
+    --json the contract's JSON, with --csv one row per file of its settings and analysis. A
+    bad file gets a one-line error on stderr and the others are still analysed; the exit
+    status is 1 if any file failed. A folder's catalogue (bench runs) takes the analysis.
     """
-    from analysis.estimators.pipeline import analyze_file
+    from analysis.catalogue import record
+    from analysis.estimators.pipeline import analyze_run
+    from analysis.runfiles.reader import read_run
+    from bench.cli.talk import progress
 
+    if as_json and as_csv:
+        raise UserError("--json and --csv: choose one")
+    if parquet is not None:
+        from bench.cli.reading import target
+
+        target("--parquet", parquet, (".parquet",), force)
     if write:  # (importlib.metadata behind it: not for a plain analysis)
         from analysis.estimators.writeback import write_back
     results: list[RunAnalysis] = []
-    failed = False
-    for path in files:
+    rows: list[dict] = []
+    paths, failed = _expand(files)
+    for i, path in enumerate(paths):
+        if len(paths) > 1:
+            progress(f"analysing {path} ({i + 1}/{len(paths)})")
         try:
-            result = analyze_file(path, channel=channel, max_duration=max_duration_s)
+            run = read_run(path, max_duration=max_duration_s)
+            result = analyze_run(run, channel=channel, max_duration=max_duration_s)
             if write:
                 write_back(path, result)
+            if channel is None and max_duration_s is None:  # the catalogue holds the default analysis
+                record(path, result.to_dict())
+            if as_csv or parquet is not None:
+                rows.append(_row(run, result, path))
         except MemoryError:
             click.echo(f"error: {printable(path)}: analysis: out of memory", err=True)
             failed = True
@@ -86,16 +110,68 @@ def analyze(files: tuple[Path, ...], as_json: bool, channel: str | None, write: 
             failed = True
             continue
         results.append(result)
+    if parquet is not None and rows:
+        _write_parquet(rows, parquet, force)
     if as_json:
         payload = [r.to_dict() for r in results]
-        if len(files) > 1:
+        if len(paths) > 1 or any(p.is_dir() for p in files):
             click.echo(json.dumps(payload, indent=2))
         elif payload:
             click.echo(json.dumps(payload[0], indent=2))
+    elif as_csv:
+        if rows:
+            from bench.cli.catalogue import csv_text
+
+            click.echo(csv_text(rows), nl=False)
     elif results:
         click.echo(_table(results))
+    if parquet is not None and rows:
+        click.echo(str(parquet), err=as_csv or as_json)  # stdout stays the CSV's or the JSON's
     if failed:
         _fail()
+
+
+def _expand(files: tuple[Path, ...]) -> tuple[list[Path], bool]:
+    """The files to analyse, a folder as its run files; and whether a folder had none (a failure)."""
+    from analysis.catalogue.folder import run_file_names
+
+    paths: list[Path] = []
+    failed = False
+    for path in files:
+        if not path.is_dir():
+            paths.append(path)
+            continue
+        try:
+            names = run_file_names(path)
+        except OSError as exc:
+            click.echo(f"error: {printable(path)}: folder: cannot be listed ({printable(exc.strerror or exc)})",
+                       err=True)
+            failed = True
+            continue
+        if not names:
+            click.echo(f"error: {printable(path)}: folder: holds no run file (.h5, .hdf5, .nxs)", err=True)
+            failed = True
+        paths += [path / n for n in names]
+    return paths, failed
+
+
+def _row(run, result: RunAnalysis, path: Path) -> dict:
+    """The file's settings and this analysis, as ``bench runs`` lists them (its fields, lab units)."""
+    from analysis.catalogue.entries import file_stamp, from_run, with_analysis
+
+    return with_analysis(from_run(run, file_stamp(path)), result.to_dict()).row(path.parent)
+
+
+def _write_parquet(rows: list[dict], out: Path, force: bool) -> None:
+    import pandas as pd
+
+    from analysis.base.atomic import atomic_target
+    from analysis.catalogue.entries import FIELDS
+    from bench.cli.reading import writing
+
+    frame = pd.DataFrame(rows, columns=list(FIELDS))
+    with writing("--parquet", out), atomic_target(out, replace=force) as tmp:
+        frame.to_parquet(tmp, index=False)
 
 
 @click.command("import")

@@ -45,6 +45,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
              "Quick look: lift z(t) and its last cycles (crests, troughs, f marked), its spectrum, spin."),
     "runup": ("bench.cli.runup:runup",
               "Spectrogram (STFT) of the run from rest; per time slice the dominant frequency, the peak to peak and the spin."),
+    "runs": ("bench.cli.catalogue:runs",
+             "List the run files of folders with their settings and analysis, from a catalogue kept beside them."),
+    "compare": ("bench.cli.catalogue:compare",
+                "Compare run files side by side: settings and results, what differs first; an overlay figure."),
     "serve": ("bench.cli.serve:serve",
               "Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream."),
 }
@@ -195,5 +199,12 @@ def _signals_as_interrupts() -> Iterator[None]:
 
 @click.group(cls=BenchGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="vibrobench", prog_name="vibrobench")
-def cli() -> None:
+@click.option("-q", "--quiet", is_flag=True, help="Say nothing but the results and the errors.")
+@click.option("-v", "--verbose", count=True,
+              help="Say what the work is doing even when stderr is not a terminal, and what a cache held.")
+@click.pass_context
+def cli(ctx: click.Context, quiet: bool, verbose: int) -> None:
     """vibrobench: a virtual test bench for a self-exciting pneumatic vibroactuator."""
+    from bench.cli.talk import set_level
+
+    set_level(ctx, quiet, verbose)

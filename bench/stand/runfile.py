@@ -133,10 +133,14 @@ def write_run(run: Run, path: Path, *, force: bool = False, truth: str = "decima
         for name, values, units in run.schedule.file_items():
             write_dataset(group, name, values, units)
 
-    return write_runfile(
+    written = write_runfile(
         path, channel_specs(run), mode="simulated", start_time=run.start_time, settings=contract,
         creator=f"vibrobench {__version__}", force=force, compress=True, extra_settings=extra,
         entry_fields=[("duration", s.duration, "s")],
         collections={"air_supply": run.instruments.supply_for(s).nx_attributes(),
                      "analyser": run.instruments.analyser.nx_attributes()},
         extend=extend)
+    from analysis.catalogue import record
+
+    record(written, probe_first=False)  # the folder's catalogue of runs, where it has one (bench runs)
+    return written

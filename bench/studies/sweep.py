@@ -191,7 +191,7 @@ def run_task(task: Task) -> dict:
 
     Top-level so that worker processes and Dask workers can unpickle it.
     """
-    from analysis.estimators.pipeline import analyze_file, analyze_run
+    from analysis.estimators.pipeline import analyze_run
     from bench.stand.acquisition import simulate
     from bench.stand.inmemory import analysis_run
     from bench.stand.runfile import write_run
@@ -207,7 +207,7 @@ def run_task(task: Task) -> dict:
         if task.path is None:
             return result_row(task, analyze_run(analysis_run(run, name=task.key)))
         write_run(run, task.path, force=True)
-        return result_row(task, analyze_file(task.path))
+        return result_row(task, _analysed(task.path))
     except (RunFailed, OSError, KeyboardInterrupt):
         raise
     except Exception as exc:  # noqa: BLE001 - any failure of one run is reported as that run's
@@ -227,10 +227,18 @@ def _check_device(task: Task, device) -> None:
 
 def recover_task(task: Task) -> dict:
     """The row of a task whose file was written before a kill could journal it: analyse, don't rerun."""
+    assert task.path is not None  # only tasks that write files land before their journal line
+    return result_row(task, _analysed(task.path))
+
+
+def _analysed(path: Path):
+    """The analysis of the run file ``path``, also entered in the folder's catalogue (``bench runs``)."""
+    from analysis.catalogue import record
     from analysis.estimators.pipeline import analyze_file
 
-    assert task.path is not None  # only tasks that write files land before their journal line
-    return result_row(task, analyze_file(task.path))
+    result = analyze_file(path)
+    record(path, result.to_dict(), create=True)  # a cache: never fails the run
+    return result
 
 
 def result_row(task: Task, result) -> dict:

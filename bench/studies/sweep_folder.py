@@ -4,7 +4,8 @@
   the same folder refuses in one line. The kernel drops the lock when the process ends,
   however it ends, so a killed sweep never leaves the folder locked.
 - **Own files.** A sweep's folder holds ``sweep.json``, ``journal.jsonl``, ``results.csv``,
-  ``results.parquet``, ``map.png``, the lock and one run file per setting
+  ``results.parquet``, ``map.png``, the lock, the catalogue of its runs (``.vibrobench-runs.sqlite``,
+  a cache ``bench runs`` lists) and one run file per setting
   (``NNNN-<settings>.h5``). Anything else is foreign: the sweep refuses to start there
   without ``--force`` (and even then never touches it). Only temporary files of its own
   names (``.<name>.<pid>-<random>.tmp``) whose writer is gone are ever removed.
@@ -23,13 +24,14 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from analysis.base.atomic import atomic_target, is_temporary_of, remove_stale_temporaries
+from analysis.catalogue.store import DB_FILES
 from bench.errors import BadInput
 
 MANIFEST = "sweep.json"
 JOURNAL = "journal.jsonl"
 LOCK = ".sweep.lock"
-#: Files a sweep writes besides its run files.
-OWN_FILES = (MANIFEST, JOURNAL, "results.csv", "results.parquet", "map.png", LOCK)
+#: Files a sweep writes besides its run files (the folder's catalogue of runs among them, ``bench runs``).
+OWN_FILES = (MANIFEST, JOURNAL, "results.csv", "results.parquet", "map.png", LOCK, *DB_FILES)
 
 
 class FolderError(BadInput, ValueError):

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from analysis.base.atomic import TargetExists, expect
 from analysis.base.errors import SourceFileError
+from analysis.catalogue import record
 from analysis.exchange.importers import csv, pulse_mat, uff
 from analysis.exchange.importers._common import Recording, snap_sample_rate
 from analysis.runfiles.writer import write_run
@@ -97,10 +98,12 @@ def import_file(
         raise FileExistsError(f"{dst} exists (use force to replace it)")
     recording = read_source(src, fmt)
     try:
-        return write_run(dst, recording.channels, mode="measured", start_time=recording.start_time,
-                         settings=settings, creator=f"vibrobench import ({recording.source_format})",
-                         force=force, compress=True)
+        written = write_run(dst, recording.channels, mode="measured", start_time=recording.start_time,
+                            settings=settings, creator=f"vibrobench import ({recording.source_format})",
+                            force=force, compress=True)
     except FileExistsError as exc:  # not there when checked above: another process wrote it meanwhile
         if isinstance(exc, TargetExists):
             raise
         raise TargetExists(dst) from None
+    record(written, probe_first=False)  # the folder's catalogue of runs, where it has one (bench runs)
+    return written
