@@ -7,7 +7,8 @@ Rooms, each importing only the rooms below it (import-linter checks it):
 
 - :mod:`analysis.plots` (quick-look figures) and :mod:`analysis.exchange` (importers and
   exporters: UFF58, PULSE MATLAB, CSV);
-- :mod:`analysis.pulse`: PULSE-style spectra (the FFT analyser, windows, triggers, run-up);
+- :mod:`analysis.pulse`: PULSE-style spectra (the FFT analyser, windows, triggers, run-up), and
+  beside it :mod:`analysis.catalogue`: the catalogue of a folder's runs (:func:`runs_frame`);
 - :mod:`analysis.estimators`: the estimators of ``bench analyze`` and their composition
   (:func:`analyze_file`), the typed results and their JSON;
 - :mod:`analysis.runfiles`: reading (:func:`read_run`, by the contract), probing, bounding and
@@ -29,6 +30,7 @@ if TYPE_CHECKING:
     from analysis.estimators.pipeline import analyze, analyze_file, analyze_run
     from analysis.estimators.results import ChannelResult, RunAnalysis
     from analysis.runfiles.frames import channel_series, channels_frame
+    from analysis.catalogue.folder import runs_frame
     from analysis.runfiles.reader import read_run
 
 #: Public names whose modules import the numerical libraries: loaded on first use, so that
@@ -36,7 +38,8 @@ if TYPE_CHECKING:
 _LAZY = {"analyze": "estimators.pipeline", "channel_series": "runfiles.frames",
          "channels_frame": "runfiles.frames", "analyze_file": "estimators.pipeline",
          "analyze_run": "estimators.pipeline", "read_run": "runfiles.reader",
-         "ChannelResult": "estimators.results", "RunAnalysis": "estimators.results"}
+         "ChannelResult": "estimators.results", "RunAnalysis": "estimators.results",
+         "runs_frame": "catalogue.folder"}
 
 
 def __getattr__(name: str) -> Any:
@@ -56,4 +59,5 @@ __all__ = [
     "channel_series",
     "channels_frame",
     "read_run",
+    "runs_frame",
 ]

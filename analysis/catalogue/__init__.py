@@ -8,6 +8,6 @@ hook of the writers and the analysis; :mod:`~analysis.catalogue.where` parses an
 listing's filters and sort keys (never as SQL).
 """
 
-from analysis.catalogue.folder import Listing, catalogue, record
+from analysis.catalogue.folder import Listing, catalogue, record, runs_frame
 
-__all__ = ["Listing", "catalogue", "record"]
+__all__ = ["Listing", "catalogue", "record", "runs_frame"]

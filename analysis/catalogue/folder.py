@@ -189,3 +189,37 @@ def _stored(store: Store, entry: Entry, note: str | None) -> str | None:
     except sqlite3.Error as exc:
         return note or f"{store.folder / DB_NAME}: cannot be updated ({exc}); listed from the files"
     return note
+
+
+def runs_frame(*folders: str | os.PathLike[str], where: str | None = None, analyse: bool = True):
+    """The catalogue of ``folders`` (default: the current one) as a pandas DataFrame, as ``bench runs --json``.
+
+    Parameters
+    ----------
+    *folders : str or path-like
+        Folders of run files; each keeps its catalogue (:func:`catalogue`).
+    where : str, optional
+        A filter of :mod:`analysis.catalogue.where`, e.g. ``"pressure_bar>1.5 and oscillation=sustained"``.
+    analyse : bool
+        As :func:`catalogue`'s.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per file, a column per field of :data:`analysis.catalogue.entries.FIELDS` (lab units,
+        named with them); NaN or None where unknown.
+
+    Raises
+    ------
+    analysis.catalogue.where.WhereError
+        ``where`` is not a filter of the grammar.
+    """
+    import pandas as pd
+
+    from analysis.catalogue.entries import FIELDS
+    from analysis.catalogue.where import matches, parse
+
+    node = parse(where, FIELDS) if where is not None else None
+    rows = [r for folder in (folders or (".",)) for r in catalogue(folder, analyse=analyse).rows()
+            if node is None or matches(node, r)]
+    return pd.DataFrame(rows, columns=list(FIELDS))

@@ -15,7 +15,8 @@ evaluated on each listing row (a ``dict`` of field name to number, text or None)
 a number (``=`` and ``!=`` to 9 significant digits, so ``pressure_bar=1.8`` matches a setting
 stored as 1.8e5 Pa), a text field with a text by ``=``, ``!=`` (exact) or ``~`` (contains,
 ignoring case). A field the row does not know (None: not analysed, not set, not a run file)
-satisfies no comparison, as SQL's NULL.
+makes its comparison unknown, as SQL's NULL does (:func:`truth`): a row is selected only where
+the whole filter is true.
 """
 
 from __future__ import annotations
@@ -198,16 +199,32 @@ class _Parser:
 
 
 def matches(node: Node, row: Mapping[str, Any]) -> bool:
-    """Whether ``row`` satisfies the parsed filter ``node`` (a value None satisfies no comparison)."""
+    """Whether ``row`` satisfies the parsed filter ``node``: only a filter that is true selects a row.
+
+    A comparison with an unknown value (None, NaN) is unknown, and so is ``not`` of it, as in SQL:
+    ``not (pressure_bar < 1.6)`` selects the runs at 1.6 bar or more, not the foreign files beside them.
+    """
+    return truth(node, row) is True
+
+
+def truth(node: Node, row: Mapping[str, Any]) -> bool | None:
+    """The filter's value on ``row`` in three-valued (Kleene) logic: True, False or None (unknown)."""
     if isinstance(node, Not):
-        return not matches(node.term, row)
-    if isinstance(node, All):
-        return all(matches(t, row) for t in node.terms)
-    if isinstance(node, Any_):
-        return any(matches(t, row) for t in node.terms)
+        value = truth(node.term, row)
+        return None if value is None else not value
+    if isinstance(node, All | Any_):
+        values = [truth(t, row) for t in node.terms]
+        decisive = isinstance(node, Any_)  # or: one true decides; and: one false decides
+        if decisive in values:
+            return decisive
+        return None if None in values else not decisive
+    return _compare(node, row)
+
+
+def _compare(node: Compare, row: Mapping[str, Any]) -> bool | None:
     value = row.get(node.field)
     if value is None or (isinstance(value, float) and math.isnan(value)):
-        return False
+        return None
     if isinstance(node.value, str):
         text = str(value)
         if node.op == "~":

@@ -29,11 +29,13 @@ TABLE_COLUMNS = (
 #: Formats of the other fields, where ``compare`` shows them.
 _FORMATS = dict(TABLE_COLUMNS) | {
     "hole_radius_mm": "{:.3f}", "mass_kg": "{:.4g}", "frequency_sigma_hz": "{:.2g}", "peak_to_peak_sigma_mm": "{:.2g}",
-    "amplitude_mm": "{:.4f}", "size_bytes": "{:d}", "channels": "{:d}",
+    "amplitude_mm": "{:.4f}", "size_bytes": "{:d}", "channels": "{:d}", "amplitude_sigma_mm": "{:.2g}",
+    "steady_start_s": "{:.3f}", "fft_span_hz": "{:g}", "fft_lines": "{:d}", "fft_resolution_hz": "{:g}",
+    "max_duration_s": "{:g}",
 }
 #: The analysis's fields, in the order ``compare`` shows them.
 _RESULT_FIELDS = ("oscillation", "frequency_hz", "frequency_sigma_hz", "peak_to_peak_mm", "peak_to_peak_sigma_mm",
-                  "amplitude_mm", "angular_velocity_rpm", "angular_velocity_status", "supply_pressure_bar")
+                  "amplitude_mm", "amplitude_sigma_mm", "angular_velocity_rpm", "angular_velocity_status", "supply_pressure_bar")
 #: What ``compare`` leaves out of its table (the files' identity, not their content).
 _NOT_COMPARED = ("file", "size_bytes", "sha256")
 
@@ -236,6 +238,6 @@ def _cell(value: Any, fmt: str) -> str:
         return "-"
     if isinstance(value, float):
         return format_number(value, fmt[2:-1] if fmt.startswith("{:") else "")
-    if isinstance(value, int) and not isinstance(value, bool) and fmt in ("{:.3f}", "{:.4f}", "{:.1f}", "{:g}"):
+    if isinstance(value, int) and not isinstance(value, bool) and fmt.startswith("{:") and fmt != "{:d}":
         return format_number(float(value), fmt[2:-1])
     return printable(fmt.format(value))
