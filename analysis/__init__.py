@@ -27,10 +27,10 @@ from typing import TYPE_CHECKING, Any
 from analysis.base.errors import FileError, RunFileError, SourceFileError
 
 if TYPE_CHECKING:
+    from analysis.catalogue.folder import runs_frame
     from analysis.estimators.pipeline import analyze, analyze_file, analyze_run
     from analysis.estimators.results import ChannelResult, RunAnalysis
     from analysis.runfiles.frames import channel_series, channels_frame
-    from analysis.catalogue.folder import runs_frame
     from analysis.runfiles.reader import read_run
 
 #: Public names whose modules import the numerical libraries: loaded on first use, so that
