@@ -7,7 +7,8 @@ Rooms, each importing only the rooms below it (import-linter checks it):
 
 - :mod:`analysis.plots` (quick-look figures) and :mod:`analysis.exchange` (importers and
   exporters: UFF58, PULSE MATLAB, CSV);
-- :mod:`analysis.pulse`: PULSE-style spectra (the FFT analyser, windows, triggers, run-up), and
+- :mod:`analysis.pulse`: PULSE-style spectra (the FFT analyser, windows, triggers, run-up; a run's
+  spectra, FRF and run-up as DataFrames, :func:`spectrum_frame`), and
   beside it :mod:`analysis.catalogue`: the catalogue of a folder's runs (:func:`runs_frame`);
 - :mod:`analysis.estimators`: the estimators of ``bench analyze`` and their composition
   (:func:`analyze_file`), the typed results and their JSON;
@@ -30,6 +31,7 @@ if TYPE_CHECKING:
     from analysis.catalogue.folder import runs_frame
     from analysis.estimators.pipeline import analyze, analyze_file, analyze_run
     from analysis.estimators.results import ChannelResult, RunAnalysis
+    from analysis.pulse.frames import frf_frame, runup_frame, spectrum_frame
     from analysis.runfiles.frames import channel_series, channels_frame
     from analysis.runfiles.reader import read_run
 
@@ -39,7 +41,8 @@ _LAZY = {"analyze": "estimators.pipeline", "channel_series": "runfiles.frames",
          "channels_frame": "runfiles.frames", "analyze_file": "estimators.pipeline",
          "analyze_run": "estimators.pipeline", "read_run": "runfiles.reader",
          "ChannelResult": "estimators.results", "RunAnalysis": "estimators.results",
-         "runs_frame": "catalogue.folder"}
+         "runs_frame": "catalogue.folder", "spectrum_frame": "pulse.frames", "frf_frame": "pulse.frames",
+         "runup_frame": "pulse.frames"}
 
 
 def __getattr__(name: str) -> Any:
@@ -58,6 +61,9 @@ __all__ = [
     "analyze_run",
     "channel_series",
     "channels_frame",
+    "frf_frame",
     "read_run",
     "runs_frame",
+    "runup_frame",
+    "spectrum_frame",
 ]

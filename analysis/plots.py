@@ -1,4 +1,7 @@
-"""Quick-look figures of run files, spectra and run-ups (matplotlib, Agg: files, no display).
+"""Quick-look figures of run files, spectra and run-ups (matplotlib figures outside pyplot).
+
+Each function returns its :class:`matplotlib.figure.Figure` (a notebook shows it) and writes it as
+a PNG only when given a file.
 
 Everything plotted is what the reader gives (the measured channels, never ``/entry/truth``)
 and what the analysis reports; units are in every title and axis label, lab units (mm,
@@ -12,6 +15,7 @@ import math
 from collections.abc import Mapping, Sequence
 from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +31,9 @@ from analysis.pulse.fft_analyser import (
 )
 from analysis.runfiles.reader import Channel, Run
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 #: Points per drawn line of a long record (min and max of each of ~1000 columns).
 _ENVELOPE_COLUMNS = 1000
 _ZOOM_CYCLES = 5
@@ -34,20 +41,18 @@ _ZOOM_CYCLES = 5
 _LAB = {"m": ("mm", MM_PER_M), "rad/s": ("rpm", RPM_PER_RAD_S), "Pa": ("bar", BAR_PER_PA)}
 
 
-def _pyplot():
-    import matplotlib
+def _figure(**kwargs: Any) -> Figure:
+    """A figure outside pyplot: nothing keeps it alive but its caller, and a notebook shows it once."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(**kwargs)
 
 
-def _save(fig, png: str | PathLike[str]) -> Path:
-    """Write ``fig`` to ``png`` (90 dpi) and close it (pyplot keeps every open figure alive)."""
-    fig.savefig(png, dpi=90, format="png")
-    _pyplot().close(fig)
-    return Path(png)
+def _save(fig: Figure, png: str | PathLike[str] | None) -> Figure:
+    """Write ``fig`` to ``png`` (90 dpi PNG) when one is given; return it either way."""
+    if png is not None:
+        fig.savefig(png, dpi=90, format="png")
+    return fig
 
 
 def lab_units(units: str) -> tuple[str, float]:
@@ -90,20 +95,20 @@ def _settings_text(run: Run) -> str:
 
 def plot_runs(
     items: Sequence[tuple[Run, RunAnalysis]],
-    png: str | PathLike[str],
+    png: str | PathLike[str] | None = None,
     *,
     channel: str | None = None,
     labels: Sequence[str] | None = None,
     title: str | None = None,
-) -> Path:
+) -> Figure:
     """Quick look at one or several runs overlaid: lift, its last cycles, its spectrum, the spin.
 
     Parameters
     ----------
     items : sequence of (Run, RunAnalysis)
         Runs and their analyses (:func:`analysis.estimators.pipeline.analyze_run`).
-    png : str or path-like
-        Figure to write (PNG).
+    png : str or path-like, optional
+        Where to write the figure (PNG); None: write nothing.
     channel : str, optional
         Displacement channel (default: the analysed one).
     labels : sequence of str, optional
@@ -111,8 +116,8 @@ def plot_runs(
     title : str, optional
         Figure title (default: the first run's settings).
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(2, 2, figsize=(12, 7.5))
+    fig = _figure(figsize=(12, 7.5))
+    ax = fig.subplots(2, 2)
     (a_full, a_zoom), (a_spec, a_spin) = ax
     for i, (run, result) in enumerate(items):
         color = f"C{i}"
@@ -158,12 +163,12 @@ def plottable_channels(run: Run, channel: str | None = None) -> list[Channel]:
 
 def plot_channels(
     items: Sequence[tuple[Run, RunAnalysis]],
-    png: str | PathLike[str],
+    png: str | PathLike[str] | None = None,
     *,
     channel: str | None = None,
     labels: Sequence[str] | None = None,
     title: str | None = None,
-) -> Path:
+) -> Figure:
     """Every recorded channel, whatever it measures: its time history and its autospectrum, a row each.
 
     For recordings without a displacement channel (an accelerometer, a microphone, a pressure
@@ -175,8 +180,8 @@ def plot_channels(
     ----------
     items : sequence of (Run, RunAnalysis)
         Runs and their analyses.
-    png : str or path-like
-        Figure to write (PNG).
+    png : str or path-like, optional
+        Where to write the figure (PNG); None: write nothing.
     channel : str, optional
         The one channel to draw of each file.
     labels : sequence of str, optional
@@ -198,9 +203,9 @@ def plot_channels(
     if not rows:
         raise ValueError("no channel with two samples or more to draw")
     keys = sorted(rows)[:MAX_CHANNEL_ROWS]
-    plt = _pyplot()
     height = 2.6 * len(keys) + 1.0  # [in]
-    fig, ax = plt.subplots(len(keys), 2, figsize=(12, height), squeeze=False)
+    fig = _figure(figsize=(12, height))
+    ax = fig.subplots(len(keys), 2, squeeze=False)
     for (a_time, a_spec), key in zip(ax, keys, strict=True):
         measurement, si_unit = key
         # the lab's units for the device's own quantities; a microphone's pascals stay pascals
@@ -281,20 +286,20 @@ def _plot_displacement(a_full, a_zoom, a_spec, c: Channel, result: RunAnalysis, 
 
 def plot_spectra(
     spectra: Sequence[Spectrum | CrossSpectra],
-    png: str | PathLike[str],
+    png: str | PathLike[str] | None = None,
     *,
     measurements: Mapping[str, str] | None = None,
     db: bool = False,
     title: str = "",
-) -> Path:
+) -> Figure:
     """Autospectra (or PSDs) in one panel; for cross spectra, |H1|, its phase and the coherence.
 
     Parameters
     ----------
     spectra : sequence of Spectrum or CrossSpectra
         As :mod:`analysis.pulse.fft_analyser` returns them.
-    png : str or path-like
-        Figure to write (PNG).
+    png : str or path-like, optional
+        Where to write the figure (PNG); None: write nothing.
     measurements : Mapping[str, str], optional
         Measurement word per channel, for the dB references.
     db : bool
@@ -302,11 +307,11 @@ def plot_spectra(
     title : str
         Figure title.
     """
-    plt = _pyplot()
     autos = [s for s in spectra if isinstance(s, Spectrum)]
     cross = [s for s in spectra if isinstance(s, CrossSpectra)]
     rows = (1 if autos else 0) + (3 if cross else 0)
-    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.8 * rows + 0.6), squeeze=False)
+    fig = _figure(figsize=(9, 2.8 * rows + 0.6))
+    axes = fig.subplots(rows, 1, squeeze=False)
     ax = list(axes[:, 0])
     if autos:
         a = ax.pop(0)
@@ -338,20 +343,22 @@ def plot_spectra(
     return _save(fig, png)
 
 
-def plot_runup(gram, png: str | PathLike[str], *, spin: np.ndarray | None = None, title: str = "") -> Path:
+def plot_runup(gram, png: str | PathLike[str] | None = None, *, spin: np.ndarray | None = None,
+               title: str = "") -> Figure:
     """Spectrogram (dB) with the dominant line, then peak-to-peak and spin per slice.
 
     Parameters
     ----------
     gram : analysis.pulse.runup.Spectrogram
-    png : str or path-like
+    png : str or path-like, optional
+        Where to write the figure (PNG); None: write nothing.
     spin : numpy.ndarray, optional
         Angular velocity per slice [rad/s] (:meth:`Spectrogram.slice_means`).
     title : str
     """
-    plt = _pyplot()
     unit, scale = lab_units(gram.units)
-    fig, (a_img, a_pp) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    fig = _figure(figsize=(9, 7))
+    a_img, a_pp = fig.subplots(2, 1, sharex=True)
     with np.errstate(divide="ignore"):
         level = 10 * np.log10(gram.values * scale**2)
     finite = level[np.isfinite(level)]

@@ -23,6 +23,16 @@ MM_PER_M = 1.0e3
 RAD_PER_DEG = math.pi / 180.0
 RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+#: The run-file contract's nominal settings in the lab's units, as the command line and listings
+#: show them: contract name -> (field name, lab unit, SI per lab unit). Divided by the last, a
+#: setting given as 1.5 bar shows as 1.5, not 1.5000000000000002.
+SETTINGS_LAB_UNITS: dict[str, tuple[str, str, float]] = {
+    "supply_pressure": ("pressure_bar", "bar (absolute)", PA_PER_BAR),
+    "tightening": ("tightening_mm", "mm", M_PER_MM),
+    "hole_angle": ("hole_angle_deg", "deg", RAD_PER_DEG),
+    "hole_radius": ("hole_radius_mm", "mm", M_PER_MM),
+    "mass": ("mass_kg", "kg", 1.0),
+}
 
 #: SI unit of each ``@measurement`` word the analysis knows. ``sound_pressure`` is kept apart
 #: from ``pressure`` so that a microphone is never mistaken for the supply manometer.

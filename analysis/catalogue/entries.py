@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from analysis.base.errors import FileError, RunFileError
-from analysis.base.units import M_PER_MM, PA_PER_BAR, RAD_PER_DEG
+from analysis.base.units import SETTINGS_LAB_UNITS
 
 if TYPE_CHECKING:
     from analysis.runfiles.reader import Run
@@ -46,15 +46,8 @@ FIELDS: dict[str, str] = {
 }
 #: The fields of the run's settings (what an experiment varies), in :data:`FIELDS`.
 SETTING_FIELDS = ("pressure_bar", "tightening_mm", "hole_angle_deg", "hole_radius_mm", "mass_kg", "duration_s")
-#: Nominal settings: contract name -> (field, SI per lab unit). Divided by it, so that a setting
-#: given as 1.5 bar lists as 1.5, not 1.5000000000000002.
-_SETTINGS = {
-    "supply_pressure": ("pressure_bar", PA_PER_BAR),
-    "tightening": ("tightening_mm", M_PER_MM),
-    "hole_angle": ("hole_angle_deg", RAD_PER_DEG),
-    "hole_radius": ("hole_radius_mm", M_PER_MM),
-    "mass": ("mass_kg", 1.0),
-}
+#: Nominal settings: contract name -> (field, SI per lab unit).
+_SETTINGS = {key: (name, per) for key, (name, _, per) in SETTINGS_LAB_UNITS.items()}
 #: Figures of the analysis's JSON (:meth:`analysis.estimators.results.RunAnalysis.to_dict`) in the listing.
 _RESULTS = ("oscillation", "frequency_hz", "frequency_sigma_hz", "peak_to_peak_mm", "peak_to_peak_sigma_mm",
             "amplitude_mm", "angular_velocity_rpm", "angular_velocity_status", "supply_pressure_bar",

@@ -50,6 +50,15 @@ class Listing:
         """Each entry's listing row (:meth:`analysis.catalogue.entries.Entry.row`), ``file`` under the folder."""
         return [e.row(self.folder) for e in self.entries]
 
+    def _repr_html_(self) -> str:
+        """A notebook's view of the folder (a sweep's, say): one row per file, ``bench runs``'s columns."""
+        from analysis.base.html import table
+
+        columns = ("file", "status", "pressure_bar", "tightening_mm", "hole_angle_deg", "oscillation", "frequency_hz",
+                   "frequency_sigma_hz", "peak_to_peak_mm", "angular_velocity_rpm", "supply_pressure_bar", "reason")
+        rows = [[Path(r["file"]).name if k == "file" else r[k] for k in columns] for r in self.rows()]
+        return table(rows, header=columns, caption=f"{self.folder}: {len(self.entries)} files")
+
 
 def run_file_names(folder: Path) -> list[str]:
     """The names of the run files in ``folder`` (by suffix, sorted; no hidden or temporary file)."""

@@ -22,7 +22,7 @@ import h5py
 import numpy as np
 
 from analysis.base.errors import RunFileError
-from analysis.base.units import UnitError, si_scale, to_si
+from analysis.base.units import SETTINGS_LAB_UNITS, UnitError, si_scale, to_si
 from analysis.runfiles._hdf5 import attr, child, name_text, number, text
 from analysis.runfiles.hdf5_limits import check_file, check_stored
 from analysis.runfiles.hdf5_probe import probe
@@ -180,6 +180,22 @@ class Run:
     def by_measurement(self, measurement: str) -> list[Channel]:
         """Channels whose ``@measurement`` is ``measurement``, in file order."""
         return [c for c in self.channels.values() if c.measurement == measurement]
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the file, its nominal settings in the lab's units, its channels."""
+        from analysis.base.html import table
+
+        settings = [(f"{key.replace('_', ' ')} [{unit}]", self.settings.get(key, math.nan) / per)
+                    for key, (_, unit, per) in SETTINGS_LAB_UNITS.items()]
+        channels = [(name, c.measurement, c.units, c.sample_rate, c.samples_recorded,
+                     c.samples_recorded / c.sample_rate, "overload" if c.overload else "")
+                    for name, c in self.channels.items()]
+        caption = f"{Path(self.path).name}: {self.mode}, started {self.start_time}"
+        if self.schedule is not None:
+            caption += "; settings changed during the run (/entry/schedule)"
+        return (table(settings, header=("setting", "value"), caption=caption)
+                + table(channels, header=("channel", "measurement", "SI unit", "rate [Hz]", "samples", "length [s]",
+                                          "")))
 
 
 def read_run(path: str | PathLike[str], *, max_duration: float | None = None, probe_first: bool = True) -> Run:
