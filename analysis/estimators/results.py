@@ -226,9 +226,13 @@ class RunAnalysis:
                             for t in self.transitions or ()],
         }
 
-    def _repr_html_(self) -> str:
-        """A notebook's view: the regime and each figure with its 1-sigma, in the lab's units, then the channels."""
-        from analysis.base.html import plus_minus, table
+    def summary_rows(self) -> list[tuple[str, str]]:
+        """(figure, text) per headline figure, in the lab's units, each with its 1-sigma where there is one.
+
+        A figure from an instrument at its limit reads ">= ..."; a spin that has not settled says so.
+        What a notebook (:meth:`_repr_html_`) and a report (:mod:`analysis.reports`) show.
+        """
+        from analysis.base.html import plus_minus
 
         d = self.to_dict()
         bound = set(d["lower_bounds"])
@@ -239,22 +243,33 @@ class RunAnalysis:
         spin = at_least("angular_velocity_rpm", plus_minus(d["angular_velocity_rpm"], None, ".2f", "rpm"))
         if d["angular_velocity_status"] and d["angular_velocity_status"] != "settled" and spin != "-":
             spin += f", {d['angular_velocity_status']}"
-        rows = [
-            ("oscillation", d["oscillation"]),
+        return [
+            ("oscillation", d["oscillation"] or "-"),
             ("frequency (1-sigma)", plus_minus(d["frequency_hz"], d["frequency_sigma_hz"], ".4f", "Hz")),
             ("peak-to-peak (1-sigma)", at_least("peak_to_peak_mm", plus_minus(d["peak_to_peak_mm"],
                                                                               d["peak_to_peak_sigma_mm"], ".4f", "mm"))),
-            ("amplitude", at_least("amplitude_mm", plus_minus(d["amplitude_mm"], None, ".4f", "mm"))),
+            ("amplitude (1-sigma)", at_least("amplitude_mm", plus_minus(d["amplitude_mm"], d["amplitude_sigma_mm"],
+                                                                        ".4f", "mm"))),
             ("angular velocity", spin),
             ("supply pressure", at_least("supply_pressure_bar",
                                          plus_minus(d["supply_pressure_bar"], None, ".4f", "bar (absolute)"))),
-            ("displacement channel", d["displacement_channel"]),
+            ("analysed from", "-" if d["steady_start_s"] is None else f"{d['steady_start_s']:.3f} s"),
+            ("displacement channel", d["displacement_channel"] or "-"),
         ]
-        channels = [(name, c["measurement"], c["oscillation"], c["dominant_frequency_hz"], c["amplitude"], c["mean"],
-                     c["units"]) for name, c in d["channels"].items()]
-        return (table(rows, header=("figure", "value"), caption=f"analysis of {d['file']} ({d['mode']})")
-                + table(channels, header=("channel", "measurement", "oscillation", "f [Hz]", "amplitude", "mean",
-                                          "SI unit")))
+
+    def channel_rows(self) -> list[tuple[object, ...]]:
+        """Per channel: name, measurement, oscillation, dominant frequency [Hz], amplitude, mean, SI unit."""
+        return [(name, c["measurement"], c["oscillation"], c["dominant_frequency_hz"], c["amplitude"], c["mean"],
+                 c["units"]) for name, c in self.to_dict()["channels"].items()]
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the regime and each figure with its 1-sigma, in the lab's units, then the channels."""
+        from analysis.base.html import table
+
+        return (table(self.summary_rows(), header=("figure", "value"),
+                      caption=f"analysis of {self.file} ({self.mode})")
+                + table(self.channel_rows(), header=("channel", "measurement", "oscillation", "f [Hz]", "amplitude",
+                                                     "mean", "SI unit")))
 
     def to_frame(self):
         """One-row :class:`pandas.DataFrame` of the scalar results (JSON keys as columns)."""

@@ -49,6 +49,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
              "List the run files of folders with their settings and analysis, from a catalogue kept beside them."),
     "compare": ("bench.cli.catalogue:compare",
                 "Compare run files side by side: settings and results, what differs first; an overlay figure."),
+    "report": ("bench.cli.report:report",
+               "Write a report of a run file or a folder of runs: settings, instruments, analysis, figures, commands."),
     "serve": ("bench.cli.serve:serve",
               "Serve the stand as a LAN-XI module: the Open API's REST calls and its binary data stream."),
 }
