@@ -19,6 +19,10 @@ import click
 from bench.cli.options import Interrupted, UserError, check_output, settings_from_options, settings_options
 
 
+#: A run at least this long says what it simulates before it starts (on a terminal, or with -v) [s].
+LONG_RUN_S = 10.0
+
+
 def default_run_name(pressure_bar: float, tightening_mm: float, seed: int) -> str:
     """A unique, sortable file name: time stamp first, then the main settings."""
     stamp = datetime.now().strftime("%Y%m%dT%H%M%S.%f")[:-3]
@@ -195,6 +199,10 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
     streaming = bool(view or connect or rrd)
     if not streaming and (realtime or truth or block_size):
         raise UserError("--realtime, --truth and --block-size need --view, --connect or --rrd")
+    from bench.cli.talk import detail, progress
+
+    (progress if duration_s >= LONG_RUN_S else detail)(
+        f"simulating {duration_s:g} s of the stand at {float(sample_rate_hz):g} Hz, seed {seed}")
     with live_session(view=view, connect=connect, rrd=rrd, force=force) as rec:
         try:
             if rec is None:

@@ -56,8 +56,18 @@ def _common_options(command):
 
 
 def _progress(enabled: bool, label: str):
-    if not enabled:
+    """The sweep's progress: a bar on a terminal, a line per run with ``bench -v`` elsewhere, nothing with ``-q``."""
+    from bench.cli.talk import QUIET, VERBOSE, level
+
+    if not enabled or level() == QUIET:
         return None
+    if level() >= VERBOSE and not sys.stderr.isatty():
+        def lines(stream, total):
+            for i, item in enumerate(stream, 1):
+                click.echo(f"{label}: {i}/{total} runs done", err=True)  # a log gets lines, not carriage returns
+                yield item
+
+        return lines
     from tqdm import tqdm
 
     def wrap(stream, total):

@@ -3,7 +3,8 @@
 The group's ``-q/--quiet`` and ``-v/--verbose`` set the level in click's context; a command asks
 :func:`level` or says things through :func:`progress` and :func:`detail`, on stderr (stdout keeps
 the results, for a pipe). Long work says what it is doing by default only on a terminal: a
-script's log gets it with ``-v``.
+script's log gets it with ``-v``. (The first build's one line, :mod:`analysis.base.compiled`, is
+still said on a terminal only, whatever the level.)
 """
 
 from __future__ import annotations
