@@ -18,7 +18,6 @@ import click
 
 from bench.cli.options import Interrupted, UserError, check_output, settings_from_options, settings_options
 
-
 #: A run at least this long says what it simulates before it starts (on a terminal, or with -v) [s].
 LONG_RUN_S = 10.0
 
