@@ -85,6 +85,8 @@ def test_runs_lists_each_file_with_its_settings_status_and_the_analysis_analyze_
     for key in ("frequency_hz", "peak_to_peak_mm", "angular_velocity_rpm", "supply_pressure_bar", "oscillation"):
         assert a[key] == d[key], key  # the same pipeline, the same numbers
     assert set(a) == set(FIELDS)
+    lines = dict(item.split("=") for item in a["channel_frequencies_hz"].split(","))
+    assert float(lines["displacement"]) == pytest.approx(52.0, abs=1.0)  # each channel's strongest line
 
 
 def test_the_table_names_the_fields_and_says_why_a_file_is_not_a_run(runs):

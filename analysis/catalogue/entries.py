@@ -42,7 +42,7 @@ FIELDS: dict[str, str] = {
     "angular_velocity_rpm": "number", "angular_velocity_status": "text", "supply_pressure_bar": "number",
     "amplitude_sigma_mm": "number", "lower_bounds": "text", "displacement_channel": "text",
     "steady_start_s": "number", "fft_span_hz": "number", "fft_lines": "number", "fft_resolution_hz": "number",
-    "max_duration_s": "number", "analysis": "text", "size_bytes": "number", "sha256": "text", "reason": "text",
+    "max_duration_s": "number", "channel_frequencies_hz": "text", "analysis": "text", "size_bytes": "number", "sha256": "text", "reason": "text",
 }
 #: The fields of the run's settings (what an experiment varies), in :data:`FIELDS`.
 SETTING_FIELDS = ("pressure_bar", "tightening_mm", "hole_angle_deg", "hole_radius_mm", "mass_kg", "duration_s")
@@ -142,6 +142,10 @@ class Entry:
         for key in _RESULTS:
             row[key] = self.analysis.get(key)
         row["lower_bounds"] = ",".join(self.analysis.get("lower_bounds") or ()) or None
+        # each channel's strongest line, for a recording without a displacement (an accelerometer, a microphone)
+        row["channel_frequencies_hz"] = ",".join(
+            f"{name}={c['dominant_frequency_hz']:.6g}" for name, c in (self.analysis.get("channels") or {}).items()
+            if isinstance(c, dict) and isinstance(c.get("dominant_frequency_hz"), int | float)) or None
         fft = self.analysis.get("fft") or {}
         row.update(fft_span_hz=fft.get("span_hz"), fft_lines=fft.get("lines"), fft_resolution_hz=fft.get("resolution_hz"))
         return row

@@ -35,7 +35,8 @@ _FORMATS = dict(TABLE_COLUMNS) | {
 }
 #: The analysis's fields, in the order ``compare`` shows them.
 _RESULT_FIELDS = ("oscillation", "frequency_hz", "frequency_sigma_hz", "peak_to_peak_mm", "peak_to_peak_sigma_mm",
-                  "amplitude_mm", "amplitude_sigma_mm", "angular_velocity_rpm", "angular_velocity_status", "supply_pressure_bar")
+                  "amplitude_mm", "amplitude_sigma_mm", "angular_velocity_rpm", "angular_velocity_status",
+                  "supply_pressure_bar", "channel_frequencies_hz")
 #: What ``compare`` leaves out of its table (the files' identity, not their content).
 _NOT_COMPARED = ("file", "size_bytes", "sha256")
 
