@@ -268,6 +268,21 @@ def test_two_listings_at_once_agree(runs):
     assert len(json.loads(outs[0][0])) == 5
 
 
+def test_a_process_sweeps_workers_enter_their_runs_at_once(tmp_path):
+    """Two worker processes write the sweep folder's catalogue at the same time: every run is in it, analysed."""
+    sweep = tmp_path / "sweep"
+    result = invoke("sweep", "--pressure", "1.5,1.7,1.9,2.1", "--duration", "0.3", "--sample-rate", "4096",
+                    "--executor", "processes", "--workers", "2", "--no-progress", "--out", sweep)
+    assert result.exit_code == 0, result.output
+    with sqlite3.connect(sweep / DB_NAME) as db:
+        stored = {n: json.loads(e) for n, e in db.execute("SELECT name, entry FROM runs")}
+    assert len(stored) == 4 and all(e["analysis"] is not None for e in stored.values())
+    table = {r["file"]: r for r in csv.DictReader((sweep / "results.csv").open())}
+    for name, e in stored.items():  # the catalogue holds the numbers the sweep's table has
+        assert e["analysis"]["frequency_hz"] == pytest.approx(float(table[name]["frequency_hz"]), rel=1e-12)
+    assert catalogue(sweep).updated == 0  # nothing left to do for the first listing
+
+
 def test_analyze_and_import_update_a_catalogued_folder(runs, tmp_path):
     catalogue(runs, analyse=False)
     pending = {e.name: e for e in catalogue(runs, analyse=False).entries}

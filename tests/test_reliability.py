@@ -469,10 +469,11 @@ def test_a_csv_wider_than_the_limit_is_refused_with_the_count(tmp_path):
 
 # 11. leftovers (see also the temporaries and symlink tests above) -----------------------
 
-def test_a_folder_in_the_analyze_list_is_that_files_error_only(tmp_path, small_run):
+def test_a_folder_without_run_files_in_the_analyze_list_is_that_folders_error_only(tmp_path, small_run):
+    # a folder is its run files (bench analyze FOLDER, issue 25); one that holds none is its own error
     result = invoke("analyze", tmp_path, small_run)
     assert result.exit_code == 1
-    assert "is a folder" in one_line(result)
+    assert "holds no run file" in one_line(result)
     assert small_run.name in result.stdout
 
 
