@@ -340,6 +340,22 @@ def test_compare_puts_what_differs_first_and_draws_the_overlay(runs, tmp_path):
     assert d["differ"][0] == "pressure_bar" and len(d["runs"]) == 2
 
 
+def test_compare_draws_every_channel_of_recordings_without_a_displacement(tmp_path):
+    files = []
+    for name, f in (("a", 120.0), ("b", 80.0)):
+        src = tmp_path / f"{name}.csv"
+        t = (np.arange(4096) / 2048.0).tolist()
+        src.write_text("time [s],acc [m/s^2]\n" + "".join(f"{x!r},{np.sin(2 * np.pi * f * x):.12g}\n" for x in t))
+        assert invoke("import", src, "-o", tmp_path / f"{name}.h5").exit_code == 0
+        files.append(tmp_path / f"{name}.h5")
+    fig = tmp_path / "acc.png"
+    result = invoke("compare", *files, "-o", fig)
+    assert result.exit_code == 0, result.output
+    assert fig.stat().st_size > 10_000
+    row = next(line for line in result.stdout.splitlines() if "channel_frequencies_hz" in line)
+    assert row.split()[:4] == ["*", "channel_frequencies_hz", "acc=120", "acc=80"]
+
+
 def test_compare_refuses_one_file_and_a_foreign_one(runs):
     assert "two files or more" in one_line(invoke("compare", runs / "a.h5"))
     result = invoke("compare", runs / "a.h5", runs / "other.h5")

@@ -152,10 +152,15 @@ def compare(files: tuple[Path, ...], out: Path | None, force: bool, as_json: boo
         raise click.ClickException("a file vanished while it was compared")
     differ = differing_fields(table_rows)
     if out is not None:
-        from analysis.plots import plot_runs
+        from analysis.plots import plot_channels, plot_runs
 
+        # bench plot's choice: the device's figure where every file has a displacement, else every channel
+        device = all(result.displacement_channel is not None for _, result in items)
         with writing("-o", out), atomic_target(out, replace=force) as tmp:
-            plot_runs(items, tmp, title=_title(table_rows, differ))
+            try:
+                (plot_runs if device else plot_channels)(items, tmp, title=_title(table_rows, differ))
+            except ValueError as exc:
+                raise click.ClickException(f"nothing to plot: {exc}") from None
     if as_json:
         click.echo(json.dumps({"differ": differ, "runs": table_rows}, indent=2))
     else:
