@@ -10,7 +10,8 @@ from pathlib import Path
 
 import click
 
-from bench.cli.reading import BadInput, FailedFile, target, writing
+from bench.cli.options import UserError
+from bench.cli.reading import FailedFile, target, writing
 
 
 @click.command("report")
@@ -34,7 +35,7 @@ def report(source: Path, out: Path, force: bool) -> None:
 
     target("-o", out, (".html", ".pdf"), force)
     if not source.exists():
-        raise BadInput(f"{source}: no such file or folder")
+        raise UserError(f"{source}: no such file or folder")
     try:
         if source.is_dir():
             progress(f"cataloguing {source}")
