@@ -53,9 +53,21 @@ P_PORT = P_FLOW + N_FLOW
 # The set-point table's first entry's index [-] (a float holding an integer): 0 for a table
 # that starts at t = 0; a running stand keeps only a window of its table (bench.stand.running).
 P_TAB_FIRST = P_PORT + N_COEF + 7
-N_PARAM = P_TAB_FIRST + 1
-#: Velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2)) [m/s].
+# The rotation's Coulomb friction torque [N m] (docs/model.md §5), last so the layout above is unchanged.
+P_BEARING = P_TAB_FIRST + 1
+# The guide friction's regularisation velocity [m/s] (a numerical parameter, docs/model.md §13).
+P_FRICTION_V = P_BEARING + 1
+# The seat's seal band (docs/model.md, Mechanisms): the land's taper [m] (0: off), the land's
+# area [m^2], its outer radius R_1 [m] and width R_1 - r_k [m].
+P_SEAL_T, P_SEAL_A, P_SEAL_R, P_SEAL_W = range(P_FRICTION_V + 1, P_FRICTION_V + 5)
+N_PARAM = P_SEAL_W + 1
+#: The default velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2))
+#: [m/s]: ``coefficients.friction_velocity``'s default.
 FRICTION_VELOCITY = 1.0e-3
+#: Angular velocity below which the rotation's Coulomb torque is regularised (w / sqrt(w^2 + w_s^2))
+#: [rad/s]: a numerical constant, far below any spin the tachometer reads (docs/model.md §5 shows the
+#: settled spin converged in it).
+SPIN_FRICTION_VELOCITY = 1.0e-3
 
 GAP_CURTAIN, GAP_SERIES, GAP_LITERAL = 0, 1, 2
 GATE_PORT, GATE_RAMP, GATE_ALWAYS = 0, 1, 2
@@ -159,7 +171,15 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
         p[P_LAND_A] = device.land_area
         p[P_LAND_H] = g.land_relief_height
     p[P_FILM_FLOOR] = g.film_floor
-    p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0) else 0.0
+    p[P_BEARING] = c.bearing_torque
+    p[P_FRICTION_V] = c.friction_velocity
+    if g.seal_taper > 0.0:
+        p[P_SEAL_T] = g.seal_taper
+        p[P_SEAL_A] = device.land_area
+        p[P_SEAL_R] = g.lid_chamber_radius
+        p[P_SEAL_W] = g.lid_chamber_radius - g.chamber_radius
+    p[P_MECH] = 1.0 if (p[P_SPRING_PROG] > 0.0 or p[P_GUIDE_MU] > 0.0 or p[P_LAND_A] > 0.0
+                        or p[P_SEAL_T] > 0.0) else 0.0
     return p
 
 
@@ -312,9 +332,12 @@ def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
     - coil contact: beyond the compression s_b the rate rises as C (1 + (s - s_b) / s_p), i.e. an
       extra force C (s - s_b)^2 / (2 s_p) downwards;
     - guide friction: Coulomb friction mu_g times the spring force (the side load of a compressed
-      coil spring grows with its force), against the motion, regularised below FRICTION_VELOCITY;
+      coil spring grows with its force), against the motion, regularised below the friction velocity;
     - land relief: the land r_k..R_1 carries chamber pressure while seated and loses it as the
-      curtain opens, (P_K - Patm) A_land h / (h + h_r) less lift at lift h.
+      curtain opens, (P_K - Patm) A_land h / (h + h_r) less lift at lift h;
+    - seal band: pressed in by z < 0, the tapered land touches from R_1 inwards over
+      w = W min(1, -z / t) and seals there; the band's share of the land loses the chamber
+      pressure, (P_K - Patm) A_land (1 - phi) less lift with phi = ((R_1 - w)^2 - r_k^2) / (R_1^2 - r_k^2).
     """
     s = z + p[P_TIGHT]
     spring = p[P_PRELOAD] - p[P_MASS] * GRAVITY + p[P_SPRING] * z
@@ -325,9 +348,15 @@ def mechanism_force(z: float, v: float, pk: float, p: np.ndarray) -> float:
         spring += extra
         f -= extra
     if p[P_GUIDE_MU] > 0.0:
-        f -= p[P_GUIDE_MU] * abs(spring) * v / math.sqrt(v * v + FRICTION_VELOCITY * FRICTION_VELOCITY)
+        f -= p[P_GUIDE_MU] * abs(spring) * v / math.sqrt(v * v + p[P_FRICTION_V] * p[P_FRICTION_V])
     if p[P_LAND_A] > 0.0 and z > 0.0:
         f -= (pk - p[P_PATM]) * p[P_LAND_A] * z / (z + p[P_LAND_H])
+    if p[P_SEAL_T] > 0.0 and z < 0.0:
+        w = p[P_SEAL_W] * min(1.0, -z / p[P_SEAL_T])
+        r_in = p[P_SEAL_R] - p[P_SEAL_W]
+        r_s = p[P_SEAL_R] - w
+        outer = p[P_SEAL_R] * p[P_SEAL_R] - r_in * r_in
+        f -= (pk - p[P_PATM]) * p[P_SEAL_A] * (1.0 - (r_s * r_s - r_in * r_in) / outer)
     return f
 
 
@@ -375,6 +404,8 @@ def rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, dy: np.ndarra
         drag = p[P_DRAG] * w * abs(w)
     else:
         drag = p[P_DRAG] * w
+    if p[P_BEARING] > 0.0:
+        drag += p[P_BEARING] * w / math.sqrt(w * w + SPIN_FRICTION_VELOCITY * SPIN_FRICTION_VELOCITY)
 
     inv_vol = 1.0 / (p[P_V0] + p[P_AREA] * z)
     dy[0] = v
