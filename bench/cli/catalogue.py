@@ -110,8 +110,11 @@ def runs(folders: tuple[Path, ...], wheres: tuple[str, ...], sort: str | None, a
             if r["reason"]:
                 click.echo(f"{printable(r['file'])}: {r['status'] if r['status'] != 'ok' else 'not analysed'}: "
                            f"{printable(r['reason'])}")
+    elif wheres:
+        note("no run files match")
     else:
-        note("no run files" + (" match" if wheres else " there"))
+        note("no run files there" + ("" if folders != (Path("."),) else
+                                     " (bench run writes into runs/ by default: bench runs runs)"))
 
 
 @click.command("compare")
