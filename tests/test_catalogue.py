@@ -129,6 +129,13 @@ def test_a_bad_filter_or_sort_is_one_line_and_exit_2_and_leaves_the_catalogue_al
     assert (runs / DB_NAME).read_bytes() == before
 
 
+def test_a_folder_without_run_files_gets_no_database(tmp_path):
+    (tmp_path / "notes.txt").write_text("x\n")
+    result = invoke("runs", tmp_path)
+    assert result.exit_code == 0 and "no run files there" in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
 def test_a_missing_folder_or_a_file_is_refused(tmp_path, runs):
     assert "no such folder" in one_line(invoke("runs", tmp_path / "nope"))
     result = invoke("runs", runs / "a.h5")

@@ -74,7 +74,7 @@ def run_file_names(folder: Path) -> list[str]:
 
 
 def catalogue(folder: str | os.PathLike[str], *, analyse: bool = True, progress: Progress | None = None) -> Listing:
-    """The up-to-date catalogue of ``folder`` (created beside its runs if it has none).
+    """The up-to-date catalogue of ``folder`` (created beside its runs if it has none and holds runs).
 
     Parameters
     ----------
@@ -93,8 +93,9 @@ def catalogue(folder: str | os.PathLike[str], *, analyse: bool = True, progress:
     """
     folder = Path(folder)
     names = run_file_names(folder)
-    store = Store.open(folder, create=True)
-    assert store is not None
+    store = Store.open(folder, create=bool(names))  # a folder without runs is left without a database
+    if store is None:
+        return Listing(folder=folder, entries=(), updated=0, note=None)
     with store:
         note = store.note
         try:
