@@ -229,6 +229,17 @@ def test_a_folder_that_cannot_hold_a_database_is_listed_from_the_files(runs, mon
     assert not record(runs / "a.h5", create=True)  # the hook gives up quietly: a cache
 
 
+def test_the_writers_hook_never_fails_the_write(runs, monkeypatch):
+    catalogue(runs, analyse=False)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("anything at all")
+
+    monkeypatch.setattr("analysis.catalogue.folder.describe", broken)
+    _synth(runs / "a.h5", 2.0)
+    assert record(runs / "a.h5") is False  # said by its value, never raised
+
+
 def test_quiet_and_verbose(runs):
     (runs / DB_NAME).write_bytes(b"garbage" * 300)
     quiet = invoke("-q", "runs", runs)

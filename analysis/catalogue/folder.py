@@ -152,8 +152,8 @@ def record(path: str | os.PathLike[str], analysis: Mapping[str, Any] | None = No
                 entry = with_analysis(entry, analysis)
             store.put([entry])
         return True
-    except (OSError, sqlite3.Error):  # a cache: the next listing rebuilds what this could not store
-        return False
+    except Exception:  # noqa: BLE001 - a cache: the next listing rebuilds what this could not store
+        return False  # (a full disk, a locked or read-only database, a bad VIBROBENCH_READ_BUDGET_MB ...)
 
 
 def _needs_work(path: Path, entry: Entry | None, analyse: bool) -> bool:
