@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import os
 import sqlite3
 from collections.abc import Callable, Mapping
@@ -165,9 +166,15 @@ def _needs_work(path: Path, entry: Entry | None, analyse: bool) -> bool:
 
 
 def _analysed(entry: Entry) -> bool:
+    return entry.status != "ok" or entry.analysed_by == _program_version()
+
+
+@functools.cache
+def _program_version() -> str:
+    """The program's version, looked up once per process (the package metadata is read from disk)."""
     from analysis.estimators.writeback import program_version
 
-    return entry.status != "ok" or entry.analysed_by == program_version()
+    return program_version()
 
 
 def _updated(path: Path, entry: Entry | None, analyse: bool) -> Entry | None:
