@@ -38,6 +38,15 @@ def test_spectrum_frame_is_what_bench_spectrum_writes(run_file, tmp_path):
     np.testing.assert_allclose(written.to_numpy(), frame.to_numpy(), rtol=1e-12, atol=0)
 
 
+def test_spectrum_frame_fits_span_and_lines_as_bench_spectrum_does(run_file, tmp_path):
+    frame = analysis.spectrum_frame(run_file)  # no span, no lines: fitted to the channel's line
+    out = tmp_path / "s.csv"
+    assert invoke("spectrum", run_file, "--channel", "displacement", "--out", out).exit_code == 0
+    written = pd.read_csv(out)
+    assert frame.attrs["setup"]["span_hz"] < 8192.0 / 2.56  # not the analyser's whole span
+    np.testing.assert_allclose(written.to_numpy(), frame.to_numpy(), rtol=1e-12, atol=0)
+
+
 def test_runup_frame_is_what_bench_runup_writes(run_file, tmp_path):
     frame = analysis.runup_frame(run_file)
     out = tmp_path / "r.csv"

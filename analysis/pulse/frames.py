@@ -3,7 +3,8 @@
 Each function takes a run (:func:`analysis.runfiles.reader.read_run`) or a run file's path, a channel
 by name (default: the first displacement channel), and the analyser's settings by keyword
 (:func:`analysis.pulse.fft_analyser.analyser_setup`: ``lines``, ``span_hz``, ``window``, ``overlap``,
-``averaging``, ``averages``); the frame's columns are those ``bench spectrum --out S.csv`` and
+``averaging``, ``averages``; without ``span_hz`` and ``lines`` both are fitted to the channel's line,
+:mod:`analysis.pulse.band`, as ``bench spectrum`` fits them); the frame's columns are those ``bench spectrum --out S.csv`` and
 ``bench runup -o R.csv`` write, and ``frame.attrs`` holds the set-up (span, lines, resolution,
 window, averages) and the channels' names.
 """
@@ -49,6 +50,7 @@ def spectrum_frame(source: Run | str | PathLike[str], channel: str | None = None
     from analysis.pulse.fft_analyser import autospectrum, psd
 
     c = _channel(_run(source), channel)
+    settings = _fitted(c, settings)
     spectrum = (psd if density else autospectrum)(c.data, c.sample_rate, units=c.units, channel=c.name, **settings)
     frame = spectrum.to_frame(db_reference)
     frame.attrs.update(channel=c.name, units=spectrum.units, kind=spectrum.kind, n_averages=spectrum.n_averages,
@@ -88,6 +90,7 @@ def frf_frame(source: Run | str | PathLike[str], output: str, reference: str, **
     if x.sample_rate != y.sample_rate or x.data.size != y.data.size:
         raise ValueError(f"{reference!r} ({x.sample_rate:g} Hz, {x.data.size} samples) and {output!r} "
                          f"({y.sample_rate:g} Hz, {y.data.size} samples) must have one rate and length")
+    settings = _fitted(y, settings)  # the output's line, as bench spectrum --channel OUTPUT --reference INPUT
     cross = cross_spectra(x.data, y.data, x.sample_rate, units_x=x.units, units_y=y.units, input=x.name,
                           output=y.name, **settings)
     frame = cross.to_frame()
@@ -125,6 +128,19 @@ def runup_frame(source: Run | str | PathLike[str], channel: str | None = None, *
         frame["angular velocity [rad/s]"] = gram.slice_means(spins[0].data, spins[0].sample_rate)
     frame.attrs.update(channel=c.name, units=c.units, setup=gram.setup.to_dict())
     return frame
+
+
+def _fitted(c: Channel, settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` with span and lines fitted to ``c``'s line when neither is given, as ``bench spectrum`` does.
+
+    (:func:`analysis.pulse.band.fitting_band`; a record without a line keeps the analyser's default.)
+    """
+    if settings.get("span_hz") is not None or settings.get("lines") is not None:
+        return settings
+    from analysis.pulse.band import fitting_band
+
+    band = fitting_band(c.data, c.sample_rate)
+    return settings if band is None else {**settings, "span_hz": band.span_hz, "lines": band.lines}
 
 
 def _run(source: Run | str | PathLike[str]) -> Run:

@@ -24,7 +24,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 
@@ -33,7 +33,8 @@ if TYPE_CHECKING:
 
 from analysis.base.atomic import atomic_target
 from bench.errors import BadInput, BenchError
-from bench.stand.acquisition import LIMITS, RunSettings
+from bench.stand.limits import LIMITS
+from bench.stand.settings import RunSettings
 from bench.studies.axes import AXES
 
 JOURNAL = "journal.jsonl"
@@ -132,6 +133,48 @@ def grid(axes: Mapping[str, Sequence[float]]) -> list[dict[str, float]]:
         raise SweepError(f"the grid holds {total} runs, more than a sweep may hold ({MAX_RUNS}); "
                          f"use coarser steps or fewer values")
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
+
+
+def repeated(points: Sequence[Mapping[str, float]], runs: int) -> list[dict[str, float]]:
+    """Each point ``runs`` times in a row (each run then gets its own seed from its index).
+
+    Raises
+    ------
+    SweepError
+        More runs than a sweep may hold.
+    """
+    if len(points) * runs > MAX_RUNS:
+        raise SweepError(f"{len(points)} settings x {runs} runs each is {len(points) * runs} runs, more than a "
+                         f"sweep may hold ({MAX_RUNS})")
+    return [dict(p) for p in points for _ in range(runs)]
+
+
+#: The figures whose spread between runs at one setting ``results.csv`` gives (``<key>_spread``).
+SPREAD_KEYS = ("frequency_hz", "peak_to_peak_mm", "amplitude_mm", "angular_velocity_rpm")
+
+
+def with_spread(frame: pandas.DataFrame) -> pandas.DataFrame:
+    """``frame`` with the run-to-run spread at each setting, where a setting has several runs.
+
+    Runs with the same settings (every axis column) but their own seeds show how much the device
+    itself varies from run to run, which no run's 1-sigma holds (that is the record's measurement:
+    docs/analysis.md). Added columns: ``runs_at_setting`` and, per :data:`SPREAD_KEYS`,
+    ``<key>_spread``: the sample standard deviation over the setting's runs (NaN where fewer than
+    two have a value). A sweep of one run per setting is returned as it is.
+    """
+    settings = [f"{axis}_{unit}" for axis, (_, _, unit) in AXES.items() if f"{axis}_{unit}" in frame]
+    if frame.empty or not settings:
+        return frame
+    groups = frame.groupby(settings, dropna=False, sort=False)
+    counts = groups["index"].transform("size")
+    if int(counts.max()) < 2:
+        return frame
+    out = frame.copy()
+    out["runs_at_setting"] = counts
+    for key in SPREAD_KEYS:
+        if key in out:
+            out[f"{key}_spread"] = groups[key].transform(lambda v: v.astype(float).std(ddof=1))
+    return out
 
 
 def run_seed(sweep_seed: int, index: int) -> int:
@@ -265,7 +308,7 @@ def result_row(task: Task, result) -> dict:
                file=None if task.path is None else task.path.name)
     for key in ("oscillation", "amplitude_mm", "peak_to_peak_mm", "frequency_hz", "angular_velocity_rpm",
                 "angular_velocity_rad_s", "supply_pressure_bar", "frequency_sigma_hz", "peak_to_peak_sigma_mm",
-                "angular_velocity_settled", "angular_velocity_status"):
+                "angular_velocity_sigma_rpm", "angular_velocity_settled", "angular_velocity_status"):
         row[key] = d.get(key)
     row["lower_bounds"] = ",".join(d.get("lower_bounds") or ()) or None
     return row
@@ -537,12 +580,13 @@ def _reachable(scheduler: str, timeout_s: float = 10.0) -> None:
 
 #: Where a study's runs may execute; ``auto`` is in-process below :data:`AUTO_INPROCESS_BELOW`
 #: runs (a pool costs more than it saves), else local processes.
-EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
+ExecutorKind = Literal["auto", "inprocess", "processes", "dask"]
+EXECUTOR_KINDS: tuple[ExecutorKind, ...] = get_args(ExecutorKind)
 AUTO_INPROCESS_BELOW = 8
 
 
 @contextmanager
-def make_executor(kind: str = "auto", workers: int | None = None, scheduler: str | None = None, *,
+def make_executor(kind: ExecutorKind = "auto", workers: int | None = None, scheduler: str | None = None, *,
                   n_tasks: int = AUTO_INPROCESS_BELOW) -> Iterator[Executor]:
     """The executor of a study (sweep, map, paper, calibration), for the length of a ``with``.
 
@@ -645,7 +689,7 @@ def _run_locked(tasks, folder, executor, progress):
         if close is not None:
             close()  # an interrupt or a failed run: end the workers now, not at exit
     wanted = {t.index for t in tasks}
-    frame = pd.DataFrame([journal[i] for i in sorted(wanted)])
+    frame = with_spread(pd.DataFrame([journal[i] for i in sorted(wanted)]))
     with atomic_target(folder / "results.csv") as tmp:
         frame.to_csv(tmp, index=False)
     with atomic_target(folder / "results.parquet") as tmp:
