@@ -101,7 +101,10 @@ def run_report(path: str | PathLike[str], *, report_name: str = "report.html") -
                      ("figure", "value"), tuple(result.summary_rows()))
     per_channel = Table("per channel", ("channel", "measurement", "oscillation", "f [Hz]", "amplitude", "mean",
                                         "SI unit"), tuple(result.channel_rows()))
-    commands, notes = _run_commands(path, run, extra, truth_kept, report_name)
+    # a manometer recorded through an analyser input (bench run --manometer-output analogue) says so in its group
+    analogue = any(row[0] == "recorded_output" and str(row[1]).startswith("analogue output")
+                   for t in instruments for row in t.rows)
+    commands, notes = _run_commands(path, run, extra, truth_kept, report_name, analogue_manometer=analogue)
     return Report(
         title=f"Run report: {path.name}",
         subtitle=f"{run.mode}, started {run.start_time}, written by {creator or 'an unknown program'}",
@@ -316,7 +319,7 @@ def _run_figures(run: Run, result: RunAnalysis) -> tuple[tuple[str, Figure], ...
 
 
 def _run_commands(path: Path, run: Run, extra: Mapping[str, tuple[object, str]], truth_kept: str | None,
-                  report_name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+                  report_name: str, *, analogue_manometer: bool = False) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The shell lines that reproduce the file (when it is a simulation) and the report's figures."""
     notes = []
     commands = []
@@ -334,6 +337,8 @@ def _run_commands(path: Path, run: Run, extra: Mapping[str, tuple[object, str]],
             line += " --ideal"
         if truth_kept and truth_kept != "decimated":
             line += f" --keep-truth {truth_kept}"
+        if analogue_manometer:
+            line += " --manometer-output analogue"
         commands.append(f"{line} --out {_q(path.name)}")
         version = extra.get("package_version", (None, ""))[0]
         if version:

@@ -47,13 +47,17 @@ def test_a_run_report_holds_settings_instruments_analysis_figures_and_commands(s
                             f"bench runup {simulated} -o r-runup.png", f"bench report {simulated} -o r.html"]
 
 
-def test_the_reports_run_command_reproduces_the_run_bit_for_bit(simulated, tmp_path, monkeypatch):
+@pytest.mark.parametrize("options", [(), ("--manometer-output", "analogue", "--keep-truth", "none")])
+def test_the_reports_run_command_reproduces_the_run_bit_for_bit(simulated, tmp_path, monkeypatch, options):
+    if options:
+        simulated = tmp_path / "first" / "r.h5"
+        assert invoke("run", *RUN, *options, "--out", simulated).exit_code == 0
     out = tmp_path / "r.html"
     assert invoke("report", simulated, "-o", out).exit_code == 0
     line = _commands(out.read_text())[0]
     monkeypatch.chdir(tmp_path)  # the command writes its --out beside the report
     args = shlex.split(line)
-    assert args[:2] == ["bench", "run"]
+    assert args[:2] == ["bench", "run"] and all(o in args for o in options)
     assert invoke(*args[1:]).exit_code == 0
     with h5py.File(simulated) as a, h5py.File(tmp_path / "r.h5") as b:
         names = list(a["entry/channels"])
