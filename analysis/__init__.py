@@ -7,7 +7,9 @@ Rooms, each importing only the rooms below it (import-linter checks it):
 
 - :mod:`analysis.plots` (quick-look figures) and :mod:`analysis.exchange` (importers and
   exporters: UFF58, PULSE MATLAB, CSV);
-- :mod:`analysis.pulse`: PULSE-style spectra (the FFT analyser, windows, triggers, run-up);
+- :mod:`analysis.pulse`: PULSE-style spectra (the FFT analyser, windows, triggers, run-up; a run's
+  spectra, FRF and run-up as DataFrames, :func:`spectrum_frame`), and
+  beside it :mod:`analysis.catalogue`: the catalogue of a folder's runs (:func:`runs_frame`);
 - :mod:`analysis.estimators`: the estimators of ``bench analyze`` and their composition
   (:func:`analyze_file`), the typed results and their JSON;
 - :mod:`analysis.runfiles`: reading (:func:`read_run`, by the contract), probing, bounding and
@@ -26,8 +28,10 @@ from typing import TYPE_CHECKING, Any
 from analysis.base.errors import FileError, RunFileError, SourceFileError
 
 if TYPE_CHECKING:
+    from analysis.catalogue.folder import runs_frame
     from analysis.estimators.pipeline import analyze, analyze_file, analyze_run
     from analysis.estimators.results import ChannelResult, RunAnalysis
+    from analysis.pulse.frames import frf_frame, runup_frame, spectrum_frame
     from analysis.runfiles.frames import channel_series, channels_frame
     from analysis.runfiles.reader import read_run
 
@@ -36,7 +40,9 @@ if TYPE_CHECKING:
 _LAZY = {"analyze": "estimators.pipeline", "channel_series": "runfiles.frames",
          "channels_frame": "runfiles.frames", "analyze_file": "estimators.pipeline",
          "analyze_run": "estimators.pipeline", "read_run": "runfiles.reader",
-         "ChannelResult": "estimators.results", "RunAnalysis": "estimators.results"}
+         "ChannelResult": "estimators.results", "RunAnalysis": "estimators.results",
+         "runs_frame": "catalogue.folder", "spectrum_frame": "pulse.frames", "frf_frame": "pulse.frames",
+         "runup_frame": "pulse.frames"}
 
 
 def __getattr__(name: str) -> Any:
@@ -55,5 +61,9 @@ __all__ = [
     "analyze_run",
     "channel_series",
     "channels_frame",
+    "frf_frame",
     "read_run",
+    "runs_frame",
+    "runup_frame",
+    "spectrum_frame",
 ]

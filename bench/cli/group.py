@@ -38,6 +38,9 @@ COMMANDS: dict[str, str] = {
     "export": "bench.cli.export:export",
     "plot": "bench.cli.plot:plot",
     "runup": "bench.cli.runup:runup",
+    "runs": "bench.cli.catalogue:runs",
+    "compare": "bench.cli.catalogue:compare",
+    "report": "bench.cli.report:report",
     "serve": "bench.cli.serve:serve",
 }
 
@@ -196,5 +199,12 @@ def _signals_as_interrupts() -> Iterator[None]:
 
 @click.group(cls=BenchGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="vibrobench", prog_name="vibrobench")
-def cli() -> None:
+@click.option("-q", "--quiet", is_flag=True, help="Say nothing but the results and the errors.")
+@click.option("-v", "--verbose", count=True,
+              help="Say what the work is doing even when stderr is not a terminal, and what a cache held.")
+@click.pass_context
+def cli(ctx: click.Context, quiet: bool, verbose: int) -> None:
     """vibrobench: a virtual test bench for a self-exciting pneumatic vibroactuator."""
+    from bench.cli.talk import set_level
+
+    set_level(ctx, quiet, verbose)

@@ -94,13 +94,17 @@ def write_run(run: SimulatedRun, path: Path, *, force: bool = False, truth: Trut
         _add_schedule(entry, run.schedule)
         add_truth(entry)
 
-    return write_runfile(
+    written = write_runfile(
         path, run.channels, mode="simulated", start_time=run.start_time, settings=contract,
         creator=f"vibrobench {__version__}", force=force, compress=True, extra_settings=extra,
         entry_fields=[("duration", s.duration, "s")],
         collections={"air_supply": run.instruments.supply_for(s).nx_attributes(),
                      "analyser": run.instruments.analyser.nx_attributes()},
         extend=extend)
+    from analysis.catalogue import record
+
+    record(written, probe_first=False)  # the folder's catalogue of runs, where it has one (bench runs)
+    return written
 
 
 def _file_settings(items) -> tuple[dict[str, float], list]:
@@ -230,6 +234,9 @@ class GrowingRecord:
                   collections={"air_supply": stand.supply.nx_attributes(),
                                "analyser": stand.instruments.analyser.nx_attributes()},
                   extend=extend)
+        from analysis.catalogue import record
+
+        record(self.path, probe_first=False)  # the folder's catalogue of runs, where it has one (bench runs)
         changed = " with its settings changes (/entry/schedule)" if schedule is not None and schedule.changes else ""
         return f"recorded {self.path} ({recorded_s:.2f} s of run{changed})"
 
