@@ -205,6 +205,24 @@ def test_ctrl_c_during_the_wait_kills_and_reaps_the_child(valid, forks):
     assert_reaped(forks)
 
 
+def test_a_ctrl_c_right_after_the_fork_still_kills_and_reaps_the_child(valid, monkeypatch):
+    # the worst moment: the parent interrupted as fork returns, before it knows its child's pid
+    pids: list[int] = []
+    real = os.fork
+
+    def fork() -> int:
+        pid = real()
+        if pid:
+            pids.append(pid)
+            os.kill(os.getpid(), signal.SIGINT)
+        return pid
+
+    monkeypatch.setattr(os, "fork", fork)
+    with pytest.raises(KeyboardInterrupt):
+        probe(valid, deadline=10 * PROBE_DEADLINE_S, work=_hang)
+    assert_reaped(pids)
+
+
 def test_the_command_lines_sigterm_during_the_wait_kills_and_reaps_the_child(valid, forks):
     previous = signal.signal(signal.SIGTERM, interrupt_handler)
     try:

@@ -186,25 +186,36 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
         return False  # Windows: no fork, no probe (docs/reliability.md)
     from h5py._objects import phil  # h5py's lock around every libhdf5 call
 
+    from analysis.base.atomic import deferred_signals
+
     reader, writer = os.pipe()
-    # Held across the fork: no other thread is inside libhdf5 at that moment, so the child does
-    # not inherit a library caught half-way (it would wait forever and be taken for damage).
-    with phil, warnings.catch_warnings():
-        # Python 3.12+ warns on fork in a process with threads (numpy's BLAS pool): the child
-        # only runs h5py under this lock, which no other thread holds, then os._exit.
-        warnings.filterwarnings("ignore", message=r".*use of fork\(\) may lead to deadlocks", category=DeprecationWarning)
-        try:
-            pid = os.fork()
-        except OSError:  # no memory or process slot for a child: read unguarded, as before
-            os.close(reader)
-            os.close(writer)
-            return False
-        if pid == 0:
-            os.close(reader)
-            _child(path, work, deadline, writer)  # never returns
-    os.close(writer)
+    pid, waiting = -1, False
     try:
+        # A Ctrl-C between the fork and the wait would leave the child running, unreaped: held
+        # until the child is known, then raised here, where the child is killed and reaped.
+        with deferred_signals():
+            # Held across the fork: no other thread is inside libhdf5 at that moment, so the child does
+            # not inherit a library caught half-way (it would wait forever and be taken for damage).
+            with phil, warnings.catch_warnings():
+                # Python 3.12+ warns on fork in a process with threads (numpy's BLAS pool): the child
+                # only runs h5py under this lock, which no other thread holds, then os._exit.
+                warnings.filterwarnings("ignore", message=r".*use of fork\(\) may lead to deadlocks",
+                                        category=DeprecationWarning)
+                try:
+                    pid = os.fork()
+                except OSError:  # no memory or process slot for a child: read unguarded, as before
+                    os.close(writer)
+                    return False
+                if pid == 0:
+                    os.close(reader)
+                    _child(path, work, deadline, writer)  # never returns
+            os.close(writer)
+        waiting = True  # from here _wait kills and reaps the child whatever ends it
         status, said = _wait(pid, deadline, reader)
+    except BaseException:
+        if pid > 0 and not waiting:
+            _kill(pid, -1)
+        raise
     finally:
         os.close(reader)
     if status is None or os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM:
