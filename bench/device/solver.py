@@ -72,6 +72,10 @@ class Trajectory:
         return np.arange(self.y.shape[0]) / self.fs
 
 
+#: 0, 1, 2, ... as floats: a grid point's number within a run of points (integers, exact).
+_RAMP = np.arange(256.0)
+
+
 @njit(nrt=False)
 def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill):
     """Write the grid points of (t, t + h] below ``j_stop`` from the step's interpolant.
@@ -95,7 +99,6 @@ def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill):
     dx = dt_out / h
     skip = j - j_first
     base = np.uint64(j - j0)
-    count = np.uint64(m)
     for i in range(n_fill):
         # the interpolant's coefficients; row 1 of the dense-output matrix is zero
         k0, k2, k3, k4, k5, k6 = k[0, i], k[2, i], k[3, i], k[4, i], k[5, i], k[6, i]
@@ -105,9 +108,17 @@ def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill):
         q3 = h * (k0 * _P[0, 3] + k2 * _P[2, 3] + k3 * _P[3, 3] + k4 * _P[4, 3] + k5 * _P[5, 3] + k6 * _P[6, 3])
         yi = y[i]
         ui = np.uint64(i)
-        for jj in range(count):
-            x = x0 + (np.int64(jj) + skip) * dx
-            out[ui, base + jj] = yi + x * (q0 + x * (q1 + x * (q2 + x * q3)))
+        done = 0
+        while done < m:
+            # the point's number as a float from a table plus an exact offset, not converted
+            # point by point: AVX2 has no vector int64 -> float64, and the loop vectorises so
+            nb = min(m - done, _RAMP.size)
+            offset = float(skip + done)
+            first = base + np.uint64(done)
+            for jj in range(np.uint64(nb)):
+                x = x0 + (_RAMP[jj] + offset) * dx
+                out[ui, first + jj] = yi + x * (q0 + x * (q1 + x * (q2 + x * q3)))
+            done += nb
     return j_end, j_step
 
 
