@@ -188,8 +188,10 @@ def _expi(omega: float, n: int, fs: float) -> np.ndarray:
     rows = -(-n // _BLOCK)
     coarse = omega * (np.arange(rows) * _BLOCK - (n - 1) / 2.0) / fs
     fine = omega * np.arange(_BLOCK) / fs
-    sc, cc = (v[:, None] for v in elementary.sincos(coarse))
-    sf, cf = (v[None, :] for v in elementary.sincos(fine))
+    # one call for both tables: long enough for the compiled loop
+    sines, cosines = elementary.sincos(np.concatenate([coarse, fine]))
+    sc, cc = sines[:rows, None], cosines[:rows, None]
+    sf, cf = sines[None, rows:], cosines[None, rows:]
     out = np.empty((2, rows, _BLOCK))
     np.multiply(cc, cf, out=out[0])
     out[0] -= sc * sf

@@ -281,3 +281,18 @@ def test_median_and_nanmedian_are_numpys(n, nans, seed):
 def test_bad_input_is_refused_with_a_value_error(call):
     with pytest.raises(ValueError):
         call()
+
+
+@SETTINGS
+@given(n=st.integers(3, 3000), levels=st.integers(2, 12), nans=st.integers(0, 3), seed=seeds)
+def test_the_compiled_prominences_are_the_scans_and_scipys(n, levels, nans, seed):
+    # few levels: equal heights, flat bases; a NaN makes the base on its side NaN in both routes
+    rng = np.random.default_rng(seed)
+    x = np.round(rng.standard_normal(n) * levels / 3) / (levels / 3)
+    x[rng.integers(0, n, nans)] = np.nan
+    peaks = lite._local_maxima(x)
+    compiled = np.empty(peaks.size)
+    lite._prominences_compiled(x, peaks.astype(np.int64), compiled)
+    assert np.array_equal(compiled, lite._prominences_scan(x, peaks), equal_nan=True)
+    if not nans:
+        assert np.array_equal(compiled, scipy.signal.peak_prominences(x, peaks)[0])

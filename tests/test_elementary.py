@@ -100,3 +100,17 @@ def test_the_compiled_cosine_is_the_numpy_one_bit_for_bit(x):
         numpy_out = elementary.cos(x)
     assert np.array_equal(compiled_out, numpy_out, equal_nan=True)
     assert np.array_equal(np.isnan(numpy_out), ~np.isfinite(x))
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 400), elements=st.floats(allow_nan=True, allow_infinity=True)))
+def test_the_compiled_sine_and_cosine_are_the_numpy_ones_bit_for_bit(x):
+    """sincos's compiled loop (long arrays) against its numpy passes (short ones): the same bits."""
+    s, c = np.empty_like(x), np.empty_like(x)
+    elementary._sincos_compiled(x.copy(), s, c)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(elementary, "COMPILED_FROM", 10**12)
+        numpy_s, numpy_c = elementary.sincos(x)
+    assert np.array_equal(s, numpy_s, equal_nan=True)
+    assert np.array_equal(c, numpy_c, equal_nan=True)
+    assert np.array_equal(np.isnan(s), ~np.isfinite(x))

@@ -85,9 +85,18 @@ def _rotate(q: np.ndarray, s: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(sin x, cos x) of ``x`` [rad], elementwise, float64, from one reduction; the same bits as :func:`sin`, :func:`cos`."""
+    """(sin x, cos x) of ``x`` [rad], elementwise, float64, from one reduction; the same bits as :func:`sin`, :func:`cos`.
+
+    Long arrays run the compiled loop :func:`_sincos_loop` when :func:`cos` would run its own.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.size >= COMPILED_FROM and (lite.KERNELS.built() or numba_loaded()):
+        flat = np.ascontiguousarray(x).ravel()
+        s, c = np.empty_like(flat), np.empty_like(flat)
+        _sincos_compiled(flat, s, c)
+        return s.reshape(x.shape), c.reshape(x.shape)
     with np.errstate(over="ignore", invalid="ignore"):
-        r, q = _reduce(np.asarray(x, dtype=np.float64))
+        r, q = _reduce(x)
         z = r * r
         s, c = _sin_kernel(r, z), _cos_kernel(z)
         return _rotate((q + 3) & 3, s, c), _rotate(q, s, c)
@@ -138,6 +147,35 @@ def _cos_loop(x: np.ndarray, out: np.ndarray) -> None:
 
 
 _cos_compiled = lite.KERNELS.njit(_cos_loop, export=f"void({F1}, {F1})", cache=True)
+
+
+def _sincos_loop(x: np.ndarray, s_out: np.ndarray, c_out: np.ndarray) -> None:
+    """s_out[i], c_out[i] = sin(x[i]), cos(x[i]): :func:`sincos`'s operations in its order."""
+    s1, s2, s3, s4, s5, s6 = _S
+    c1, c2, c3, c4, c5, c6 = _C
+    for i in range(x.shape[0]):
+        v = x[i]
+        if not abs(v) < math.inf:
+            s_out[i] = math.nan
+            c_out[i] = math.nan
+            continue
+        n = np.rint(v * _TWO_OVER_PI)
+        r = v - n * _PIO2_HI
+        r = r - n * _PIO2_LO
+        q = int(n - 4.0 * np.floor(n * 0.25))
+        z = r * r
+        hs = ((((s6 * z + s5) * z + s4) * z + s3) * z + s2) * z + s1
+        hc = ((((c6 * z + c5) * z + c4) * z + c3) * z + c2) * z + c1
+        sine = r + r * z * hs
+        cosine = 1.0 - 0.5 * z + z * z * hc
+        y = sine if q & 1 else cosine
+        c_out[i] = -y if (q + 1) & 2 else y
+        qs = (q + 3) & 3  # sin x = cos(x - pi/2)
+        y = sine if qs & 1 else cosine
+        s_out[i] = -y if (qs + 1) & 2 else y
+
+
+_sincos_compiled = lite.KERNELS.njit(_sincos_loop, export=f"void({F1}, {F1}, {F1})", cache=True)
 
 
 def sin(x: np.ndarray) -> np.ndarray:

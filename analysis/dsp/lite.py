@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.dsp.compiled import F1, KernelSet, numba_loaded
+from analysis.dsp.compiled import F1, I1, KernelSet, numba_loaded
 
 #: Records of at least this many samples are filtered by the compiled loop [samples]: below
 #: it the Python loop (~0.3 us per sample and section) costs less than importing numba.
@@ -603,7 +603,19 @@ def _prominences(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
     A base is the lowest sample between the peak and the nearest higher sample on that side
     (or the record's end); the nearest higher sample is searched in windows growing from 256
     samples, so a record of periodic peaks costs a few short scans per peak, not the record.
+    Where the loops' module is built (or numba loaded), :func:`_prominences_loop` does the same
+    scans sample by sample (comparisons and one subtraction: the same numbers).
     """
+    if KERNELS.built() or numba_loaded():
+        out = np.empty(peaks.size)
+        _prominences_compiled(np.ascontiguousarray(x, dtype=np.float64),
+                              np.ascontiguousarray(peaks, dtype=np.int64), out)
+        return out
+    return _prominences_scan(x, peaks)
+
+
+def _prominences_scan(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """:func:`_prominences` by numpy's scans of growing windows (the route without compiled loops)."""
     out = np.empty(peaks.size)
     n = x.size
     for i, p in enumerate(peaks.tolist()):
@@ -630,6 +642,35 @@ def _prominences(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
             width *= 4
         out[i] = v - max(x[start:p + 1].min(), x[p:stop].min())
     return out
+
+
+def _prominences_loop(x: Any, peaks: Any, out: Any) -> None:
+    """:func:`_prominences` one sample at a time: out[i] for the peak at ``peaks[i]``.
+
+    The bases' minima take NaN as numpy's ``min`` does: a NaN between a peak and its bound
+    makes that base NaN.
+    """
+    n = x.shape[0]
+    for i in range(peaks.shape[0]):
+        p = peaks[i]
+        v = x[p]
+        left = v
+        j = p - 1
+        while j >= 0 and not x[j] > v:  # leftwards to the last sample above v
+            if x[j] < left or x[j] != x[j]:  # a NaN stays (left < NaN is false)
+                left = x[j]
+            j -= 1
+        right = v
+        j = p + 1
+        while j < n and not x[j] > v:  # rightwards to the first sample above v
+            if x[j] < right or x[j] != x[j]:
+                right = x[j]
+            j += 1
+        # the higher base as Python's max(left, right) picks it, a NaN on the right included
+        out[i] = v - (right if right > left else left)
+
+
+_prominences_compiled = KERNELS.njit(_prominences_loop, export=f"void({F1}, {I1}, {F1})", cache=True)
 
 
 def find_peaks(x: Any, *, distance: float | None = None, prominence: float | None = None) -> np.ndarray:
