@@ -79,16 +79,42 @@ KERNELS = KernelSet("sensors", [Path(__file__)], [__name__])
 
 @KERNELS.njit(export=f"void({F2}, {F1}, int64, int64, {F1})", cache=True)
 def _fir_rows(rows: np.ndarray, taps: np.ndarray, factor: int, count: int, out: np.ndarray) -> None:
-    # one accumulator per output, taps in order, outputs innermost: fast without reassociation
+    # one accumulator per output, taps in order, outputs innermost: fast without reassociation;
+    # eight taps per pass over the outputs (each output still adds them one by one, in order),
+    # so an output is loaded and stored once per eight products, not once per product
     last = taps.size - 1
     for i in range(count):
         out[i] = 0.0
-    for k in range(taps.size):
+    k = 0
+    while k + 8 <= taps.size:
+        t0, t1, t2, t3 = taps[k], taps[k + 1], taps[k + 2], taps[k + 3]
+        t4, t5, t6, t7 = taps[k + 4], taps[k + 5], taps[k + 6], taps[k + 7]
+        b = last - k
+        r0 = rows[b % factor, b // factor:b // factor + count]
+        r1 = rows[(b - 1) % factor, (b - 1) // factor:(b - 1) // factor + count]
+        r2 = rows[(b - 2) % factor, (b - 2) // factor:(b - 2) // factor + count]
+        r3 = rows[(b - 3) % factor, (b - 3) // factor:(b - 3) // factor + count]
+        r4 = rows[(b - 4) % factor, (b - 4) // factor:(b - 4) // factor + count]
+        r5 = rows[(b - 5) % factor, (b - 5) // factor:(b - 5) // factor + count]
+        r6 = rows[(b - 6) % factor, (b - 6) // factor:(b - 6) // factor + count]
+        r7 = rows[(b - 7) % factor, (b - 7) // factor:(b - 7) // factor + count]
+        for i in range(count):
+            acc = out[i] + t0 * r0[i]
+            acc = acc + t1 * r1[i]
+            acc = acc + t2 * r2[i]
+            acc = acc + t3 * r3[i]
+            acc = acc + t4 * r4[i]
+            acc = acc + t5 * r5[i]
+            acc = acc + t6 * r6[i]
+            out[i] = acc + t7 * r7[i]
+        k += 8
+    while k < taps.size:
         tk = taps[k]
         base = last - k
         row = rows[base % factor, base // factor:base // factor + count]
         for i in range(count):
             out[i] += tk * row[i]
+        k += 1
 
 
 class AcquisitionStream:
