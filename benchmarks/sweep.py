@@ -5,12 +5,16 @@ the map is issue 12's: 41 x 25 settings (pressure 1.1-2.5 bar, tightening 0-2 mm
 8192 Hz, on 2 processes, once with full runs (instruments simulated, the baseline) and once with
 ``fast`` tasks (the device's motion measured directly, bench.studies.fast); then the two paths are
 compared setting by setting on the map's own rows. Ratios are against the baseline in the same
-process. Last line: one JSON object.
+process. Each map also states its CPU time (the workers' user + system, and this process's) and
+the load average before and after it: on a shared machine the wall time follows the load, the
+CPU time much less. Last line: one JSON object.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import resource
 import sys
 import tempfile
 import time
@@ -29,6 +33,21 @@ def timed(points, executor: Executor, folder: Path) -> float:
     t0 = time.perf_counter()
     run_sweep(tasks, folder, executor)
     return time.perf_counter() - t0
+
+
+def cpu_seconds() -> float:
+    """User + system time of this process and of its finished children [s]."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed_map(tasks, folder: Path) -> tuple[object, float, float, str]:
+    """The map's table, its wall time [s], its CPU time [s] and the load average around it."""
+    load = f"{os.getloadavg()[0]:.1f}"
+    c0, t0 = cpu_seconds(), time.perf_counter()
+    table = run_sweep(tasks, folder, Executor("processes", workers=2))
+    wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+    return table, wall, cpu, f"{load}-{os.getloadavg()[0]:.1f}"
 
 
 def agreement(fast, full) -> dict:
@@ -60,19 +79,16 @@ def main() -> None:
                            "pressure": tuple(np.round(np.linspace(1.1, 2.5, 41), 4))})
             base = RunSettings(duration=2.0, sample_rate=8192.0)
             fast_tasks = make_tasks(points, base, 1, None, fast=True)
-            t0 = time.perf_counter()
-            fast = run_sweep(fast_tasks, tmp / "map-fast", Executor("processes", workers=2))
-            t_fast = time.perf_counter() - t0
-            result["map_1000_fast_s"] = round(t_fast, 1)
-            print(f"{len(points)}-setting map, fast path, 2 processes: {t_fast:.1f} s (goal <= 30 s)")
+            fast, t_fast, cpu_fast, load = timed_map(fast_tasks, tmp / "map-fast")
+            result.update(map_1000_fast_s=round(t_fast, 1), map_1000_fast_cpu_s=round(cpu_fast, 1))
+            print(f"{len(points)}-setting map, fast path, 2 processes: {t_fast:.1f} s (goal <= 30 s), "
+                  f"CPU {cpu_fast:.1f} s, load {load}")
             if "--no-full-map" not in sys.argv:
-                t0 = time.perf_counter()
-                full = run_sweep(make_tasks(points, base, 1, None), tmp / "map-full", Executor("processes", workers=2))
-                t_full = time.perf_counter() - t0
-                result["map_1000_full_s"] = round(t_full, 1)
-                result["map_fast_speedup"] = round(t_full / t_fast, 2)
+                full, t_full, cpu_full, load = timed_map(make_tasks(points, base, 1, None), tmp / "map-full")
+                result.update(map_1000_full_s=round(t_full, 1), map_1000_full_cpu_s=round(cpu_full, 1),
+                              map_fast_speedup=round(t_full / t_fast, 2))
                 print(f"{len(points)}-setting map, full runs, 2 processes: {t_full:.1f} s "
-                      f"(fast path {t_full / t_fast:.2f} x faster)")
+                      f"(fast path {t_full / t_fast:.2f} x faster), CPU {cpu_full:.1f} s, load {load}")
                 result.update(agreement(fast, full))
                 print("fast against full:", {k: v for k, v in result.items() if k.startswith("agree")})
     print(json.dumps(result))
