@@ -122,7 +122,7 @@ def fit_sine(
         converged=converged,
     )
     gram, _ = moments.normal_equations(omega, lin[0], lin[1])
-    gram_w2, _ = _Moments(x, w * w, tau, fs).normal_equations(omega, lin[0], lin[1])
+    gram_w2, _ = _Moments(x, w * w, tau, fs, trig=moments.trig).normal_equations(omega, lin[0], lin[1])
     try:
         # (G^-1 W G^-1)[4, 4] = v^T W v with G v = e_4 (G is symmetric)
         v = lite.solve(gram, np.eye(5)[4])
@@ -139,11 +139,15 @@ class _Moments:
 
     With theta = omega tau, every Gram entry is a weighted sum of tau^k, tau^k e^{i theta} or
     tau^k e^{2 i theta} (cos^2 = (1 + cos 2 theta)/2 ...), so an iteration costs two complex
-    exponentials and two small matrix products instead of building the Jacobian.
+    exponentials and two small matrix products instead of building the Jacobian. ``trig``
+    keeps the last frequency's exponentials (the fit asks for most frequencies twice), and
+    may be shared by the moments of one record.
     """
 
-    def __init__(self, x: np.ndarray, w: np.ndarray, tau: np.ndarray, fs: float) -> None:
+    def __init__(self, x: np.ndarray, w: np.ndarray, tau: np.ndarray, fs: float,
+                 trig: dict | None = None) -> None:
         self.fs = fs
+        self.trig: dict = {} if trig is None else trig
         self.tau_w = np.stack([w, w * tau, w * tau * tau])
         self.x_w = np.stack([w * x, w * x * tau])
         self.m = self.tau_w.sum(axis=1)  # sum w tau^k, k = 0, 1, 2
@@ -153,8 +157,9 @@ class _Moments:
 
     def normal_equations(self, omega: float, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
         """Gram matrix and J^T W x at ``omega`` [rad/s] for cosine/sine weights a, b."""
-        e1 = _expi(omega, self.n, self.fs)
-        e2 = _expi(2.0 * omega, self.n, self.fs)
+        if self.trig.get("omega") != omega:
+            self.trig.update(omega=omega, e1=_expi(omega, self.n, self.fs), e2=_expi(2.0 * omega, self.n, self.fs))
+        e1, e2 = self.trig["e1"], self.trig["e2"]
         c1, s1 = _sums(self.tau_w, e1)  # sum w tau^k cos(theta), sin(theta), k = 0, 1, 2
         c2, s2 = _sums(self.tau_w, e2)  # ... of 2 theta
         xc, xs = _sums(self.x_w, e1)  # sum w x tau^k cos, sin; k = 0, 1

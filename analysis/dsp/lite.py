@@ -233,8 +233,33 @@ def _zpk2sos(z: np.ndarray, p: np.ndarray, k: Any) -> np.ndarray:
 # --- recursive filters --------------------------------------------------------------------
 
 def _df2t_loop(b: Any, a: Any, x: Any, z: Any, y: Any) -> None:
-    """The direct form II transposed of scipy's lfilter, in its order; ``z`` (len(b) - 1) updated in place."""
+    """The direct form II transposed of scipy's lfilter, in its order; ``z`` (len(b) - 1) updated in place.
+
+    First and second order keep the state in locals (the same operations in the same order):
+    a state in memory puts a store and a load into every sample's chain of dependent operations.
+    """
     n = len(b)
+    if n == 3:
+        b0, b1, b2, a1, a2 = b[0], b[1], b[2], a[1], a[2]
+        z0, z1 = z[0], z[1]
+        for k in range(len(x)):
+            xk = x[k]
+            yk = z0 + b0 * xk
+            z0 = z1 + xk * b1 - yk * a1
+            z1 = xk * b2 - yk * a2
+            y[k] = yk
+        z[0], z[1] = z0, z1
+        return
+    if n == 2:
+        b0, b1, a1 = b[0], b[1], a[1]
+        z0 = z[0]
+        for k in range(len(x)):
+            xk = x[k]
+            yk = z0 + b0 * xk
+            z0 = xk * b1 - yk * a1
+            y[k] = yk
+        z[0] = z0
+        return
     for k in range(len(x)):
         xk = x[k]
         yk = z[0] + b[0] * xk
