@@ -12,7 +12,7 @@ own dynamics: a first-order lag and a slew limit (:class:`SetPointStream`).
 
 from __future__ import annotations
 
-import copy
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -158,6 +158,14 @@ def noise_gain(sos: np.ndarray) -> float:
         n *= 4
 
 
+@functools.lru_cache(maxsize=8)
+def _noise_filter(bandwidth_hz: float, rate_hz: float) -> np.ndarray:
+    """The regulator noise's first-order Butterworth as sections (read-only): the same for every run."""
+    sos = lite.butter(1, bandwidth_hz, fs=rate_hz, output="sos")
+    sos.flags.writeable = False
+    return sos
+
+
 class SetPointStream:
     """The regulator's no-flow output [Pa], entry by entry every ``dt`` [s] from t = 0.
 
@@ -201,10 +209,13 @@ class SetPointStream:
         self._slew = supply.slew_rate * self.dt if supply.slew_rate > 0 else math.inf
         self._sos: np.ndarray | None = None
         if supply.noise_rms > 0:
-            self._sos = lite.butter(1, min(supply.noise_bandwidth, 0.45 / self.dt), fs=1.0 / self.dt, output="sos")
+            self._sos = _noise_filter(min(supply.noise_bandwidth, 0.45 / self.dt), 1.0 / self.dt)
             self._zi = np.zeros((self._sos.shape[0], 2))
             if n_total is not None:
-                ahead = copy.deepcopy(rng)
+                # a copy of the generator's state, drawn from without touching ``rng`` (deepcopy
+                # gives the same draws at twenty times the cost)
+                ahead = np.random.Generator(type(rng.bit_generator)())
+                ahead.bit_generator.state = rng.bit_generator.state
                 coloured, _ = lite.sosfilt(self._sos, ahead.standard_normal(n_total))
                 self._scale = supply.noise_rms / max(np.std(coloured), 1e-30)
             else:
