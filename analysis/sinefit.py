@@ -187,22 +187,13 @@ def _expi(omega: float, n: int, fs: float) -> np.ndarray:
     """(cos, sin) of omega tau on the centred time grid, (2, n), from two short tables.
 
     cos(A + B) and sin(A + B) of ~sqrt(N) coarse and fine angles, written as real products
-    (numpy's complex multiply fuses them differently on different CPUs), cost a tenth of
-    the trigonometry over N points, with the same accuracy.
+    (:func:`analysis.dsp.elementary.cos_sin_of_sums`), cost a tenth of the trigonometry over
+    N points, with the same accuracy.
     """
     rows = -(-n // _BLOCK)
     coarse = omega * (np.arange(rows) * _BLOCK - (n - 1) / 2.0) / fs
     fine = omega * np.arange(_BLOCK) / fs
-    # one call for both tables: long enough for the compiled loop
-    sines, cosines = elementary.sincos(np.concatenate([coarse, fine]))
-    sc, cc = sines[:rows, None], cosines[:rows, None]
-    sf, cf = sines[None, rows:], cosines[None, rows:]
-    out = np.empty((2, rows, _BLOCK))
-    np.multiply(cc, cf, out=out[0])
-    out[0] -= sc * sf
-    np.multiply(sc, cf, out=out[1])
-    out[1] += cc * sf
-    return out.reshape(2, -1)[:, :n]
+    return elementary.cos_sin_of_sums(coarse, fine).reshape(2, -1)[:, :n]
 
 
 def _sums(weights: np.ndarray, trig: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -114,3 +114,20 @@ def test_the_compiled_sine_and_cosine_are_the_numpy_ones_bit_for_bit(x):
     assert np.array_equal(s, numpy_s, equal_nan=True)
     assert np.array_equal(c, numpy_c, equal_nan=True)
     assert np.array_equal(np.isnan(s), ~np.isfinite(x))
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 8), elements=st.floats(-1e4, 1e4)),
+       arrays(np.float64, st.integers(1, 300), elements=st.floats(-1e3, 1e3)))
+def test_the_angle_sums_compiled_are_the_numpy_products_and_the_sums_cosines(coarse, fine):
+    """Both routes of cos_sin_of_sums give the same bits, within 4 ulps of 1 of cos and sin of the sums."""
+    compiled = elementary.cos_sin_of_sums(coarse, fine)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(elementary, "COMPILED_FROM", 10**12)
+        by_numpy = elementary.cos_sin_of_sums(coarse, fine)
+    assert np.array_equal(compiled, by_numpy)
+    angles = coarse[:, None] + fine[None, :]
+    # the sum's own rounding moves the angle by up to an ulp of it: compare with the rounded sum loosely
+    tolerance = 4 * np.spacing(1.0) + 2 * np.spacing(np.abs(angles))
+    assert np.all(np.abs(compiled[0] - np.vectorize(math.cos)(angles)) <= tolerance)
+    assert np.all(np.abs(compiled[1] - np.vectorize(math.sin)(angles)) <= tolerance)

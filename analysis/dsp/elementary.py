@@ -102,6 +102,33 @@ def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _rotate((q + 3) & 3, s, c), _rotate(q, s, c)
 
 
+def cos_sin_of_sums(coarse: np.ndarray, fine: np.ndarray) -> np.ndarray:
+    """cos and sin of ``coarse[r] + fine[f]`` [rad] by the angle-sum formulas, (2, rows, len(fine)).
+
+    cos(A + B) = cos A cos B - sin A sin B and sin(A + B) = sin A cos B + cos A sin B, each
+    product rounded once (numpy's complex multiply fuses them differently on different CPUs):
+    ``rows + len(fine)`` sines and cosines for ``rows * len(fine)`` angles. Long tables run
+    the compiled loop :func:`_angle_sums_loop` when :func:`cos` would run its own (the same
+    operations: the same bits).
+    """
+    coarse = np.ascontiguousarray(coarse, dtype=np.float64).ravel()
+    fine = np.ascontiguousarray(fine, dtype=np.float64).ravel()
+    sines, cosines = sincos(np.concatenate([coarse, fine]))
+    rows = coarse.size
+    out = np.empty((2, rows, fine.size))
+    if out.size >= COMPILED_FROM and (lite.KERNELS.built() or numba_loaded()):
+        _angle_sums_compiled(sines[:rows], cosines[:rows], np.ascontiguousarray(sines[rows:]),
+                             np.ascontiguousarray(cosines[rows:]), out[0].reshape(-1), out[1].reshape(-1))
+        return out
+    sc, cc = sines[:rows, None], cosines[:rows, None]
+    sf, cf = sines[None, rows:], cosines[None, rows:]
+    np.multiply(cc, cf, out=out[0])
+    out[0] -= sc * sf
+    np.multiply(sc, cf, out=out[1])
+    out[1] += cc * sf
+    return out
+
+
 def cos(x: np.ndarray) -> np.ndarray:
     """Cosine of ``x`` [rad], elementwise, float64; the same bits on every machine.
 
@@ -176,6 +203,22 @@ def _sincos_loop(x: np.ndarray, s_out: np.ndarray, c_out: np.ndarray) -> None:
 
 
 _sincos_compiled = lite.KERNELS.njit(_sincos_loop, export=f"void({F1}, {F1}, {F1})", cache=True)
+
+
+def _angle_sums_loop(sc: np.ndarray, cc: np.ndarray, sf: np.ndarray, cf: np.ndarray, c_out: np.ndarray,
+                     s_out: np.ndarray) -> None:
+    """:func:`cos_sin_of_sums`'s products, row after row of ``len(sf)`` (outputs flat, row-major)."""
+    m = sf.shape[0]
+    for r in range(sc.shape[0]):
+        s_r, c_r = sc[r], cc[r]
+        base = r * m
+        for f in range(m):
+            c_out[base + f] = c_r * cf[f] - s_r * sf[f]
+            s_out[base + f] = s_r * cf[f] + c_r * sf[f]
+
+
+_angle_sums_compiled = lite.KERNELS.njit(_angle_sums_loop, export=f"void({F1}, {F1}, {F1}, {F1}, {F1}, {F1})",
+                                         cache=True)
 
 
 def sin(x: np.ndarray) -> np.ndarray:
