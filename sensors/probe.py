@@ -245,11 +245,7 @@ class ProbeStream:
                                   (2, probe.runout_2x_m, probe.runout_2x_phase_rad)):
                 if amp:
                     assert phase is not None  # drawn when the stage was made
-                    arg = th * float(k)
-                    arg += phase
-                    runout = elementary.cos(arg)
-                    runout *= amp
-                    gap += runout
+                    elementary.add_cosine(gap, th, float(k), amp, phase)
             work = np.empty(lift.shape, dtype=np.float32)  # the noise's scratch
         if probe.nonlinear and gap.size:
             lo, hi = probe.linear_range_m

@@ -131,3 +131,18 @@ def test_the_angle_sums_compiled_are_the_numpy_products_and_the_sums_cosines(coa
     tolerance = 4 * np.spacing(1.0) + 2 * np.spacing(np.abs(angles))
     assert np.all(np.abs(compiled[0] - np.vectorize(math.cos)(angles)) <= tolerance)
     assert np.all(np.abs(compiled[1] - np.vectorize(math.sin)(angles)) <= tolerance)
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 400), elements=st.floats(-1e5, 1e5)), st.sampled_from([1.0, 2.0, 3.0]),
+       st.floats(0.0, 1e-3), st.floats(0.0, 2 * math.pi))
+def test_adding_a_cosine_compiled_is_the_numpy_passes(theta, k, amplitude, phase):
+    """add_cosine's loop (long records) against its numpy passes: the same bits."""
+    y = np.linspace(-1e-3, 1e-3, theta.size)
+    compiled = y.copy()
+    elementary._add_cosine_compiled(compiled, theta.copy(), k, amplitude, phase)
+    by_numpy = y.copy()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(elementary, "COMPILED_FROM", 10**12)
+        elementary.add_cosine(by_numpy, theta, k, amplitude, phase)
+    assert np.array_equal(compiled, by_numpy)

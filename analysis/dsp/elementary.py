@@ -151,26 +151,33 @@ def cos(x: np.ndarray) -> np.ndarray:
 COMPILED_FROM = 256
 
 
-def _cos_loop(x: np.ndarray, out: np.ndarray) -> None:
-    """out[i] = cos(x[i]): :func:`cos`'s operations in its order, written out for the compiler."""
+def _cos_one(v: float) -> float:
+    """cos(v) of one finite or non-finite float: :func:`cos`'s operations in its order."""
+    if not abs(v) < math.inf:
+        return math.nan
     s1, s2, s3, s4, s5, s6 = _S
     c1, c2, c3, c4, c5, c6 = _C
+    n = np.rint(v * _TWO_OVER_PI)
+    r = v - n * _PIO2_HI
+    r = r - n * _PIO2_LO
+    q = int(n - 4.0 * np.floor(n * 0.25))
+    z = r * r
+    hs = ((((s6 * z + s5) * z + s4) * z + s3) * z + s2) * z + s1
+    hc = ((((c6 * z + c5) * z + c4) * z + c3) * z + c2) * z + c1
+    sine = r + r * z * hs
+    cosine = 1.0 - 0.5 * z + z * z * hc
+    y = sine if q & 1 else cosine
+    return -y if (q + 1) & 2 else y
+
+
+# compiled into its callers (numba inlines it): no call per sample
+_cos_one = lite.KERNELS.njit(_cos_one, cache=True, inline="always")
+
+
+def _cos_loop(x: np.ndarray, out: np.ndarray) -> None:
+    """out[i] = cos(x[i]): :func:`cos`'s operations in its order, written out for the compiler."""
     for i in range(x.shape[0]):
-        v = x[i]
-        if not abs(v) < math.inf:
-            out[i] = math.nan
-            continue
-        n = np.rint(v * _TWO_OVER_PI)
-        r = v - n * _PIO2_HI
-        r = r - n * _PIO2_LO
-        q = int(n - 4.0 * np.floor(n * 0.25))
-        z = r * r
-        hs = ((((s6 * z + s5) * z + s4) * z + s3) * z + s2) * z + s1
-        hc = ((((c6 * z + c5) * z + c4) * z + c3) * z + c2) * z + c1
-        sine = r + r * z * hs
-        cosine = 1.0 - 0.5 * z + z * z * hc
-        y = sine if q & 1 else cosine
-        out[i] = -y if (q + 1) & 2 else y
+        out[i] = _cos_one(x[i])
 
 
 _cos_compiled = lite.KERNELS.njit(_cos_loop, export=f"void({F1}, {F1})", cache=True)
@@ -218,6 +225,35 @@ def _angle_sums_loop(sc: np.ndarray, cc: np.ndarray, sf: np.ndarray, cf: np.ndar
 
 
 _angle_sums_compiled = lite.KERNELS.njit(_angle_sums_loop, export=f"void({F1}, {F1}, {F1}, {F1}, {F1}, {F1})",
+                                         cache=True)
+
+
+def add_cosine(y: np.ndarray, theta: np.ndarray, k: float, amplitude: float, phase: float) -> None:
+    """``y += amplitude * cos(k * theta + phase)`` in place [units of y; theta, phase in rad].
+
+    The operations of ``arg = theta * k; arg += phase; c = cos(arg); c *= amplitude; y += c``,
+    one sample at a time by a compiled loop when :func:`cos` would run its own (one pass
+    instead of five over the record: the same bits).
+    """
+    theta = np.asarray(theta, dtype=np.float64)
+    if (theta.shape == y.shape and y.ndim == 1 and y.size >= COMPILED_FROM and y.flags.c_contiguous
+            and y.dtype == np.float64 and (lite.KERNELS.built() or numba_loaded())):
+        _add_cosine_compiled(y, np.ascontiguousarray(theta), float(k), float(amplitude), float(phase))
+        return
+    arg = theta * float(k)
+    arg += phase
+    c = cos(arg)
+    c *= amplitude
+    y += c
+
+
+def _add_cosine_loop(y: np.ndarray, theta: np.ndarray, k: float, amplitude: float, phase: float) -> None:
+    """:func:`add_cosine` sample by sample."""
+    for i in range(y.shape[0]):
+        y[i] = y[i] + _cos_one(theta[i] * k + phase) * amplitude
+
+
+_add_cosine_compiled = lite.KERNELS.njit(_add_cosine_loop, export=f"void({F1}, {F1}, float64, float64, float64)",
                                          cache=True)
 
 
