@@ -7,7 +7,10 @@ solver after a warm-up call, solve_ivp (LSODA, rtol 1e-6) calling the same compi
 right-hand side. The two are timed in alternation, five rounds of one LSODA run beside
 the median of five runs of ours, because this shared machine's speed drifts by tens of
 per cent over seconds: timed in two separate stretches, the ratio moved 80-120 from one
-invocation to the next. Prints the medians and, last, one JSON line.
+invocation to the next. Then the dense output's share (issue 21): the same integration with the
+interpolant written onto the grid and with nothing written, their difference against a plain
+write of the same grid (numpy filling a fresh (6, n) array), in alternation, at the stand's
+internal rate and at the map's (8 x 8192 Hz). Prints the medians and, last, one JSON line.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ import numpy as np
 from bench.device import profiles
 from bench.device.model import initial_state, pack, rhs_py
 from bench.device.params import OperatingPoint
-from bench.device.solver import solve, solve_reference
+from bench.device import solver
+from bench.device.solver import Integrator, solve, solve_reference
 
 DURATION = 2.0
 FS = 4 * 65536.0
@@ -43,6 +47,45 @@ def timed(fn) -> tuple[float, object]:
     t0 = time.perf_counter()
     result = fn()
     return time.perf_counter() - t0, result
+
+
+def integrate(y0, p, table, fs: float, n_fill: int) -> float:
+    """Seconds to integrate DURATION onto the grid at ``fs``, writing the first ``n_fill`` states.
+
+    The integrator's own loop (``solver._advance``, as ``Integrator.advance`` calls it) into a
+    fresh output array, so that both variants pay the same page faults for it.
+    """
+    run = Integrator(y0, p, table, DURATION, fs)
+    out = np.empty((6, run.n_samples))
+    t0 = time.perf_counter()
+    code = solver._advance(run.y, run._k, run._y_pend, run._k_pend, run._st, run._ist, run.p, run.table, DURATION,
+                           1.0 / fs, run.rtol, run.atol, run.h_max, run.max_steps, out, 0, run.n_samples, n_fill)
+    seconds = time.perf_counter() - t0
+    assert code == solver.OK
+    return seconds
+
+
+def plain_write(fs: float) -> float:
+    """Seconds for numpy to write the same grid's five interpolated rows into a fresh array."""
+    t0 = time.perf_counter()
+    out = np.empty((6, int(np.floor(DURATION * fs + 1e-9))))
+    out[:5] = 1.0
+    return time.perf_counter() - t0
+
+
+def dense_output_share(y0, p, table, fs: float) -> dict:
+    """Medians [ms] of the integration with and without the dense output and of a plain write; their ratio."""
+    for n_fill in (5, 0):
+        integrate(y0, p, table, fs, n_fill)
+    rounds: dict[str, list[float]] = {"with": [], "without": [], "plain": []}
+    for _ in range(2 * REPEATS):
+        rounds["with"].append(statistics.median(integrate(y0, p, table, fs, 5) for _ in range(REPEATS)))
+        rounds["without"].append(statistics.median(integrate(y0, p, table, fs, 0) for _ in range(REPEATS)))
+        rounds["plain"].append(statistics.median(plain_write(fs) for _ in range(REPEATS)))
+    ms = {key: 1e3 * statistics.median(values) for key, values in rounds.items()}
+    dense = ms["with"] - ms["without"]
+    return {"integration_ms": round(ms["with"], 3), "dense_output_ms": round(dense, 3),
+            "plain_write_ms": round(ms["plain"], 3), "dense_to_plain": round(dense / ms["plain"], 2)}
 
 
 def main() -> None:
@@ -69,8 +112,15 @@ def main() -> None:
     print(f"compiled DOPRI5: {model_ms:8.2f} ms  ({ours.steps} steps, {ours.rejected} rejected, "
           f"{ours.evaluations} evaluations)  p-p {a * 1e3:.4f} mm  f {fa:.4f} Hz")
     print(f"solve_ivp LSODA: {ref_ms:8.2f} ms  ({ref.evaluations} evaluations)  p-p {b * 1e3:.4f} mm  f {fb:.4f} Hz")
+    shares = {}
+    for label, fs in (("stand", FS), ("map", 8 * 8192.0)):
+        shares[label] = share = dense_output_share(y0, p, table, fs)
+        print(f"dense output at {fs:.0f} Hz: {share['dense_output_ms']:.3f} ms of {share['integration_ms']:.3f} ms, "
+              f"a plain write of the grid {share['plain_write_ms']:.3f} ms: {share['dense_to_plain']:.2f} x")
     print(json.dumps({
         "model_ms": round(model_ms, 3),
+        "dense_to_plain": shares["stand"]["dense_to_plain"],
+        "dense_to_plain_map": shares["map"]["dense_to_plain"],
         "solve_ivp_ms": round(ref_ms, 3),
         "speedup": round(ref_ms / model_ms, 1),
         "amplitude_rel_diff": abs(a - b) / b,

@@ -85,9 +85,10 @@ def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill, q, xs):
     passes ``j_stop`` when the step reaches into the next segment. ``out`` is (state,
     sample), so each state's samples are written contiguously; unsigned indices spare
     the negative-index check that kept the loop from vectorising, and no row views are
-    made (each would be counted up and down, 6 per step). ``q`` (4, state) and ``xs``
-    (as long as :data:`_RAMP`) are scratch: the interpolant's coefficients of every state,
-    computed side by side, and the points' fractions of the step, shared by the states.
+    made (each would be counted up and down, 6 per step). ``q`` (state, 4) and ``xs``
+    (as long as :data:`_RAMP`) are scratch: the interpolant's coefficients of every state
+    (a state's four side by side, which the compiler computes as one vector), and the points'
+    fractions of the step, shared by the states.
     """
     j_step = int((t + h) / dt_out) + 1
     j_end = min(j_stop, j_step)
@@ -104,10 +105,10 @@ def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill, q, xs):
     for i in range(n_fill):
         # the interpolant's coefficients; row 1 of the dense-output matrix is zero
         k0, k2, k3, k4, k5, k6 = k[0, i], k[2, i], k[3, i], k[4, i], k[5, i], k[6, i]
-        q[0, i] = h * (k0 * _P[0, 0] + k2 * _P[2, 0] + k3 * _P[3, 0] + k4 * _P[4, 0] + k5 * _P[5, 0] + k6 * _P[6, 0])
-        q[1, i] = h * (k0 * _P[0, 1] + k2 * _P[2, 1] + k3 * _P[3, 1] + k4 * _P[4, 1] + k5 * _P[5, 1] + k6 * _P[6, 1])
-        q[2, i] = h * (k0 * _P[0, 2] + k2 * _P[2, 2] + k3 * _P[3, 2] + k4 * _P[4, 2] + k5 * _P[5, 2] + k6 * _P[6, 2])
-        q[3, i] = h * (k0 * _P[0, 3] + k2 * _P[2, 3] + k3 * _P[3, 3] + k4 * _P[4, 3] + k5 * _P[5, 3] + k6 * _P[6, 3])
+        q[i, 0] = h * (k0 * _P[0, 0] + k2 * _P[2, 0] + k3 * _P[3, 0] + k4 * _P[4, 0] + k5 * _P[5, 0] + k6 * _P[6, 0])
+        q[i, 1] = h * (k0 * _P[0, 1] + k2 * _P[2, 1] + k3 * _P[3, 1] + k4 * _P[4, 1] + k5 * _P[5, 1] + k6 * _P[6, 1])
+        q[i, 2] = h * (k0 * _P[0, 2] + k2 * _P[2, 2] + k3 * _P[3, 2] + k4 * _P[4, 2] + k5 * _P[5, 2] + k6 * _P[6, 2])
+        q[i, 3] = h * (k0 * _P[0, 3] + k2 * _P[2, 3] + k3 * _P[3, 3] + k4 * _P[4, 3] + k5 * _P[5, 3] + k6 * _P[6, 3])
     done = 0
     while done < m:
         # the point's number as a float from a table plus an exact offset, not converted
@@ -119,7 +120,7 @@ def _dense_fill(out, j0, j, j_stop, dt_out, t, h, y, k, n_fill, q, xs):
             xs[jj] = x0 + (_RAMP[jj] + offset) * dx
         first = base + np.uint64(done)
         for i in range(n_fill):
-            q0, q1, q2, q3, yi = q[0, i], q[1, i], q[2, i], q[3, i], y[i]
+            q0, q1, q2, q3, yi = q[i, 0], q[i, 1], q[i, 2], q[i, 3], y[i]
             ui = np.uint64(i)
             for jj in range(count):
                 x = xs[jj]
@@ -166,7 +167,7 @@ def _advance(y, k, y_pend, k_pend, st, ist, p, table, t_end, dt_out, rtol, atol,
     n = y.shape[0]
     ytmp = np.empty(n)
     ynew = np.empty(n)
-    q = np.empty((4, n))  # the dense output's scratch
+    q = np.empty((n, 4))  # the dense output's scratch
     xs = np.empty(_RAMP.size)
     # the stages' rows of k, made once: a view made at each call is counted up and down
     k1, k2, k3, k4, k5, k6 = k[1], k[2], k[3], k[4], k[5], k[6]
