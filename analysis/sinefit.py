@@ -198,8 +198,7 @@ def _expi(omega: float, n: int, fs: float) -> np.ndarray:
 
 def _sums(weights: np.ndarray, trig: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """sum_n weights[k, n] cos_n and sin_n for each row k: numpy's pairwise sums along n."""
-    products = weights[:, None, :] * trig[None, :, :]
-    cos_sums, sin_sums = products.sum(axis=2).T
+    cos_sums, sin_sums = lite.product_sums(weights, trig).T
     return cos_sums, sin_sums
 
 

@@ -10,7 +10,8 @@ per cent over seconds: timed in two separate stretches, the ratio moved 80-120 f
 invocation to the next. Then the dense output's share (issue 21): the same integration with the
 interpolant written onto the grid and with nothing written, their difference against a plain
 write of the same grid (numpy filling a fresh (6, n) array), in alternation, at the stand's
-internal rate and at the map's (8 x 8192 Hz). Prints the medians and, last, one JSON line.
+internal rate and at the map's (8 x 8192 Hz), in CPU time (a difference of two timings is what a
+loaded machine's descheduling spoils most). Prints the medians and, last, one JSON line.
 """
 
 from __future__ import annotations
@@ -57,20 +58,20 @@ def integrate(y0, p, table, fs: float, n_fill: int) -> float:
     """
     run = Integrator(y0, p, table, DURATION, fs)
     out = np.empty((6, run.n_samples))
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     code = solver._advance(run.y, run._k, run._y_pend, run._k_pend, run._st, run._ist, run.p, run.table, DURATION,
                            1.0 / fs, run.rtol, run.atol, run.h_max, run.max_steps, out, 0, run.n_samples, n_fill)
-    seconds = time.perf_counter() - t0
+    seconds = time.process_time() - t0
     assert code == solver.OK
     return seconds
 
 
 def plain_write(fs: float) -> float:
     """Seconds for numpy to write the same grid's five interpolated rows into a fresh array."""
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     out = np.empty((6, int(np.floor(DURATION * fs + 1e-9))))
     out[:5] = 1.0
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def dense_output_share(y0, p, table, fs: float) -> dict:

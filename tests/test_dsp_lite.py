@@ -296,3 +296,17 @@ def test_the_compiled_prominences_are_the_scans_and_scipys(n, levels, nans, seed
     assert np.array_equal(compiled, lite._prominences_scan(x, peaks), equal_nan=True)
     if not nans:
         assert np.array_equal(compiled, scipy.signal.peak_prominences(x, peaks)[0])
+
+
+@SETTINGS
+@given(k=st.integers(1, 3), j=st.integers(1, 3), n=st.integers(1, 20000), zeros=st.booleans(), seed=seeds)
+def test_product_sums_are_numpys_pairwise_sums_bit_for_bit(k, j, n, zeros, seed):
+    # lengths across numpy's 8-, 128- and halving thresholds; signed zeros where a row is all zero
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((k, n)) * 10.0 ** rng.uniform(-3, 3, (k, n))
+    b = rng.standard_normal((j, n))
+    if zeros:
+        a[0] = 0.0
+    expected = (a[:, None, :] * b[None, :, :]).sum(axis=2)
+    got = lite.product_sums(a, b)
+    assert np.array_equal(got, expected) and np.array_equal(np.signbit(got), np.signbit(expected))

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.dsp.compiled import F1, I1, KernelSet, numba_loaded
+from analysis.dsp.compiled import F1, F2, I1, KernelSet, numba_loaded
 
 #: Records of at least this many samples are filtered by the compiled loop [samples]: below
 #: it the Python loop (~0.3 us per sample and section) costs less than importing numba.
@@ -605,6 +605,109 @@ def resample_poly(x: Any, up: int) -> np.ndarray:
             acc = acc + padded[base + j] * flip[r, j]
         out[idx] = acc
     return out[n_pre_remove:n_pre_remove + n_out]
+
+
+# --- sums of products --------------------------------------------------------------------
+
+def product_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(a[:, None, :] * b[None, :, :]).sum(axis=2)``: sum_n a[k, n] b[j, n] for every k, j, (K, J).
+
+    Each product is rounded once and the products are summed in numpy's pairwise order (blocks
+    of eight partial sums up to 128 products, halves above), so both routes give numpy's bits;
+    where the loops' module is built (or numba is loaded), :func:`_product_sums_loop` does it
+    without the (K, J, N) array of products.
+    """
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
+        raise ValueError(f"need two 2-D arrays of equal rows' length, got {a.shape} and {b.shape}")
+    if KERNELS.built() or numba_loaded():
+        out = np.empty((a.shape[0], b.shape[0]))
+        _product_sums_compiled(a, b, out, np.empty(3 * _PAIRWISE_DEPTH, dtype=np.int64), np.empty(_PAIRWISE_DEPTH))
+        return out
+    return (a[:, None, :] * b[None, :, :]).sum(axis=2)
+
+
+def _pairwise_leaf(a: Any, b: Any, lo: int, n: int) -> float:
+    """sum of a[i] b[i] for i in [lo, lo + n), n <= 128, as numpy's ``pairwise_sum`` adds a block."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i] * b[i]
+        return res
+    r0, r1, r2, r3 = a[lo] * b[lo], a[lo + 1] * b[lo + 1], a[lo + 2] * b[lo + 2], a[lo + 3] * b[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4] * b[lo + 4], a[lo + 5] * b[lo + 5], a[lo + 6] * b[lo + 6], a[lo + 7] * b[lo + 7]
+    i = lo + 8
+    end = lo + n - n % 8
+    while i < end:
+        r0 += a[i] * b[i]
+        r1 += a[i + 1] * b[i + 1]
+        r2 += a[i + 2] * b[i + 2]
+        r3 += a[i + 3] * b[i + 3]
+        r4 += a[i + 4] * b[i + 4]
+        r5 += a[i + 5] * b[i + 5]
+        r6 += a[i + 6] * b[i + 6]
+        r7 += a[i + 7] * b[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i] * b[i]
+        i += 1
+    return res
+
+
+_pairwise_leaf = KERNELS.njit(_pairwise_leaf, cache=True, inline="always")
+
+#: Depth of the pairwise sum's tree the loop can hold: records below 2^60 samples [-].
+_PAIRWISE_DEPTH = 64
+
+
+def _pairwise_products(a: Any, b: Any, n: int, frames: Any, values: Any) -> float:
+    """sum of a[i] b[i] for i < n in numpy's pairwise order: halves above 128 (the first a multiple of 8).
+
+    The recursion of numpy's ``pairwise_sum`` as a loop over its tree, depth first (``frames``:
+    3 x :data:`_PAIRWISE_DEPTH` integers, ``values``: as many floats, scratch): a half's sum is
+    the same number whichever order the halves are added up in, so the bits are numpy's.
+    """
+    depth = _PAIRWISE_DEPTH
+    top = 0
+    frames[0], frames[depth], frames[2 * depth] = 0, n, 0  # start, length, stage of each open node
+    count = 0
+    while top >= 0:
+        lo, m = frames[top], frames[depth + top]
+        if m <= 128:
+            values[count] = _pairwise_leaf(a, b, lo, m)
+            count += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        stage = frames[2 * depth + top]
+        frames[2 * depth + top] = stage + 1
+        if stage < 2:  # open the first half, then the second
+            top += 1
+            frames[top] = lo if stage == 0 else lo + half
+            frames[depth + top] = half if stage == 0 else m - half
+            frames[2 * depth + top] = 0
+        else:  # both halves summed: their sum replaces them
+            values[count - 2] = values[count - 2] + values[count - 1]
+            count -= 1
+            top -= 1
+    return values[0]
+
+
+_pairwise_products = KERNELS.njit(_pairwise_products, cache=True)
+
+
+def _product_sums_loop(a: Any, b: Any, out: Any, frames: Any, values: Any) -> None:
+    """:func:`product_sums` row pair by row pair (``frames``, ``values``: :func:`_pairwise_products`'s scratch)."""
+    for k in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            # numpy's reduction starts from its identity, +0.0: a sum of -0.0 products is +0.0
+            out[k, j] = 0.0 + _pairwise_products(a[k], b[j], a.shape[1], frames, values)
+
+
+_product_sums_compiled = KERNELS.njit(_product_sums_loop, export=f"void({F2}, {F2}, {F2}, {I1}, {F1})", cache=True)
 
 
 # --- peaks and running median ------------------------------------------------------------
