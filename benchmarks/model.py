@@ -23,10 +23,9 @@ import time
 
 import numpy as np
 
-from bench.device import profiles
+from bench.device import profiles, solver
 from bench.device.model import initial_state, pack, rhs_py
 from bench.device.params import OperatingPoint
-from bench.device import solver
 from bench.device.solver import Integrator, solve, solve_reference
 
 DURATION = 2.0

@@ -105,7 +105,7 @@ def test_the_compiled_cosine_is_the_numpy_one_bit_for_bit(x):
 @SETTINGS
 @given(arrays(np.float64, st.integers(1, 400), elements=st.floats(allow_nan=True, allow_infinity=True)))
 def test_the_compiled_sine_and_cosine_are_the_numpy_ones_bit_for_bit(x):
-    """sincos's compiled loop (long arrays) against its numpy passes (short ones): the same bits."""
+    """The compiled loop of sincos (long arrays) against its numpy passes (short ones): the same bits."""
     s, c = np.empty_like(x), np.empty_like(x)
     elementary._sincos_compiled(x.copy(), s, c)
     with pytest.MonkeyPatch.context() as mp:

@@ -103,7 +103,7 @@ def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def cos_sin_of_sums(coarse: np.ndarray, fine: np.ndarray) -> np.ndarray:
-    """cos and sin of ``coarse[r] + fine[f]`` [rad] by the angle-sum formulas, (2, rows, len(fine)).
+    """The cosine and sine of ``coarse[r] + fine[f]`` [rad] by the angle-sum formulas, (2, rows, len(fine)).
 
     cos(A + B) = cos A cos B - sin A sin B and sin(A + B) = sin A cos B + cos A sin B, each
     product rounded once (numpy's complex multiply fuses them differently on different CPUs):

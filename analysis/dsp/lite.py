@@ -629,7 +629,7 @@ def product_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _pairwise_leaf(a: Any, b: Any, lo: int, n: int) -> float:
-    """sum of a[i] b[i] for i in [lo, lo + n), n <= 128, as numpy's ``pairwise_sum`` adds a block."""
+    """The sum of a[i] b[i] for i in [lo, lo + n), n <= 128, as numpy's ``pairwise_sum`` adds a block."""
     if n < 8:
         res = 0.0
         for i in range(lo, lo + n):
@@ -663,7 +663,7 @@ _PAIRWISE_DEPTH = 64
 
 
 def _pairwise_products(a: Any, b: Any, n: int, frames: Any, values: Any) -> float:
-    """sum of a[i] b[i] for i < n in numpy's pairwise order: halves above 128 (the first a multiple of 8).
+    """The sum of a[i] b[i] for i < n in numpy's pairwise order: halves above 128 (the first a multiple of 8).
 
     The recursion of numpy's ``pairwise_sum`` as a loop over its tree, depth first (``frames``:
     3 x :data:`_PAIRWISE_DEPTH` integers, ``values``: as many floats, scratch): a half's sum is
