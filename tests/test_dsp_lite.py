@@ -308,5 +308,29 @@ def test_product_sums_are_numpys_pairwise_sums_bit_for_bit(k, j, n, zeros, seed)
     if zeros:
         a[0] = 0.0
     expected = (a[:, None, :] * b[None, :, :]).sum(axis=2)
-    got = lite.product_sums(a, b)
+    got = np.empty((k, j))  # the compiled loop itself, built or not
+    lite._product_sums_compiled(a, b, got, np.empty(3 * lite._PAIRWISE_DEPTH, dtype=np.int64),
+                                np.empty(lite._PAIRWISE_DEPTH))
     assert np.array_equal(got, expected) and np.array_equal(np.signbit(got), np.signbit(expected))
+
+
+@SETTINGS
+@given(n=st.integers(1, 6), levels=st.integers(1, 5), seed=seeds)
+def test_the_compiled_solve_is_the_python_elimination_bit_for_bit(n, levels, seed):
+    # thirds of few integers: equal pivots (the first is taken), zero pivots and singular matrices
+    # are common, and the elimination rounds (so another pivot order gives other bits)
+    rng = np.random.default_rng(seed)
+    a = np.round(rng.standard_normal((n, n)) * levels) / 3.0
+    b = rng.standard_normal(n)
+    x = np.empty(n)
+    code = lite._solve_compiled(a.copy(), b.copy(), x)  # the compiled loop itself, built or not
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(lite.KERNELS, "built", lambda: False)
+        mp.setattr(lite, "numba_loaded", lambda: False)
+        try:
+            expected = lite.solve(a, b)  # the Python elimination
+        except np.linalg.LinAlgError:
+            expected = None
+    assert (code == 1) == (expected is None)
+    if expected is not None:
+        assert np.array_equal(x, expected)

@@ -121,10 +121,14 @@ def test_the_compiled_sine_and_cosine_are_the_numpy_ones_bit_for_bit(x):
        arrays(np.float64, st.integers(1, 300), elements=st.floats(-1e3, 1e3)))
 def test_the_angle_sums_compiled_are_the_numpy_products_and_the_sums_cosines(coarse, fine):
     """Both routes of cos_sin_of_sums give the same bits, within 4 ulps of 1 of cos and sin of the sums."""
-    compiled = elementary.cos_sin_of_sums(coarse, fine)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(elementary, "COMPILED_FROM", 10**12)
         by_numpy = elementary.cos_sin_of_sums(coarse, fine)
+    sines, cosines = elementary.sincos(np.concatenate([coarse, fine]))
+    compiled = np.empty_like(by_numpy)  # the compiled loop itself, built or not
+    rows = coarse.size
+    elementary._angle_sums_compiled(sines[:rows], cosines[:rows], sines[rows:], cosines[rows:],
+                                    compiled[0].reshape(-1), compiled[1].reshape(-1))
     assert np.array_equal(compiled, by_numpy)
     angles = coarse[:, None] + fine[None, :]
     # the sum's own rounding moves the angle by up to an ulp of it: compare with the rounded sum loosely

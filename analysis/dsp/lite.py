@@ -891,6 +891,11 @@ def solve(a: Any, b: Any) -> np.ndarray:
         raise ValueError(f"need a square matrix and a right-hand side of its size, got {m.shape} and {rhs.shape}")
     if not (np.all(np.isfinite(m)) and np.all(np.isfinite(rhs))):
         raise np.linalg.LinAlgError("the system is not finite")
+    if rhs.ndim == 1 and (KERNELS.built() or numba_loaded()):
+        x_out = np.empty(n)
+        if _solve_compiled(m, rhs, x_out) != 0:
+            raise np.linalg.LinAlgError("singular matrix")
+        return x_out
     rows, values = m.tolist(), rhs.tolist()
     for col in range(n):
         pivot = max(range(col, n), key=lambda r: abs(rows[r][col]))
@@ -913,6 +918,42 @@ def solve(a: Any, b: Any) -> np.ndarray:
             acc = _axpy(acc, -rows[r][c], x[c])
         x[r] = _divide(acc, rows[r][r])
     return np.array(x, dtype=np.float64)
+
+
+def _solve_loop(m: Any, rhs: Any, x: Any) -> int:
+    """:func:`solve`'s elimination for one right-hand side, in its order (``m``, ``rhs`` overwritten).
+
+    The first largest pivot, as Python's ``max`` picks it; y + (-f) x for each update, as
+    :func:`_axpy` does. Returns 1 for a zero pivot (singular), else 0 with the solution in ``x``.
+    """
+    n = m.shape[0]
+    for col in range(n):
+        pivot = col
+        best = abs(m[col, col])
+        for r in range(col + 1, n):
+            if abs(m[r, col]) > best:
+                pivot, best = r, abs(m[r, col])
+        if m[pivot, col] == 0.0:
+            return 1
+        if pivot != col:
+            for c in range(n):
+                m[col, c], m[pivot, c] = m[pivot, c], m[col, c]
+            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
+        for r in range(col + 1, n):
+            factor = m[r, col] / m[col, col]
+            if factor != 0.0:
+                for c in range(col + 1, n):
+                    m[r, c] -= factor * m[col, c]
+                rhs[r] = rhs[r] + -factor * rhs[col]
+    for r in range(n - 1, -1, -1):
+        acc = rhs[r]
+        for c in range(r + 1, n):
+            acc = acc + -m[r, c] * x[c]
+        x[r] = acc / m[r, r]
+    return 0
+
+
+_solve_compiled = KERNELS.njit(_solve_loop, export=f"int64({F2}, {F1}, {F1})", cache=True)
 
 
 def _axpy(y: Any, a: float, x: Any) -> Any:
