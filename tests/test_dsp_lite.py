@@ -281,3 +281,56 @@ def test_median_and_nanmedian_are_numpys(n, nans, seed):
 def test_bad_input_is_refused_with_a_value_error(call):
     with pytest.raises(ValueError):
         call()
+
+
+@SETTINGS
+@given(n=st.integers(3, 3000), levels=st.integers(2, 12), nans=st.integers(0, 3), seed=seeds)
+def test_the_compiled_prominences_are_the_scans_and_scipys(n, levels, nans, seed):
+    # few levels: equal heights, flat bases; a NaN makes the base on its side NaN in both routes
+    rng = np.random.default_rng(seed)
+    x = np.round(rng.standard_normal(n) * levels / 3) / (levels / 3)
+    x[rng.integers(0, n, nans)] = np.nan
+    peaks = lite._local_maxima(x)
+    compiled = np.empty(peaks.size)
+    lite._prominences_compiled(x, peaks.astype(np.int64), compiled)
+    assert np.array_equal(compiled, lite._prominences_scan(x, peaks), equal_nan=True)
+    if not nans:
+        assert np.array_equal(compiled, scipy.signal.peak_prominences(x, peaks)[0])
+
+
+@SETTINGS
+@given(k=st.integers(1, 3), j=st.integers(1, 3), n=st.integers(1, 20000), zeros=st.booleans(), seed=seeds)
+def test_product_sums_are_numpys_pairwise_sums_bit_for_bit(k, j, n, zeros, seed):
+    # lengths across numpy's 8-, 128- and halving thresholds; signed zeros where a row is all zero
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((k, n)) * 10.0 ** rng.uniform(-3, 3, (k, n))
+    b = rng.standard_normal((j, n))
+    if zeros:
+        a[0] = 0.0
+    expected = (a[:, None, :] * b[None, :, :]).sum(axis=2)
+    got = np.empty((k, j))  # the compiled loop itself, built or not
+    lite._product_sums_compiled(a, b, got, np.empty(3 * lite._PAIRWISE_DEPTH, dtype=np.int64),
+                                np.empty(lite._PAIRWISE_DEPTH))
+    assert np.array_equal(got, expected) and np.array_equal(np.signbit(got), np.signbit(expected))
+
+
+@SETTINGS
+@given(n=st.integers(1, 6), levels=st.integers(1, 5), seed=seeds)
+def test_the_compiled_solve_is_the_python_elimination_bit_for_bit(n, levels, seed):
+    # thirds of few integers: equal pivots (the first is taken), zero pivots and singular matrices
+    # are common, and the elimination rounds (so another pivot order gives other bits)
+    rng = np.random.default_rng(seed)
+    a = np.round(rng.standard_normal((n, n)) * levels) / 3.0
+    b = rng.standard_normal(n)
+    x = np.empty(n)
+    code = lite._solve_compiled(a.copy(), b.copy(), x)  # the compiled loop itself, built or not
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(lite.KERNELS, "built", lambda: False)
+        mp.setattr(lite, "numba_loaded", lambda: False)
+        try:
+            expected = lite.solve(a, b)  # the Python elimination
+        except np.linalg.LinAlgError:
+            expected = None
+    assert (code == 1) == (expected is None)
+    if expected is not None:
+        assert np.array_equal(x, expected)

@@ -100,3 +100,53 @@ def test_the_compiled_cosine_is_the_numpy_one_bit_for_bit(x):
         numpy_out = elementary.cos(x)
     assert np.array_equal(compiled_out, numpy_out, equal_nan=True)
     assert np.array_equal(np.isnan(numpy_out), ~np.isfinite(x))
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 400), elements=st.floats(allow_nan=True, allow_infinity=True)))
+def test_the_compiled_sine_and_cosine_are_the_numpy_ones_bit_for_bit(x):
+    """The compiled loop of sincos (long arrays) against its numpy passes (short ones): the same bits."""
+    s, c = np.empty_like(x), np.empty_like(x)
+    elementary._sincos_compiled(x.copy(), s, c)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(elementary, "COMPILED_FROM", 10**12)
+        numpy_s, numpy_c = elementary.sincos(x)
+    assert np.array_equal(s, numpy_s, equal_nan=True)
+    assert np.array_equal(c, numpy_c, equal_nan=True)
+    assert np.array_equal(np.isnan(s), ~np.isfinite(x))
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 8), elements=st.floats(-1e4, 1e4)),
+       arrays(np.float64, st.integers(1, 300), elements=st.floats(-1e3, 1e3)))
+def test_the_angle_sums_compiled_are_the_numpy_products_and_the_sums_cosines(coarse, fine):
+    """Both routes of cos_sin_of_sums give the same bits, within 4 ulps of 1 of cos and sin of the sums."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(elementary, "COMPILED_FROM", 10**12)
+        by_numpy = elementary.cos_sin_of_sums(coarse, fine)
+    sines, cosines = elementary.sincos(np.concatenate([coarse, fine]))
+    compiled = np.empty_like(by_numpy)  # the compiled loop itself, built or not
+    rows = coarse.size
+    elementary._angle_sums_compiled(sines[:rows], cosines[:rows], sines[rows:], cosines[rows:],
+                                    compiled[0].reshape(-1), compiled[1].reshape(-1))
+    assert np.array_equal(compiled, by_numpy)
+    angles = coarse[:, None] + fine[None, :]
+    # the sum's own rounding moves the angle by up to an ulp of it: compare with the rounded sum loosely
+    tolerance = 4 * np.spacing(1.0) + 2 * np.spacing(np.abs(angles))
+    assert np.all(np.abs(compiled[0] - np.vectorize(math.cos)(angles)) <= tolerance)
+    assert np.all(np.abs(compiled[1] - np.vectorize(math.sin)(angles)) <= tolerance)
+
+
+@SETTINGS
+@given(arrays(np.float64, st.integers(1, 400), elements=st.floats(-1e5, 1e5)), st.sampled_from([1.0, 2.0, 3.0]),
+       st.floats(0.0, 1e-3), st.floats(0.0, 2 * math.pi))
+def test_adding_a_cosine_compiled_is_the_numpy_passes(theta, k, amplitude, phase):
+    """add_cosine's loop (long records) against its numpy passes: the same bits."""
+    y = np.linspace(-1e-3, 1e-3, theta.size)
+    compiled = y.copy()
+    elementary._add_cosine_compiled(compiled, theta.copy(), k, amplitude, phase)
+    by_numpy = y.copy()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(elementary, "COMPILED_FROM", 10**12)
+        elementary.add_cosine(by_numpy, theta, k, amplitude, phase)
+    assert np.array_equal(compiled, by_numpy)

@@ -85,12 +85,48 @@ def _rotate(q: np.ndarray, s: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(sin x, cos x) of ``x`` [rad], elementwise, float64, from one reduction; the same bits as :func:`sin`, :func:`cos`."""
+    """(sin x, cos x) of ``x`` [rad], elementwise, float64, from one reduction; the same bits as :func:`sin`, :func:`cos`.
+
+    Long arrays run the compiled loop :func:`_sincos_loop` when :func:`cos` would run its own.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.size >= COMPILED_FROM and (lite.KERNELS.built() or numba_loaded()):
+        flat = np.ascontiguousarray(x).ravel()
+        s, c = np.empty_like(flat), np.empty_like(flat)
+        _sincos_compiled(flat, s, c)
+        return s.reshape(x.shape), c.reshape(x.shape)
     with np.errstate(over="ignore", invalid="ignore"):
-        r, q = _reduce(np.asarray(x, dtype=np.float64))
+        r, q = _reduce(x)
         z = r * r
         s, c = _sin_kernel(r, z), _cos_kernel(z)
         return _rotate((q + 3) & 3, s, c), _rotate(q, s, c)
+
+
+def cos_sin_of_sums(coarse: np.ndarray, fine: np.ndarray) -> np.ndarray:
+    """The cosine and sine of ``coarse[r] + fine[f]`` [rad] by the angle-sum formulas, (2, rows, len(fine)).
+
+    cos(A + B) = cos A cos B - sin A sin B and sin(A + B) = sin A cos B + cos A sin B, each
+    product rounded once (numpy's complex multiply fuses them differently on different CPUs):
+    ``rows + len(fine)`` sines and cosines for ``rows * len(fine)`` angles. Long tables run
+    the compiled loop :func:`_angle_sums_loop` when :func:`cos` would run its own (the same
+    operations: the same bits).
+    """
+    coarse = np.ascontiguousarray(coarse, dtype=np.float64).ravel()
+    fine = np.ascontiguousarray(fine, dtype=np.float64).ravel()
+    sines, cosines = sincos(np.concatenate([coarse, fine]))
+    rows = coarse.size
+    out = np.empty((2, rows, fine.size))
+    if out.size >= COMPILED_FROM and (lite.KERNELS.built() or numba_loaded()):
+        _angle_sums_compiled(sines[:rows], cosines[:rows], np.ascontiguousarray(sines[rows:]),
+                             np.ascontiguousarray(cosines[rows:]), out[0].reshape(-1), out[1].reshape(-1))
+        return out
+    sc, cc = sines[:rows, None], cosines[:rows, None]
+    sf, cf = sines[None, rows:], cosines[None, rows:]
+    np.multiply(cc, cf, out=out[0])
+    out[0] -= sc * sf
+    np.multiply(sc, cf, out=out[1])
+    out[1] += cc * sf
+    return out
 
 
 def cos(x: np.ndarray) -> np.ndarray:
@@ -115,14 +151,47 @@ def cos(x: np.ndarray) -> np.ndarray:
 COMPILED_FROM = 256
 
 
+def _cos_one(v: float) -> float:
+    """cos(v) of one finite or non-finite float: :func:`cos`'s operations in its order."""
+    if not abs(v) < math.inf:
+        return math.nan
+    s1, s2, s3, s4, s5, s6 = _S
+    c1, c2, c3, c4, c5, c6 = _C
+    n = np.rint(v * _TWO_OVER_PI)
+    r = v - n * _PIO2_HI
+    r = r - n * _PIO2_LO
+    q = int(n - 4.0 * np.floor(n * 0.25))
+    z = r * r
+    hs = ((((s6 * z + s5) * z + s4) * z + s3) * z + s2) * z + s1
+    hc = ((((c6 * z + c5) * z + c4) * z + c3) * z + c2) * z + c1
+    sine = r + r * z * hs
+    cosine = 1.0 - 0.5 * z + z * z * hc
+    y = sine if q & 1 else cosine
+    return -y if (q + 1) & 2 else y
+
+
+# compiled into its callers (numba inlines it): no call per sample
+_cos_one = lite.KERNELS.njit(_cos_one, cache=True, inline="always")
+
+
 def _cos_loop(x: np.ndarray, out: np.ndarray) -> None:
     """out[i] = cos(x[i]): :func:`cos`'s operations in its order, written out for the compiler."""
+    for i in range(x.shape[0]):
+        out[i] = _cos_one(x[i])
+
+
+_cos_compiled = lite.KERNELS.njit(_cos_loop, export=f"void({F1}, {F1})", cache=True)
+
+
+def _sincos_loop(x: np.ndarray, s_out: np.ndarray, c_out: np.ndarray) -> None:
+    """s_out[i], c_out[i] = sin(x[i]), cos(x[i]): :func:`sincos`'s operations in its order."""
     s1, s2, s3, s4, s5, s6 = _S
     c1, c2, c3, c4, c5, c6 = _C
     for i in range(x.shape[0]):
         v = x[i]
         if not abs(v) < math.inf:
-            out[i] = math.nan
+            s_out[i] = math.nan
+            c_out[i] = math.nan
             continue
         n = np.rint(v * _TWO_OVER_PI)
         r = v - n * _PIO2_HI
@@ -134,10 +203,58 @@ def _cos_loop(x: np.ndarray, out: np.ndarray) -> None:
         sine = r + r * z * hs
         cosine = 1.0 - 0.5 * z + z * z * hc
         y = sine if q & 1 else cosine
-        out[i] = -y if (q + 1) & 2 else y
+        c_out[i] = -y if (q + 1) & 2 else y
+        qs = (q + 3) & 3  # sin x = cos(x - pi/2)
+        y = sine if qs & 1 else cosine
+        s_out[i] = -y if (qs + 1) & 2 else y
 
 
-_cos_compiled = lite.KERNELS.njit(_cos_loop, export=f"void({F1}, {F1})", cache=True)
+_sincos_compiled = lite.KERNELS.njit(_sincos_loop, export=f"void({F1}, {F1}, {F1})", cache=True)
+
+
+def _angle_sums_loop(sc: np.ndarray, cc: np.ndarray, sf: np.ndarray, cf: np.ndarray, c_out: np.ndarray,
+                     s_out: np.ndarray) -> None:
+    """:func:`cos_sin_of_sums`'s products, row after row of ``len(sf)`` (outputs flat, row-major)."""
+    m = sf.shape[0]
+    for r in range(sc.shape[0]):
+        s_r, c_r = sc[r], cc[r]
+        base = r * m
+        for f in range(m):
+            c_out[base + f] = c_r * cf[f] - s_r * sf[f]
+            s_out[base + f] = s_r * cf[f] + c_r * sf[f]
+
+
+_angle_sums_compiled = lite.KERNELS.njit(_angle_sums_loop, export=f"void({F1}, {F1}, {F1}, {F1}, {F1}, {F1})",
+                                         cache=True)
+
+
+def add_cosine(y: np.ndarray, theta: np.ndarray, k: float, amplitude: float, phase: float) -> None:
+    """``y += amplitude * cos(k * theta + phase)`` in place [units of y; theta, phase in rad].
+
+    The operations of ``arg = theta * k; arg += phase; c = cos(arg); c *= amplitude; y += c``,
+    one sample at a time by a compiled loop when :func:`cos` would run its own (one pass
+    instead of five over the record: the same bits).
+    """
+    theta = np.asarray(theta, dtype=np.float64)
+    if (theta.shape == y.shape and y.ndim == 1 and y.size >= COMPILED_FROM and y.flags.c_contiguous
+            and y.dtype == np.float64 and (lite.KERNELS.built() or numba_loaded())):
+        _add_cosine_compiled(y, np.ascontiguousarray(theta), float(k), float(amplitude), float(phase))
+        return
+    arg = theta * float(k)
+    arg += phase
+    c = cos(arg)
+    c *= amplitude
+    y += c
+
+
+def _add_cosine_loop(y: np.ndarray, theta: np.ndarray, k: float, amplitude: float, phase: float) -> None:
+    """:func:`add_cosine` sample by sample."""
+    for i in range(y.shape[0]):
+        y[i] = y[i] + _cos_one(theta[i] * k + phase) * amplitude
+
+
+_add_cosine_compiled = lite.KERNELS.njit(_add_cosine_loop, export=f"void({F1}, {F1}, float64, float64, float64)",
+                                         cache=True)
 
 
 def sin(x: np.ndarray) -> np.ndarray:

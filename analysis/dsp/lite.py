@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.base.compiled import F1, KernelSet, numba_loaded
+from analysis.base.compiled import F1, F2, I1, KernelSet, numba_loaded
 
 #: Records of at least this many samples are filtered by the compiled loop [samples]: below
 #: it the Python loop (~0.3 us per sample and section) costs less than importing numba.
@@ -233,8 +233,33 @@ def _zpk2sos(z: np.ndarray, p: np.ndarray, k: Any) -> np.ndarray:
 # --- recursive filters --------------------------------------------------------------------
 
 def _df2t_loop(b: Any, a: Any, x: Any, z: Any, y: Any) -> None:
-    """The direct form II transposed of scipy's lfilter, in its order; ``z`` (len(b) - 1) updated in place."""
+    """The direct form II transposed of scipy's lfilter, in its order; ``z`` (len(b) - 1) updated in place.
+
+    First and second order keep the state in locals (the same operations in the same order):
+    a state in memory puts a store and a load into every sample's chain of dependent operations.
+    """
     n = len(b)
+    if n == 3:
+        b0, b1, b2, a1, a2 = b[0], b[1], b[2], a[1], a[2]
+        z0, z1 = z[0], z[1]
+        for k in range(len(x)):
+            xk = x[k]
+            yk = z0 + b0 * xk
+            z0 = z1 + xk * b1 - yk * a1
+            z1 = xk * b2 - yk * a2
+            y[k] = yk
+        z[0], z[1] = z0, z1
+        return
+    if n == 2:
+        b0, b1, a1 = b[0], b[1], a[1]
+        z0 = z[0]
+        for k in range(len(x)):
+            xk = x[k]
+            yk = z0 + b0 * xk
+            z0 = xk * b1 - yk * a1
+            y[k] = yk
+        z[0] = z0
+        return
     for k in range(len(x)):
         xk = x[k]
         yk = z[0] + b[0] * xk
@@ -582,6 +607,109 @@ def resample_poly(x: Any, up: int) -> np.ndarray:
     return out[n_pre_remove:n_pre_remove + n_out]
 
 
+# --- sums of products --------------------------------------------------------------------
+
+def product_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(a[:, None, :] * b[None, :, :]).sum(axis=2)``: sum_n a[k, n] b[j, n] for every k, j, (K, J).
+
+    Each product is rounded once and the products are summed in numpy's pairwise order (blocks
+    of eight partial sums up to 128 products, halves above), so both routes give numpy's bits;
+    where the loops' module is built (or numba is loaded), :func:`_product_sums_loop` does it
+    without the (K, J, N) array of products.
+    """
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
+        raise ValueError(f"need two 2-D arrays of equal rows' length, got {a.shape} and {b.shape}")
+    if KERNELS.built() or numba_loaded():
+        out = np.empty((a.shape[0], b.shape[0]))
+        _product_sums_compiled(a, b, out, np.empty(3 * _PAIRWISE_DEPTH, dtype=np.int64), np.empty(_PAIRWISE_DEPTH))
+        return out
+    return (a[:, None, :] * b[None, :, :]).sum(axis=2)
+
+
+def _pairwise_leaf(a: Any, b: Any, lo: int, n: int) -> float:
+    """The sum of a[i] b[i] for i in [lo, lo + n), n <= 128, as numpy's ``pairwise_sum`` adds a block."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i] * b[i]
+        return res
+    r0, r1, r2, r3 = a[lo] * b[lo], a[lo + 1] * b[lo + 1], a[lo + 2] * b[lo + 2], a[lo + 3] * b[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4] * b[lo + 4], a[lo + 5] * b[lo + 5], a[lo + 6] * b[lo + 6], a[lo + 7] * b[lo + 7]
+    i = lo + 8
+    end = lo + n - n % 8
+    while i < end:
+        r0 += a[i] * b[i]
+        r1 += a[i + 1] * b[i + 1]
+        r2 += a[i + 2] * b[i + 2]
+        r3 += a[i + 3] * b[i + 3]
+        r4 += a[i + 4] * b[i + 4]
+        r5 += a[i + 5] * b[i + 5]
+        r6 += a[i + 6] * b[i + 6]
+        r7 += a[i + 7] * b[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i] * b[i]
+        i += 1
+    return res
+
+
+_pairwise_leaf = KERNELS.njit(_pairwise_leaf, cache=True, inline="always")
+
+#: Depth of the pairwise sum's tree the loop can hold: records below 2^60 samples [-].
+_PAIRWISE_DEPTH = 64
+
+
+def _pairwise_products(a: Any, b: Any, n: int, frames: Any, values: Any) -> float:
+    """The sum of a[i] b[i] for i < n in numpy's pairwise order: halves above 128 (the first a multiple of 8).
+
+    The recursion of numpy's ``pairwise_sum`` as a loop over its tree, depth first (``frames``:
+    3 x :data:`_PAIRWISE_DEPTH` integers, ``values``: as many floats, scratch): a half's sum is
+    the same number whichever order the halves are added up in, so the bits are numpy's.
+    """
+    depth = _PAIRWISE_DEPTH
+    top = 0
+    frames[0], frames[depth], frames[2 * depth] = 0, n, 0  # start, length, stage of each open node
+    count = 0
+    while top >= 0:
+        lo, m = frames[top], frames[depth + top]
+        if m <= 128:
+            values[count] = _pairwise_leaf(a, b, lo, m)
+            count += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        stage = frames[2 * depth + top]
+        frames[2 * depth + top] = stage + 1
+        if stage < 2:  # open the first half, then the second
+            top += 1
+            frames[top] = lo if stage == 0 else lo + half
+            frames[depth + top] = half if stage == 0 else m - half
+            frames[2 * depth + top] = 0
+        else:  # both halves summed: their sum replaces them
+            values[count - 2] = values[count - 2] + values[count - 1]
+            count -= 1
+            top -= 1
+    return values[0]
+
+
+_pairwise_products = KERNELS.njit(_pairwise_products, cache=True)
+
+
+def _product_sums_loop(a: Any, b: Any, out: Any, frames: Any, values: Any) -> None:
+    """:func:`product_sums` row pair by row pair (``frames``, ``values``: :func:`_pairwise_products`'s scratch)."""
+    for k in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            # numpy's reduction starts from its identity, +0.0: a sum of -0.0 products is +0.0
+            out[k, j] = 0.0 + _pairwise_products(a[k], b[j], a.shape[1], frames, values)
+
+
+_product_sums_compiled = KERNELS.njit(_product_sums_loop, export=f"void({F2}, {F2}, {F2}, {I1}, {F1})", cache=True)
+
+
 # --- peaks and running median ------------------------------------------------------------
 
 def _local_maxima(x: np.ndarray) -> np.ndarray:
@@ -603,7 +731,19 @@ def _prominences(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
     A base is the lowest sample between the peak and the nearest higher sample on that side
     (or the record's end); the nearest higher sample is searched in windows growing from 256
     samples, so a record of periodic peaks costs a few short scans per peak, not the record.
+    Where the loops' module is built (or numba loaded), :func:`_prominences_loop` does the same
+    scans sample by sample (comparisons and one subtraction: the same numbers).
     """
+    if KERNELS.built() or numba_loaded():
+        out = np.empty(peaks.size)
+        _prominences_compiled(np.ascontiguousarray(x, dtype=np.float64),
+                              np.ascontiguousarray(peaks, dtype=np.int64), out)
+        return out
+    return _prominences_scan(x, peaks)
+
+
+def _prominences_scan(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """:func:`_prominences` by numpy's scans of growing windows (the route without compiled loops)."""
     out = np.empty(peaks.size)
     n = x.size
     for i, p in enumerate(peaks.tolist()):
@@ -630,6 +770,35 @@ def _prominences(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
             width *= 4
         out[i] = v - max(x[start:p + 1].min(), x[p:stop].min())
     return out
+
+
+def _prominences_loop(x: Any, peaks: Any, out: Any) -> None:
+    """:func:`_prominences` one sample at a time: out[i] for the peak at ``peaks[i]``.
+
+    The bases' minima take NaN as numpy's ``min`` does: a NaN between a peak and its bound
+    makes that base NaN.
+    """
+    n = x.shape[0]
+    for i in range(peaks.shape[0]):
+        p = peaks[i]
+        v = x[p]
+        left = v
+        j = p - 1
+        while j >= 0 and not x[j] > v:  # leftwards to the last sample above v
+            if x[j] < left or x[j] != x[j]:  # a NaN stays (left < NaN is false)
+                left = x[j]
+            j -= 1
+        right = v
+        j = p + 1
+        while j < n and not x[j] > v:  # rightwards to the first sample above v
+            if x[j] < right or x[j] != x[j]:
+                right = x[j]
+            j += 1
+        # the higher base as Python's max(left, right) picks it, a NaN on the right included
+        out[i] = v - (right if right > left else left)
+
+
+_prominences_compiled = KERNELS.njit(_prominences_loop, export=f"void({F1}, {I1}, {F1})", cache=True)
 
 
 def find_peaks(x: Any, *, distance: float | None = None, prominence: float | None = None) -> np.ndarray:
@@ -722,6 +891,11 @@ def solve(a: Any, b: Any) -> np.ndarray:
         raise ValueError(f"need a square matrix and a right-hand side of its size, got {m.shape} and {rhs.shape}")
     if not (np.all(np.isfinite(m)) and np.all(np.isfinite(rhs))):
         raise np.linalg.LinAlgError("the system is not finite")
+    if rhs.ndim == 1 and (KERNELS.built() or numba_loaded()):
+        x_out = np.empty(n)
+        if _solve_compiled(m, rhs, x_out) != 0:
+            raise np.linalg.LinAlgError("singular matrix")
+        return x_out
     rows, values = m.tolist(), rhs.tolist()
     for col in range(n):
         pivot = max(range(col, n), key=lambda r: abs(rows[r][col]))
@@ -744,6 +918,42 @@ def solve(a: Any, b: Any) -> np.ndarray:
             acc = _axpy(acc, -rows[r][c], x[c])
         x[r] = _divide(acc, rows[r][r])
     return np.array(x, dtype=np.float64)
+
+
+def _solve_loop(m: Any, rhs: Any, x: Any) -> int:
+    """:func:`solve`'s elimination for one right-hand side, in its order (``m``, ``rhs`` overwritten).
+
+    The first largest pivot, as Python's ``max`` picks it; y + (-f) x for each update, as
+    :func:`_axpy` does. Returns 1 for a zero pivot (singular), else 0 with the solution in ``x``.
+    """
+    n = m.shape[0]
+    for col in range(n):
+        pivot = col
+        best = abs(m[col, col])
+        for r in range(col + 1, n):
+            if abs(m[r, col]) > best:
+                pivot, best = r, abs(m[r, col])
+        if m[pivot, col] == 0.0:
+            return 1
+        if pivot != col:
+            for c in range(n):
+                m[col, c], m[pivot, c] = m[pivot, c], m[col, c]
+            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
+        for r in range(col + 1, n):
+            factor = m[r, col] / m[col, col]
+            if factor != 0.0:
+                for c in range(col + 1, n):
+                    m[r, c] -= factor * m[col, c]
+                rhs[r] = rhs[r] + -factor * rhs[col]
+    for r in range(n - 1, -1, -1):
+        acc = rhs[r]
+        for c in range(r + 1, n):
+            acc = acc + -m[r, c] * x[c]
+        x[r] = acc / m[r, r]
+    return 0
+
+
+_solve_compiled = KERNELS.njit(_solve_loop, export=f"int64({F2}, {F1}, {F1})", cache=True)
 
 
 def _axpy(y: Any, a: float, x: Any) -> Any:
