@@ -437,11 +437,13 @@ def plot_runup(gram, png: str | PathLike[str] | None = None, *, spin: np.ndarray
     Parameters
     ----------
     gram : analysis.pulse.runup.Spectrogram
+        The run-up's slices.
     png : str or path-like, optional
         Where to write the figure (PNG); None: write nothing.
     spin : numpy.ndarray, optional
         Angular velocity per slice [rad/s] (:meth:`Spectrogram.slice_means`).
     title : str
+        The figure's title.
     """
     unit, scale = lab_units(gram.units)
     fig = _figure(figsize=(9, 7))

@@ -78,6 +78,7 @@ def simulated_style_run(
     Parameters
     ----------
     path : str or path-like
+        The run file to write.
     fs : float
         Probe and tacho rate [Hz].
     duration_s : float

@@ -24,6 +24,7 @@ def spectrum_frame(source: Run | str | PathLike[str], channel: str | None = None
     Parameters
     ----------
     source : Run or path
+        A run read already, or its file.
         A run, or a run file to read.
     channel : str, optional
         The channel's name; default the first displacement channel.
@@ -64,6 +65,7 @@ def frf_frame(source: Run | str | PathLike[str], output: str, reference: str, **
     Parameters
     ----------
     source : Run or path
+        A run read already, or its file.
     output, reference : str
         The channels' names; the same sample rate and length.
     **settings
@@ -105,6 +107,7 @@ def runup_frame(source: Run | str | PathLike[str], channel: str | None = None, *
     Parameters
     ----------
     source : Run or path
+        A run read already, or its file.
     channel : str, optional
         Default the first displacement channel.
     **settings

@@ -83,6 +83,16 @@ def jet_thrust(p_k: float, p_atm: float, beta: float, rc: float, rt: float, flow
 
     Parameters
     ----------
+    p_k : float
+        Stagnation (chamber) pressure [Pa].
+    p_atm : float
+        Pressure the jet exits into [Pa].
+    beta : float
+        Heat-capacity ratio [-].
+    rc : float
+        Critical pressure ratio [-] (:func:`critical_ratio`).
+    rt : float
+        R T of the gas [J/kg].
     flow : float
         Mass flow through the jet [kg/s] (>= 0).
     area : float
@@ -166,6 +176,10 @@ def psi_fit(u: float, c, o: int) -> float:
     ----------
     u : float
         1 - Pd/Pu = (Pu - Pd)/Pu, >= 0 [-].
+    c : ndarray
+        The packed parameter vector holding the block.
+    o : int
+        The block's first index in ``c``.
     """
     if u >= c[o + F_U_CRIT]:
         return c[o + F_PSI_CRIT]
@@ -178,6 +192,12 @@ def mass_flux_fit(p_up: float, p_down: float, c, o: int, inv_sqrt_rt: float) -> 
 
     Parameters
     ----------
+    p_up, p_down : float
+        Pressures either side of the restriction [Pa] (either order; the flux's sign says which way).
+    c : ndarray
+        The packed parameter vector holding the block.
+    o : int
+        The block's first index in ``c``.
     inv_sqrt_rt : float
         1 / sqrt(R T) [s/m].
     """
@@ -198,6 +218,14 @@ def jet_thrust_fit(p_k: float, p_atm: float, c, o: int, sqrt_rt: float, flow: fl
 
     Parameters
     ----------
+    p_k : float
+        Stagnation (chamber) pressure [Pa].
+    p_atm : float
+        Pressure the jet exits into [Pa].
+    c : ndarray
+        The packed parameter vector holding the block.
+    o : int
+        The block's first index in ``c``.
     sqrt_rt : float
         sqrt(R T) [m/s].
     flow : float

@@ -108,6 +108,12 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
 
     Parameters
     ----------
+    device : Device
+        The device's constants (SI).
+    op : OperatingPoint
+        Supply set point, tightening and hole angle (SI).
+    line : SupplyLine
+        The regulator's output conductance and the line's volume; the default is an ideal supply.
     table_dt : float
         Spacing of the set-point table handed to :func:`rhs` [s].
     """
@@ -263,6 +269,10 @@ def port_fraction_fit(opening: float, inv_diameter: float, c: np.ndarray, o: int
         Travel of the port's edge [m].
     inv_diameter : float
         1 / (2 radius) [1/m].
+    c : ndarray
+        The packed parameter vector holding the fit.
+    o : int
+        The fit's first index in ``c``.
     """
     s = opening * inv_diameter
     if s <= 0.0:

@@ -435,12 +435,18 @@ def solve(y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: fl
         Packed parameters (:func:`bench.device.model.pack`).
     table : ndarray
         Regulator set-point samples [Pa].
+    t_end : float
+        End of the integration [s].
+    fs : float
+        Rate of the output's samples [Hz].
     rtol : float
         Relative tolerance [-].
     atol : ndarray (6,)
         Absolute tolerances, SI.
     h_max : float
         Largest step [s].
+    max_steps : int
+        Steps at most before the integration gives up.
 
     Raises
     ------
