@@ -87,6 +87,9 @@ def test_the_long_file_is_small_and_over_the_budget_whole(long_file):
 
 def test_a_cut_read_reads_only_the_end_and_says_so(long_file, monkeypatch):
     monkeypatch.setenv("VIBROBENCH_READ_BUDGET_MB", BUDGET_MB)
+    # once before measuring: what the process loads the first time (compiled code, numba's
+    # dispatchers where an earlier test in this worker loaded numba) is not the data's memory
+    analyze_file(long_file, max_duration=CUT_S)
     tracemalloc.start()
     try:
         result = analyze_file(long_file, max_duration=CUT_S)

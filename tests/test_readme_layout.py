@@ -7,6 +7,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("bench", "analysis")
+#: Folders the interpreter and the install make inside a room: __pycache__, and the compiled
+#: functions setup.py builds (analysis/base/_built, .gitignore'd).
+GENERATED = {"__pycache__", "_built"}
 
 
 def _layout() -> str:
@@ -30,7 +33,8 @@ def _rooms() -> dict[str, set[str]]:
     for package in PACKAGES:
         for room in sorted(p for p in (ROOT / package).iterdir() if (p / "__init__.py").is_file()):
             names = {p.stem for p in room.glob("*.py") if p.stem != "__init__"}
-            names |= {p.name for p in room.iterdir() if p.is_dir() and p.name != "__pycache__"}
+            # not the caches Python and the install write beside the sources (never committed)
+            names |= {p.name for p in room.iterdir() if p.is_dir() and p.name not in GENERATED}
             rooms[f"{package}/{room.name}"] = names
     return rooms
 
