@@ -373,3 +373,33 @@ def test_a_read_only_output_folder_is_bad_input_for_import_as_for_run(tmp_path, 
     assert one_line(run) == f"error: --out {folder / 'x.h5'}: folder {folder} is not writable"
     assert one_line(imported) == f"error: -o {folder / 'y.h5'}: folder {folder} is not writable"
     assert list(folder.iterdir()) == []
+
+
+def test_a_signal_while_a_deferral_ends_is_still_raised(monkeypatch):
+    # the worst moment: a SIGTERM while the deferral puts the handlers back (the first one
+    # restored, the second not yet); it must not be dropped, whichever handler receives it
+    from analysis.base.atomic import Interrupted, deferred_signals
+
+    real = signal.signal
+    restored: list[int] = []
+
+    def restoring(signum, handler):
+        previous = real(signum, handler)
+        if handler is not analysis.base.atomic._record and not restored:
+            restored.append(signum)
+            os.kill(os.getpid(), signal.SIGTERM)  # delivered before the next restore
+        return previous
+
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # the command line's own handler for SIGTERM, as while a command runs
+    real(signal.SIGTERM, analysis.base.atomic.interrupt_handler)
+    try:
+        monkeypatch.setattr(signal, "signal", restoring)
+        with pytest.raises(Interrupted) as caught, deferred_signals():
+            pass
+        assert caught.value.signum == signal.SIGTERM and restored == [signal.SIGINT]
+    finally:
+        monkeypatch.undo()
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+        analysis.base.atomic.unhandled_signal(clear=True)

@@ -202,9 +202,11 @@ def deferred_signals() -> Iterator[_Deferral]:
     try:
         yield state
     finally:
-        _active.clear()
+        # the handlers first, then the record: a signal between the two steps is still recorded
+        # (cleared first, _record would have dropped it, and the work would go on as if unasked)
         for signum, handler in state.previous.items():
             signal.signal(signum, handler)  # type: ignore[arg-type]
+        _active.clear()
     if state.pending:
         raise Interrupted(state.pending[0], state.written)
 
