@@ -44,3 +44,14 @@ def serve():
     yield start
     for server in started:
         server.__exit__(None, None, None)
+
+
+@pytest.fixture
+def processes():
+    """The ``bench serve`` processes a test starts (append each): any still running is killed after it."""
+    started = []
+    yield started
+    for proc in started:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=30)

@@ -326,16 +326,6 @@ def start_process(tmp_path: Path, *args: str) -> tuple[subprocess.Popen, str]:
             raise AssertionError("bench serve did not say it is listening")
 
 
-@pytest.fixture
-def processes():
-    started = []
-    yield started
-    for proc in started:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=30)
-
-
 @pytest.mark.parametrize("args, words", [
     (["--pressure", "50"], "--pressure"),
     (["--record", "out.txt"], "--record"),

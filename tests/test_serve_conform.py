@@ -165,15 +165,20 @@ def test_mixed_destinations_are_refused(serve):
     assert "multiSocket" in refused.json()["error"]["message"]
 
 
-def test_a_killed_client_ends_its_measurement_and_the_next_client_runs_to_its_end(serve):
-    lines = []
-    server = serve(RunSettings(seed=4, duration=10.0), realtime=True, log=lines.append)
-    rest = StateClient(server.url)
+def start_socket_measurement(rest: StateClient) -> None:
+    """Open, create, send every channel to the one stream socket and start, as the tested clients do."""
     setup = open_and_create(rest)
     for channel in setup["channels"]:
         channel["destinations"] = ["socket"]
     rest.put("/rest/rec/channels/input", setup, state="RecorderStreaming")
     rest.call("POST", "/rest/rec/measurements")
+
+
+def test_a_killed_client_ends_its_measurement_and_the_next_client_runs_to_its_end(serve):
+    lines = []
+    server = serve(RunSettings(seed=4, duration=10.0), realtime=True, log=lines.append)
+    rest = StateClient(server.url)
+    start_socket_measurement(rest)
     with socket.create_connection(("127.0.0.1", rest.port()), timeout=60) as sock:
         read_stream(sock, lambda d: d.values(1).size >= 4096)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, b"\x01\0\0\0\0\0\0\0")  # a reset, as a kill leaves
@@ -182,11 +187,7 @@ def test_a_killed_client_ends_its_measurement_and_the_next_client_runs_to_its_en
     assert any("a stream connection dropped" in line for line in lines), lines
     # a new client, from the start: its open takes the abandoned recording over
     rest.call("PUT", "/vibrobench/settings", json={"duration_s": 0.3})
-    setup = open_and_create(rest)
-    for channel in setup["channels"]:
-        channel["destinations"] = ["socket"]
-    rest.put("/rest/rec/channels/input", setup, state="RecorderStreaming")
-    rest.call("POST", "/rest/rec/measurements")
+    start_socket_measurement(rest)
     rest.wait_for("RecorderRecording")
     with socket.create_connection(("127.0.0.1", rest.port()), timeout=60) as sock:
         decoded = read_stream(sock, lambda d: min(d.values(1).size, d.values(2).size) >= int(0.3 * 65536))
@@ -199,11 +200,7 @@ def test_a_killed_client_ends_its_measurement_and_the_next_client_runs_to_its_en
 def test_a_stale_client_may_still_stop_the_measurement_its_stream_ended(serve):
     server = serve(RunSettings(seed=5, duration=10.0), realtime=True)
     rest = StateClient(server.url)
-    setup = open_and_create(rest)
-    for channel in setup["channels"]:
-        channel["destinations"] = ["socket"]
-    rest.put("/rest/rec/channels/input", setup, state="RecorderStreaming")
-    rest.call("POST", "/rest/rec/measurements")
+    start_socket_measurement(rest)
     with socket.create_connection(("127.0.0.1", rest.port()), timeout=60) as sock:
         read_stream(sock, lambda d: d.values(1).size >= 1)
     rest.wait_for("RecorderStreaming")
@@ -218,11 +215,7 @@ def test_when_the_run_is_over_the_measurement_ends_and_its_stream_closes(serve):
     lines = []
     server = serve(RunSettings(seed=6, duration=0.3), log=lines.append)
     rest = StateClient(server.url)
-    setup = open_and_create(rest)
-    for channel in setup["channels"]:
-        channel["destinations"] = ["socket"]
-    rest.put("/rest/rec/channels/input", setup, state="RecorderStreaming")
-    rest.call("POST", "/rest/rec/measurements")
+    start_socket_measurement(rest)
     with socket.create_connection(("127.0.0.1", rest.port()), timeout=60) as sock:
         with pytest.raises(EOFError):  # the whole run, then the stream's end: no silent wait
             read_stream(sock, lambda d: False)

@@ -136,16 +136,6 @@ def test_a_served_measurement_reaches_a_rerun_server(rerun_server, tmp_path, pro
     assert "measurement 1: live: " in out and f"measurement 1: recorded {record}" in out
 
 
-@pytest.fixture
-def processes():
-    started = []
-    yield started
-    for proc in started:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=30)
-
-
 def _measuring(rest_url: str) -> socket.socket:
     rest = StateClient(rest_url)
     port = _recording(rest)
