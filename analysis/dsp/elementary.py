@@ -151,10 +151,8 @@ def cos(x: np.ndarray) -> np.ndarray:
 COMPILED_FROM = 256
 
 
-def _cos_one(v: float) -> float:
-    """cos(v) of one finite or non-finite float: :func:`cos`'s operations in its order."""
-    if not abs(v) < math.inf:
-        return math.nan
+def _reduced(v: float) -> tuple[int, float, float]:
+    """The quadrant q of a finite v and the sine and cosine of its remainder: :func:`sincos`'s order."""
     s1, s2, s3, s4, s5, s6 = _S
     c1, c2, c3, c4, c5, c6 = _C
     n = np.rint(v * _TWO_OVER_PI)
@@ -166,11 +164,26 @@ def _cos_one(v: float) -> float:
     hc = ((((c6 * z + c5) * z + c4) * z + c3) * z + c2) * z + c1
     sine = r + r * z * hs
     cosine = 1.0 - 0.5 * z + z * z * hc
+    return q, sine, cosine
+
+
+def _in_quadrant(q: int, sine: float, cosine: float) -> float:
+    """cos(q pi/2 + r) from sin r and cos r."""
     y = sine if q & 1 else cosine
     return -y if (q + 1) & 2 else y
 
 
-# compiled into its callers (numba inlines it): no call per sample
+def _cos_one(v: float) -> float:
+    """cos(v) of one finite or non-finite float: :func:`cos`'s operations in its order."""
+    if not abs(v) < math.inf:
+        return math.nan
+    q, sine, cosine = _reduced(v)
+    return _in_quadrant(q, sine, cosine)
+
+
+# compiled into their callers (numba inlines them): no call per sample
+_reduced = lite.KERNELS.njit(_reduced, cache=True, inline="always")
+_in_quadrant = lite.KERNELS.njit(_in_quadrant, cache=True, inline="always")
 _cos_one = lite.KERNELS.njit(_cos_one, cache=True, inline="always")
 
 
@@ -185,28 +198,15 @@ _cos_compiled = lite.KERNELS.njit(_cos_loop, export=f"void({F1}, {F1})", cache=T
 
 def _sincos_loop(x: np.ndarray, s_out: np.ndarray, c_out: np.ndarray) -> None:
     """s_out[i], c_out[i] = sin(x[i]), cos(x[i]): :func:`sincos`'s operations in its order."""
-    s1, s2, s3, s4, s5, s6 = _S
-    c1, c2, c3, c4, c5, c6 = _C
     for i in range(x.shape[0]):
         v = x[i]
         if not abs(v) < math.inf:
             s_out[i] = math.nan
             c_out[i] = math.nan
             continue
-        n = np.rint(v * _TWO_OVER_PI)
-        r = v - n * _PIO2_HI
-        r = r - n * _PIO2_LO
-        q = int(n - 4.0 * np.floor(n * 0.25))
-        z = r * r
-        hs = ((((s6 * z + s5) * z + s4) * z + s3) * z + s2) * z + s1
-        hc = ((((c6 * z + c5) * z + c4) * z + c3) * z + c2) * z + c1
-        sine = r + r * z * hs
-        cosine = 1.0 - 0.5 * z + z * z * hc
-        y = sine if q & 1 else cosine
-        c_out[i] = -y if (q + 1) & 2 else y
-        qs = (q + 3) & 3  # sin x = cos(x - pi/2)
-        y = sine if qs & 1 else cosine
-        s_out[i] = -y if (qs + 1) & 2 else y
+        q, sine, cosine = _reduced(v)
+        c_out[i] = _in_quadrant(q, sine, cosine)
+        s_out[i] = _in_quadrant((q + 3) & 3, sine, cosine)  # sin x = cos(x - pi/2)
 
 
 _sincos_compiled = lite.KERNELS.njit(_sincos_loop, export=f"void({F1}, {F1}, {F1})", cache=True)
