@@ -22,45 +22,130 @@ from analysis.base.compiled import F1
 from bench.device.fitpoly import N_COEF, monomials, nodes, poly
 from bench.device.gas import LINEAR_DP, N_FLOW, critical_ratio, flow_coefficients, jet_thrust_fit, mass_flux_fit
 from bench.device.jit import njit
-from bench.device.params import CLOSURE_CHOICES, Device, OperatingPoint
+from bench.device.params import CLOSURE_CHOICES, DRAG_UNIT, Device, OperatingPoint
 
 GRAVITY = 9.81  # m/s^2
 STATE_NAMES = ("lift", "velocity", "angle", "angular_velocity", "chamber_pressure", "supply_pressure")
 STATE_UNITS = ("m", "m/s", "rad", "rad/s", "Pa", "Pa")
 N_STATE = 6
 
-# Indices into the packed parameter vector. Module-level ints are compile-time
-# constants for numba. Layout: the model's parameters (SI), then constants derived
-# from them (so the right-hand side divides and takes roots less), then the gas's
-# flow block from P_FLOW (bench.device.gas.flow_coefficients, offsets F_*), then the port
-# fraction's polynomial from P_PORT (port_coefficients) to the end.
-(P_MASS, P_INERTIA, P_SPRING, P_TIGHT, P_DAMP, P_KC, P_CC, P_AREA, P_V0, P_RT, P_BETA,
- P_PATM, P_POLY, P_A1, P_GAP_K, P_SKIRT_A, P_LEAK, P_GAP_LAW, P_LITERAL_A, P_HOLE_A,
- P_HOLE_R, P_HOLE_COVER, P_GATING, P_HOLE_LAW, P_TORQUE_ARM, P_DRAG, P_DRAG_LAW,
- P_LINE_G, P_LINE_V, P_TAB_DT, P_RC, P_DAMP_LAW, P_SQUEEZE,
- # derived: 1/M [1/kg], 1/I [1/(kg m^2)], M g + C H_z [N], sqrt(R T) [m/s], 1/sqrt(R T) [s/m],
- # n R T [J/kg], n A [m^2], R T / V_line [J/(kg m^3)], eq. 9's printed flux factor / sqrt(R T) [s/m],
- # 1 / (2 r_h) [1/m], set-point samples per second [1/s]
- P_INV_MASS, P_INV_INERTIA, P_PRELOAD, P_SRT, P_INV_SRT, P_POLY_RT, P_POLY_AREA, P_LINE_RT_V,
- P_PAPER_K, P_INV_HOLE_D, P_TAB_RATE, P_FLOW) = range(45)
-P_PORT = P_FLOW + N_FLOW
-# The mechanisms of docs/model.md, Mechanisms, after the port polynomial so the layout above is
-# unchanged: a flag (1 if any is on, so the paper profile's arithmetic is untouched),
-# coil-contact compression s_b [m], C / (2 s_p) [N/m^2], guide friction per newton of
-# spring force [-], the land's area [m^2] and relief height [m], the closing seat film's floor [m].
-(P_MECH, P_SPRING_CONTACT, P_SPRING_PROG, P_GUIDE_MU, P_LAND_A, P_LAND_H,
- P_FILM_FLOOR) = range(P_PORT + N_COEF, P_PORT + N_COEF + 7)
-# The set-point table's first entry's index [-] (a float holding an integer): 0 for a table
-# that starts at t = 0; a running stand keeps only a window of its table (bench.stand.running).
-P_TAB_FIRST = P_PORT + N_COEF + 7
-# The rotation's Coulomb friction torque [N m] (docs/model.md §5), last so the layout above is unchanged.
-P_BEARING = P_TAB_FIRST + 1
-# The guide friction's regularisation velocity [m/s] (a numerical parameter, docs/model.md §13).
-P_FRICTION_V = P_BEARING + 1
-# The seat's seal band (docs/model.md, Mechanisms): the land's taper [m] (0: off), the land's
-# area [m^2], its outer radius R_1 [m] and width R_1 - r_k [m].
-P_SEAL_T, P_SEAL_A, P_SEAL_R, P_SEAL_W = range(P_FRICTION_V + 1, P_FRICTION_V + 5)
-N_PARAM = P_SEAL_W + 1
+@dataclass(frozen=True, kw_only=True)
+class Slot:
+    """One entry of the packed parameter vector's layout (:data:`PARAMETER_LAYOUT`).
+
+    Parameters
+    ----------
+    name : str
+        The module constant that holds its first index (``P_MASS``).
+    offset : int
+        Its first index in the vector [-].
+    width : int
+        How many entries it takes [-]: 1, or a block's length.
+    unit : str
+        The unit of its entries (UDUNITS spelling, "1" a pure number or an integer code; the
+        drag's :data:`bench.device.params.DRAG_UNIT` follows its closure).
+    description : str
+        What it holds.
+    constant : str or None
+        The device constant (dotted, as :data:`bench.device.units.CONSTANT_UNITS` names it) that
+        :func:`pack` copies into it unchanged whenever its mechanism is on; None for anything else.
+    """
+
+    name: str
+    offset: int
+    width: int
+    unit: str
+    description: str
+    constant: str | None = None
+
+
+_SLOTS: list[Slot] = []
+
+
+def _slot(name: str, unit: str, description: str, *, width: int = 1, constant: str | None = None) -> int:
+    """Append a slot to the layout and return its first index: the layout is the order of these calls."""
+    offset = _SLOTS[-1].offset + _SLOTS[-1].width if _SLOTS else 0
+    _SLOTS.append(Slot(name=name, offset=offset, width=width, unit=unit, description=description, constant=constant))
+    return offset
+
+
+# The packed parameter vector, one line per slot, in the order of the vector: the spec from which
+# every index, the blocks' offsets and N_PARAM follow (PARAMETER_LAYOUT keeps it). Each name is a
+# module-level int, which numba reads as a compile-time constant; a test checks that the name
+# bound is the name the slot states. A new mechanism is a line at the end (the compiled
+# extension modules and any vector kept from an older run read the earlier indices).
+# Layout: the model's parameters (SI), then constants derived from them (so the right-hand side
+# divides and takes roots less), then the gas's flow block (bench.device.gas.flow_coefficients,
+# offsets F_*), then the port fraction's polynomial (port_coefficients), then the mechanisms.
+P_MASS = _slot("P_MASS", "kg", "moving mass M", constant="mass")
+P_INERTIA = _slot("P_INERTIA", "kg m2", "moment of inertia I = M r_gyr^2")
+P_SPRING = _slot("P_SPRING", "N/m", "spring rate C", constant="coefficients.spring_rate")
+P_TIGHT = _slot("P_TIGHT", "m", "spring tightening H_z (operating point)")
+P_DAMP = _slot("P_DAMP", "kg/s", "viscous damping: K, or the residual damping beside the squeeze film")
+P_KC = _slot("P_KC", "N/m", "seat contact stiffness k_c", constant="coefficients.contact_stiffness")
+P_CC = _slot("P_CC", "kg/s", "seat contact damping for the restitution e of a free impact")
+P_AREA = _slot("P_AREA", "m2", "pressure area A_p")
+P_V0 = _slot("P_V0", "m3", "chamber volume with the lid seated V_0")
+P_RT = _slot("P_RT", "J/kg", "R T")
+P_BETA = _slot("P_BETA", "1", "heat capacity ratio beta", constant="gas.heat_capacity_ratio")
+P_PATM = _slot("P_PATM", "Pa", "atmospheric pressure Patm", constant="gas.atmospheric_pressure")
+P_POLY = _slot("P_POLY", "1", "polytropic index n of the chamber", constant="gas.polytropic_index")
+P_A1 = _slot("P_A1", "m2", "supply channel's effective area mu1 pi r_1^2")
+P_GAP_K = _slot("P_GAP_K", "m", "curtain's effective circumference mu2 2 pi r_g (times the film height: its area)")
+P_SKIRT_A = _slot("P_SKIRT_A", "m2", "skirt annulus's effective area (curtain_series)")
+P_LEAK = _slot("P_LEAK", "m", "seated film h_0", constant="geometry.leak_height")
+P_GAP_LAW = _slot("P_GAP_LAW", "1", "gap_flow closure's code (GAP_*)")
+P_LITERAL_A = _slot("P_LITERAL_A", "m2", "eq. 8's printed gap area mu2 pi r_k^2 (literal)")
+P_HOLE_A = _slot("P_HOLE_A", "m2", "holes' effective area mu3 N_h pi r_h^2")
+P_HOLE_R = _slot("P_HOLE_R", "m", "hole radius r_h", constant="geometry.hole_radius")
+P_HOLE_COVER = _slot("P_HOLE_COVER", "m", "ports' lower edge above the seat line", constant="geometry.hole_cover")
+P_GATING = _slot("P_GATING", "1", "hole_gating closure's code (GATE_*)")
+P_HOLE_LAW = _slot("P_HOLE_LAW", "1", "hole_flow closure's code (HOLE_*)")
+P_TORQUE_ARM = _slot("P_TORQUE_ARM", "m", "jets' lever arm times sin(gamma)")
+P_DRAG = _slot("P_DRAG", DRAG_UNIT, "rotational drag b", constant="coefficients.drag")
+P_DRAG_LAW = _slot("P_DRAG_LAW", "1", "drag closure's code (DRAG_*)")
+P_LINE_G = _slot("P_LINE_G", "kg/(s Pa)", "regulator's output conductance (0: ideal supply)")
+P_LINE_V = _slot("P_LINE_V", "m3", "supply line's volume")
+P_TAB_DT = _slot("P_TAB_DT", "s", "set-point table's spacing")
+P_RC = _slot("P_RC", "1", "critical pressure ratio r_c")
+P_DAMP_LAW = _slot("P_DAMP_LAW", "1", "damping closure's code (DAMP_*)")
+P_SQUEEZE = _slot("P_SQUEEZE", "kg m3/s", "squeeze-film damping times h^3")
+P_INV_MASS = _slot("P_INV_MASS", "1/kg", "1 / M")
+P_INV_INERTIA = _slot("P_INV_INERTIA", "1/(kg m2)", "1 / I")
+P_PRELOAD = _slot("P_PRELOAD", "N", "M g + C H_z")
+P_SRT = _slot("P_SRT", "m/s", "sqrt(R T)")
+P_INV_SRT = _slot("P_INV_SRT", "s/m", "1 / sqrt(R T)")
+P_POLY_RT = _slot("P_POLY_RT", "J/kg", "n R T")
+P_POLY_AREA = _slot("P_POLY_AREA", "m2", "n A_p")
+P_LINE_RT_V = _slot("P_LINE_RT_V", "J/(kg m3)", "R T / V_line")
+P_PAPER_K = _slot("P_PAPER_K", "s/m", "eq. 9's printed flux factor / sqrt(R T)")
+P_INV_HOLE_D = _slot("P_INV_HOLE_D", "1/m", "1 / (2 r_h)")
+P_TAB_RATE = _slot("P_TAB_RATE", "1/s", "set-point table's samples per second")
+P_FLOW = _slot("P_FLOW", "1", "gas flow block: bench.device.gas.flow_coefficients, offsets F_*", width=N_FLOW)
+P_PORT = _slot("P_PORT", "1", "port fraction's polynomial: port_coefficients", width=N_COEF)
+# The mechanisms of docs/model.md, Mechanisms: a flag (1 if any is on, so the paper profile's
+# arithmetic is untouched), then each mechanism's constants (0 where it is off).
+P_MECH = _slot("P_MECH", "1", "1 if any mechanism is on, else 0")
+P_SPRING_CONTACT = _slot("P_SPRING_CONTACT", "m", "coil-contact compression s_b", constant="coefficients.spring_contact")
+P_SPRING_PROG = _slot("P_SPRING_PROG", "N/m2", "progressive spring's C / (2 s_p)")
+P_GUIDE_MU = _slot("P_GUIDE_MU", "1", "guide friction per newton of spring force", constant="coefficients.guide_friction")
+P_LAND_A = _slot("P_LAND_A", "m2", "land relief: the land's area")
+P_LAND_H = _slot("P_LAND_H", "m", "land relief height h_r", constant="geometry.land_relief_height")
+P_FILM_FLOOR = _slot("P_FILM_FLOOR", "m", "closing seat film's floor h_min", constant="geometry.film_floor")
+P_TAB_FIRST = _slot("P_TAB_FIRST", "1", "set-point table's first entry's index, a float holding an integer: 0 for a "
+                    "table from t = 0; a running stand keeps only a window of its table (bench.stand.running)")
+P_BEARING = _slot("P_BEARING", "N m", "rotation's Coulomb friction torque T_c (docs/model.md §5)",
+                  constant="coefficients.bearing_torque")
+P_FRICTION_V = _slot("P_FRICTION_V", "m/s", "guide friction's regularisation velocity (numerical, docs/model.md §13)",
+                     constant="coefficients.friction_velocity")
+P_SEAL_T = _slot("P_SEAL_T", "m", "seal band: the land's taper (0: off)", constant="geometry.seal_taper")
+P_SEAL_A = _slot("P_SEAL_A", "m2", "seal band: the land's area")
+P_SEAL_R = _slot("P_SEAL_R", "m", "seal band: the land's outer radius R_1")
+P_SEAL_W = _slot("P_SEAL_W", "m", "seal band: the land's width R_1 - r_k")
+#: The packed vector's layout in order, every slot with its offset, width, unit and description.
+PARAMETER_LAYOUT: tuple[Slot, ...] = tuple(_SLOTS)
+#: The packed vector's length.
+N_PARAM = PARAMETER_LAYOUT[-1].offset + PARAMETER_LAYOUT[-1].width
 #: The default velocity below which the guide's Coulomb friction is regularised (v / sqrt(v^2 + v_s^2))
 #: [m/s]: ``coefficients.friction_velocity``'s default.
 FRICTION_VELOCITY = 1.0e-3
@@ -118,7 +203,9 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
         Spacing of the set-point table handed to :func:`rhs` [s].
     """
     g, c, gas, cl = device.geometry, device.coefficients, device.gas, device.closures
-    p = np.zeros(N_PARAM)
+    # NaN until written: a slot the layout declares and this function forgets reaches the
+    # right-hand side as NaN, not as a plausible 0 (a test packs every profile and checks)
+    p = np.full(N_PARAM, np.nan)
     p[P_MASS] = device.mass
     p[P_INERTIA] = device.inertia
     p[P_SPRING] = c.spring_rate
@@ -169,16 +256,21 @@ def pack(device: Device, op: OperatingPoint, line: SupplyLine = SupplyLine(), ta
     p[P_TAB_RATE] = 1.0 / table_dt
     p[P_FLOW:P_FLOW + N_FLOW] = flow_coefficients(b)
     p[P_PORT:P_PORT + N_COEF] = port_coefficients()
+    # a mechanism that is off leaves its slots 0, which its branch of the right-hand side tests
+    p[P_SPRING_CONTACT:P_SPRING_PROG + 1] = 0.0
     if c.spring_progression > 0.0:
         p[P_SPRING_CONTACT] = c.spring_contact
         p[P_SPRING_PROG] = c.spring_rate / (2.0 * c.spring_progression)
     p[P_GUIDE_MU] = c.guide_friction
+    p[P_LAND_A:P_LAND_H + 1] = 0.0
     if g.land_relief_height > 0.0:
         p[P_LAND_A] = device.land_area
         p[P_LAND_H] = g.land_relief_height
     p[P_FILM_FLOOR] = g.film_floor
+    p[P_TAB_FIRST] = 0.0
     p[P_BEARING] = c.bearing_torque
     p[P_FRICTION_V] = c.friction_velocity
+    p[P_SEAL_T:P_SEAL_W + 1] = 0.0
     if g.seal_taper > 0.0:
         p[P_SEAL_T] = g.seal_taper
         p[P_SEAL_A] = device.land_area
