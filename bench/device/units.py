@@ -1,27 +1,16 @@
 """The unit of every device constant, by its dotted name, as the run file's truth states them.
 
-Derived from the one place each unit is stated, the field's metadata in :mod:`bench.device.params`.
+Derived from the one place each unit is stated, the field's metadata in :mod:`bench.device.params`
+(read by :mod:`bench.device.constants`).
 """
 
 from __future__ import annotations
 
-import dataclasses
-
+from bench.device.constants import CONSTANTS
 from bench.device.params import DRAG_UNIT, DRAG_UNITS, Device
 
-
-def _field_units() -> dict[str, str]:
-    device = Device()
-    units = {f.name: f.metadata["unit"] for f in dataclasses.fields(device) if "unit" in f.metadata}
-    for group in ("gas", "geometry", "coefficients"):
-        for f in dataclasses.fields(getattr(device, group)):
-            if "unit" in f.metadata:
-                units[f"{group}.{f.name}"] = f.metadata["unit"]
-    return units
-
-
 #: Dotted constant name -> unit (UDUNITS spelling; "1" for a pure number; the drag's follows its closure).
-CONSTANT_UNITS: dict[str, str] = _field_units()
+CONSTANT_UNITS: dict[str, str] = {name: c.unit for name, c in CONSTANTS.items()}
 
 __all__ = ["CONSTANT_UNITS", "DRAG_UNITS", "constant_unit"]
 
