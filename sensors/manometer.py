@@ -20,9 +20,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative, check_positive
+from analysis.base.units import PA_PER_BAR
 
-PA_PER_BAR = 1.0e5
+from ._common import NxAttributes, as_generator, as_signal, check_finite, check_non_negative, check_positive
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

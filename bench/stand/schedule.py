@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.base.units import M_PER_MM, PA_PER_BAR
 from bench.errors import BadInput
 from bench.stand.limits import LIMITS
 
@@ -29,8 +30,6 @@ RAMP_QUANTITIES = {"pressure": "pressure_bar", "tightening": "tightening_mm"}
 TIGHTENING_RATE = 0.25e-3
 #: CSV columns a schedule file may hold: time [s], pressure [bar (absolute)], tightening [mm] (constant).
 CSV_COLUMNS = ("time_s", "pressure_bar", "tightening_mm")
-PA_PER_BAR = 1.0e5
-M_PER_MM = 1.0e-3
 
 
 class ScheduleError(BadInput, ValueError):
