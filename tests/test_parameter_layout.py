@@ -73,7 +73,7 @@ def test_the_layout_is_the_one_the_fixture_and_the_compiled_modules_read():
 
 @pytest.mark.parametrize("line", [SupplyLine(), SupplyLine(conductance=1e-7, volume=2e-5)])
 def test_pack_writes_every_slot_it_declares(line):
-    """pack starts from NaN: a slot it forgets stays NaN (a mechanism that is off writes its 0)."""
+    """The vector starts as NaN: a slot pack forgets stays NaN (a mechanism that is off writes its 0)."""
     for device in _devices():
         p = pack(device, OperatingPoint(), line, 5e-4)
         assert p.shape == (N_PARAM,)

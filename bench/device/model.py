@@ -6,8 +6,8 @@ device's inlet P_1 [Pa]. The first five are the paper's; P_1 is the end of the
 supply line, which the regulator feeds (an ideal supply pins it to the set-point).
 
 The right-hand side :func:`rhs` is a pure compiled function of time, state, a
-packed parameter vector (:func:`pack`) and the regulator's set-point table. Closure
-choices travel in the vector as integer codes, so one compiled function serves all.
+packed parameter vector (:func:`pack`, laid out by :data:`PARAMETER_LAYOUT`) and the regulator's
+set-point table. Closure choices travel in the vector as integer codes, so one compiled function serves all.
 """
 
 from __future__ import annotations
