@@ -100,8 +100,7 @@ class Acquisition:
         self.table = table
         self.table_dt = SET_POINT_DT
         self.n_out = stand.n_out
-        self._pieces: dict[str, list[np.ndarray]] = {name: [] for name in ("displacement", "angular_velocity",
-                                                                           "supply_pressure")}
+        self._pieces: dict[str, list[np.ndarray]] = {channel.name: [] for channel in stand.channels()}
         self._truth_pieces: list[np.ndarray] = []
         self._started = False
         self._done = False
@@ -129,10 +128,8 @@ class Acquisition:
 
     def _blocks(self):
         for block in self._stand:
-            self._pieces["displacement"].append(block.data["displacement"])
-            self._pieces["angular_velocity"].append(block.data["angular_velocity"])
-            self._pieces["supply_pressure"].append(block.data["supply_pressure"] if self._stand.analogue
-                                                   else block.supply_pressure_pa)
+            for name, piece in self._stand.kept(block).items():
+                self._pieces[name].append(piece)
             self._truth_pieces.append(block.truth)
             yield block
         self._done = True
@@ -144,19 +141,18 @@ class Acquisition:
                 pass
         elif not self._done:
             raise RuntimeError("the acquisition was not iterated to its end")
-        channels = self._stand.record(*(np.concatenate(self._pieces[name]) for name in
-                                        ("displacement", "angular_velocity", "supply_pressure")))
+        channels = self._stand.record({name: np.concatenate(pieces) for name, pieces in self._pieces.items()})
         return SimulatedRun(settings=self.settings, device=self.device, instruments=self.instruments, channels=channels,
                    truth=np.concatenate(self._truth_pieces), truth_rate=self.settings.sample_rate,
                    set_point_table=self.table, table_dt=SET_POINT_DT, start_time=self.start_time,
                    solver_stats=self._stand.solver_stats, timings=dict(self.timings), schedule=self.schedule)
 
-    def channels(self, disp=None, spin=None, reading=None) -> tuple[RecordedChannel, ...]:
-        """The run's channels: recorded data when given, else empty (the layout before a run).
+    def channels(self) -> tuple[RecordedChannel, ...]:
+        """The run's channels, one per listed instrument (:data:`bench.stand.instruments.INSTRUMENTS`), empty.
 
-        ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.
+        The layout before a run; :meth:`run` gives them recorded.
         """
-        return self._stand.channels(disp, spin, reading)
+        return self._stand.channels()
 
 
 def simulate(settings: RunSettings, instruments: Instruments | None = None, *,

@@ -17,22 +17,21 @@ import itertools
 import math
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from datetime import datetime
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bench.device.model import GRAVITY, N_STATE, P_PRELOAD, P_TIGHT, initial_state, pack
+from bench.device.model import GRAVITY, N_STATE, P_PRELOAD, P_TIGHT, STATE_NAMES, initial_state, pack
 from bench.device.solver import Integrator
 from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
 from bench.stand.schedule import TIGHTENING_RATE, Schedule, ScheduleError
 from bench.stand.supply import SetPointStream, table_length
-from sensors.manometer import Manometer
 
 if TYPE_CHECKING:
     from analysis.base.channel import RecordedChannel
-    from bench.stand.instruments import Instruments
+    from bench.stand.instruments import Instruments, RunningInstrument
     from bench.stand.settings import RunSettings
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -55,9 +54,9 @@ class StandBlock:
         The true state at the analyser's instants in [start, end), SI.
     truth_first : int
         Index of ``truth[0]`` at the analyser's rate.
-    supply_pressure_pa : ndarray
-        The manometer's readings of ``data["supply_pressure"]`` in SI [Pa], before rounding to
-        the record's unit.
+    readings : dict of str to ndarray
+        Per instrument that makes readings (the manometer), the block's readings in SI before
+        the record's rounding (:attr:`supply_pressure_pa` is the manometer's).
     set_point : ndarray
         The regulator's set point [Pa] (no-flow output, ripple and noise included) every
         ``table_dt`` at the instants in [start, end) (the last block: to the table's end).
@@ -74,19 +73,18 @@ class StandBlock:
     first: dict
     truth: np.ndarray
     truth_first: int
-    supply_pressure_pa: np.ndarray = field(default_factory=lambda: np.empty(0))
+    readings: dict = field(default_factory=dict)
     set_point: np.ndarray = field(default_factory=lambda: np.empty(0))
     set_point_first: int = 0
     #: Per channel, the samples counted as overloaded from the start to this block's end (a
     #: channel's ``overload_count`` as the record up to here would state it).
     overload_counts: dict = field(default_factory=dict)
 
+    @property
+    def supply_pressure_pa(self) -> np.ndarray:
+        """The manometer's readings of ``data["supply_pressure"]`` in SI [Pa], before rounding to the record's unit."""
+        return self.readings.get("supply_pressure", np.empty(0))
 
-#: The manometer channel's sensor fields that say what it records (``RunSettings.manometer_output``).
-RECORDED_READING = {"recorded_output": ("readings at the gauge's own rate (its display)", None)}
-RECORDED_ANALOGUE = {"recorded_output": ("analogue output (zero-order hold of the readings, 0-10 V over the "
-                                         "range) sampled by an analyser input at the analyser's rate", None),
-                     "wiring": ("assumed: the lab's wiring of the gauge is not known", None)}
 
 #: Spacing of the regulator's set-point table [s]: resolves its noise band (200 Hz) with margin.
 SET_POINT_DT = 2.5e-4
@@ -179,7 +177,7 @@ class RunningStand:
     def __init__(self, settings: RunSettings, instruments: Instruments | None = None, *,
                  schedule: Schedule | None = None, duration: float | None = None,
                  block_size: int = DEFAULT_BLOCK_SIZE, table: np.ndarray | None = None) -> None:
-        from bench.stand.instruments import range_for, stand_instruments, stream_rng
+        from bench.stand.instruments import StandSide, rows, stand_instruments, stream_rng
         from bench.stand.settings import SettingsError
 
         if not (isinstance(block_size, int) and not isinstance(block_size, bool) and block_size >= 1):
@@ -217,37 +215,19 @@ class RunningStand:
                                       math.inf if duration is None else duration, self.fs_int, updates=self._screw)
         t1 = time.perf_counter()
         self.timings["model_s"] += t1 - t0
-        # Each unit's fixed errors (runout phase, tooth errors, calibration) are drawn first
-        # from its own stream, so the file records the unit that made the channel.
-        rngs = {name: stream_rng(settings.seed, name) for name in ("probe", "tachometer", "manometer")}
-        probe = instruments.probe.realize(rngs["probe"])
-        tachometer = instruments.tachometer.realize(rngs["tachometer"])
-        manometer = instruments.manometer.realize(rngs["manometer"])
-        self.instruments = replace(instruments, probe=probe, tachometer=tachometer, manometer=manometer)
-        self._probe = probe.stream(self.fs_int, rngs["probe"])
-        self._tachometer = tachometer.stream(self.fs_int, rngs["tachometer"])
-        #: the supply_pressure channel is the gauge's analogue output through an analyser input
-        self.analogue = settings.manometer_output == "analogue"
-        if self.analogue:
-            self._gauge_output = manometer.analogue_stream(self.fs_int, rngs["manometer"],
-                                                           stream_rng(settings.seed, "manometer_before"))
-            self._manometer = self._gauge_output.readings
-        else:
-            self._manometer = manometer.stream(self.fs_int, rngs["manometer"])
-        # Ranges are set for the transducers' full-scale outputs, as an operator sets them
-        # before a run; a signal beyond that is clipped and flagged, not re-ranged.
-        self._adc = {
-            "displacement": analyser.stream(range_for(analyser, abs(probe.saturation_v)),
-                                            stream_rng(settings.seed, "analyser_displacement")),
-            "angular_velocity": analyser.stream(range_for(analyser, tachometer.output_limit_v),
-                                                stream_rng(settings.seed, "analyser_angular_velocity")),
-        }
-        if self.analogue:
-            self._adc["supply_pressure"] = analyser.stream(range_for(analyser, manometer.analogue_full_scale_v),
-                                                           stream_rng(settings.seed, "analyser_supply_pressure"))
-        # Look-ahead [internal samples] for block k's last analyser sample: the FIR's half
-        # length, the tachometer's hold-back, and one output period of rounding.
-        self._ahead = self._adc["displacement"].half + self._tachometer.lag + analyser.oversampling
+        # each instrument of the stand's list (bench.stand.instruments.INSTRUMENTS) realises its
+        # unit from its own streams and observes the states it reads, block by block
+        side = StandSide(settings=settings, analyser=analyser, fs_int=self.fs_int)
+        listed = rows()
+        self._running: tuple[RunningInstrument, ...] = tuple(row.start(instruments.unit(row), side) for row in listed)
+        self._reads = tuple(tuple(STATE_NAMES.index(name) for name in row.reads) for row in listed)
+        self.instruments = instruments.with_units({row.key: run.unit for row, run in zip(listed, self._running,
+                                                                                         strict=True)})
+        # Look-ahead [internal samples] for block k's last analyser sample: the anti-alias FIR's
+        # half length, the longest hold-back of an instrument (the tachometer's), and one
+        # output period of rounding.
+        half = max((run.adc.half for run in self._running if run.adc is not None), default=0)
+        self._ahead = half + max((run.lag for run in self._running), default=0) + analyser.oversampling
         self.n_out = -(-self._integrator.n_samples // analyser.oversampling)
         self._started = False
         self._stats: dict = {}
@@ -373,8 +353,8 @@ class RunningStand:
 
         d, b = self.instruments.analyser.oversampling, self.block_size
         fs = self.settings.sample_rate
-        pending = {name: np.empty(0) for name in self._adc}
-        delivered = {name: 0 for name in ("displacement", "angular_velocity", "supply_pressure")}
+        pending = {run.name: np.empty(0) for run in self._running if run.adc is not None}
+        delivered = {run.name: 0 for run in self._running}
         pending_truth, truth_done = np.empty((0, N_STATE)), 0
         entry = 0
         n_blocks = self.n_blocks
@@ -387,25 +367,20 @@ class RunningStand:
             self._cover(stop, entry)
             y = self._integrator.advance(stop)
             t1 = time.perf_counter()
-            lift, theta, omega, p1 = y[0], y[2], y[3], y[5]
-            voltages = {"displacement": self._probe.push(lift, theta),
-                        "angular_velocity": self._tachometer.push(theta, omega)}
-            if last:
-                voltages["angular_velocity"] = np.concatenate([voltages["angular_velocity"], self._tachometer.finish()])
-            if self.analogue:
-                readings_pa, voltages["supply_pressure"] = self._gauge_output.push(p1)
-            else:
-                readings_pa = self._manometer.push(p1)
-            data = {}
-            for name, stream in self._adc.items():
-                got = stream.push(voltages[name])
+            data, readings = {}, {}
+            for run, reads in zip(self._running, self._reads, strict=True):
+                output, got_readings = run.push(tuple(y[i] for i in reads), last)
+                if got_readings is not None:
+                    readings[run.name] = got_readings
+                if run.adc is None:
+                    data[run.name] = output  # a digital instrument's record
+                    continue
+                got = run.adc.push(output)
                 if last:
-                    got = np.concatenate([got, stream.finish()])
-                have = np.concatenate([pending[name], got]) if pending[name].size else got
-                keep = hi - delivered[name]
-                data[name], pending[name] = have[:keep], have[keep:]
-            if not self.analogue:
-                data["supply_pressure"] = Manometer.to_record_units(readings_pa)
+                    got = np.concatenate([got, run.adc.finish()])
+                have = np.concatenate([pending[run.name], got]) if pending[run.name].size else got
+                keep = hi - delivered[run.name]
+                data[run.name], pending[run.name] = have[:keep], have[keep:]
             first = dict(delivered)
             for name in delivered:
                 delivered[name] += data[name].size
@@ -415,7 +390,7 @@ class RunningStand:
             truth, pending_truth = np.ascontiguousarray(states[:hi - truth_done]), states[hi - truth_done:]
             set_point, next_entry = self._set_point_piece(k * b / fs, math.inf if last else hi / fs, entry)
             block = StandBlock(index=k, start=k * b / fs, end=hi / fs, data=data, first=first,
-                               truth=truth, truth_first=truth_done, supply_pressure_pa=readings_pa,
+                               truth=truth, truth_first=truth_done, readings=readings,
                                set_point=set_point, set_point_first=entry, overload_counts=self._overload_counts())
             entry = next_entry
             truth_done += truth.shape[0]
@@ -429,73 +404,23 @@ class RunningStand:
         """The integrator's statistics (steps, rejected, evaluations) and its rate (so far, while it runs)."""
         return self._stats or {**self._integrator.stats, "internal_rate_hz": self.fs_int}
 
-    def channels(self, disp=None, spin=None, reading=None) -> tuple[RecordedChannel, ...]:
-        """The stand's channels: recorded data when given, else empty (the layout before a run).
+    def channels(self, records: dict | None = None) -> tuple[RecordedChannel, ...]:
+        """The stand's channels, one per listed instrument: recorded data when given, else empty (the layout before a run).
 
-        ``disp``, ``spin`` and ``reading`` are the displacement, angular-velocity and manometer records.
+        ``records`` maps a channel's name to its record joined from the blocks (see :meth:`kept`).
         """
-        from analysis.base.channel import RecordedChannel
-
-        ins = self.instruments
-        empty = np.empty(0)
-        fs = float(self.settings.sample_rate)
-        adc_d, adc_r = self._adc["displacement"], self._adc["angular_velocity"]
         counts = self._overload_counts()
-        over_d, over_r = counts["displacement"], counts["angular_velocity"]
-        analogue = (ins.manometer, self._adc["supply_pressure"]) if self.analogue else None
-        return (
-            RecordedChannel(name="displacement", data=empty if disp is None else disp.data, measurement="displacement",
-                    units="V", sample_rate=fs, sensor_name="displacement_probe",
-                    sensor_fields=ins.probe.nx_attributes(), sensitivity=ins.probe.sensitivity_v_per_m,
-                    input_range=adc_d.range_v, overload=over_d > 0, overload_count=over_d),
-            RecordedChannel(name="angular_velocity", data=empty if spin is None else spin.data,
-                    measurement="angular_velocity", units="V", sample_rate=fs, sensor_name="angular_velocity_sensor",
-                    sensor_fields=ins.tachometer.nx_attributes(),
-                    sensitivity=ins.tachometer.sensitivity_v_per_rad_s, input_range=adc_r.range_v,
-                    overload=over_r > 0, overload_count=over_r,
-                    calibration_uncertainty=ins.tachometer.calibration_uncertainty),
-            RecordedChannel(name="supply_pressure", data=empty if reading is None else reading.to_record_units(),
-                    measurement="pressure", units=ins.manometer.record_units,
-                    sample_rate=float(ins.manometer.sample_rate_hz), sensor_name="manometer",
-                    sensor_fields={**ins.manometer.nx_attributes(), **RECORDED_READING},
-                    start_offset=0.5 / ins.manometer.sample_rate_hz,
-                    overload=counts["supply_pressure"] > 0, overload_count=counts["supply_pressure"])
-            if analogue is None else
-            RecordedChannel(name="supply_pressure", data=empty if reading is None else reading.data,
-                    measurement="pressure", units="V", sample_rate=fs, sensor_name="manometer",
-                    sensor_fields={**analogue[0].nx_attributes(), **RECORDED_ANALOGUE},
-                    sensitivity=analogue[0].analogue_sensitivity_v_per_pa, input_range=analogue[1].range_v,
-                    overload=counts["supply_pressure"] > 0, overload_count=counts["supply_pressure"]),
-        )
+        return tuple(run.channel(None if records is None else records[run.name], counts[run.name])
+                     for run in self._running)
 
     def _overload_counts(self) -> dict[str, int]:
         """Overloaded samples per channel so far."""
-        # a transducer at its own output limit is an overload like the analyser's: counted in
-        # analyser output samples (internal samples over the oversampling, rounded up); the
-        # larger of the two counts, so at least that many samples are not valid readings
-        d = self.instruments.analyser.oversampling
-        return {"displacement": max(self._adc["displacement"].overload_count, -(-self._probe.over_range_count // d)),
-                "angular_velocity": max(self._adc["angular_velocity"].overload_count,
-                                        -(-self._tachometer.saturated_count // d)),
-                "supply_pressure": self._gauge_overloads()}
+        return {run.name: run.overload_count() for run in self._running}
 
-    def _gauge_overloads(self) -> int:
-        """The manometer's channel: readings beyond the range, or (analogue) the analyser samples that held one."""
-        over = int(self._manometer.over_range_count)
-        if not self.analogue:
-            return over
-        per_reading = round(self.settings.sample_rate / self.instruments.manometer.sample_rate_hz)
-        return max(self._adc["supply_pressure"].overload_count, over * per_reading)
+    def kept(self, block: StandBlock) -> dict[str, np.ndarray]:
+        """Per channel, what a finished record keeps of ``block`` (the analyser's samples [V], the gauge's readings [Pa])."""
+        return {run.name: run.kept(block.data[run.name], block.readings.get(run.name)) for run in self._running}
 
-    def record(self, displacement: np.ndarray, angular_velocity: np.ndarray,
-               supply_pressure: np.ndarray) -> tuple[RecordedChannel, ...]:
-        """The channels of a record the caller kept: the blocks' analyser samples [V] and manometer readings [Pa].
-
-        With ``manometer_output="analogue"``, ``supply_pressure`` is the blocks' analyser samples of the
-        gauge's analogue output [V] (their ``data["supply_pressure"]``).
-        """
-        disp = self._adc["displacement"].channel(displacement)
-        spin = self._adc["angular_velocity"].channel(angular_velocity)
-        gauge = self._adc["supply_pressure"].channel(supply_pressure) if self.analogue \
-            else self._manometer.reading(supply_pressure)
-        return self.channels(disp, spin, gauge)
+    def record(self, records: dict[str, np.ndarray]) -> tuple[RecordedChannel, ...]:
+        """The channels of a record the caller kept: per channel, the blocks' :meth:`kept` pieces joined."""
+        return self.channels(records)

@@ -14,12 +14,10 @@ from dataclasses import dataclass, fields, replace
 from bench.device import profiles
 from bench.device.params import Device, OperatingPoint
 from bench.errors import BadInput
+from bench.stand import instruments
+from bench.stand.instruments import MANOMETER_OUTPUTS as MANOMETER_OUTPUTS
 from bench.stand.limits import LIMITS
 from sensors.analyser import SAMPLE_RATES
-
-#: What the supply_pressure channel records: the gauge's readings at its own rate, or its
-#: analogue output sampled by an analyser input at the analyser's rate.
-MANOMETER_OUTPUTS = ("reading", "analogue")
 
 
 class SettingsError(BadInput, ValueError):
@@ -94,7 +92,8 @@ class RunSettings:
         ``"reading"``: the supply_pressure channel is the gauge's readings at its own rate
         [bar]; ``"analogue"``: its analogue output (a zero-order hold of the same readings)
         through an analyser input, at the analyser's rate [V]. The channel's sensor fields
-        record which.
+        record which. Its valid values come with the manometer's row
+        (:data:`bench.stand.instruments.INSTRUMENTS`).
     """
 
     supply_pressure: float = 1.8e5
@@ -123,9 +122,7 @@ class RunSettings:
                                 f"valid: {', '.join(str(int(r)) for r in SAMPLE_RATES)}", setting="sample_rate")
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
             raise SettingsError(f"seed={self.seed!r} must be a non-negative integer", setting="seed")
-        if self.manometer_output not in MANOMETER_OUTPUTS:
-            raise SettingsError(f"manometer_output={self.manometer_output!r} must be one of "
-                                f"{', '.join(MANOMETER_OUTPUTS)}", setting="manometer_output")
+        instruments.check_settings(self)  # the settings that switch an instrument's output, with its row
 
     def device(self) -> Device:
         """The profile's device with this run's overrides, hole radius and mass."""
