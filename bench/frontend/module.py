@@ -3,13 +3,14 @@
 No sockets here (those are :mod:`bench.serve`): :class:`Module` answers each REST call
 of the Open API subset with a JSON-able value or raises :class:`ApiError` (the 4xx a
 module answers with), and :class:`StreamEncoder` turns the blocks of a
-:class:`bench.stand.Acquisition` into the stream's messages. The module's three input
-channels are the stand's instruments as the analyser sees them: the displacement
-probe's voltage and the tachometer's (each 24-bit at the analyser's rate, on the range
-the stand sets for the transducer's full scale), and the manometer's readings (a digital
-gauge: its own reading rate, delivered in Pa), or, when the setup gives input 3 an analyser
-bandwidth, the gauge's analogue output sampled by the analyser (volts at the analyser's rate).
-docs/frontend.md says what is emulated and how.
+:class:`bench.stand.Acquisition` into the stream's messages. The module's input
+channels are the stand's instruments as the analyser sees them, one per row of
+:data:`bench.stand.instruments.INSTRUMENTS`, in its order: the displacement probe's voltage
+and the tachometer's (each 24-bit at the analyser's rate, on the range the stand sets for the
+transducer's full scale), and the manometer's readings (a digital gauge: its own reading rate,
+delivered in Pa), or, when the setup gives input 3 an analyser bandwidth, the gauge's analogue
+output sampled by the analyser (volts at the analyser's rate). docs/frontend.md says what is
+emulated and how.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from bench.frontend.stream import (
     time_family_for,
 )
 from bench.stand.acquisition import Acquisition
-from bench.stand.instruments import range_for
+from bench.stand.instruments import FrontEndInput
 from bench.stand.running import StandBlock
 from bench.stand.settings import RunSettings
 from sensors.analyser import SAMPLE_RATES
@@ -58,8 +59,6 @@ RUN_OVER, DROPPED, NO_CLIENT = \
     "the run is over", "its stream connection dropped", "no client took its stream"
 #: The destinations an enabled channel may stream to: one socket for every signal, or one per channel.
 SOCKET, MULTI_SOCKET = "socket", "multiSocket"
-ANALYSER_CHANNELS = ("displacement", "angular_velocity")
-GAUGE_CHANNEL = "supply_pressure"
 
 
 class ApiError(Exception):
@@ -112,7 +111,7 @@ class InputChannel:
     Attributes
     ----------
     number : int
-        1, 2, 3.
+        1, 2, 3, ...: the instrument's place in the stand's list.
     name : str
         The stand's channel (and the run file's dataset) name.
     transducer : dict
@@ -133,6 +132,12 @@ class InputChannel:
         The gauge's channel: the same input sampling the gauge's analogue output through the
         analyser (its range, the analyser's rate), which a setup selects by giving it an
         analyser bandwidth. None for the analyser's own channels.
+    record_scale : float
+        What the module delivers per record unit (the gauge records bar and delivers Pa: 1e5).
+    switch : tuple of (str, object, object) or None
+        The stand's setting that selects :attr:`analogue`: its name, its value then, otherwise.
+    label : str
+        How messages name the instrument ("the gauge").
     """
 
     number: int
@@ -144,6 +149,9 @@ class InputChannel:
     fixed_rate_hz: float | None = None
     start_offset: Fraction = Fraction(0)
     analogue: InputChannel | None = None
+    record_scale: float = 1.0
+    switch: tuple[str, object, object] | None = None
+    label: str = ""
 
     def bandwidth(self, rate_hz: float) -> str:
         """The channel's bandwidth at the analyser's rate [Hz] (the gauge's is fixed), as the setup writes it."""
@@ -161,42 +169,24 @@ def _type_record(model: str) -> dict:
 
 
 def input_channels(settings: RunSettings) -> tuple[InputChannel, ...]:
-    """The module's input channels for the stand's settings: ranges and sensitivities as a run sets them."""
+    """The module's input channels for the stand's settings: ranges and sensitivities as a run sets them.
+
+    One per instrument of the stand's list that has an input on the front end, numbered in its order.
+    """
     # the layout of a run is set before it starts: a short acquisition with these settings says it
     acquisition = Acquisition(replace(settings, duration=0.2))
-    channels = {c.name: c for c in acquisition.channels()}
-    ranges = {name: float(channels[name].input_range or 0.0) for name in ANALYSER_CHANNELS}
-    ins = acquisition.instruments
-    probe, tacho, gauge = ins.probe, ins.tachometer, ins.manometer
-    lo, hi = gauge.range_pa
-    margin = gauge.over_range_fraction * gauge.span_pa
-    gauge_rate = Fraction(gauge.sample_rate_hz)
-    analogue_range = range_for(ins.analyser, gauge.analogue_full_scale_v)
-    analogue = InputChannel(number=3, name=GAUGE_CHANNEL, range_v=analogue_range, full_scale=analogue_range,
-                            detected=False,
-                            transducer={"requiresCcld": False, "sensitivity": gauge.analogue_sensitivity_v_per_pa,
-                                        "unit": "Pa", "serialNumber": gauge.serial, "type": _type_record(gauge.model),
-                                        "description": "digital absolute-pressure gauge's analogue output "
-                                                       f"({gauge.analogue_output_v[0]:g}-{gauge.analogue_output_v[1]:g}"
-                                                       " V over its range), V per Pa"})
-    return (
-        InputChannel(number=1, name="displacement", range_v=ranges["displacement"],
-                     full_scale=ranges["displacement"],
-                     transducer={"requiresCcld": False, "sensitivity": probe.sensitivity_v_per_m, "unit": "m",
-                                 "serialNumber": probe.serial, "type": _type_record(probe.model),
-                                 "description": "eddy-current displacement probe, V per m"}),
-        InputChannel(number=2, name="angular_velocity", range_v=ranges["angular_velocity"],
-                     full_scale=ranges["angular_velocity"],
-                     transducer={"requiresCcld": False, "sensitivity": tacho.sensitivity_v_per_rad_s, "unit": "rad/s",
-                                 "serialNumber": tacho.serial, "type": _type_record(tacho.model),
-                                 "description": "toothed-wheel angular velocity sensor, V per rad/s"}),
-        InputChannel(number=3, name=GAUGE_CHANNEL, range_v=None, full_scale=max(hi + margin, abs(lo - margin)),
-                     detected=False, fixed_rate_hz=float(gauge.sample_rate_hz), start_offset=Fraction(1, 2) / gauge_rate,
-                     analogue=analogue,
-                     transducer={"requiresCcld": False, "sensitivity": None, "unit": "Pa",
-                                 "serialNumber": gauge.serial, "type": _type_record(gauge.model),
-                                 "description": "digital absolute-pressure gauge: readings in Pa, no voltage"}),
-    )
+    return tuple(_input_channel(number, name, spec)
+                 for number, (name, spec) in enumerate(acquisition.front_end(), start=1))
+
+
+def _input_channel(number: int, name: str, spec: FrontEndInput) -> InputChannel:
+    return InputChannel(number=number, name=name, range_v=spec.range_v, full_scale=spec.full_scale,
+                        detected=spec.detected, fixed_rate_hz=spec.fixed_rate_hz, start_offset=spec.start_offset,
+                        analogue=None if spec.analogue is None else _input_channel(number, name, spec.analogue),
+                        record_scale=spec.record_scale, switch=spec.analogue_setting, label=spec.label,
+                        transducer={"requiresCcld": False, "sensitivity": spec.sensitivity, "unit": spec.unit,
+                                    "serialNumber": spec.serial, "type": _type_record(spec.model),
+                                    "description": spec.description})
 
 
 def warm_up(settings: RunSettings) -> None:
@@ -290,8 +280,8 @@ def raw_values(channel: InputChannel, data: np.ndarray) -> np.ndarray:
     so its code is exact; a gauge reading [bar -> Pa] is rounded to the step full_scale / 2^23.
     """
     values = np.asarray(data, dtype=np.float64)
-    if channel.range_v is None:
-        values = values * 1.0e5  # the gauge records bar absolute; the module delivers Pa
+    if channel.record_scale != 1.0:
+        values = values * channel.record_scale  # the gauge records bar absolute; the module delivers Pa
     codes = np.rint(values * (INT24_FULL_SCALE / channel.full_scale))
     return np.clip(codes, -INT24_FULL_SCALE, INT24_FULL_SCALE - 1).astype(np.int32)
 
@@ -482,9 +472,10 @@ class Module:
         if len(entries) != len(self.channels):
             raise bad(f"the setup has {counted(len(entries), 'channel')}; the module has {len(self.channels)}")
         rates, enabled, kinds = set(), [], set()
-        analogue_gauge = False
+        switched: set[int] = set()  # the inputs whose analogue output the setup selects
         for channel, entry in zip(self.channels, entries, strict=True):
             where = f"channel {channel.number} ({channel.name})"
+            parent: InputChannel | None = None  # the digital instrument whose analogue output this is
             if not isinstance(entry, dict):
                 raise bad(f"{where}: each channel's setup is a JSON object")
             if entry.get("channel", channel.number) != channel.number:
@@ -504,17 +495,17 @@ class Module:
             if channel.analogue is not None and "bandwidth" in entry and not _is_bandwidth(
                     entry["bandwidth"], bandwidth_of_rate(channel.fixed_rate_hz or 0.0)):
                 # an analyser bandwidth on the gauge's input: the analyser samples its analogue output
-                channel = channel.analogue
-                analogue_gauge = True
+                parent, channel = channel, channel.analogue
+                switched.add(channel.number)
             if entry.get("range", channel.range_text()) != channel.range_text():
                 analogue_hint = ""
                 if channel.analogue is not None:
-                    analogue_hint = (f" at the gauge's bandwidth {channel.bandwidth(0.0)} (its readings); at an analyser "
-                                     f"bandwidth the analyser samples its analogue output on "
+                    analogue_hint = (f" at {channel.label}'s bandwidth {channel.bandwidth(0.0)} (its readings); at an "
+                                     f"analyser bandwidth the analyser samples its analogue output on "
                                      f"{channel.analogue.range_text()!r}")
-                elif channel.name == GAUGE_CHANNEL:
-                    analogue_hint = (" at an analyser bandwidth (the analyser samples the gauge's analogue output); at "
-                                     f"the gauge's bandwidth {self._gauge().bandwidth(0.0)} its readings are 'digital'")
+                elif parent is not None:
+                    analogue_hint = (f" at an analyser bandwidth (the analyser samples {parent.label}'s analogue output); "
+                                     f"at {parent.label}'s bandwidth {parent.bandwidth(0.0)} its readings are 'digital'")
                 raise bad(f"{where}: range {entry['range']!r} is not supported; the stand sets "
                           f"{channel.range_text()!r}{analogue_hint}")
             destinations = entry.get("destinations", ["sd"])
@@ -529,7 +520,7 @@ class Module:
                 bandwidth = bandwidth_of_rate(channel.fixed_rate_hz or self.settings.sample_rate)
             if channel.fixed_rate_hz is not None:
                 if not math.isclose(bandwidth, bandwidth_of_rate(channel.fixed_rate_hz), rel_tol=1e-9):
-                    raise bad(f"{where}: bandwidth {entry['bandwidth']!r} is not supported; the gauge reads at "
+                    raise bad(f"{where}: bandwidth {entry['bandwidth']!r} is not supported; {channel.label} reads at "
                               f"{channel.fixed_rate_hz:g} Hz ({channel.bandwidth(0.0)})")
                 rate = None
             else:
@@ -537,8 +528,8 @@ class Module:
                             None)
                 if rate is None:
                     supported = ", ".join(format_bandwidth(bandwidth_of_rate(r)) for r in SAMPLE_RATES)
-                    if channel.name == GAUGE_CHANNEL:
-                        supported += f" (the gauge's analogue output), or {self._gauge().bandwidth(0.0)} (its readings)"
+                    if parent is not None:
+                        supported += f" ({parent.label}'s analogue output), or {parent.bandwidth(0.0)} (its readings)"
                     raise bad(f"{where}: bandwidth {entry['bandwidth']!r} is not supported; supported: {supported}")
             if destinations not in ([SOCKET], [MULTI_SOCKET]):
                 raise bad(f"{where}: destinations {destinations!r} are not supported; the virtual module has no "
@@ -562,18 +553,18 @@ class Module:
                 signal_id=i, scale_factor=scale, unit=unit,
                 period=Fraction(1) / Fraction(channel.fixed_rate_hz or rate)))
             for i, (channel, scale, unit) in enumerate(enabled, start=1))
-        settings = replace(self.settings, sample_rate=rate, manometer_output="analogue" if analogue_gauge else "reading")
+        # the settings that switch an instrument's analogue output on, from the setup (off where it does not select it)
+        outputs = {c.switch[0]: c.switch[1] if c.number in switched else c.switch[2]
+                   for c in self.channels if c.switch is not None}
+        settings = replace(self.settings, sample_rate=rate, **outputs)  # type: ignore[arg-type]
         return MeasurementPlan(settings=settings, signals=signals, family=self.family,
                                multi_socket=kinds == {MULTI_SOCKET})
-
-    def _gauge(self) -> InputChannel:
-        return next(c for c in self.channels if c.name == GAUGE_CHANNEL)
 
     @staticmethod
     def _scaling(channel: InputChannel, transducer: object, where: str) -> tuple[float, str]:
         """(scale factor, unit) of a channel's raw values: the transducer's unit when one is set."""
         if channel.range_v is None:
-            return channel.full_scale, "Pa"  # the gauge reads Pa whatever the record says
+            return channel.full_scale, channel.transducer["unit"]  # the gauge reads Pa whatever the record says
         if transducer is None:
             return channel.range_v, "V"
         if not isinstance(transducer, Mapping):

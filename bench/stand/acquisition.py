@@ -15,7 +15,7 @@ import numpy as np
 
 from analysis.base.channel import RecordedChannel
 from bench.device.params import Device
-from bench.stand.instruments import Instruments, stand_instruments, stream_rng
+from bench.stand.instruments import FrontEndInput, Instruments, stand_instruments, stream_rng
 from bench.stand.limits import DEFAULT_BLOCK_SIZE
 from bench.stand.running import SET_POINT_DT
 from bench.stand.schedule import Schedule
@@ -153,6 +153,11 @@ class Acquisition:
         The layout before a run; :meth:`run` gives them recorded.
         """
         return self._stand.channels()
+
+
+    def front_end(self) -> tuple[tuple[str, FrontEndInput], ...]:
+        """(channel name, its input on the front end) of each listed instrument that has one."""
+        return self._stand.front_end()
 
 
 def simulate(settings: RunSettings, instruments: Instruments | None = None, *,

@@ -31,7 +31,7 @@ from bench.stand.supply import SetPointStream, table_length
 
 if TYPE_CHECKING:
     from analysis.base.channel import RecordedChannel
-    from bench.stand.instruments import Instruments, RunningInstrument
+    from bench.stand.instruments import FrontEndInput, Instruments, RunningInstrument
     from bench.stand.settings import RunSettings
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -412,6 +412,11 @@ class RunningStand:
         counts = self._overload_counts()
         return tuple(run.channel(None if records is None else records[run.name], counts[run.name])
                      for run in self._running)
+
+    def front_end(self) -> tuple[tuple[str, FrontEndInput], ...]:
+        """(channel name, its input on the front end) of each listed instrument that has one, in the list's order."""
+        inputs = ((run.name, run.front_end()) for run in self._running)
+        return tuple((name, spec) for name, spec in inputs if spec is not None)
 
     def _overload_counts(self) -> dict[str, int]:
         """Overloaded samples per channel so far."""
