@@ -19,8 +19,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
-import rerun as rr
-import rerun.blueprint as rrb
+from bench.live.rrd_file import quiet_sink_logs
+
+with quiet_sink_logs():  # rerun's logger reads RUST_LOG as it loads
+    import rerun as rr
+    import rerun.blueprint as rrb
 
 TIMELINE = "time"  #: simulation time [s after the run's start_time], a duration timeline
 TRUTH = "truth"  # as bench.live.blocks.TRUTH: the signal kind that is the model's state

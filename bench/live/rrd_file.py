@@ -7,6 +7,8 @@ So the stream never lets the sink meet a full disk if it can help it (:func:`gua
 folder's free space is checked before each block), and the end of a recording runs in a
 thread under a deadline (:func:`close_within`), which a full disk ends at once: one line,
 exit 1, the temporary ``.rrd`` removed by :func:`analysis.base.atomic.atomic_target`, no hang.
+The sink's own log lines of that end are silenced (:func:`quiet_sink_logs`) so the one line is
+the bench's.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +32,29 @@ POLL_S = 0.05
 #: A flush still waiting after this long, on a disk with less than RESERVE_BYTES free, is a
 #: full disk [s] (a healthy flush of a block takes milliseconds).
 FULL_AFTER_S = 1.0
+
+
+#: rerun's log filter while it loads: its file sink logs a full disk, and its recording stream
+#: a flush that failed, as three lines of their own on stderr before the bench can say it in one.
+QUIET_RUST_LOG = "warn,re_log_encoding::rrd=off,re_sdk::recording_stream=off"
+
+
+@contextmanager
+def quiet_sink_logs() -> Iterator[None]:
+    """``RUST_LOG`` at :data:`QUIET_RUST_LOG` for the block, then as it was; a ``RUST_LOG`` the user set is kept.
+
+    rerun's Rust logger reads ``RUST_LOG`` once, when its bindings load (``import rerun``), and a
+    viewer it spawns reads it at its start: so the bench's modules import rerun, and spawn the
+    viewer, inside this block, and the process's environment is the user's again after it.
+    """
+    if "RUST_LOG" in os.environ:
+        yield
+        return
+    os.environ["RUST_LOG"] = QUIET_RUST_LOG
+    try:
+        yield
+    finally:
+        os.environ.pop("RUST_LOG", None)
 
 
 class SinkTimeout(RuntimeError):

@@ -30,7 +30,6 @@ from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
-import rerun as rr
 
 from analysis.base.units import BAR_PER_PA, MM_PER_M, RPM_PER_RAD_S
 from analysis.estimators.oscillation import analyze_oscillation
@@ -49,6 +48,10 @@ from bench.live.blocks import (
     cut_blocks,
     measured_signals,
 )
+from bench.live.rrd_file import quiet_sink_logs
+
+with quiet_sink_logs():  # rerun's logger reads RUST_LOG as it loads
+    import rerun as rr
 
 __all__ = ["DEFAULT_BLOCK_SIZE", "Block", "Blocks", "LiveError", "LiveStream", "RunInfo", "Signal", "StreamStats",
            "ViewerUnavailable", "blocks_from_acquisition", "blocks_from_file", "check_reachable", "close_recording",
@@ -167,7 +170,8 @@ def open_recording(*, rrd: str | PathLike[str] | None = None, connect: str | Non
         if exe is None:
             raise ViewerUnavailable("cannot start the rerun viewer (no rerun executable found)")
         try:
-            rr.spawn(port=port, connect=False, executable_path=str(exe), hide_welcome_screen=True, recording=rec)
+            with quiet_sink_logs():  # the viewer's own logger reads RUST_LOG as it starts
+                rr.spawn(port=port, connect=False, executable_path=str(exe), hide_welcome_screen=True, recording=rec)
         except (RuntimeError, OSError) as exc:
             raise ViewerUnavailable(f"cannot start the rerun viewer ({str(exc).splitlines()[0]})") from None
         try:  # spawn returns even when the viewer died (a DISPLAY without a server)
