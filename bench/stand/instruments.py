@@ -244,8 +244,15 @@ class TransducerUnit(Protocol):
     ``finish()``); ``nx_attributes()`` its NXsensor fields.
     """
 
-    model: str
-    serial: str
+    @property
+    def model(self) -> str:
+        """Its model, for the front end's record."""
+        ...
+
+    @property
+    def serial(self) -> str:
+        """Its serial number."""
+        ...
 
     def realize(self, rng: np.random.Generator) -> Any:
         """The unit with its fixed errors drawn from ``rng``."""
@@ -313,15 +320,15 @@ class AnalogueTransducer:
     sensor_name: str
     quantity_unit: str
     description: str
-    lab: Callable[[], Any]
-    ideal: Callable[[], Any]
+    lab: Callable[[], TransducerUnit]
+    ideal: Callable[[], TransducerUnit]
     sensitivity: Callable[[Any], float]
     full_scale_v: Callable[[Any], float]
     over_range: Callable[[Any], int] = attrgetter("over_range_count")
     calibration_uncertainty: Callable[[Any], float | None] = _no_uncertainty
     settings: Mapping[str, tuple[Any, ...]] = field(default_factory=dict)
 
-    def default_unit(self, ideal: bool) -> Any:
+    def default_unit(self, ideal: bool) -> TransducerUnit:
         """The lab's unit, or the ideal one."""
         return self.ideal() if ideal else self.lab()
 
