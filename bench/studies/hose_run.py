@@ -1,0 +1,282 @@
+"""The device on its hose in the time domain: the cycle from rest with a ladder of the hose (docs/model.md §12).
+
+The compiled model (:mod:`bench.device.model`) has a fixed 6-state vector and kernels built at
+install time, so the hose is not in ``bench run``. This study integrates, outside it, the model's own
+right-hand side (:func:`bench.device.model.rhs`, the same compiled function a run calls) for the lid
+and the chamber, its inlet pressure P_1 being the last node of a lumped ladder of the hose:
+
+- nodes p_0..p_N with the compliance A dx / (beta R T) of a segment (half at the two ends; the end
+  volume's V_e / (R T) added at the device's node, which is the model's P_1), the regulator feeding
+  node 0 through its conductance, G (P_set - p_0);
+- branches q_1..q_N with the inertance dx / A and the steady flow's friction at the segment's own
+  Reynolds number and mean density (Churchill's factor, :func:`bench.device.hose.friction_factor`):
+  the ``quasi-steady`` line, whose linearisation is :func:`bench.studies.hose.ladder_matrix`.
+
+It starts as a run does: the lid seated, the chamber at Patm, the hose charged to the set-point;
+no ripple, no noise. scipy's DOP853 integrates it (the model's own integrator knows 6 states only).
+The cycle is measured on the lid's true motion over the last half second, as the fast map does
+(crests and troughs by Hermite interpolation, reversals below 2 µm merged).
+
+``python -m bench.studies.hose_run [PROFILE]`` prints the table.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.device.hose import Hose
+from bench.device.jit import njit
+from bench.device.model import N_STATE, P_TAB_FIRST, P_TAB_RATE, flows, initial_state, pack, rhs, table_value
+from bench.device.params import Device, OperatingPoint
+
+#: Ladder parameters' layout: segments, G, 1/C per node kind (first, inner, last), dx / A, dx, area, bore,
+#: viscosity, R T, relative roughness.
+(L_N, L_G, L_INV_C0, L_INV_C, L_INV_CN, L_INERT, L_DX, L_AREA, L_BORE, L_MU, L_RT, L_ROUGH) = range(12)
+#: Segments per metre of hose (a segment of 6 cm: 12 per wavelength at 450 Hz) and at least this many.
+SEGMENTS_PER_M, MIN_SEGMENTS = 16, 8
+#: The record's sample rate [Hz] and the window measured at the end [s].
+RECORD_RATE, WINDOW_S = 32768.0, 0.5
+#: The hoses of the table (length [m], bore [m]); None is the lumped line.
+TABLE_HOSES: tuple[tuple[float, float] | None, ...] = (None, (1.0, 6e-3), (2.0, 6e-3), (3.0, 6e-3), (5.0, 6e-3),
+                                                        (2.0, 4e-3), (2.0, 8e-3), (5.0, 8e-3))
+#: Table 2's lab figures at tests 1-3 (A_pp [mm], f [Hz]) and their settings [Pa, m].
+LAB = (("test 1", 1.3e5, 0.5e-3, 0.5, 40.0), ("test 2", 1.5e5, 0.5e-3, 1.1, 42.2), ("test 3", 1.8e5, 0.5e-3, 2.1, 41.1))
+
+
+@njit
+def _friction(q: float, p_mean: float, lad: np.ndarray) -> float:
+    """The steady flow's pressure fall per length at mass flow q [kg/s] and mean pressure [Pa] [Pa/m], signed."""
+    rho = p_mean / lad[L_RT]
+    re = 4.0 * abs(q) / (math.pi * lad[L_BORE] * lad[L_MU])
+    d = lad[L_BORE]
+    if re < 1.0e3:
+        return 128.0 * lad[L_MU] * q / (math.pi * d * d * d * d * rho)
+    a = (2.457 * math.log(1.0 / ((7.0 / re) ** 0.9 + 0.27 * lad[L_ROUGH]))) ** 16
+    b = (37530.0 / re) ** 16
+    f = 8.0 * ((8.0 / re) ** 12 + (a + b) ** -1.5) ** (1.0 / 12.0)
+    u = q / (rho * lad[L_AREA])
+    return f * rho * u * abs(u) / (2.0 * d)
+
+
+@njit
+def ladder_rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, lad: np.ndarray, dy: np.ndarray) -> None:
+    """The device (y[:6], P_1 = y[5] the ladder's last node) and the ladder (p_0..p_{N-1}, then q_1..q_N)."""
+    n = int(lad[L_N])
+    rhs(t, y[:N_STATE], p, table, dy[:N_STATE])
+    w1 = flows(y[:N_STATE], p, y[5])[0]
+    p_set = table_value(table, p[P_TAB_RATE], t, p[P_TAB_FIRST])
+    o_p = N_STATE       # p_0 .. p_{N-1}
+    o_q = N_STATE + n   # q_1 .. q_N
+    # nodes
+    dy[o_p] = lad[L_INV_C0] * (lad[L_G] * (p_set - y[o_p]) - y[o_q])
+    for k in range(1, n):
+        dy[o_p + k] = lad[L_INV_C] * (y[o_q + k - 1] - y[o_q + k])
+    dy[5] = lad[L_INV_CN] * (y[o_q + n - 1] - w1)
+    # branches: node k-1 to node k (node n is y[5])
+    for k in range(1, n + 1):
+        up = y[o_p + k - 1]
+        down = y[o_p + k] if k < n else y[5]
+        q = y[o_q + k - 1]
+        dy[o_q + k - 1] = (up - down - _friction(q, 0.5 * (up + down), lad) * lad[L_DX]) / lad[L_INERT]
+
+
+def ladder_parameters(device: Device, hose: Hose, conductance: float, segments: int) -> np.ndarray:
+    """The ladder's packed parameters (layout ``L_*``)."""
+    gas = device.gas
+    rt = gas.gas_constant * gas.temperature
+    dx = hose.length / segments
+    comp = hose.area * dx / (gas.heat_capacity_ratio * rt)
+    lad = np.zeros(12)
+    lad[L_N] = segments
+    lad[L_G] = conductance
+    lad[L_INV_C0] = 1.0 / (0.5 * comp)
+    lad[L_INV_C] = 1.0 / comp
+    lad[L_INV_CN] = 1.0 / (0.5 * comp + hose.end_volume / rt)
+    lad[L_INERT] = dx / hose.area
+    lad[L_DX] = dx
+    lad[L_AREA] = hose.area
+    lad[L_BORE] = hose.bore
+    lad[L_MU] = gas.viscosity
+    lad[L_RT] = rt
+    lad[L_ROUGH] = hose.roughness / hose.bore
+    return lad
+
+
+@dataclass(frozen=True, kw_only=True)
+class Cycle:
+    """The lid's cycle over the last :data:`WINDOW_S` of a run from rest.
+
+    Attributes
+    ----------
+    peak_to_peak : float
+        Mean crest less mean trough [m] (0 if the lid does not oscillate).
+    frequency : float
+        1 / the mean crest-to-crest period [Hz] (NaN without two crests).
+    contact, flight : float
+        Mean time on the seat (z < 0) and in flight per cycle [s].
+    inlet_swing, inlet_mean : float
+        Peak-to-peak and mean of the device's inlet pressure P_1 over the window [Pa].
+    """
+
+    peak_to_peak: float
+    frequency: float
+    contact: float
+    flight: float
+    inlet_swing: float
+    inlet_mean: float
+
+
+def measure(t: np.ndarray, y: np.ndarray) -> Cycle:
+    """The :class:`Cycle` of a record ``y`` (state, sample) at times ``t`` [s]."""
+    from bench.studies.dwell import contacts
+    from bench.studies.fast import hermite_extrema, zigzag
+
+    fs = 1.0 / (t[1] - t[0])
+    times, values, kinds = hermite_extrema(t, y[0], y[1])
+    ext = zigzag(times, values, kinds, 2e-6)
+    crests, troughs = ext["crest_values"], ext["trough_values"]
+    c = contacts(y[0], y[1], y[4], fs)
+    if crests.size < 2 or troughs.size < 1:
+        return Cycle(peak_to_peak=float(np.ptp(y[0])), frequency=math.nan, contact=c.contact_s, flight=c.flight_s,
+                     inlet_swing=float(np.ptp(y[5])), inlet_mean=float(y[5].mean()))
+    ct = ext["crest_times"]
+    return Cycle(peak_to_peak=float(crests.mean() - troughs.mean()), frequency=float((ct.size - 1) / (ct[-1] - ct[0])),
+                 contact=c.contact_s, flight=c.flight_s, inlet_swing=float(np.ptp(y[5])), inlet_mean=float(y[5].mean()))
+
+
+def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, duration: float = 1.5,
+                  conductance: float = 1.0e-6, line_volume: float = 5.0e-5, segments: int | None = None,
+                  rtol: float = 1e-8) -> Cycle:
+    """The cycle from rest on the hose (None: the lumped line of ``line_volume`` [m^3]), no ripple or noise.
+
+    Parameters
+    ----------
+    device : Device
+        The device's constants.
+    op : OperatingPoint
+        The regulator's set-point [Pa], the tightening [m] and the hole angle [rad].
+    hose : Hose or None
+        The hose (a ladder of it); None: the model's lumped line.
+    duration : float
+        Run length [s]; the last :data:`WINDOW_S` is measured.
+    conductance : float
+        The regulator's G [kg/(s Pa)] (the stand's 1e-6).
+    line_volume : float
+        The lumped line's volume [m^3] (hose None only).
+    segments : int or None
+        Ladder segments; None: :data:`SEGMENTS_PER_M` a metre, at least :data:`MIN_SEGMENTS`.
+    rtol : float
+        DOP853's relative tolerance [-].
+    """
+    from scipy.integrate import solve_ivp
+
+    from bench.device.model import SupplyLine
+
+    table = np.full(2, op.supply_pressure)
+    y_dev = initial_state(device, op.supply_pressure)
+    if hose is None:
+        p = pack(device, op, SupplyLine(conductance=conductance, volume=line_volume))
+
+        def f(t, y):
+            dy = np.empty(N_STATE)
+            rhs(t, y, p, table, dy)
+            return dy
+
+        y0 = y_dev
+        atol = np.array([1e-10, 1e-7, 1e-6, 1e-6, 1e-2, 1e-2])
+    else:
+        if hose.length <= 0.0:
+            raise ValueError("the time-domain ladder needs a hose of length > 0")
+        n = segments or max(MIN_SEGMENTS, int(math.ceil(SEGMENTS_PER_M * hose.length)))
+        # the model's line state is the ladder's last node; its own line terms are overwritten
+        p = pack(device, op, SupplyLine(conductance=conductance, volume=hose.volume))
+        lad = ladder_parameters(device, hose, conductance, n)
+
+        def f(t, y):
+            dy = np.empty(y.size)
+            ladder_rhs(t, y, p, table, lad, dy)
+            return dy
+
+        y0 = np.concatenate([y_dev, np.full(n, op.supply_pressure), np.zeros(n)])
+        atol = np.concatenate([[1e-10, 1e-7, 1e-6, 1e-6, 1e-2, 1e-2], np.full(n, 1e-2), np.full(n, 1e-9)])
+    t_eval = duration - WINDOW_S + np.arange(int(WINDOW_S * RECORD_RATE)) / RECORD_RATE
+    sol = solve_ivp(f, (0.0, duration), y0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol, max_step=1e-3)
+    if not sol.success:
+        raise RuntimeError(f"the hose run failed: {sol.message}")
+    return measure(sol.t, sol.y)
+
+
+def at_inlet(device: Device, op: OperatingPoint, hose: Hose, inlet_mean: float, *, tol: float = 100.0,
+             max_runs: int = 6) -> tuple[Cycle, float]:
+    """The cycle on ``hose`` with the regulator turned up until the inlet's mean pressure is ``inlet_mean`` [Pa].
+
+    The manometer at the device's inlet: the set-point found by the secant method on the mean inlet
+    pressure over the window, to ``tol`` [Pa] (the hose's fall grows with the cycle it feeds). Returns
+    the cycle and the set-point [Pa]; raises RuntimeError after ``max_runs`` runs.
+    """
+    def run(p_set: float) -> Cycle:
+        return run_from_rest(device, OperatingPoint(supply_pressure=p_set, tightening=op.tightening,
+                                                    hole_angle=op.hole_angle), hose)
+
+    x0, c0 = op.supply_pressure, run(op.supply_pressure)
+    x1 = x0 + (inlet_mean - c0.inlet_mean)
+    for _ in range(max_runs - 1):
+        c1 = run(x1)
+        miss = c1.inlet_mean - inlet_mean
+        if abs(miss) <= tol:
+            return c1, x1
+        slope = (c1.inlet_mean - c0.inlet_mean) / (x1 - x0)
+        x0, c0, x1 = x1, c1, x1 - miss / slope
+    raise RuntimeError(f"the inlet's mean pressure missed {inlet_mean} Pa after {max_runs} runs")
+
+
+def main(argv: Sequence[str]) -> None:
+    """Print docs/model.md's time-domain hose table: ``[PROFILE [inlet|regulator]]`` (default ``lab inlet``).
+
+    ``inlet``: the manometer at the device's inlet, the set-point raised until the mean inlet pressure
+    is the lumped line's; ``regulator``: the set-point as given, the hose's fall lost.
+    """
+    from bench.device import profiles
+
+    profile = argv[0] if argv else "lab"
+    gauge = argv[1] if len(argv) > 1 else "inlet"
+    if gauge not in ("inlet", "regulator"):
+        print(f"the gauge must be inlet or regulator, not {gauge!r}", file=sys.stderr)
+        raise SystemExit(2)
+    device = profiles.load(profile).device
+    print(f"profile {profile}, stand regulator (G 1e-6 kg/(s Pa)), no ripple or noise, 1.5 s from rest, the last "
+          f"{WINDOW_S:g} s: A_pp [mm], f [Hz], contact / flight [ms], P_1 swing [mbar]; manometer at the {gauge}"
+          + (" (mean inlet pressure the lumped line's; set-point raised by [mbar])" if gauge == "inlet" else ""))
+    print("\n| hose | " + " | ".join(f"{n} ({p / 1e5:g} bar; lab {a:g} mm, {fl:g} Hz)" for n, p, _, a, fl in LAB)
+          + " |\n|---|---|---|---|")
+    ref = {}
+    cells = []
+    for name, p1, hz, _, _ in LAB:
+        c = run_from_rest(device, OperatingPoint(supply_pressure=p1, tightening=hz), None)
+        ref[name] = c.inlet_mean
+        cells.append(f"{c.peak_to_peak * 1e3:.2f}, {c.frequency:.1f}, {c.contact * 1e3:.1f} / "
+                     f"{c.flight * 1e3:.1f}, {c.inlet_swing / 100:.0f}")
+    print("| lumped line, 50 cm^3 | " + " | ".join(cells) + " |", flush=True)
+    for spec in TABLE_HOSES[1:]:
+        assert spec is not None
+        hose = Hose(length=spec[0], bore=spec[1])
+        cells = []
+        for name, p1, hz, _, _ in LAB:
+            op = OperatingPoint(supply_pressure=p1, tightening=hz)
+            c, p_set = at_inlet(device, op, hose, ref[name]) if gauge == "inlet" else (run_from_rest(device, op, hose), p1)
+            cells.append(f"{c.peak_to_peak * 1e3:.2f}, {c.frequency:.1f}, {c.contact * 1e3:.1f} / "
+                         f"{c.flight * 1e3:.1f}, {c.inlet_swing / 100:.0f}"
+                         + (f" (+{(p_set - p1) / 100:.0f})" if gauge == "inlet" else ""))
+        print(f"| {hose.bore * 1e3:g} mm x {hose.length:g} m | " + " | ".join(cells) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
+
+
+__all__ = ["Cycle", "at_inlet", "ladder_parameters", "ladder_rhs", "measure", "run_from_rest"]
