@@ -151,7 +151,7 @@ def measure(t: np.ndarray, y: np.ndarray) -> Cycle:
 
 def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, duration: float = 1.5,
                   conductance: float = 1.0e-6, line_volume: float = 5.0e-5, segments: int | None = None,
-                  rtol: float = 1e-8) -> Cycle:
+                  rtol: float = 1e-8, seated: bool = False) -> Cycle:
     """The cycle from rest on the hose (None: the lumped line of ``line_volume`` [m^3]), no ripple or noise.
 
     Parameters
@@ -172,6 +172,11 @@ def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, dura
         Ladder segments; None: :data:`SEGMENTS_PER_M` a metre, at least :data:`MIN_SEGMENTS`.
     rtol : float
         DOP853's relative tolerance [-].
+    seated : bool
+        Start from the seated balance (the lid pressed into the seat, the chamber at the pressure where
+        inflow and leaks balance, the line carrying that flow; the hose's nodes at the inlet's pressure,
+        its fall at the seated flow being below 0.1 Pa) instead of the valve's opening onto a chamber
+        at Patm: the start of a regulator turned up slowly.
     """
     from scipy.integrate import solve_ivp
 
@@ -179,6 +184,15 @@ def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, dura
 
     table = np.full(2, op.supply_pressure)
     y_dev = initial_state(device, op.supply_pressure)
+    flow0 = 0.0
+    if seated:
+        from bench.studies.stability import Setting, equilibria
+
+        line = SupplyLine(conductance=conductance, volume=line_volume if hose is None else hose.volume)
+        eq = equilibria(Setting(device=device, op=op, line=line), n_scan=0).seated
+        y_dev = np.array(eq.state)
+        y_dev[3] = 0.0  # the lid not yet turning (omega does not act back)
+        flow0 = eq.inflow
     if hose is None:
         p = pack(device, op, SupplyLine(conductance=conductance, volume=line_volume))
 
@@ -202,7 +216,9 @@ def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, dura
             ladder_rhs(t, y, p, table, lad, dy)
             return dy
 
-        y0 = np.concatenate([y_dev, np.full(n, op.supply_pressure), np.zeros(n)])
+        y0 = np.concatenate([y_dev, np.full(n, y_dev[5]), np.full(n, flow0)])
+        if seated:
+            y0[N_STATE] = op.supply_pressure - flow0 / conductance  # the regulator's end
         atol = np.concatenate([[1e-10, 1e-7, 1e-6, 1e-6, 1e-2, 1e-2], np.full(n, 1e-2), np.full(n, 1e-9)])
     t_eval = duration - WINDOW_S + np.arange(int(WINDOW_S * RECORD_RATE)) / RECORD_RATE
     sol = solve_ivp(f, (0.0, duration), y0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol, max_step=1e-3)
@@ -235,20 +251,49 @@ def at_inlet(device: Device, op: OperatingPoint, hose: Hose, inlet_mean: float, 
     raise RuntimeError(f"the inlet's mean pressure missed {inlet_mean} Pa after {max_runs} runs")
 
 
+#: Set-points [Pa] of the onset table at H_z 0.5 mm: below the lumped line's lift-off (1.2559 bar) and
+#: its fold (1.2410), between the hose's lift-off (1.2570, manometer at the regulator) and the lumped Hopf
+#: point (1.2584).
+ONSET_PRESSURES = (1.23e5, 1.24e5, 1.25e5, 1.2578e5)
+
+
+def onset_table(device: Device, profile: str) -> None:
+    """Print the runs near lift-off, H_z 0.5 mm, 2 s, on the lumped line and 6 mm x 2 m of hose (set-point as given)."""
+    print(f"profile {profile}, H_z 0.5 mm, 2 s, the set-point as given (manometer at the regulator); the last "
+          f"{WINDOW_S:g} s: A_pp [mm], f [Hz]; 'rest' the valve opened onto the seated lid at Patm, 'seated' "
+          "the start from the seated balance")
+    hoses: tuple[Hose | None, ...] = (None, Hose(length=2.0, bore=6e-3))
+    print("\n| set-point [bar] | lumped, rest | lumped, seated | 6 mm x 2 m, rest | 6 mm x 2 m, seated |"
+          "\n|---|---|---|---|---|")
+    for p in ONSET_PRESSURES:
+        cells = []
+        op = OperatingPoint(supply_pressure=p, tightening=0.5e-3)
+        for hose in hoses:
+            for seated in (False, True):
+                c = run_from_rest(device, op, hose, duration=2.0, seated=seated)
+                cells.append("seated or floating" if c.peak_to_peak < 1e-6 else
+                             f"{c.peak_to_peak * 1e3:.2f}, {c.frequency:.1f}")
+        print(f"| {p / 1e5:.4f} | " + " | ".join(cells) + " |", flush=True)
+
+
 def main(argv: Sequence[str]) -> None:
-    """Print docs/model.md's time-domain hose table: ``[PROFILE [inlet|regulator]]`` (default ``lab inlet``).
+    """Print docs/model.md's time-domain hose tables: ``[PROFILE [inlet|regulator|onset]]`` (default ``lab inlet``).
 
     ``inlet``: the manometer at the device's inlet, the set-point raised until the mean inlet pressure
-    is the lumped line's; ``regulator``: the set-point as given, the hose's fall lost.
+    is the lumped line's; ``regulator``: the set-point as given, the hose's fall lost; ``onset``: near
+    lift-off at H_z 0.5 mm, from rest and from the seated balance (:func:`onset_table`).
     """
     from bench.device import profiles
 
     profile = argv[0] if argv else "lab"
     gauge = argv[1] if len(argv) > 1 else "inlet"
-    if gauge not in ("inlet", "regulator"):
-        print(f"the gauge must be inlet or regulator, not {gauge!r}", file=sys.stderr)
+    if gauge not in ("inlet", "regulator", "onset"):
+        print(f"the second argument must be inlet, regulator or onset, not {gauge!r}", file=sys.stderr)
         raise SystemExit(2)
     device = profiles.load(profile).device
+    if gauge == "onset":
+        onset_table(device, profile)
+        return
     print(f"profile {profile}, stand regulator (G 1e-6 kg/(s Pa)), no ripple or noise, 1.5 s from rest, the last "
           f"{WINDOW_S:g} s: A_pp [mm], f [Hz], contact / flight [ms], P_1 swing [mbar]; manometer at the {gauge}"
           + (" (mean inlet pressure the lumped line's; set-point raised by [mbar])" if gauge == "inlet" else ""))
@@ -279,4 +324,4 @@ if __name__ == "__main__":
     main(sys.argv[1:])
 
 
-__all__ = ["Cycle", "at_inlet", "ladder_parameters", "ladder_rhs", "measure", "run_from_rest"]
+__all__ = ["Cycle", "at_inlet", "ladder_parameters", "ladder_rhs", "measure", "onset_table", "run_from_rest"]
