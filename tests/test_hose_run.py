@@ -61,3 +61,13 @@ def test_the_ladders_cycle_does_not_move_with_its_segments():
 def test_the_time_domain_ladder_needs_a_hose():
     with pytest.raises(ValueError):
         run_from_rest(LAB, TEST_2, Hose(length=0.0, bore=6e-3), duration=DURATION)
+
+
+def test_the_study_refuses_an_unknown_table_in_one_line():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "bench.studies.hose_run", "lab", "manifold"], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().count("\n") == 0 and "manifold" in done.stderr
