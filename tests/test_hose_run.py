@@ -44,7 +44,7 @@ def test_a_short_wide_hose_holding_the_lines_volume_is_the_lumped_line(lumped):
     length, bore = 0.05, 8e-3
     area = math.pi * bore * bore / 4
     hose = Hose(length=length, bore=bore, end_volume=5e-5 - area * length)
-    short = run_from_rest(LAB, TEST_2, hose, duration=DURATION)
+    short = run_from_rest(LAB, TEST_2, hose, duration=DURATION, segments=1)
     assert short.frequency == pytest.approx(lumped.frequency, rel=5e-3)
     assert short.peak_to_peak == pytest.approx(lumped.peak_to_peak, rel=1e-2)
     # the 5 cm of hose's friction: a fall of the mean inlet pressure, under 0.1 % of it
