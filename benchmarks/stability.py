@@ -29,25 +29,29 @@ TIGHTENINGS = np.linspace(0.0, 2.4e-3, 25)
 
 
 def _warm() -> None:
-    from bench.studies.stability import analyse, setting
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import analyse
 
     analyse(setting(1.8e5, 0.5e-3))
 
 
 def _analyse_row(tightening: float) -> int:
-    from bench.studies.stability import analyse, setting
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import analyse
 
     return sum(len(analyse(setting(float(p), tightening)).floats) for p in PRESSURES)
 
 
 def _boundary_row(tightening: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    from bench.studies.stability import boundaries, setting
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import boundaries
 
     return boundaries(lambda p: setting(p, tightening), np.linspace(1.2e5, 2.6e5, 50))
 
 
 def main() -> None:
-    from bench.studies.stability import analyse, setting
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import analyse
 
     load0 = os.getloadavg()[0]
     _warm()

@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from bench.stand.settings import RunSettings
-from bench.studies.sweep import Executor, grid, make_tasks, run_sweep
+from bench.studies.executors import Executor
+from bench.studies.sweep import make_tasks, run_sweep
+from bench.studies.sweep_grid import grid
 
 BASE = RunSettings(duration=1.0, sample_rate=8192.0)
 

@@ -39,8 +39,9 @@ def hysteresis(path: Path = IMG / "hysteresis.png", seed: int = 1) -> Path:
     from bench.stand.runfile import write_run
     from bench.stand.schedule import Schedule
     from bench.stand.settings import RunSettings
-    from bench.studies.orbits import _draw, diagram
-    from bench.studies.stability import setting
+    from bench.studies.equilibria import setting
+    from bench.studies.orbit_figures import draw
+    from bench.studies.orbits import diagram
 
     schedule = Schedule(tuple(t for t, _ in LOOP_ROWS), tuple(p * 1e5 for _, p in LOOP_ROWS),
                         (0.5e-3,) * len(LOOP_ROWS))
@@ -63,7 +64,7 @@ def hysteresis(path: Path = IMG / "hysteresis.png", seed: int = 1) -> Path:
     d = diagram(setting(1.25e5, 0.5e-3), "supply_pressure", 1.225e5, 1.29e5, 0.005e5)
 
     fig, ax = plt.subplots(figsize=(8, 5))
-    _draw(ax, d, 1e5, legend=False)
+    draw(ax, d, 1e5, legend=False)
     up, down = (t_mid < turn), (t_mid >= turn)
     ax.plot(set_point[up], pp[up] * 1e3, ".", ms=3, color="tab:red", label="running stand, turned up (2.4 mbar/s)")
     ax.plot(set_point[down], pp[down] * 1e3, ".", ms=3, color="tab:cyan", label="turned down")
@@ -104,8 +105,9 @@ def hysteresis_tightening(path: Path = IMG / "hysteresis-tightening.png", seed: 
     from bench.stand.runfile import write_run
     from bench.stand.schedule import Schedule
     from bench.stand.settings import RunSettings
-    from bench.studies.orbits import _draw, diagram
-    from bench.studies.stability import setting
+    from bench.studies.equilibria import setting
+    from bench.studies.orbit_figures import draw
+    from bench.studies.orbits import diagram
 
     schedule = Schedule(tuple(t for t, _ in SCREW_ROWS), (2.5e5,) * len(SCREW_ROWS),
                         tuple(h * 1e-3 for _, h in SCREW_ROWS))
@@ -123,7 +125,7 @@ def hysteresis_tightening(path: Path = IMG / "hysteresis-tightening.png", seed: 
     h = schedule.tightening_at(t_mid) * 1e3
     d = diagram(setting(2.5e5, 3.5e-3), "tightening", 3.1e-3, 3.9e-3, 0.05e-3)
     fig, ax = plt.subplots(figsize=(8, 5))
-    _draw(ax, d, 1e-3, legend=False)
+    draw(ax, d, 1e-3, legend=False)
     up = t_mid < 29.5
     ax.plot(h[up], pp[up] * 1e3, ".", ms=3, color="tab:red", label="running stand, screw turned up (0.022 mm/s)")
     ax.plot(h[~up], pp[~up] * 1e3, ".", ms=3, color="tab:cyan", label="turned back")

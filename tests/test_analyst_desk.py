@@ -252,7 +252,9 @@ def test_stability_takes_the_mass_and_hole_angle_that_run_takes():
     import math
 
     from bench.cli import cli
-    from bench.studies.stability import analyse, setting, to_dict
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import analyse
+    from bench.studies.stability_report import to_dict
 
     args = ["stability", "--profile", "lab", "--pressure", "1.8", "--tightening", "0.5", "--json"]
     result = CliRunner().invoke(cli, [*args, "--mass", "1.2", "--hole-angle", "30"])

@@ -7,7 +7,8 @@ from click.testing import CliRunner
 
 from bench.cli import cli
 from bench.cli.options import EXECUTOR_KINDS as CLI_KINDS
-from bench.studies.sweep import AUTO_INPROCESS_BELOW, EXECUTOR_KINDS, SweepError, make_executor
+from bench.studies.executors import AUTO_INPROCESS_BELOW, EXECUTOR_KINDS, make_executor
+from bench.studies.sweep_grid import SweepError
 
 
 def test_the_options_offer_what_the_factory_takes():

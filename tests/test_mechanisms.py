@@ -161,7 +161,8 @@ def test_the_seal_band_takes_the_sealed_share_of_the_land(press, share):
 def test_the_seal_band_leaves_the_lifted_lid_and_the_lift_off_pressure_alone():
     # unloaded (z -> 0) the band is empty: the lift-off balance is the one without it, so the
     # mechanism cannot move the onset (docs/model.md §13)
-    from bench.studies.stability import analyse, setting
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import analyse
 
     dev = with_(PAPER, **{"geometry.seal_taper": 20e-6})
     for z in (0.0, 0.1e-3):
@@ -241,7 +242,7 @@ def test_film_floor_raises_the_squeeze_damping_and_seals_the_pressed_seat():
 def test_the_stability_analysis_floats_are_equilibria_with_the_mechanisms_on(values):
     # the float's force balance includes the mechanisms' force (coil contact, land relief): the
     # compiled right-hand side vanishes there, as it does with every mechanism off
-    from bench.studies.stability import equilibria, setting
+    from bench.studies.equilibria import equilibria, setting
 
     dev = with_(PAPER, **values)
     eq = equilibria(setting(2.5e5, 1.5e-3, ideal_supply=True, device=dev))

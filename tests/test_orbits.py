@@ -7,9 +7,9 @@ from click.testing import CliRunner
 from bench.cli import cli
 from bench.device.model import initial_state
 from bench.device.solver import Integrator
+from bench.studies.equilibria import setting as _setting
 from bench.studies.orbits import SHOOT_TOL, first_return, section_level, settle, shoot, with_param
 from bench.studies.stability import analyse
-from bench.studies.stability import setting as _setting
 
 #: the settings and figures here were chosen on the linear-spring lab fit (docs/model.md §10)
 PROFILE = "lab-linear"
@@ -129,7 +129,7 @@ def test_a_branch_started_on_the_ranges_end_lists_its_start_once():
 
 
 def test_the_zoom_goes_where_it_hides_no_curve_and_not_on_what_it_magnifies():
-    from bench.studies.orbits import INSET_PLACES, inset_place
+    from bench.studies.orbit_figures import INSET_PLACES, inset_place
 
     t = np.linspace(0.0, 1.0, 200)
     falling = np.column_stack([0.5 * t, 0.9 - 0.7 * t])  # from the upper left to the middle

@@ -27,8 +27,10 @@ import analysis.base.atomic
 from analysis.base.atomic import atomic_target, remove_stale_temporaries
 from analysis.runfiles.reader import read_run
 from bench.stand.settings import RunSettings
-from bench.studies.sweep import Executor, grid, make_tasks, read_journal, run_sweep
+from bench.studies.executors import Executor
+from bench.studies.sweep import make_tasks, read_journal, run_sweep
 from bench.studies.sweep_folder import locked
+from bench.studies.sweep_grid import grid
 
 FAST = ["--duration", "0.5", "--sample-rate", "4096"]
 

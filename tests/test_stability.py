@@ -12,8 +12,10 @@ from bench.device.bounds import lift_off_pressure
 from bench.device.jit import njit
 from bench.device.model import N_STATE, P_AREA, P_MASS, P_POLY, P_RT, P_V0, rhs
 from bench.device.solver import solve
-from bench.studies.stability import LIFT_STATES, analyse, equilibria, jacobian, reduced_terms
-from bench.studies.stability import setting as _setting
+from bench.studies.equilibria import equilibria
+from bench.studies.equilibria import setting as _setting
+from bench.studies.linearisation import LIFT_STATES, jacobian, reduced_terms
+from bench.studies.stability import analyse
 
 #: the settings and figures here were chosen on the linear-spring lab fit (docs/model.md §10)
 PROFILE = "lab-linear"

@@ -14,19 +14,9 @@ from click.testing import CliRunner
 from analysis.runfiles.reader import read_run
 from bench.cli import cli
 from bench.stand.settings import RunSettings
-from bench.studies.sweep import (
-    Executor,
-    SweepError,
-    grid,
-    make_tasks,
-    parse_values,
-    read_journal,
-    read_settings_csv,
-    repeated,
-    run_seed,
-    run_sweep,
-    with_spread,
-)
+from bench.studies.executors import Executor
+from bench.studies.sweep import make_tasks, read_journal, run_seed, run_sweep, with_spread
+from bench.studies.sweep_grid import SweepError, grid, parse_values, read_settings_csv, repeated
 
 FAST = RunSettings(duration=0.3, sample_rate=2048.0)
 

@@ -345,16 +345,16 @@ def test_an_export_on_a_full_disk_is_one_line_exit_1_and_no_file(tmp_path, monke
 
 
 def test_a_continuation_on_a_full_disk_writes_neither_table_nor_figure(tmp_path, monkeypatch):
-    from bench.studies import orbits
+    from bench.studies import orbit_figures, orbits
 
-    monkeypatch.setattr(orbits, "diagram", lambda s, name, lo, hi, step: orbits.Diagram(
+    monkeypatch.setattr(orbit_figures, "diagram", lambda s, name, lo, hi, step: orbits.Diagram(
         parameter=name, floats=(), lift_off=(), hopf=(), branches=()))  # the figure is what fails here
 
     def savefig_on_full_disk(d, png, *args, **kwargs):
         Path(png).write_bytes(b"\x89PNG half")
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(orbits, "plot_diagram", savefig_on_full_disk)
+    monkeypatch.setattr(orbit_figures, "plot_diagram", savefig_on_full_disk)
     result = invoke("stability", "--continue", "pressure:1.28:1.32:0.02", "--out", tmp_path)
     assert result.exit_code == 1, result.output
     assert "No space left on device; nothing written" in one_line(result)

@@ -109,7 +109,7 @@ def calibrate(targets, free_specs, profile, out, force, seed, starts, weights, d
     )
     from bench.studies.calibration.fit_report import profile_toml, report_markdown, summary_lines
     from bench.studies.calibration.targets import TargetError, load_targets
-    from bench.studies.sweep import make_executor
+    from bench.studies.executors import make_executor
 
     try:
         base = profiles.load(profile)

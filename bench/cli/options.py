@@ -34,7 +34,7 @@ def profile_help(what: str = "Model constant set") -> str:
     return f"{what}: a shipped name ({', '.join(PROFILE_NAMES)}; docs/model.md) or a .toml path."
 
 
-#: As bench.studies.sweep.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
+#: As bench.studies.executors.EXECUTOR_KINDS (tested equal), written out so --help imports nothing numerical.
 EXECUTOR_KINDS = ("auto", "inprocess", "processes", "dask")
 
 F = TypeVar("F", bound=Callable[..., Any])

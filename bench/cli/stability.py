@@ -90,7 +90,9 @@ def stability(pressure_bar, tightening_mm, hole_radius_mm, hole_angle_deg, mass_
     (shooting with Floquet multipliers) over one parameter.
     """
     from bench.device.profiles import ProfileError
-    from bench.studies.stability import analyse, setting, to_dict
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import analyse
+    from bench.studies.stability_report import to_dict
 
     try:
         base = setting(pressure_bar * PA_PER_BAR, tightening_mm * M_PER_MM,
@@ -115,7 +117,8 @@ def stability(pressure_bar, tightening_mm, hole_radius_mm, hole_angle_deg, mass_
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out {folder}: cannot create: {exc.strerror or exc}") from None
-    from bench.studies.orbits import ShootingError, continuation_diagram
+    from bench.studies.orbit_figures import continuation_diagram
+    from bench.studies.orbits import ShootingError
 
     try:
         png, csv = continuation_diagram(base, field_, start * per_unit, stop * per_unit, step * per_unit, folder,

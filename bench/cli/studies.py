@@ -21,7 +21,7 @@ from bench.studies.axes import AXES
 
 if TYPE_CHECKING:
     from bench.stand.settings import RunSettings
-    from bench.studies.sweep import Executor
+    from bench.studies.executors import Executor
 
 MANIFEST = "sweep.json"  # bench.studies.sweep_folder.MANIFEST, named here without importing the studies
 
@@ -78,7 +78,7 @@ def _progress(enabled: bool, label: str):
 
 
 def _points(axes_text: dict[str, str | None], settings_csv: Path | None) -> list[dict[str, float]]:
-    from bench.studies.sweep import SweepError, grid, parse_values, read_settings_csv
+    from bench.studies.sweep_grid import SweepError, grid, parse_values, read_settings_csv
 
     given = {a: t for a, t in axes_text.items() if t is not None}
     if settings_csv is not None:
@@ -140,8 +140,10 @@ def _folder(out: Path | None, manifest: dict, prefix: str, *, restart_: bool, ow
 
 def _run(tasks, folder: Path, ex: Executor, progress, force: bool):
     """run_sweep with its failures as one line: bad folder or journal exit 2, failed runs exit 1."""
-    from bench.studies.sweep import RunFailed, SweepError, run_sweep
+    from bench.studies.executors import RunFailed
+    from bench.studies.sweep import run_sweep
     from bench.studies.sweep_folder import FolderError
+    from bench.studies.sweep_grid import SweepError
 
     try:
         return run_sweep(tasks, folder, ex, progress, force=force)
@@ -165,7 +167,9 @@ def _run(tasks, folder: Path, ex: Executor, progress, force: bool):
 def sweep(settings_csv, duration_s, sample_rate_hz, profile, seed, executor, workers, scheduler, no_progress,
           restart, force, results_only, runs_per_setting, out, **axes):
     """Run a grid or list of settings; one analysed run per setting; results.csv and .parquet."""
-    from bench.studies.sweep import SweepError, make_executor, make_tasks, repeated
+    from bench.studies.executors import make_executor
+    from bench.studies.sweep import make_tasks
+    from bench.studies.sweep_grid import SweepError, repeated
 
     axes_text = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES}
     try:
@@ -213,7 +217,7 @@ def paper(out, profiles_, seed, executor, workers, scheduler, no_progress, force
     """
     from bench.device.profiles import available
     from bench.studies import paper as pp
-    from bench.studies.sweep import make_executor
+    from bench.studies.executors import make_executor
 
     profiles_ = tuple(profiles_) or available()
     try:
@@ -254,8 +258,10 @@ def regime_map(duration_s, sample_rate_hz, profile, seed, executor, workers, sch
 
     Give exactly two axes as ranges, e.g. --pressure 1.1:2.5:0.1 --tightening 0:2:0.25.
     """
+    from bench.studies.executors import make_executor
     from bench.studies.regime_map import plot_map
-    from bench.studies.sweep import SweepError, grid, make_executor, make_tasks, parse_values
+    from bench.studies.sweep import make_tasks
+    from bench.studies.sweep_grid import SweepError, grid, parse_values
 
     given = {a: axes[f"axis_{a.replace('-', '_')}"] for a in AXES if axes[f"axis_{a.replace('-', '_')}"]}
     if not given:

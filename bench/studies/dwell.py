@@ -63,8 +63,9 @@ def main(argv: Sequence[str]) -> None:
     from bench.stand.instruments import stand_instruments
     from bench.stand.motion import device_motion
     from bench.stand.settings import RunSettings
+    from bench.studies.equilibria import setting
     from bench.studies.fast import analyze_motion
-    from bench.studies.stability import analyse, setting
+    from bench.studies.stability import analyse
 
     profile = argv[0] if argv else "lab"
     print(f"profile {profile}, H_z {TIGHTENING * 1e3:g} mm, 2 s from rest, the second second\n")

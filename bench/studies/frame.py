@@ -14,7 +14,9 @@ from typing import TYPE_CHECKING, Any
 
 from bench.stand.settings import RunSettings
 from bench.studies.axes import AXES
-from bench.studies.sweep import Executor, SweepError, Task, run_seed, run_task
+from bench.studies.executors import Executor
+from bench.studies.sweep import Task, run_seed, run_task
+from bench.studies.sweep_grid import SweepError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -37,7 +39,7 @@ def sweep_frame(points: Sequence[Mapping[str, float]], base: RunSettings | None 
         The settings every point starts from (duration, sample rate, profile ...).
     seed : int
         The sweep's seed; run i gets the seed ``bench sweep --seed`` gives it.
-    executor : bench.studies.sweep.Executor, optional
+    executor : bench.studies.executors.Executor, optional
         Where the runs execute; default in this process (a few points do not pay for workers).
 
     Returns

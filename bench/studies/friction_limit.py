@@ -62,7 +62,8 @@ def kicked_swing(device, supply_pressure: float, tightening: float, kick: float,
     """
     from bench.device.model import pack
     from bench.device.solver import Integrator
-    from bench.studies.stability import analyse, setting
+    from bench.studies.equilibria import setting
+    from bench.studies.stability import analyse
 
     s = setting(supply_pressure, tightening, ideal_supply=True, device=device)
     a = analyse(s)

@@ -16,7 +16,8 @@ import numpy as np
 
 from analysis.base.atomic import atomic_target
 from bench.stand.settings import RunSettings
-from bench.studies.sweep import Executor, make_tasks, run_sweep
+from bench.studies.executors import Executor
+from bench.studies.sweep import make_tasks, run_sweep
 
 #: The paper folder's manifest: the seed and profiles its runs, tables, figures and report are of.
 MANIFEST = "paper.json"

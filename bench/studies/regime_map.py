@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.base.atomic import atomic_target
-from bench.studies.sweep import AXES
+from bench.studies.axes import AXES
 
 REGIMES = ("none", "decaying", "sustained")
 

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from bench.studies.axes import AXES
-from bench.studies.stability import Setting, StabilityAnalysis, analyse, boundaries, lowest_float_growth, setting
+from bench.studies.equilibria import Setting, setting
+from bench.studies.stability import StabilityAnalysis, analyse, boundaries, lowest_float_growth
 
 #: What a run from rest may show for each linear prediction (a stable float may be reached
 #: slowly, so "decaying" agrees with it too).

@@ -8,6 +8,10 @@ again finishes only the missing runs: a run counts as done when its journal line
 there and, unless the sweep keeps results only, its file reads back. Per-run seeds
 derive from the sweep's seed and the run's index, so every executor gives the same
 table.
+
+The points come from :mod:`bench.studies.sweep_grid`; the runs execute on an
+:class:`bench.studies.executors.Executor`; this module makes the tasks, runs them, keeps the
+journal and writes the table.
 """
 
 from __future__ import annotations
@@ -16,15 +20,10 @@ import itertools
 import json
 import math
 import os
-import threading
-import time
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,121 +31,12 @@ if TYPE_CHECKING:
     import pandas
 
 from analysis.base.atomic import atomic_target
-from bench.errors import BadInput, BenchError
-from bench.stand.limits import LIMITS
 from bench.stand.settings import RunSettings
 from bench.studies.axes import AXES
+from bench.studies.executors import Executor, RunFailed
+from bench.studies.sweep_grid import SweepError
 
 JOURNAL = "journal.jsonl"
-#: The most runs one sweep or map may hold: a larger grid is refused before any work.
-MAX_RUNS = 100_000
-
-
-class SweepError(BadInput, ValueError):
-    """A sweep specification that cannot be run (the message says which part)."""
-
-
-class RunFailed(BenchError, RuntimeError):
-    """A run of the sweep failed (the message names it); the runs finished before are journalled."""
-
-
-def parse_values(axis: str, text: str) -> tuple[float, ...]:
-    """Values of one axis in its CLI unit: ``a:b:step`` (both ends included) or ``a,b,c``.
-
-    Raises
-    ------
-    SweepError
-        Malformed text, an empty range, or a step that does not land on the end.
-    """
-    try:
-        if ":" in text:
-            parts = [float(x) for x in text.split(":")]
-            if len(parts) != 3:
-                raise SweepError(f"--{axis} {text!r}: a range is start:stop:step")
-            start, stop, step = parts
-            if step <= 0 or stop < start:
-                raise SweepError(f"--{axis} {text!r}: empty range (need start <= stop and step > 0)")
-            n = round((stop - start) / step)
-            if n + 1 > MAX_RUNS:
-                raise SweepError(f"--{axis} {text!r}: {n + 1} values, more than a sweep may hold ({MAX_RUNS})")
-            if abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
-                raise SweepError(f"--{axis} {text!r}: the step does not land on the stop value")
-            values = tuple(round(start + i * step, 12) for i in range(n + 1))
-        else:
-            values = tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError as exc:
-        if isinstance(exc, SweepError):
-            raise
-        raise SweepError(f"--{axis} {text!r}: not a number list or start:stop:step range") from None
-    if not values:
-        raise SweepError(f"--{axis} {text!r}: no values")
-    name, per_unit, unit = AXES[axis]
-    lo, hi = LIMITS[name]
-    for v in values:
-        if not lo <= v * per_unit <= hi:
-            raise SweepError(f"--{axis} {v:g} {unit} is outside the stand's range "
-                             f"[{lo / per_unit:g}, {hi / per_unit:g}] {unit}")
-    return values
-
-
-def read_settings_csv(path: Path) -> list[dict[str, float]]:
-    """Rows of settings from a CSV whose header names sweep axes (``pressure``, ``tightening`` ...).
-
-    Column names may carry their unit in brackets (``pressure [bar]``); the units are the
-    CLI's. Raises :class:`SweepError` for a missing file, an unknown column or an empty cell.
-    """
-    import pandas as pd
-
-    try:
-        frame = pd.read_csv(path, comment="#")
-    except (OSError, ValueError) as exc:
-        raise SweepError(f"{path}: cannot read settings CSV: {exc}") from None
-    columns = {c: c.split("[")[0].strip().replace("_", "-") for c in frame.columns}
-    unknown = [c for c, axis in columns.items() if axis not in AXES]
-    if unknown:
-        raise SweepError(f"{path}: unknown setting column(s) {unknown}; known: {', '.join(AXES)}")
-    if frame.empty:
-        raise SweepError(f"{path}: no rows")
-    if frame.isna().any().any():
-        row = int(frame.isna().any(axis=1).to_numpy().argmax()) + 2
-        raise SweepError(f"{path}: missing value in line {row}")
-    if len(frame) > MAX_RUNS:
-        raise SweepError(f"{path}: {len(frame)} rows, more than a sweep may hold ({MAX_RUNS})")
-    rows = []
-    for line, record in enumerate(frame.rename(columns=columns).to_dict("records"), start=2):
-        for axis, value in record.items():
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise SweepError(f"{path}: line {line}: {axis} {value!r} is not a number") from None
-            parse_values(axis, repr(number))  # range check with the same message
-            record[axis] = number
-        rows.append(record)
-    return rows
-
-
-def grid(axes: Mapping[str, Sequence[float]]) -> list[dict[str, float]]:
-    """The cartesian product of the axes, the last axis varying fastest."""
-    names = list(axes)
-    total = math.prod(len(axes[n]) for n in names)
-    if total > MAX_RUNS:
-        raise SweepError(f"the grid holds {total} runs, more than a sweep may hold ({MAX_RUNS}); "
-                         f"use coarser steps or fewer values")
-    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
-
-
-def repeated(points: Sequence[Mapping[str, float]], runs: int) -> list[dict[str, float]]:
-    """Each point ``runs`` times in a row (each run then gets its own seed from its index).
-
-    Raises
-    ------
-    SweepError
-        More runs than a sweep may hold.
-    """
-    if len(points) * runs > MAX_RUNS:
-        raise SweepError(f"{len(points)} settings x {runs} runs each is {len(points) * runs} runs, more than a "
-                         f"sweep may hold ({MAX_RUNS})")
-    return [dict(p) for p in points for _ in range(runs)]
 
 
 #: The figures whose spread between runs at one setting ``results.csv`` gives (``<key>_spread``).
@@ -392,236 +282,6 @@ def _matches(task: Task, path: Path) -> bool:
     except (OSError, KeyError, TypeError, ValueError):
         return False
     return True
-
-
-def limit_blas_threads() -> None:
-    """One BLAS thread in this worker process.
-
-    OpenBLAS starts a busy-waiting thread per core in every process: two workers on two
-    cores then spin four threads, and each run takes 2.5-3x longer (measured: 24 runs in
-    1.24 s with the default, 0.44 s with one thread). Called once in each worker.
-    """
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1, user_api="blas")
-
-
-def start_worker() -> None:
-    """Set up a local worker process: one BLAS thread, and an end when the sweep is gone.
-
-    A sweep killed outright (SIGKILL, an out-of-memory kill) cannot shut its pool down: its
-    workers would wait for work forever, so each watches its parent and leaves when it has gone.
-    Ctrl-C reaches the whole process group: the workers ignore it and the sweep ends them.
-    """
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    limit_blas_threads()
-    parent = os.getppid()
-    threading.Thread(target=_leave_when_orphaned, args=(parent,), daemon=True, name="parent-watch").start()
-
-
-def _leave_when_orphaned(parent: int, period_s: float = 0.5) -> None:
-    while os.getppid() == parent:
-        time.sleep(period_s)
-    os._exit(1)  # no cleanup: the results of a half-done run are never reported
-
-
-@dataclass
-class Executor:
-    """Where runs execute: ``inprocess``, ``processes`` (local workers) or ``dask``."""
-
-    kind: str = "processes"
-    workers: int = field(default_factory=lambda: os.cpu_count() or 1)
-    scheduler: str | None = None
-
-    def map(self, fn: Callable[[Task], dict], tasks: Sequence[Task]) -> Iterator[dict]:
-        """Results in completion order."""
-        if self.kind == "inprocess" or not tasks:
-            for t in tasks:
-                yield fn(t)
-        elif self.kind == "processes":
-            yield from _pool_map(fn, tasks, self.workers)
-        elif self.kind == "dask":
-            yield from _dask_map(fn, tasks, self.scheduler, self.workers)
-        else:
-            raise SweepError(f"executor {self.kind!r} is not one of inprocess, processes, dask")
-
-
-#: How long the workers of an interrupted sweep get to end on SIGTERM before SIGKILL [s].
-STOP_GRACE_S = 0.5
-
-
-def _pool_map(fn, tasks, workers: int) -> Iterator[dict]:
-    """Results of local worker processes in completion order; any exit ends the workers at once.
-
-    A Ctrl-C (or an error) does not wait for the queued runs: the pending ones are cancelled
-    and the running workers terminated, so the sweep stops within a second or two.
-    """
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=start_worker)
-    clean = False
-    try:
-        futures = [pool.submit(fn, t) for t in tasks]
-        for fut in as_completed(futures):
-            try:
-                result = fut.result()
-            except BrokenProcessPool:
-                raise RunFailed(_broken_pool_message(pool)) from None
-            yield result
-        clean = True
-    finally:
-        if clean:
-            pool.shutdown(wait=True)
-        else:
-            _stop_pool(pool)
-
-
-def _broken_pool_message(pool: ProcessPoolExecutor) -> str:
-    """One line for a pool whose worker died (a kill, the out-of-memory killer, a crash).
-
-    The pool then ends its other workers with SIGTERM: the first other cause found is the
-    culprit's. The runs journalled before are kept: the same command again finishes the sweep
-    (the command line says so).
-    """
-    import signal
-
-    processes = list(dict(getattr(pool, "_processes", None) or {}).values())
-    # the pool sees the dead worker's pipe close an instant before the worker is reaped, and
-    # its own thread reaps it (this thread's wait then finds no child): wait for the status it records
-    deadline = time.monotonic() + STOP_GRACE_S
-    while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    codes = [p.exitcode for p in processes]
-    culprit = next((c for c in codes if c and c != -signal.SIGTERM), None)
-    if culprit is None:
-        how = "ended unexpectedly"
-    elif culprit < 0:
-        how = f"was killed by {signal.Signals(-culprit).name}" if -culprit in signal.valid_signals() \
-            else f"was killed by signal {-culprit}"
-    else:
-        how = f"exited with status {culprit}"
-    return f"a worker process {how} (out of memory, or killed?)"
-
-
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel what is queued and end the worker processes now (none is left behind)."""
-    processes = list(getattr(pool, "_processes", {}).values())  # before shutdown forgets them
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in processes:
-        if p.is_alive():
-            p.terminate()
-    deadline = time.monotonic() + STOP_GRACE_S
-    for p in processes:
-        p.join(max(0.0, deadline - time.monotonic()))
-        if p.is_alive():
-            p.kill()
-            p.join()
-
-
-def _dask_map(fn, tasks, scheduler: str | None, workers: int) -> Iterator[dict]:
-    from distributed import Client, LocalCluster
-    from distributed import as_completed as dask_completed
-
-    cluster = None
-    if scheduler is not None:
-        _reachable(scheduler)
-    try:
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, host="127.0.0.1")
-        client = Client(cluster if cluster is not None else scheduler, timeout="10s")
-    except (OSError, ValueError, TypeError) as exc:  # TimeoutError is an OSError
-        if cluster is not None:
-            cluster.close()
-        target = "a local Dask cluster" if scheduler is None else f"--scheduler {scheduler}"
-        raise SweepError(f"{target}: cannot connect ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    clean = False
-    try:
-        with client:
-            client.run(limit_blas_threads)
-            futures = client.map(fn, tasks, pure=False)
-            try:
-                for fut in dask_completed(futures):
-                    yield fut.result()
-                clean = True
-            finally:
-                if not clean:  # an interrupt or a failed run: drop the queued runs
-                    client.cancel(futures)
-    finally:
-        if cluster is not None:
-            cluster.close()
-
-
-def _reachable(scheduler: str, timeout_s: float = 10.0) -> None:
-    """Refuse a ``tcp://host:port`` scheduler nothing listens on, before Dask's client tries it.
-
-    A refused or silent port is one line at once (or after ``timeout_s``); Dask's own
-    connection attempt to it has been seen to wait far past its timeout on a busy machine.
-    """
-    import socket
-    from urllib.parse import urlsplit
-
-    parts = urlsplit(scheduler)
-    if parts.scheme != "tcp":
-        return  # other schemes (tls, inproc) and malformed text: Dask's client says what is wrong
-    try:
-        host, port = parts.hostname, parts.port
-    except ValueError:
-        return
-    if host is None or port is None:
-        return
-    try:
-        socket.create_connection((host, port), timeout=timeout_s).close()
-    except OSError as exc:
-        raise SweepError(f"--scheduler {scheduler}: cannot connect ({type(exc).__name__}: "
-                         f"{exc.strerror or exc})") from None
-
-
-#: Where a study's runs may execute; ``auto`` is in-process below :data:`AUTO_INPROCESS_BELOW`
-#: runs (a pool costs more than it saves), else local processes.
-ExecutorKind = Literal["auto", "inprocess", "processes", "dask"]
-EXECUTOR_KINDS: tuple[ExecutorKind, ...] = get_args(ExecutorKind)
-AUTO_INPROCESS_BELOW = 8
-
-
-@contextmanager
-def make_executor(kind: ExecutorKind = "auto", workers: int | None = None, scheduler: str | None = None, *,
-                  n_tasks: int = AUTO_INPROCESS_BELOW) -> Iterator[Executor]:
-    """The executor of a study (sweep, map, paper, calibration), for the length of a ``with``.
-
-    Parameters
-    ----------
-    kind : {"auto", "inprocess", "processes", "dask"}
-        Where runs execute; a ``scheduler`` implies ``"dask"``.
-    workers : int or None
-        Worker processes (local processes, or the embedded Dask cluster's); None: one per CPU.
-    scheduler : str or None
-        Address of a running Dask scheduler (``tcp://HOST:PORT``).
-    n_tasks : int
-        Runs per batch, which ``auto`` decides by.
-
-    Yields
-    ------
-    Executor
-        For ``dask`` without a scheduler, one embedded ``LocalCluster`` serves every batch
-        and is closed on leaving.
-    """
-    if kind not in EXECUTOR_KINDS:
-        raise SweepError(f"executor {kind!r} is not one of {', '.join(EXECUTOR_KINDS)}", setting="executor")
-    workers = workers or os.cpu_count() or 1
-    if scheduler:
-        kind = "dask"
-    if kind == "auto":
-        kind = "inprocess" if n_tasks < AUTO_INPROCESS_BELOW else "processes"
-    if kind != "dask" or scheduler:
-        yield Executor(kind=kind, workers=workers, scheduler=scheduler)
-        return
-    from distributed import LocalCluster
-
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                      host="127.0.0.1") as cluster:
-        yield Executor(kind="dask", workers=workers, scheduler=cluster.scheduler_address)
 
 
 def run_sweep(tasks: Sequence[Task], folder: Path, executor: Executor,

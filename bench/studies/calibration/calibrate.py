@@ -5,7 +5,7 @@ calibratable constant and the free constants' scaling (:mod:`bench.studies.calib
 weighted relative residuals (:func:`residuals`, here), and the covariance of the fitted
 constants from the Jacobian (:mod:`bench.studies.calibration.fit_stats`). :func:`fit`
 drives scipy's bounded least squares over several starts; the simulations run on the
-sweep machinery (:class:`bench.studies.sweep.Executor`, results-only tasks analysed in memory
+sweep machinery (:class:`bench.studies.executors.Executor`, results-only tasks analysed in memory
 by the same pipeline as ``bench analyze``).
 
 The error minimised is ``1/2 sum r_i^2`` over every measured quantity of every target,
@@ -41,7 +41,8 @@ from bench.studies.calibration.free_constants import (
     parse_free,
 )
 from bench.studies.calibration.targets import Target
-from bench.studies.sweep import Executor, Task, run_seed, run_task
+from bench.studies.executors import Executor
+from bench.studies.sweep import Task, run_seed, run_task
 
 # the pieces of a calibration live in their own modules; this is the one place to import them from
 __all__ = ["MAX_CORRELATION", "PHYSICAL_RANGES", "CalibrationError", "Covariance", "FreeConstant", "PhysicalRange",
@@ -387,7 +388,7 @@ def fit(targets: Sequence[Target], free: Sequence[FreeConstant], *, setup: Setup
         Constants to fit and their bounds [SI].
     setup : Setup
         Base profile, model-run rate [Hz] and length [s], seed.
-    executor : bench.studies.sweep.Executor
+    executor : bench.studies.executors.Executor
         Where model runs execute (default: local processes).
     weights : Weights
         Of the relative residuals [-].
