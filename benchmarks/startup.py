@@ -76,7 +76,7 @@ from bench.stand.settings import RunSettings
 from bench.stand.runfile import write_run
 marks.append(time.perf_counter())
 if sys.argv[2] == "numba":
-    compiled.load_numba()
+    compiled.run_by_numba()
     import scipy.linalg.cython_blas  # what numba's first call imports (numba.np.arraymath's BLAS check)
     from numba.core.registry import cpu_target
     cpu_target.target_context.refresh()  # numba's one-time load of its typing and lowering registries

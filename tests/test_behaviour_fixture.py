@@ -67,8 +67,12 @@ def pair(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp("fixture")
     path = folder / "new.h5"
     if request.param == "numba":
-        compiled.load_numba()
-        write_run(simulate(SETTINGS), path, truth="full")
+        compiled.run_by_numba()
+        try:
+            write_run(simulate(SETTINGS), path, truth="full")
+            return simulate(SETTINGS), h5py.File(FIXTURE, "r"), h5py.File(path, "r")
+        finally:
+            compiled.run_by_numba(False)  # the tests after these run as a process does by default
     else:
         # the first process builds the modules where the cache has none yet (and then runs by numba)
         for _ in range(2):

@@ -172,13 +172,70 @@ def test_before_numba_a_function_pickles_by_its_own_name_and_an_intrinsic_refuse
     assert lines[2] == "False"
 
 
-def test_once_numba_is_loaded_every_module_holds_the_dispatchers():
-    from bench.device import model, solver
+_LOADING_NUMBA = """
+import json, sys
+from analysis.base import compiled
+from analysis.dsp import lite
+from bench.device import fitpoly, model, solver
+
+ours = ("analysis", "bench", "sensors")
+before = {name: dict(vars(m)) for name, m in list(sys.modules.items()) if name.startswith(ours)}
+compiled.load_numba()
+rebound = sorted(f"{name}.{key}" for name, m in list(sys.modules.items()) if name in before
+                 for key, value in vars(m).items() if key in before[name] and before[name][key] is not value)
+print(json.dumps({"rebound": rebound,
+                  "kinds": [type(f).__name__ for f in (solver._advance, model.rhs, fitpoly._fma, lite._df2t_compiled)],
+                  "numba": [type(f.compiled).__name__ for f in (solver._advance, model.rhs, fitpoly._fma)],
+                  "same": solver.rhs is model.rhs, "inline": model.flows.targetoptions["inline"]}))
+"""
+
+
+def test_loading_numba_rebinds_no_name_and_each_function_forwards_to_its_numba_object():
+    # a fresh interpreter: in this one another test may have loaded numba already
+    done = subprocess.run([sys.executable, "-c", _LOADING_NUMBA], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    assert found["rebound"] == []  # no module's globals rewritten: a later import sees what an earlier one did
+    assert found["kinds"] == ["Jitted", "Jitted", "Intrinsic", "Jitted"]
+    assert found["numba"] == ["CPUDispatcher", "CPUDispatcher", "_Intrinsic"]
+    assert found["same"]  # the name imported from another module is the same object
+    assert found["inline"] == "always"  # what numba's inlining pass reads from a callee's name
+
+
+def test_a_function_decorated_after_numba_is_loaded_is_its_own_object_and_compiles_against_the_others():
+    from bench.device import model
+    from bench.device.jit import njit
 
     compiled.load_numba()
-    for fn in (solver._advance, solver.rhs, model.rhs, model.flows):
-        assert type(fn).__name__ == "CPUDispatcher", fn
-    assert solver.rhs is model.rhs  # the name imported from another module is the same dispatcher
+
+    @njit
+    def doubled_flows(y, p, p1):  # calls a compiled callee (and its inlined ones, and an intrinsic) by name
+        w1, w2, w3, torque = model.flows(y, p, p1)
+        return 2.0 * w1
+
+    assert type(doubled_flows).__name__ == "Jitted" and doubled_flows.compiled is not None
+    from bench.device import profiles
+    from bench.device.params import OperatingPoint
+
+    op = OperatingPoint(supply_pressure=1.8e5, tightening=0.5e-3)
+    p = model.pack(profiles.load("lab").device, op)
+    y = model.initial_state(profiles.load("lab").device, op.supply_pressure)
+    assert doubled_flows(y, p, 1.8e5) == 2.0 * model.flows(y, p, 1.8e5)[0]
+
+
+def test_by_numba_an_exported_function_runs_its_dispatcher_and_afterwards_its_module_again():
+    from bench.device import gas
+    from bench.device.jit import KERNELS
+
+    compiled.run_by_numba()
+    try:
+        by_numba = gas.critical_ratio(1.4)
+        assert gas.critical_ratio._call is gas.critical_ratio.compiled  # the dispatcher itself
+    finally:
+        compiled.run_by_numba(False)
+    assert gas.critical_ratio(1.4) == by_numba  # the same bits by either route
+    if KERNELS.built():  # where the set's module is there (or was just built), the call is the module's
+        assert gas.critical_ratio._call is KERNELS.extension().critical_ratio
 
 
 def test_the_first_build_says_so_once_on_a_terminal(monkeypatch):

@@ -71,11 +71,11 @@ def test_by_numba_a_second_process_loads_the_compiled_solver_from_the_cache(tmp_
     # the route of the studies (and of every function where no extension module can be built)
     code = (
         "import numpy as np\n"
-        "from analysis.base.compiled import load_numba\n"
+        "from analysis.base.compiled import run_by_numba\n"
         "from bench.device import profiles, solver\n"
         "from bench.device.model import initial_state, pack\n"
         "from bench.device.params import OperatingPoint\n"
-        "load_numba()\n"
+        "run_by_numba()\n"
         "d = profiles.load('paper').device\n"
         "solver.solve(initial_state(d, 1.8e5), pack(d, OperatingPoint()), np.full(2, 1.8e5), 0.01, 1000.0)\n"
         "stats = solver._advance.stats\n"

@@ -9,9 +9,15 @@ that needs one builds its whole :class:`KernelSet` with numba's own ahead-of-tim
 sources, and every later process imports that module (a millisecond, no numba).
 
 Everything else stays numba at run time, as before: a function decorated here is compiled only
-when it is first called from Python (or when a set is built), and then every decorated function
-of the process becomes its numba dispatcher, in the modules that hold it, so compiled callers
-find compiled callees. An exported function is the same code compiled by the same compiler with
+when it is first called from Python (or when a set is built). What a module holds under a
+decorated name is always the object decorated here, before numba is loaded and after: once numba
+is loaded each forwards to its numba object (a dispatcher, an intrinsic), and numba, compiling a
+caller, types the name as that object (its ``_numba_type_``) and reads its options (``targetoptions``:
+``inline="always"`` callees are inlined), so compiled callers compile against compiled callees.
+No module's names are rewritten: which route a call from Python takes (the extension module or
+numba) does not depend on what an earlier caller in the process loaded, only on whether the set has
+its module, unless the process asks for numba's route throughout (:func:`run_by_numba`, what the
+tests hold the module's numbers to). An exported function is the same code compiled by the same compiler with
 the same options (an exported entry is a thin wrapper that calls the decorated function), so both
 routes give the same numbers to the bit; the tests hold them to that.
 
@@ -79,12 +85,17 @@ def sets() -> tuple[KernelSet, ...]:
 
 
 def numba_loaded() -> bool:
-    """Whether this process has loaded numba (then every decorated function is a numba dispatcher)."""
+    """Whether this process has loaded numba (then every decorated function has its numba object)."""
     return _STATE["numba"] is not None
 
 
 class _Lazy:
-    """Something numba makes when it is first needed (a jitted function, an intrinsic)."""
+    """Something numba makes when it is first needed (a jitted function, an intrinsic).
+
+    Once made (:attr:`compiled`), an attribute the object does not have itself is the numba
+    object's (a dispatcher's ``targetoptions``, ``signatures``, ``inspect_types``): numba reads
+    them from the name a compiled caller uses, which stays this object.
+    """
 
     def __init__(self, func: Callable[..., Any]) -> None:
         self.__name__: str = func.__name__
@@ -96,6 +107,14 @@ class _Lazy:
 
     def make(self, numba: ModuleType) -> Any:  # pragma: no cover - overridden
         raise NotImplementedError
+
+    def __getattr__(self, name: str) -> Any:
+        # only names not found on the object itself; never its own (half-built while unpickling)
+        compiled = self.__dict__.get("compiled")
+        if compiled is None or name.startswith("__"):
+            raise AttributeError(f"{type(self).__name__!r} object {self.__dict__.get('__name__')!r} "
+                                 f"has no attribute {name!r}")
+        return getattr(compiled, name)
 
     def __reduce__(self) -> tuple[Any, ...]:
         # pickled by name, as a plain function is (a sweep's tasks cross process boundaries)
@@ -137,11 +156,19 @@ class Jitted(_Lazy):
         load_numba()
         return self.compiled
 
+    @property
+    def _numba_type_(self) -> Any:
+        """The type numba gives the name in compiled code: its dispatcher's (numba's typeof reads it)."""
+        if self.compiled is None:  # numba compiles only once loaded, and loading makes every dispatcher
+            raise AttributeError("_numba_type_")
+        return self.compiled._numba_type_
+
     def __call__(self, *args: Any) -> Any:
         """Run the module's function, or the dispatcher (resolved at the first call)."""
         call = self._call
         if call is None:
-            module = self.kernels.extension() if self.export is not None else None
+            by_module = self.export is not None and _STATE["route"] != "numba"
+            module = self.kernels.extension() if by_module else None
             call = self._call = getattr(module, self.__name__) if module is not None else self.dispatcher()
         return call(*args)
 
@@ -154,6 +181,21 @@ class Intrinsic(_Lazy):
         from numba.extending import intrinsic
 
         return intrinsic(self.py_func)
+
+    @property
+    def _numba_type_(self) -> Any:
+        """The type numba gives the name in compiled code: the intrinsic's function type.
+
+        numba finds an intrinsic's type by the object in its typing registry, where this object is
+        not: it is looked up for the intrinsic itself (whose typing and lowering numba registered).
+        """
+        if self.compiled is None:
+            raise AttributeError("_numba_type_")
+        from numba.core.registry import cpu_target
+
+        context = cpu_target.typing_context
+        context.refresh()  # the registry's new entries installed (compilation does it too)
+        return context.resolve_value_type(self.compiled)
 
     def __call__(self, *args: Any) -> Any:
         """Refuse: an intrinsic exists only inside compiled code."""
@@ -172,7 +214,7 @@ def _global(module: str, qualname: str) -> Any:
 _REGISTRY: list[_Lazy] = []
 _SETS: list[KernelSet] = []
 _NUMBA_LOCK = threading.RLock()
-_STATE: dict[str, Any] = {"numba": None}
+_STATE: dict[str, Any] = {"numba": None, "route": "module"}
 
 
 def intrinsic(func: Callable[..., Any]) -> Any:
@@ -181,23 +223,46 @@ def intrinsic(func: Callable[..., Any]) -> Any:
     return _register(lazy)
 
 
-def _register(lazy: _Lazy) -> Any:
-    numba = _STATE["numba"]
-    if numba is not None:  # numba is in use: callers are compiled against the real thing
-        lazy.compiled = lazy.make(numba)
-        return lazy.compiled
-    _REGISTRY.append(lazy)
+def _register(lazy: _Lazy) -> _Lazy:
+    # the decorated name is the object itself whether numba is loaded or not: what a call from
+    # Python runs does not depend on whether an earlier caller loaded numba
+    with _NUMBA_LOCK:
+        numba = _STATE["numba"]
+        if numba is not None:
+            lazy.compiled = lazy.make(numba)
+        _REGISTRY.append(lazy)
     return lazy
 
 
 def load_numba() -> ModuleType:
-    """Import numba and turn every decorated function into its numba object, where it is held.
+    """Import numba and make every decorated function's numba object (each forwards to its own).
 
-    Numba resolves a compiled function's callees from its module's globals, so each module
-    (and every other module that imported the name) must hold the dispatcher itself.
+    Numba resolves a compiled function's callees from its module's globals, where the decorated
+    objects stay: it types each by its ``_numba_type_``, which is its numba object's.
     """
     with _NUMBA_LOCK:  # two threads must not make two dispatchers of one function
         return _load_numba()
+
+
+def run_by_numba(enabled: bool = True) -> None:
+    """Run every decorated function called from Python by its numba dispatcher (numba is loaded), or no longer.
+
+    While it is on, this process uses no extension module: how the tests hold the two routes to the
+    same numbers, and how the start-up benchmark times numba's. Loading numba alone (a study calling a
+    function that is not exported) leaves each exported function on its module where it has one.
+
+    Parameters
+    ----------
+    enabled : bool
+        True: numba's route from now on; False: back to each set's module where it has one.
+    """
+    with _NUMBA_LOCK:
+        if enabled:
+            _load_numba()
+        _STATE["route"] = "numba" if enabled else "module"
+        for lazy in _REGISTRY:
+            if isinstance(lazy, Jitted):
+                lazy._call = None  # resolved again at its next call, by the route now in force
 
 
 def _load_numba() -> ModuleType:
@@ -211,18 +276,9 @@ def _load_numba() -> ModuleType:
 
     _cache_failures_are_not_errors()
 
-    made = {}
     for lazy in _REGISTRY:
         lazy.compiled = lazy.make(numba)
-        made[id(lazy)] = lazy.compiled
     _STATE["numba"] = numba
-    for module in list(sys.modules.values()):
-        names = getattr(module, "__dict__", None)
-        if not isinstance(names, dict):
-            continue
-        for key, value in list(names.items()):
-            if isinstance(value, _Lazy) and id(value) in made:
-                names[key] = made[id(value)]
     return numba
 
 
@@ -335,6 +391,11 @@ class KernelSet:
         """
         if func is None:
             return lambda f: self.njit(f, export=export, **options)
+        if not self.use_nrt:
+            # compiled at run time without numba's runtime too: numba's disk cache keeps one
+            # compilation per signature, and a build would link a run time's (with the runtime)
+            # into a module without it, which then does not import
+            options = {"_nrt": False, **options}
         lazy = Jitted(func, options, self, export)
         if export is not None:
             if func.__name__ in self.exports:
@@ -349,10 +410,12 @@ class KernelSet:
     def extension(self) -> ModuleType | None:
         """The set's extension module, built first if it is missing; None where it cannot be built.
 
-        A build loads numba, after which this process calls numba's dispatchers; so the first
-        build builds every set the process has imported (each under its own lock), and the next
-        process finds them all. A set found built while another imported set is not (its
-        sources changed) builds that one too.
+        The first build builds every set the process has imported (each under its own lock), and
+        the next process finds them all. A set found built while another imported set is not (its
+        sources changed) builds that one too. A process that had loaded numba before builds
+        nothing: its dispatchers may hold code numba compiled at run time with its runtime, which
+        a build would link into a module without it (a set of ``use_nrt=False``: the module would
+        not import); it runs by numba, and the next process builds.
         """
         if self._module is False:
             self._module = self._load()
@@ -360,7 +423,7 @@ class KernelSet:
             # build): built now, all of them, or that set's loops would run uncompiled for good
             # wherever their records are short
             missing = self._module is None or any(k._module is False and k.found() is None for k in _SETS)
-            if missing:
+            if missing and _STATE["numba"] is None:
                 _announce_build()
                 for kernels in _SETS:
                     if kernels._module is False or kernels is self:
