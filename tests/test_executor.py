@@ -39,3 +39,29 @@ def test_every_study_command_has_the_same_executor_options(command):
     for option in ("--executor", "--workers", "--scheduler"):
         assert option in out
     assert "[auto|inprocess|processes|dask]" in out
+
+
+#: A process pool's map with the command line's interrupt handler, and a Ctrl-C arriving in the parent
+#: just as a worker has been forked (an after-fork callback sends it, as a key pressed then would).
+_CTRL_C_AT_FORK = """
+import os, signal, sys
+from analysis.base.atomic import Interrupted, interrupt_handler
+from bench.studies.executors import Executor
+signal.signal(signal.SIGINT, interrupt_handler)
+os.register_at_fork(after_in_parent=lambda: os.kill(os.getpid(), signal.SIGINT))
+try:
+    list(Executor("processes", 2).map(abs, [-1, -2, -3]))
+except Interrupted:
+    print("interrupted")
+    sys.exit(130)
+print("finished")
+"""
+
+
+def test_a_ctrl_c_as_the_pool_forks_its_workers_is_raised_not_printed_and_dropped():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", _CTRL_C_AT_FORK], capture_output=True, text=True, timeout=120)
+    assert (done.returncode, done.stdout.strip()) == (130, "interrupted"), done.stderr
+    assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr, done.stderr

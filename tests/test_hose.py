@@ -27,6 +27,7 @@ from bench.device.hose import (
     wave_speed,
 )
 from bench.device.params import Gas
+from bench.studies.equilibria import setting
 from bench.studies.hose import (
     Coupling,
     analyse_hose,
@@ -38,7 +39,7 @@ from bench.studies.hose import (
     onset,
     steady,
 )
-from bench.studies.stability import boundaries, setting
+from bench.studies.stability import boundaries
 
 GAS = Gas()
 P = 1.3e5

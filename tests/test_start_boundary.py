@@ -14,7 +14,7 @@ import h5py
 import numpy as np
 import pytest
 
-from bench.studies.stability import equilibria, setting
+from bench.studies.equilibria import equilibria, setting
 from tests.bench_cli import invoke
 
 PRESSURE_BAR = 2.5

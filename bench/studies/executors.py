@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Literal, TypeVar, get_args
 
+from analysis.base.atomic import deferred_signals
 from bench.errors import BenchError
 from bench.studies.sweep_grid import SweepError
 
@@ -96,7 +97,11 @@ def _pool_map(fn, tasks, workers: int) -> Iterator[dict]:
     pool = ProcessPoolExecutor(max_workers=workers, initializer=start_worker)
     clean = False
     try:
-        futures = [pool.submit(fn, t) for t in tasks]
+        # the pool forks its workers in the first submit; a Ctrl-C raised there runs in the fork's
+        # after-fork callbacks (logging's lock release), which print it as "Exception ignored" and
+        # drop it: held over the submits, it is raised after them, where it can be handled
+        with deferred_signals():
+            futures = [pool.submit(fn, t) for t in tasks]
         for fut in as_completed(futures):
             try:
                 result = fut.result()

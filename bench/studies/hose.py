@@ -6,7 +6,7 @@ conductance G and a lumped end volume C_e = V_e / (R T) at the device's inlet, a
 linearisation as an exact frequency-domain boundary condition:
 
 - the device's own block over (z, v, P_K) and its inlet's derivatives dW1/dP_1, dW1/dP_K are read
-  off ``bench stability``'s Jacobian at the float (:func:`bench.studies.stability.linearise`), the
+  off ``bench stability``'s Jacobian at the float (:func:`bench.studies.linearisation.linearise`), the
   steady state found with the hose's steady friction in series with the regulator's droop;
 - at the regulator's end q_0 = -G p_0; the two-port gives the hose's delivery into the end volume
   q_L = -Y_in(s) p_L; the end volume's balance s C_e p_L = q_L - dW1/dP_1 p_L - dW1/dP_K p_K closes it;
@@ -36,7 +36,8 @@ from scipy.optimize import brentq
 from analysis.base.units import PA_PER_BAR
 from bench.device.hose import Hose, LineConstants, inlet_pressure_for, line_constants, steady_drop
 from bench.device.params import Gas
-from bench.studies.stability import Setting, StabilityAnalysis, analyse, equilibria, setting
+from bench.studies.equilibria import Setting, equilibria, setting
+from bench.studies.stability import StabilityAnalysis, analyse
 
 #: The rectangle of the upper half-plane searched and counted [1/s]: growth rate from SIGMA_LO to SIGMA_HI,
 #: angular frequency from OMEGA_LO to OMEGA_HI (2 to 250 Hz: the device's band and the hose's first modes).

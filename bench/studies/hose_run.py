@@ -186,7 +186,7 @@ def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, dura
     y_dev = initial_state(device, op.supply_pressure)
     flow0 = 0.0
     if seated:
-        from bench.studies.stability import Setting, equilibria
+        from bench.studies.equilibria import Setting, equilibria
 
         line = SupplyLine(conductance=conductance, volume=line_volume if hose is None else hose.volume)
         eq = equilibria(Setting(device=device, op=op, line=line), n_scan=0).seated
