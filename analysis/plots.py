@@ -300,7 +300,8 @@ def plot_channels(
                    title=f"autospectrum of {measurement} [{unit} rms per line], Hanning")
         for a in (a_time, a_spec):
             a.grid(alpha=0.3)
-            a.legend(fontsize=7, loc="upper right")
+            if a.get_legend_handles_labels()[0]:  # a record too short for a spectrum draws none
+                a.legend(fontsize=7, loc="upper right")
     left_out = sorted(rows)[MAX_CHANNEL_ROWS:]
     caption = title or ", ".join(f"{Path(r.path).name} ({r.mode}, {len(r.channels)} "
                                  f"{'channel' if len(r.channels) == 1 else 'channels'})" for r, _ in items)
