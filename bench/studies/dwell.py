@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.base.units import PA_PER_BAR
+
 #: The supply pressures [Pa] at the tightening [m] of Table 2's test 1.
 PRESSURES = (1.27e5, 1.28e5, 1.30e5, 1.35e5, 1.50e5, 1.80e5)
 TIGHTENING = 0.5e-3
@@ -79,10 +81,10 @@ def main(argv: Sequence[str]) -> None:
         half = y.shape[1] // 2
         c = contacts(y[0, half:], y[1, half:], y[4, half:], motion.fs_int)
         seated = analyse(setting(p1, TIGHTENING, profile=profile)).equilibria.seated
-        print(f"| {p1 / 1e5:.2f} | {(a.peak_to_peak_m or 0) * 1e3:.2f}, {a.frequency_hz or math.nan:.1f} | "
+        print(f"| {p1 / PA_PER_BAR:.2f} | {(a.peak_to_peak_m or 0) * 1e3:.2f}, {a.frequency_hz or math.nan:.1f} | "
               f"{c.contact_s * 1e3:.1f} | {c.flight_s * 1e3:.1f} | {c.landing_speed:.3f} | "
-              f"{c.landing_pressure / 1e5:.3f}, {c.leaving_pressure / 1e5:.3f} | "
-              f"{seated.chamber_pressure / 1e5:.4f}, {seated.lift_pressure / 1e5:.4f} |", flush=True)
+              f"{c.landing_pressure / PA_PER_BAR:.3f}, {c.leaving_pressure / PA_PER_BAR:.3f} | "
+              f"{seated.chamber_pressure / PA_PER_BAR:.4f}, {seated.lift_pressure / PA_PER_BAR:.4f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.base.units import PA_PER_BAR
 from bench.device.hose import Hose
 from bench.device.jit import njit
 from bench.device.model import N_STATE, P_TAB_FIRST, P_TAB_RATE, flows, initial_state, pack, rhs, table_value
@@ -273,7 +274,7 @@ def onset_table(device: Device, profile: str) -> None:
                 c = run_from_rest(device, op, hose, duration=2.0, seated=seated)
                 cells.append("seated or floating" if c.peak_to_peak < 1e-6 else
                              f"{c.peak_to_peak * 1e3:.2f}, {c.frequency:.1f}")
-        print(f"| {p / 1e5:.4f} | " + " | ".join(cells) + " |", flush=True)
+        print(f"| {p / PA_PER_BAR:.4f} | " + " | ".join(cells) + " |", flush=True)
 
 
 def main(argv: Sequence[str]) -> None:
@@ -297,7 +298,7 @@ def main(argv: Sequence[str]) -> None:
     print(f"profile {profile}, stand regulator (G 1e-6 kg/(s Pa)), no ripple or noise, 1.5 s from rest, the last "
           f"{WINDOW_S:g} s: A_pp [mm], f [Hz], contact / flight [ms], P_1 swing [mbar]; manometer at the {gauge}"
           + (" (mean inlet pressure the lumped line's; set-point raised by [mbar])" if gauge == "inlet" else ""))
-    print("\n| hose | " + " | ".join(f"{n} ({p / 1e5:g} bar; lab {a:g} mm, {fl:g} Hz)" for n, p, _, a, fl in LAB)
+    print("\n| hose | " + " | ".join(f"{n} ({p / PA_PER_BAR:g} bar; lab {a:g} mm, {fl:g} Hz)" for n, p, _, a, fl in LAB)
           + " |\n|---|---|---|---|")
     ref = {}
     cells = []

@@ -15,6 +15,8 @@ import math
 import sys
 from collections.abc import Sequence
 
+from analysis.base.units import PA_PER_BAR
+
 
 def row(profile: str, overrides: tuple[tuple[str, float], ...] = ()) -> str:
     """The markdown row for ``profile`` with ``overrides`` (dotted name, SI value)."""
@@ -29,7 +31,7 @@ def row(profile: str, overrides: tuple[tuple[str, float], ...] = ()) -> str:
     cells, res = [], []
     for t in range(1, 8):
         r = rows[t]
-        run = simulate(RunSettings(supply_pressure=r["p1_over_patm"] * 1e5, tightening=r["hz_mm"] * 1e-3,
+        run = simulate(RunSettings(supply_pressure=r["p1_over_patm"] * PA_PER_BAR, tightening=r["hz_mm"] * 1e-3,
                                    profile=profile, sample_rate=8192.0, seed=run_seed(0, t - 1), overrides=overrides))
         a = analyze_run(analysis_run(run))
         if a.oscillation == "none" or a.frequency_hz is None or a.peak_to_peak_m is None:

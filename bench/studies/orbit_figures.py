@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.base.units import PA_PER_BAR
 from bench.studies.equilibria import Setting
 from bench.studies.orbits import Diagram, diagram, param_of
 
@@ -181,7 +182,7 @@ def continuation_diagram(s: Setting, name: str, lo: float, hi: float, step: floa
     unit = label.split("[")[-1].rstrip("]") if "[" in label else "SI"
     png = folder / f"bifurcation-{name}.png"
     csv_path = folder / f"bifurcation-{name}.csv"
-    fixed = {"supply_pressure": f"P1 {s.op.supply_pressure / 1e5:.2f} bar",
+    fixed = {"supply_pressure": f"P1 {s.op.supply_pressure / PA_PER_BAR:.2f} bar",
              "tightening": f"H_z {s.op.tightening * 1e3:.2f} mm",
              "hole_radius": f"r_h {s.device.geometry.hole_radius * 1e3:.2f} mm"}
     others = ", ".join(v for k, v in fixed.items() if k != name)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from analysis.base.units import PA_PER_BAR
 from bench.device.model import N_STATE, initial_state, rhs
 from bench.device.solver import Integrator, SolverError
 from bench.errors import BenchError
@@ -47,7 +48,7 @@ SHOOT_TOL = 1e-6
 #: Scales of the section's coordinates (z [m], P_K [Pa], P_1 [Pa]) for steps and norms.
 X_SCALE = np.array([1e-3, 1e5, 1e5])
 #: Parameter scales for the arclength (SI per unit of arclength).
-PARAM_SCALE = {"supply_pressure": 1e5, "tightening": 1e-3, "hole_radius": 1e-3}
+PARAM_SCALE = {"supply_pressure": PA_PER_BAR, "tightening": 1e-3, "hole_radius": 1e-3}
 
 
 class ShootingError(BenchError, RuntimeError):

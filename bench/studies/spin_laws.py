@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.base.units import PA_PER_BAR
 from bench.device.model import (
     GRAVITY,
     P_CC,
@@ -200,7 +201,7 @@ def predict(profile: str = "lab") -> list[str]:
     rows = []
     for rh in PREDICT_RADII_MM:
         for k, (p1, hz) in enumerate(PREDICT_POINTS):
-            s = RunSettings(supply_pressure=p1 * 1e5, tightening=hz * 1e-3, hole_angle=math.radians(15.0),
+            s = RunSettings(supply_pressure=p1 * PA_PER_BAR, tightening=hz * 1e-3, hole_angle=math.radians(15.0),
                             hole_radius=rh * 1e-3, sample_rate=8192.0, seed=run_seed(0, k), profile=profile)
             run = simulate(s)
             a = analyze_run(analysis_run(run))
