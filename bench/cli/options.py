@@ -22,7 +22,7 @@ from bench.errors import BenchError
 from bench.stand.limits import LIMITS
 
 __all__ = ["M_PER_MM", "PA_PER_BAR", "RAD_PER_DEG", "ANALYSER_RATES", "EXECUTOR_KINDS", "UserError", "Stopped",
-           "check_output", "executor_options", "settings_options", "settings_from_options"]
+           "check_output", "executor_options", "hose_options", "settings_options", "settings_from_options"]
 
 ANALYSER_RATES = ("65536", "32768", "16384", "8192", "4096", "2048")
 #: The shipped profiles (bench/device/profiles/*.toml), as every --profile's help lists them.
@@ -190,10 +190,12 @@ def settings_options(command: F) -> F:
 
 def settings_from_options(pressure_bar: float, tightening_mm: float, hole_angle_deg: float,
                           hole_radius_mm: float | None, mass_kg: float | None, duration_s: float,
-                          sample_rate_hz: str | float, profile: str, seed: int | None, ideal: bool) -> Any:
+                          sample_rate_hz: str | float, profile: str, seed: int | None, ideal: bool, *,
+                          hose_length_m: float | None = None, hose_bore_mm: float | None = None) -> Any:
     """The :class:`bench.stand.settings.RunSettings` of :func:`settings_options`' values, the profile checked.
 
-    A seed of None is a fresh one.
+    A seed of None is a fresh one; the hose's length [m] and bore [mm] (``bench run``'s
+    :func:`hose_options`) are None for no hose.
 
     Raises
     ------
@@ -209,7 +211,8 @@ def settings_from_options(pressure_bar: float, tightening_mm: float, hole_angle_
     values = {"pressure_bar": pressure_bar, "tightening_mm": tightening_mm, "hole_angle_deg": hole_angle_deg,
               "hole_radius_mm": hole_radius_mm, "mass_kg": mass_kg, "duration_s": duration_s,
               "sample_rate_hz": float(sample_rate_hz), "profile": profile,
-              "seed": secrets.randbits(32) if seed is None else seed, "ideal": ideal}
+              "seed": secrets.randbits(32) if seed is None else seed, "ideal": ideal,
+              "hose_length_m": hose_length_m, "hose_bore_mm": hose_bore_mm}
     try:
         settings = settings_from_lab(values)
         settings.device()  # a bad profile fails here, before any work
@@ -221,7 +224,22 @@ def settings_from_options(pressure_bar: float, tightening_mm: float, hole_angle_
 #: The option and unit of each setting the stand may refuse: its error names the setting.
 OPTION_OF_SETTING = {"supply_pressure": "--pressure (x1e5 Pa per bar)", "tightening": "--tightening (x1e-3 m per mm)",
                      "hole_angle": "--hole-angle (rad)", "hole_radius": "--hole-radius (x1e-3 m per mm)",
-                     "mass": "--mass", "duration": "--duration"}
+                     "mass": "--mass", "duration": "--duration", "hose_length": "--hose-length (m)",
+                     "hose_bore": "--hose-bore (x1e-3 m per mm)"}
+
+
+def hose_options(command: F) -> F:
+    """The supply hose's options (``run``): its length [m] and bore [mm], both or neither."""
+    options = [
+        click.option("--hose-length", "hose_length_m", type=float, default=None,
+                     help="Supply hose from the regulator to the device, as a distributed line: its length [m] "
+                          "(with --hose-bore; typical 1-5)  [default: no hose, the stand's lumped line]"),
+        click.option("--hose-bore", "hose_bore_mm", type=float, default=None,
+                     help="The supply hose's inner diameter [mm] (1-25; typical 4-8)."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
 
 
 def _edge_units(exc: BenchError) -> str:

@@ -17,7 +17,7 @@ from typing import Any
 
 import click
 
-from bench.cli.options import Stopped, UserError, check_output, settings_from_options, settings_options
+from bench.cli.options import Stopped, UserError, check_output, hose_options, settings_from_options, settings_options
 
 #: A run at least this long says what it simulates before it starts (on a terminal, or with -v) [s].
 LONG_RUN_S = 10.0
@@ -165,6 +165,7 @@ def live_report(stats, rrd: Path | None) -> str:
 
 @click.command()
 @settings_options
+@hose_options
 @click.option("--out", type=click.Path(path_type=Path), default=None,
               help="Run file (.h5), or a folder for it (no suffix); a missing folder is created  "
                    "[default: runs/ with a unique, sortable name]")
@@ -188,7 +189,7 @@ def live_report(stats, rrd: Path | None) -> str:
                    "the analyser's rate [V] (docs/instruments.md).")
 @live_options
 def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, duration_s, sample_rate_hz,
-        profile, seed, ideal, out, keep_truth, force, view, ramps, schedule_csv, manometer_output, rrd, connect,
+        profile, seed, ideal, hose_length_m, hose_bore_mm, out, keep_truth, force, view, ramps, schedule_csv, manometer_output, rrd, connect,
         realtime, block_size, truth) -> None:
     """Simulate one run on the stand and write its run file; optionally stream it to rerun."""
     import signal
@@ -204,7 +205,8 @@ def run(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg, du
         schedule, pressure_bar, tightening_mm, duration_s = schedule_from_options(
             ramps, schedule_csv, pressure_bar, tightening_mm, duration_s)
     settings = settings_from_options(pressure_bar, tightening_mm, hole_angle_deg, hole_radius_mm, mass_kg,
-                                     duration_s, sample_rate_hz, profile, seed, ideal)
+                                     duration_s, sample_rate_hz, profile, seed, ideal,
+                                     hose_length_m=hose_length_m, hose_bore_mm=hose_bore_mm)
     settings = replace(settings, manometer_output=manometer_output)
     seed = settings.seed
     path = resolve_out(out, default_run_name(pressure_bar, tightening_mm, seed), force)

@@ -9,14 +9,18 @@ the step size. :func:`solve_reference` integrates the same right-hand side with
 
 from __future__ import annotations
 
+import functools
 import math
+import sys
+import types
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from analysis.base.compiled import F1, F2, I1
 from bench.device.jit import njit
-from bench.device.model import N_STATE, P_TAB_FIRST, ideal_supply_column, rhs
+from bench.device.model import N_PARAM, N_STATE, P_TAB_FIRST, ideal_supply_column, rhs
 from bench.errors import BenchError
 
 # Dormand-Prince 5(4): the tableau is written out in _advance; this is its dense-output
@@ -287,6 +291,45 @@ def _refresh(t, y, p, table, k, ist):
     ist[_NFEV] += 1
 
 
+#: What a run on a hose says before it first compiles its integrator on a machine [s] (docs/performance.md).
+HOSE_COMPILE_S = 20
+#: The compiled functions made again for the hose, and the suffix of their names.
+_HOSE_KERNELS, _HOSE_SUFFIX = ("_start", "_advance", "_refresh"), "_with_hose"
+
+
+@functools.cache
+def _hose_kernels() -> tuple[Any, Any, Any]:
+    """``_start``, ``_advance`` and ``_refresh`` with the ladder's right-hand side in the model's place.
+
+    The same code objects (one source: the integrator's body is not copied) with one global
+    rebound, ``rhs`` to :func:`bench.device.ladder.ladder_rhs`, which has its signature; the
+    default functions are untouched, so a run without a hose runs the installed module as
+    before. These are not in that module (its exports have fixed signatures): numba compiles
+    them at their first call, into the device set's numba cache (whose folder's hash covers
+    every compiled source), under names of their own, since numba's cache keys a function by
+    its name and code, not its globals. A terminal is told once before that compile.
+    """
+    from analysis.base.compiled import load_numba
+    from bench.device import ladder
+    from bench.device.jit import KERNELS
+
+    load_numba()  # the module's globals are numba's dispatchers from here: compiled callers need them
+    names = dict(globals())
+    names["rhs"] = vars(ladder)["ladder_rhs"]
+    made = []
+    for name in _HOSE_KERNELS:
+        py = names[name].py_func
+        clone = types.FunctionType(py.__code__, names, name + _HOSE_SUFFIX, py.__defaults__, py.__closure__)
+        clone.__qualname__ = name + _HOSE_SUFFIX
+        clone.__doc__ = py.__doc__
+        made.append(njit(clone))
+    cached = any(KERNELS.numba_cache_dir().rglob(f"*{_HOSE_KERNELS[1]}{_HOSE_SUFFIX}-*.nbi"))
+    if not cached and sys.stderr is not None and sys.stderr.isatty():
+        sys.stderr.write(f"vibrobench: compiling the model with its hose, about {HOSE_COMPILE_S} s, once\n")
+        sys.stderr.flush()
+    return made[0], made[1], made[2]
+
+
 class Integrator:
     """The model integrated forward segment by segment onto a uniform grid.
 
@@ -298,7 +341,7 @@ class Integrator:
 
     Parameters
     ----------
-    y0 : ndarray (6,)
+    y0 : ndarray (6,), or (6 + 2N,) on a hose
         Initial state, SI.
     p : ndarray
         Packed parameters (:func:`bench.device.model.pack`).
@@ -311,7 +354,7 @@ class Integrator:
         Output rate [Hz]; sample k is at k / fs.
     rtol : float
         Relative tolerance [-].
-    atol : ndarray (6,)
+    atol : ndarray (6,), or (6 + 2N,) on a hose
         Absolute tolerances, SI.
     h_max : float
         Largest step [s].
@@ -323,11 +366,15 @@ class Integrator:
         vector there. The steps end exactly on each instant and the derivative is taken again
         with the new parameters; the instants do not depend on where segments end, so a run
         in segments stays the run at once.
+    hose : bool
+        The device on a hose (:mod:`bench.device.ladder`): ``p`` carries the ladder's constants after
+        the model's (:func:`bench.device.ladder.pack_hose`), ``y0`` and ``atol`` the ladder's states
+        after the device's (6 + 2N); :meth:`advance` still returns the device's six rows.
     """
 
     def __init__(self, y0: np.ndarray, p: np.ndarray, table: np.ndarray, t_end: float, fs: float, *,
                  rtol: float = 1e-6, atol: np.ndarray = DEFAULT_ATOL, h_max: float = 1e-3,
-                 max_steps: int = 5_000_000, updates=None) -> None:
+                 max_steps: int = 5_000_000, updates=None, hose: bool = False) -> None:
         if not (t_end > 0 and (np.isfinite(t_end) or t_end == np.inf)):
             raise ValueError(f"{t_end=} must be a positive duration [s] or inf")
         if not (fs > 0 and np.isfinite(fs)):
@@ -341,12 +388,19 @@ class Integrator:
         self.n_samples = int(np.floor(self.t_end * self.fs + 1e-9)) if np.isfinite(self.t_end) else 2**62
         self.y = np.array(y0, dtype=np.float64)
         n = self.y.shape[0]
+        if self.atol.shape != (n,):
+            raise ValueError(f"atol has {self.atol.shape} entries for a state of {n}")
+        if hose != (self.p.shape[0] > N_PARAM):
+            raise ValueError("a run on a hose carries the ladder's constants after the model's, and only it")
+        #: The hose's kernels (None: the model's own, the installed module's where it is built).
+        self._hose = _hose_kernels() if hose else None
+        start = _start if self._hose is None else self._hose[0]
         self._k = np.zeros((7, n))
         self._y_pend = np.empty(n)
         self._k_pend = np.empty((7, n))
         self._st = np.zeros(5)
         self._ist = np.zeros(6, dtype=np.int64)
-        _start(self.y, self.p, self.table, self._k, self._st, self._ist, self.rtol, self.atol, self.h_max)
+        start(self.y, self.p, self.table, self._k, self._st, self._ist, self.rtol, self.atol, self.h_max)
         self._updates = updates
         self._next_update = math.inf if updates is None else float(updates.next_instant(0.0))
 
@@ -394,10 +448,12 @@ class Integrator:
         """
         j0 = self.position
         stop = min(int(stop), self.n_samples)
-        out = np.empty((self.y.shape[0], max(0, stop - j0)))
+        out = np.empty((N_STATE, max(0, stop - j0)))
         if stop <= j0:
             return out
+        # on a hose P_1 is the ladder's last node, never the set-point (pack_hose's line slot is positive)
         column = ideal_supply_column(j0, stop - j0, self.fs, self.p, self.table)
+        advance, refresh = (_advance, _refresh) if self._hose is None else self._hose[1:]
         # the ideal supply's P_1 is the set-point: its row is the column, not the interpolant
         n_fill = N_STATE - 1 if column is not None else N_STATE
         budget = self.max_steps
@@ -407,10 +463,10 @@ class Integrator:
             if self._st[_T] >= self._next_update:  # on a parameter's instant: change it there
                 assert self._updates is not None
                 self._updates.apply(self._next_update, self.p)
-                _refresh(self._st[_T], self.y, self.p, self.table, self._k, self._ist)
+                refresh(self._st[_T], self.y, self.p, self.table, self._k, self._ist)
                 self._next_update = float(self._updates.next_instant(self._next_update))
             t_stop = min(self.t_end, self._next_update)
-            code = _advance(self.y, self._k, self._y_pend, self._k_pend, self._st, self._ist, self.p, self.table,
+            code = advance(self.y, self._k, self._y_pend, self._k_pend, self._st, self._ist, self.p, self.table,
                             t_stop, 1.0 / self.fs, self.rtol, self.atol, self.h_max, budget, out, j0, stop,
                             n_fill)
             if code != OK:

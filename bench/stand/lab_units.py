@@ -29,9 +29,11 @@ LAB_FIELDS: dict[str, tuple[str, float | None]] = {
     "profile": ("profile", None),
     "seed": ("seed", None),
     "ideal": ("ideal", None),
+    "hose_length_m": ("hose_length", 1.0),
+    "hose_bore_mm": ("hose_bore", M_PER_MM),
 }
-#: Settings that may be None (the profile's value).
-OPTIONAL = ("hole_radius_mm", "mass_kg")
+#: Settings that may be None (the profile's value; for the hose's, no hose).
+OPTIONAL = ("hole_radius_mm", "mass_kg", "hose_length_m", "hose_bore_mm")
 
 
 def settings_from_lab(values: Mapping[str, object], base: RunSettings | None = None) -> RunSettings:
@@ -40,8 +42,9 @@ def settings_from_lab(values: Mapping[str, object], base: RunSettings | None = N
     Parameters
     ----------
     values : mapping
-        Lab names of :data:`LAB_FIELDS` to values (bar, mm, deg, kg, s, Hz; profile name,
-        seed, ideal flag); ``hole_radius_mm`` and ``mass_kg`` may be None (the profile's).
+        Lab names of :data:`LAB_FIELDS` to values (bar, mm, deg, kg, s, Hz, m; profile name,
+        seed, ideal flag); ``hole_radius_mm`` and ``mass_kg`` may be None (the profile's), the
+        hose's ``hose_length_m`` and ``hose_bore_mm`` None together (no hose).
     base : RunSettings, optional
         The settings kept where ``values`` says nothing.
 

@@ -6,11 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.device.model import initial_state, pack
 from bench.device.params import Device
 from bench.device.solver import Integrator
 from bench.stand.instruments import Instruments, stream_rng
-from bench.stand.running import SET_POINT_DT
+from bench.stand.running import SET_POINT_DT, model_start
 from bench.stand.settings import RunSettings
 
 
@@ -44,8 +43,9 @@ def device_motion(settings: RunSettings, instruments: Instruments) -> DeviceMoti
     device = settings.device()
     supply = instruments.supply_for(settings)
     table = supply.set_point_table(settings.duration, SET_POINT_DT, stream_rng(settings.seed, "supply"))
-    params = pack(device, settings.operating_point(), supply.line(), SET_POINT_DT)
     analyser = instruments.analyser
     fs_int = analyser.sample_rate * analyser.oversampling
-    integrator = Integrator(initial_state(device, table[0]), params, table, settings.duration, fs_int)
+    y0, params, atol = model_start(settings, device, supply.line(), table[0])
+    integrator = Integrator(y0, params, table, settings.duration, fs_int, atol=atol,
+                            hose=settings.hose() is not None)
     return DeviceMotion(device=device, table=table, fs_int=fs_int, integrator=integrator)

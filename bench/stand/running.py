@@ -23,8 +23,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bench.device.model import GRAVITY, N_STATE, P_PRELOAD, P_TIGHT, STATE_NAMES, initial_state, pack
-from bench.device.solver import Integrator
+from bench.device.model import GRAVITY, N_STATE, P_PRELOAD, P_TIGHT, STATE_NAMES, SupplyLine, initial_state, pack
+from bench.device.params import Device
+from bench.device.solver import DEFAULT_ATOL, Integrator
 from bench.stand.limits import DEFAULT_BLOCK_SIZE, LIMITS
 from bench.stand.schedule import TIGHTENING_RATE, Schedule, ScheduleError
 from bench.stand.supply import SetPointStream, table_length
@@ -33,6 +34,26 @@ if TYPE_CHECKING:
     from analysis.base.channel import RecordedChannel
     from bench.stand.instruments import FrontEndInput, Instruments, RunningInstrument
     from bench.stand.settings import RunSettings
+
+def model_start(settings: RunSettings, device: Device, line: SupplyLine,
+                p_start: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The initial state, the packed parameters and the absolute tolerances of a run, on its hose if it has one.
+
+    The lid seated and still, the chamber at Patm, the line (every node of the hose, its flows 0)
+    charged to ``p_start`` [Pa]; without a hose, exactly the model's own start and parameters.
+    """
+    params = pack(device, settings.operating_point(), line, SET_POINT_DT)
+    y0 = initial_state(device, p_start)
+    hose = settings.hose()
+    if hose is None:
+        return y0, params, DEFAULT_ATOL
+    from bench.device import ladder
+
+    params = ladder.pack_hose(params, device, hose)
+    n = ladder.hose_segments(params)
+    return ladder.hose_state(y0, n), params, ladder.hose_atol(DEFAULT_ATOL, n)
+
+
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class StandBlock:
@@ -206,13 +227,13 @@ class RunningStand:
             self._source = SetPointStream(supply, SET_POINT_DT, stream_rng(settings.seed, "supply"),
                                           command=self._command, n_total=n_total)
         self.fs_int = analyser.sample_rate * analyser.oversampling
-        params = pack(self.device, settings.operating_point(), supply.line(), SET_POINT_DT)
         # the table's window: entries first .. first + size - 1 of the whole table
         self._window = self._source.take(table.size if table is not None else 2)
         self._window_first = 0
         self._screw = TighteningScrew(lambda: self.schedule, self.device, settings.tightening)
-        self._integrator = Integrator(initial_state(self.device, self._window[0]), params, self._window,
-                                      math.inf if duration is None else duration, self.fs_int, updates=self._screw)
+        y0, params, atol = model_start(settings, self.device, supply.line(), float(self._window[0]))
+        self._integrator = Integrator(y0, params, self._window, math.inf if duration is None else duration,
+                                      self.fs_int, atol=atol, updates=self._screw, hose=settings.hose() is not None)
         t1 = time.perf_counter()
         self.timings["model_s"] += t1 - t0
         # each instrument of the stand's list (bench.stand.instruments.INSTRUMENTS) realises its

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 from bench.device import profiles
+from bench.device.hose import END_VOLUME, Hose
 from bench.device.params import Device, OperatingPoint
 from bench.errors import BadInput
 from bench.stand import instruments
@@ -22,6 +23,12 @@ from sensors.analyser import SAMPLE_RATES
 
 class SettingsError(BadInput, ValueError):
     """A setting outside what the stand can do."""
+
+
+#: The shortest hose a run takes [m]: a ladder's segment is at least 6 mm (8 segments at least), whose
+#: wave crosses it in ~18 us, near the steps the device's own cycle takes; shorter segments would make
+#: the explicit solver's steps shrink for the hose's sake. Below it the lumped line (no hose) is the model.
+HOSE_MIN_LENGTH = 0.05
 
 
 def constant_names(device: Device | None = None) -> tuple[str, ...]:
@@ -94,6 +101,15 @@ class RunSettings:
         through an analyser input, at the analyser's rate [V]. The channel's sensor fields
         record which. Its valid values come with the manometer's row
         (:data:`bench.stand.instruments.INSTRUMENTS`).
+    hose_length : float or None
+        The supply hose's length L [m] from the regulator to the device (:class:`bench.device.hose.Hose`,
+        a ladder of it: :mod:`bench.device.ladder`); None: no hose, the stand's lumped line. At least
+        :data:`HOSE_MIN_LENGTH`; given with ``hose_bore``.
+    hose_bore : float or None
+        The hose's inner diameter [m], within the Hose's 1-25 mm; None with ``hose_length``.
+    hose_end_volume : float
+        The volume between the hose's end and the device's throttle [m^3] (fittings, a valve, the inlet
+        bore; :data:`bench.device.hose.END_VOLUME`); used only with a hose.
     """
 
     supply_pressure: float = 1.8e5
@@ -108,6 +124,9 @@ class RunSettings:
     ideal: bool = False
     overrides: tuple[tuple[str, float], ...] = ()
     manometer_output: str = "reading"
+    hose_length: float | None = None
+    hose_bore: float | None = None
+    hose_end_volume: float = END_VOLUME
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in LIMITS.items():
@@ -123,6 +142,33 @@ class RunSettings:
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
             raise SettingsError(f"seed={self.seed!r} must be a non-negative integer", setting="seed")
         instruments.check_settings(self)  # the settings that switch an instrument's output, with its row
+        self._check_hose()
+
+    def _check_hose(self) -> None:
+        """The hose's settings: both or neither, each a number the :class:`Hose` takes."""
+        if (self.hose_length is None) != (self.hose_bore is None):
+            missing = "hose_bore" if self.hose_bore is None else "hose_length"
+            raise SettingsError(f"a hose needs both its length and its bore; {missing} is missing", setting=missing)
+        if self.hose_length is None:
+            return
+        for name in ("hose_length", "hose_bore", "hose_end_volume"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise SettingsError(f"{name}={value!r} must be a number", setting=name)
+        if not (math.isfinite(self.hose_length) and self.hose_length >= HOSE_MIN_LENGTH):
+            raise SettingsError(f"hose_length={self.hose_length!r} must be at least {HOSE_MIN_LENGTH:g} m "
+                                "(a shorter hose is the lumped line: give no hose)", setting="hose_length")
+        try:
+            self.hose()
+        except ValueError as exc:
+            field = next((n for n in ("bore", "end_volume", "length") if f"hose {n}=" in str(exc)), "length")
+            raise SettingsError(str(exc), setting=f"hose_{field}") from None
+
+    def hose(self) -> Hose | None:
+        """The supply hose of this run (None: the stand's lumped line)."""
+        if self.hose_length is None or self.hose_bore is None:
+            return None
+        return Hose(length=float(self.hose_length), bore=float(self.hose_bore), end_volume=float(self.hose_end_volume))
 
     def device(self) -> Device:
         """The profile's device with this run's overrides, hole radius and mass."""
@@ -152,6 +198,16 @@ class RunSettings:
             ("seed", self.seed, None),
             ("ideal_instruments", self.ideal, None),
             ("overrides", json.dumps([[n, float(v)] for n, v in self.overrides]), None),
-        ]
+        ] + self._hose_items()
+
+    def _hose_items(self):
+        """The hose's items of the settings group; none without a hose (such a run's file is as before)."""
+        hose = self.hose()
+        if hose is None:
+            return []
+        from bench.device.ladder import segments_for
+
+        return [("hose_length", hose.length, "m"), ("hose_bore", hose.bore, "m"),
+                ("hose_end_volume", hose.end_volume, "m3"), ("hose_segments", segments_for(hose), "1")]
 
 

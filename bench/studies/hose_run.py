@@ -1,19 +1,15 @@
 """The device on its hose in the time domain: the cycle from rest with a ladder of the hose (docs/model.md §12).
 
-The compiled model (:mod:`bench.device.model`) has a fixed 6-state vector and kernels built at
-install time, so the hose is not in ``bench run``. This study integrates, outside it, the model's own
-right-hand side (:func:`bench.device.model.rhs`, the same compiled function a run calls) for the lid
-and the chamber, its inlet pressure P_1 being the last node of a lumped ladder of the hose:
-
-- nodes p_0..p_N with the compliance A dx / (beta R T) of a segment (half at the two ends; the end
-  volume's V_e / (R T) added at the device's node, which is the model's P_1), the regulator feeding
-  node 0 through its conductance, G (P_set - p_0);
-- branches q_1..q_N with the inertance dx / A and the steady flow's friction at the segment's own
-  Reynolds number and mean density (Churchill's factor, :func:`bench.device.hose.friction_factor`):
-  the ``quasi-steady`` line, whose linearisation is :func:`bench.studies.hose.ladder_matrix`.
+A run on a hose (``bench run --hose-length M --hose-bore MM``) integrates the ladder of
+:mod:`bench.device.ladder` with the stand's own solver; this study integrates the same
+right-hand side (:func:`bench.device.ladder.ladder_rhs`, the model's :func:`bench.device.model.rhs`
+for the lid and the chamber, its inlet pressure P_1 being the last node of a lumped ladder of
+the hose) with scipy's DOP853 at a tight tolerance, outside the stand: the reference a run is
+checked on. The ladder is :mod:`bench.device.ladder`'s (its docstring), the ``quasi-steady`` line
+whose linearisation is :func:`bench.studies.hose.ladder_matrix`.
 
 It starts as a run does: the lid seated, the chamber at Patm, the hose charged to the set-point;
-no ripple, no noise. scipy's DOP853 integrates it (the model's own integrator knows 6 states only).
+no ripple, no noise.
 The cycle is measured on the lid's true motion over the last half second, as the fast map does
 (crests and troughs by Hermite interpolation, reversals below 2 µm merged).
 
@@ -30,15 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.device.hose import Hose
-from bench.device.jit import njit
-from bench.device.model import N_STATE, P_TAB_FIRST, P_TAB_RATE, flows, initial_state, pack, rhs, table_value
+from bench.device.ladder import hose_state, ladder_rhs, pack_hose, segments_for
+from bench.device.model import N_STATE, initial_state, pack, rhs
 from bench.device.params import Device, OperatingPoint
 
-#: Ladder parameters' layout: segments, G, 1/C per node kind (first, inner, last), dx / A, dx, area, bore,
-#: viscosity, R T, relative roughness.
-(L_N, L_G, L_INV_C0, L_INV_C, L_INV_CN, L_INERT, L_DX, L_AREA, L_BORE, L_MU, L_RT, L_ROUGH) = range(12)
-#: Segments per metre of hose (a segment of 6 cm: 12 per wavelength at 450 Hz) and at least this many.
-SEGMENTS_PER_M, MIN_SEGMENTS = 16, 8
 #: The record's sample rate [Hz] and the window measured at the end [s].
 RECORD_RATE, WINDOW_S = 32768.0, 0.5
 #: The hoses of the table (length [m], bore [m]); None is the lumped line.
@@ -46,65 +37,6 @@ TABLE_HOSES: tuple[tuple[float, float] | None, ...] = (None, (1.0, 6e-3), (2.0, 
                                                         (2.0, 4e-3), (2.0, 8e-3), (5.0, 8e-3))
 #: Table 2's lab figures at tests 1-3 (A_pp [mm], f [Hz]) and their settings [Pa, m].
 LAB = (("test 1", 1.3e5, 0.5e-3, 0.5, 40.0), ("test 2", 1.5e5, 0.5e-3, 1.1, 42.2), ("test 3", 1.8e5, 0.5e-3, 2.1, 41.1))
-
-
-@njit
-def _friction(q: float, p_mean: float, lad: np.ndarray) -> float:
-    """The steady flow's pressure fall per length at mass flow q [kg/s] and mean pressure [Pa] [Pa/m], signed."""
-    rho = p_mean / lad[L_RT]
-    re = 4.0 * abs(q) / (math.pi * lad[L_BORE] * lad[L_MU])
-    d = lad[L_BORE]
-    if re < 1.0e3:
-        return 128.0 * lad[L_MU] * q / (math.pi * d * d * d * d * rho)
-    a = (2.457 * math.log(1.0 / ((7.0 / re) ** 0.9 + 0.27 * lad[L_ROUGH]))) ** 16
-    b = (37530.0 / re) ** 16
-    f = 8.0 * ((8.0 / re) ** 12 + (a + b) ** -1.5) ** (1.0 / 12.0)
-    u = q / (rho * lad[L_AREA])
-    return f * rho * u * abs(u) / (2.0 * d)
-
-
-@njit
-def ladder_rhs(t: float, y: np.ndarray, p: np.ndarray, table: np.ndarray, lad: np.ndarray, dy: np.ndarray) -> None:
-    """The device (y[:6], P_1 = y[5] the ladder's last node) and the ladder (p_0..p_{N-1}, then q_1..q_N)."""
-    n = int(lad[L_N])
-    rhs(t, y[:N_STATE], p, table, dy[:N_STATE])
-    w1 = flows(y[:N_STATE], p, y[5])[0]
-    p_set = table_value(table, p[P_TAB_RATE], t, p[P_TAB_FIRST])
-    o_p = N_STATE       # p_0 .. p_{N-1}
-    o_q = N_STATE + n   # q_1 .. q_N
-    # nodes
-    dy[o_p] = lad[L_INV_C0] * (lad[L_G] * (p_set - y[o_p]) - y[o_q])
-    for k in range(1, n):
-        dy[o_p + k] = lad[L_INV_C] * (y[o_q + k - 1] - y[o_q + k])
-    dy[5] = lad[L_INV_CN] * (y[o_q + n - 1] - w1)
-    # branches: node k-1 to node k (node n is y[5])
-    for k in range(1, n + 1):
-        up = y[o_p + k - 1]
-        down = y[o_p + k] if k < n else y[5]
-        q = y[o_q + k - 1]
-        dy[o_q + k - 1] = (up - down - _friction(q, 0.5 * (up + down), lad) * lad[L_DX]) / lad[L_INERT]
-
-
-def ladder_parameters(device: Device, hose: Hose, conductance: float, segments: int) -> np.ndarray:
-    """The ladder's packed parameters (layout ``L_*``)."""
-    gas = device.gas
-    rt = gas.gas_constant * gas.temperature
-    dx = hose.length / segments
-    comp = hose.area * dx / (gas.heat_capacity_ratio * rt)
-    lad = np.zeros(12)
-    lad[L_N] = segments
-    lad[L_G] = conductance
-    lad[L_INV_C0] = 1.0 / (0.5 * comp)
-    lad[L_INV_C] = 1.0 / comp
-    lad[L_INV_CN] = 1.0 / (0.5 * comp + hose.end_volume / rt)
-    lad[L_INERT] = dx / hose.area
-    lad[L_DX] = dx
-    lad[L_AREA] = hose.area
-    lad[L_BORE] = hose.bore
-    lad[L_MU] = gas.viscosity
-    lad[L_RT] = rt
-    lad[L_ROUGH] = hose.roughness / hose.bore
-    return lad
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -169,7 +101,7 @@ def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, dura
     line_volume : float
         The lumped line's volume [m^3] (hose None only).
     segments : int or None
-        Ladder segments; None: :data:`SEGMENTS_PER_M` a metre, at least :data:`MIN_SEGMENTS`.
+        Ladder segments; None: :func:`bench.device.ladder.segments_for`'s.
     rtol : float
         DOP853's relative tolerance [-].
     seated : bool
@@ -206,17 +138,16 @@ def run_from_rest(device: Device, op: OperatingPoint, hose: Hose | None, *, dura
     else:
         if hose.length <= 0.0:
             raise ValueError("the time-domain ladder needs a hose of length > 0")
-        n = segments or max(MIN_SEGMENTS, int(math.ceil(SEGMENTS_PER_M * hose.length)))
+        n = segments or segments_for(hose)
         # the model's line state is the ladder's last node; its own line terms are overwritten
-        p = pack(device, op, SupplyLine(conductance=conductance, volume=hose.volume))
-        lad = ladder_parameters(device, hose, conductance, n)
+        p = pack_hose(pack(device, op, SupplyLine(conductance=conductance, volume=hose.volume)), device, hose, n)
 
         def f(t, y):
             dy = np.empty(y.size)
-            ladder_rhs(t, y, p, table, lad, dy)
+            ladder_rhs(t, y, p, table, dy)
             return dy
 
-        y0 = np.concatenate([y_dev, np.full(n, y_dev[5]), np.full(n, flow0)])
+        y0 = hose_state(y_dev, n, flow0)
         if seated:
             y0[N_STATE] = op.supply_pressure - flow0 / conductance  # the regulator's end
         atol = np.concatenate([[1e-10, 1e-7, 1e-6, 1e-6, 1e-2, 1e-2], np.full(n, 1e-2), np.full(n, 1e-9)])
@@ -324,4 +255,4 @@ if __name__ == "__main__":
     main(sys.argv[1:])
 
 
-__all__ = ["Cycle", "at_inlet", "ladder_parameters", "ladder_rhs", "measure", "onset_table", "run_from_rest"]
+__all__ = ["Cycle", "at_inlet", "measure", "onset_table", "run_from_rest"]
