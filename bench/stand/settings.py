@@ -155,14 +155,14 @@ class RunSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise SettingsError(f"{name}={value!r} must be a number", setting=name)
-        if not (math.isfinite(self.hose_length) and self.hose_length >= HOSE_MIN_LENGTH):
-            raise SettingsError(f"hose_length={self.hose_length!r} must be at least {HOSE_MIN_LENGTH:g} m "
-                                "(a shorter hose is the lumped line: give no hose)", setting="hose_length")
         try:
             self.hose()
         except ValueError as exc:
             field = next((n for n in ("bore", "end_volume", "length") if f"hose {n}=" in str(exc)), "length")
             raise SettingsError(str(exc), setting=f"hose_{field}") from None
+        if self.hose_length < HOSE_MIN_LENGTH:
+            raise SettingsError(f"hose_length={self.hose_length!r} must be at least {HOSE_MIN_LENGTH:g} m "
+                                "(a shorter hose is the lumped line: give no hose)", setting="hose_length")
 
     def hose(self) -> Hose | None:
         """The supply hose of this run (None: the stand's lumped line)."""
