@@ -35,8 +35,9 @@ linearisation about the mean pressure where the steady fall along the hose is a 
 (at test 7's 3.6 g/s a 4 mm hose loses 0.9 bar a metre: such a hose cannot feed the device, and the
 study reports the fall beside every figure).
 
-Not run-file numbers: nothing here enters a run (the compiled model has no hose); it serves the
-linear stability study.
+The linear stability study's line. A run on a hose (``bench run --hose-length --hose-bore``) takes the
+:class:`Hose`'s constants and integrates it as a ladder (:mod:`bench.device.ladder`), not with these
+frequency-domain functions.
 """
 
 from __future__ import annotations
