@@ -153,3 +153,38 @@ def test_bench_run_refuses_a_bad_hose_in_one_line(tmp_path, args, says):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0], lines
     assert not out.exists()
+
+
+def test_the_integrator_takes_a_ladder_only_with_its_constants():
+    from bench.device import ladder
+    from bench.device.model import SupplyLine, initial_state, pack
+    from bench.device.solver import DEFAULT_ATOL, Integrator
+
+    op = OperatingPoint(supply_pressure=1.5e5, tightening=0.5e-3)
+    p = pack(LAB, op, SupplyLine(conductance=1e-6, volume=LINE_VOLUME))
+    hose = Hose(length=1.0, bore=6e-3)
+    ph = ladder.pack_hose(p, LAB, hose)
+    n = ladder.hose_segments(ph)
+    y = ladder.hose_state(initial_state(LAB, op.supply_pressure), n)
+    table = np.full(2, op.supply_pressure)
+    with pytest.raises(ValueError, match="atol"):  # the device's tolerances for a ladder's state
+        Integrator(y, ph, table, 0.1, 8192.0, hose=True)
+    with pytest.raises(ValueError, match="ladder's constants"):  # a ladder's vector on the model's kernels
+        Integrator(y, ph, table, 0.1, 8192.0, atol=ladder.hose_atol(DEFAULT_ATOL, n))
+    with pytest.raises(ValueError, match="ladder's constants"):
+        Integrator(initial_state(LAB, op.supply_pressure), p, table, 0.1, 8192.0, hose=True)
+    # an ideal regulator (conductance 0) holds the hose's inlet at the set-point; the model's own line
+    # slot is made positive so that its right-hand side reads P_1 from the ladder's end
+    ideal = ladder.pack_hose(pack(LAB, op, SupplyLine(conductance=0.0, volume=LINE_VOLUME)), LAB, hose)
+    assert ideal[ladder.N_PARAM + ladder.L_G] == 0.0 and ideal[ladder.P_LINE_G] > 0.0
+    assert n == 16 and ph.shape == (ladder.N_PARAM + ladder.N_LADDER,)
+
+
+def test_an_ideal_supply_feeds_the_hose_at_the_set_point():
+    # --ideal: the regulator holds the hose's inlet at the set-point; P_1 at its other end swings
+    s = RunSettings(supply_pressure=1.5e5, duration=0.5, sample_rate=8192.0, seed=0, ideal=True,
+                    hose_length=1.0, hose_bore=6e-3)
+    run = simulate(s)
+    assert np.ptp(run.set_point_table) == 0.0
+    p1 = run.truth[run.truth.shape[0] // 2:, 5]
+    assert np.ptp(p1) > 1e3 and p1.max() > s.supply_pressure  # the hose's wave overshoots the set-point
