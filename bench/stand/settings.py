@@ -25,9 +25,10 @@ class SettingsError(BadInput, ValueError):
     """A setting outside what the stand can do."""
 
 
-#: The shortest hose a run takes [m]: a ladder's segment is at least 6 mm (8 segments at least), whose
-#: wave crosses it in ~18 us, near the steps the device's own cycle takes; shorter segments would make
-#: the explicit solver's steps shrink for the hose's sake. Below it the lumped line (no hose) is the model.
+#: The shortest hose a run takes [m]. The ladder has at least 8 segments, and the explicit solver's step
+#: shrinks with a segment's length (the first node's compliance over the regulator's conductance, and a
+#: wave's crossing of a segment): at 5 cm (6 mm segments) a run already takes ~80 times the lumped run's
+#: steps, which a shorter hose would only multiply. Below it the lumped line (no hose) is the model.
 HOSE_MIN_LENGTH = 0.05
 
 
