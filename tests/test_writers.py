@@ -403,3 +403,43 @@ def test_a_signal_while_a_deferral_ends_is_still_raised(monkeypatch):
         for sig, handler in saved.items():
             signal.signal(sig, handler)
         analysis.base.atomic.unhandled_signal(clear=True)
+
+
+def test_a_deferral_whose_end_a_signal_cuts_short_leaves_the_next_one_whole(monkeypatch):
+    # a Ctrl-C just as the deferral has put SIGINT's handler back: that handler raises before the
+    # end is done; 0.7.0 then left SIGTERM on the recorder and the deferral as if still held, so
+    # every later deferral in the process held nothing (a probe's Ctrl-C was dropped: its wait ran
+    # to the deadline)
+    from analysis.base import atomic
+    from analysis.base.atomic import Interrupted, deferred_signals
+
+    real = signal.signal
+    cut: list[int] = []
+
+    def restoring(signum, handler):
+        previous = real(signum, handler)
+        if signum == signal.SIGINT and handler is not atomic._record and not cut:
+            cut.append(signum)
+            os.kill(os.getpid(), signal.SIGINT)  # the restored handler runs before the next step
+        return previous
+
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    real(signal.SIGINT, signal.default_int_handler)
+    real(signal.SIGTERM, atomic.interrupt_handler)
+    try:
+        monkeypatch.setattr(signal, "signal", restoring)
+        with pytest.raises(KeyboardInterrupt), deferred_signals():
+            pass
+        assert cut == [signal.SIGINT]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        assert signal.getsignal(signal.SIGTERM) is atomic.interrupt_handler
+        assert not atomic._active
+        with pytest.raises(Interrupted) as caught, deferred_signals():
+            os.kill(os.getpid(), signal.SIGINT)
+            held = True  # reached: the signal is held to the block's end, not raised here
+        assert held and caught.value.signum == signal.SIGINT
+    finally:
+        monkeypatch.undo()
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+        atomic.unhandled_signal(clear=True)

@@ -153,8 +153,33 @@ _active: list[_Deferral] = []
 
 
 def _record(signum: int, frame: FrameType | None) -> None:
-    if _active:
-        _active[0].pending.append(signum)
+    state = _active[0] if _active else None
+    if state is not None and _live(state):
+        state.pending.append(signum)
+        return
+    # Left installed by a deferral whose end another signal cut short (Python runs a handler
+    # between any two steps of the end): act as the handler it replaced, so nothing is dropped.
+    previous = state.previous.get(signum) if state is not None else None
+    if callable(previous):
+        previous(signum, frame)
+    elif previous != signal.SIG_IGN:
+        raise Interrupted(signum)
+
+
+def _live(state: _Deferral) -> bool:
+    """Whether ``state``'s deferral still holds every signal it took (its end did not run, or ran whole)."""
+    return all(signal.getsignal(sig) is _record for sig in state.previous)
+
+
+def _put_back(previous: list[tuple[int, object]]) -> None:
+    """Restore each handler of ``previous``, the others even if a handler already restored raises."""
+    if not previous:
+        return
+    (signum, handler), rest = previous[0], previous[1:]
+    try:
+        signal.signal(signum, handler)  # type: ignore[arg-type]
+    finally:
+        _put_back(rest)
 
 
 #: Signals :func:`interrupt_handler` turned into :class:`Interrupted`, until a command handled one.
@@ -191,22 +216,34 @@ def deferred_signals() -> Iterator[_Deferral]:
 
     Nested uses share the outermost deferral. Outside the main thread (where Python cannot
     set handlers) this does nothing: a worker thread's signals go to the main thread anyway.
+    Python runs a signal's handler between any two steps, also while a deferral begins or
+    ends; one cut short there is healed: its handlers pass signals on to the ones they
+    replaced (:func:`_record`), and the next deferral restores those.
     """
-    if _active or threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread():
         yield _active[0] if _active else _Deferral()
         return
+    if _active and _live(_active[0]):
+        yield _active[0]
+        return
+    stale = _active[0] if _active else None
     state = _Deferral()
     for sig in DEFERRED:
-        state.previous[sig] = signal.signal(sig, _record)
-    _active.append(state)
+        current = signal.getsignal(sig)
+        # a handler a cut-short deferral left behind stands for the one it replaced
+        state.previous[sig] = stale.previous.get(sig, current) if stale is not None and current is _record else current
+    _active[:] = [state]  # before the handlers: a signal between two installs is recorded, not dropped
     try:
+        for sig in DEFERRED:
+            signal.signal(sig, _record)
         yield state
     finally:
         # the handlers first, then the record: a signal between the two steps is still recorded
-        # (cleared first, _record would have dropped it, and the work would go on as if unasked)
-        for signum, handler in state.previous.items():
-            signal.signal(signum, handler)  # type: ignore[arg-type]
-        _active.clear()
+        # (cleared first, _record would have had no deferral to record into)
+        try:
+            _put_back(list(state.previous.items()))
+        finally:
+            _active.clear()
     if state.pending:
         raise Interrupted(state.pending[0], state.written)
 
