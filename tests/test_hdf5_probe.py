@@ -14,6 +14,8 @@ import os
 import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import h5py
@@ -130,11 +132,6 @@ def _hang(path: Path) -> None:
         signal.pause()
 
 
-def _interrupt_parent_and_hang(path: Path) -> None:
-    os.kill(os.getppid(), signal.SIGINT)
-    _hang(path)
-
-
 def _terminate_parent_and_hang(path: Path) -> None:
     os.kill(os.getppid(), signal.SIGTERM)
     _hang(path)
@@ -199,10 +196,44 @@ def test_an_injected_hang_is_killed_and_reaped(valid, forks, monkeypatch, pidfd)
 
 
 def test_ctrl_c_during_the_wait_kills_and_reaps_the_child(valid, forks):
-    # the deadline is long: only the interrupt can end this wait
+    # the deadline is long: only the interrupt can end this wait. The key is pressed in the
+    # parent's terminal once the child exists, not sent by the child: a child stuck in a library's
+    # after-fork hook (rerun's takes a lock a thread of the parent's may hold) never would, and the
+    # parent's wait must end all the same
+    def press() -> None:
+        while not forks:
+            time.sleep(0.001)  # polling for the fork, not waiting for it to happen by itself
+        os.kill(os.getpid(), signal.SIGINT)
+
+    presser = threading.Thread(target=press, daemon=True)
+    presser.start()
     with pytest.raises(KeyboardInterrupt):
-        probe(valid, deadline=10 * PROBE_DEADLINE_S, work=_interrupt_parent_and_hang)
+        probe(valid, deadline=10 * PROBE_DEADLINE_S, work=_hang)
+    presser.join()
     assert_reaped(forks)
+
+
+#: A child stuck before its work (an after-fork hook waiting forever on a lock another thread
+#: held at the fork, as a library's can), in a process of its own (a hook cannot be unregistered).
+_STUCK_BEFORE_ITS_WORK = """
+import os, signal, sys
+import h5py
+from analysis.runfiles.hdf5_probe import probe
+def stuck():
+    while True:
+        signal.pause()
+os.register_at_fork(after_in_child=stuck)
+with h5py.File(sys.argv[1], "w") as h5:
+    h5["x"] = [1.0, 2.0]
+print(probe(__import__("pathlib").Path(sys.argv[1]), deadline=0.5))
+"""
+
+
+def test_a_child_stuck_before_it_reaches_the_file_does_not_condemn_the_file(tmp_path):
+    done = subprocess.run([sys.executable, "-c", _STUCK_BEFORE_ITS_WORK, str(tmp_path / "ok.h5")],
+                          capture_output=True, text=True, timeout=120)
+    # False: the probe did not run, the reader checks the file itself (0.7.0 called it damaged)
+    assert (done.returncode, done.stdout.strip()) == (0, "False"), done.stderr
 
 
 def test_a_ctrl_c_right_after_the_fork_still_kills_and_reaps_the_child(valid, monkeypatch):

@@ -48,9 +48,10 @@ CRASH_SIGNALS = frozenset(getattr(signal, name) for name in ("SIGSEGV", "SIGBUS"
                           if hasattr(signal, name))  # Windows has no SIGBUS
 #: How often the parent looks at the child where it cannot wait on a pidfd [s].
 POLL_S = 0.002
-#: What the child writes on its pipe: progress (at most every :data:`REPORT_S`), the walk's end
-#: with the file within the reader's limits, or a refusal followed by ``part NUL reason``.
-PROGRESS, CHECKED, REFUSED = b".", b"+", b"!"
+#: What the child writes on its pipe: that it began (its first byte), progress (at most every
+#: :data:`REPORT_S`), the walk's end with the file within the reader's limits, or a refusal
+#: followed by ``part NUL reason``.
+STARTED, PROGRESS, CHECKED, REFUSED = b"^", b".", b"+", b"!"
 #: How often the child reports progress at most [s].
 REPORT_S = 0.05
 #: In a probe's child: its end of the pipe to the parent (-1 elsewhere), when it last wrote, and
@@ -169,7 +170,9 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
     bool
         True when the child walked the whole file and found it within the reader's limits
         (:func:`analysis.runfiles.hdf5_limits.check_file`): the caller need not check them again. False
-        when the probe did not run (no fork) or the child failed: the caller checks itself.
+        when the probe did not run (no fork, or a child that never began: stuck before its work in
+        a library's after-fork hook, on a lock another thread held at the fork, which says nothing of
+        the file) or the child failed: the caller checks itself.
 
     Raises
     ------
@@ -184,6 +187,8 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
     """
     if not hasattr(os, "fork"):
         return False  # Windows: no fork, no probe (docs/reliability.md)
+    import resource  # noqa: F401 - the child's, loaded here: a dlopen after the fork could wait on the loader's lock
+
     from h5py._objects import phil  # h5py's lock around every libhdf5 call
 
     from analysis.base.atomic import deferred_signals
@@ -219,6 +224,8 @@ def probe(path: Path, *, deadline: float = PROBE_DEADLINE_S,
     finally:
         os.close(reader)
     if status is None or os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM:
+        if said[:1] != STARTED:
+            return False  # the child never reached the file: the caller reads it itself
         raise RunFileError(path, "file", f"reading its metadata made no progress for {deadline:g} s: "
                                          "the file is damaged (HDF5 loops or stalls on it)")
     if os.WIFSIGNALED(status) and os.WTERMSIG(status) in CRASH_SIGNALS:
@@ -256,6 +263,7 @@ def _child(path: Path, work: Callable[[Path], None], deadline: float, pipe: int)
     global _pipe, _alarm_s
     code = 0
     try:
+        os.write(pipe, STARTED)  # past the after-fork hooks: from here a stall is the file's
         gc.disable()  # a collection would touch every object of the parent's heap: copies of its pages
         # Ctrl-C or a kill of the process group ends the child at once, even inside libhdf5;
         # the parent's Python handlers (and their wakeup fd) are not the child's business.
