@@ -14,7 +14,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -195,22 +194,54 @@ def test_an_injected_hang_is_killed_and_reaped(valid, forks, monkeypatch, pidfd)
     assert_reaped(forks)
 
 
-def test_ctrl_c_during_the_wait_kills_and_reaps_the_child(valid, forks):
-    # the deadline is long: only the interrupt can end this wait. The key is pressed in the
-    # parent's terminal once the child exists, not sent by the child: a child stuck in a library's
-    # after-fork hook (rerun's takes a lock a thread of the parent's may hold) never would, and the
-    # parent's wait must end all the same
-    def press() -> None:
-        while not forks:
-            time.sleep(0.001)  # polling for the fork, not waiting for it to happen by itself
-        os.kill(os.getpid(), signal.SIGINT)
+#: Ctrl-C during a probe's wait, in a process of its own as a command runs it: pressed in the parent
+#: once the child exists (the child may be anywhere, even stuck in a library's after-fork hook), the
+#: deadline long, so that only the interrupt can end the wait; then the child must be gone and reaped.
+_CTRL_C_DURING_THE_WAIT = """
+import os, signal, sys, threading, time
+from pathlib import Path
+import h5py
+from analysis.runfiles.hdf5_probe import PROBE_DEADLINE_S, probe
+path = Path(sys.argv[1])
+with h5py.File(path, "w") as h5:
+    h5["x"] = [1.0, 2.0]
+pids = []
+real = os.fork
+def fork():
+    pid = real()
+    if pid:
+        pids.append(pid)
+    return pid
+os.fork = fork
+def hang(path):
+    while True:
+        signal.pause()
+def press():
+    while not pids:
+        time.sleep(0.001)  # polling for the fork, not waiting for it to happen by itself
+    os.kill(os.getpid(), signal.SIGINT)
+threading.Thread(target=press, daemon=True).start()
+try:
+    probe(path, deadline=10 * PROBE_DEADLINE_S, work=hang)
+except KeyboardInterrupt:
+    try:
+        os.waitpid(pids[0], os.WNOHANG)
+    except ChildProcessError:
+        print("interrupted, child reaped")
+    else:
+        print("interrupted, child left")
+else:
+    print("not interrupted")
+"""
 
-    presser = threading.Thread(target=press, daemon=True)
-    presser.start()
-    with pytest.raises(KeyboardInterrupt):
-        probe(valid, deadline=10 * PROBE_DEADLINE_S, work=_hang)
-    presser.join()
-    assert_reaped(forks)
+
+def test_ctrl_c_during_the_wait_kills_and_reaps_the_child(tmp_path):
+    # In the test worker itself this wait has ignored the Ctrl-C for its whole deadline in 3 of 4
+    # CI runs (never alone, never in a fresh process): something earlier tests leave in the worker,
+    # not identified. A command is a process of its own: so is this test.
+    done = subprocess.run([sys.executable, "-c", _CTRL_C_DURING_THE_WAIT, str(tmp_path / "ok.h5")],
+                          capture_output=True, text=True, timeout=300)
+    assert (done.returncode, done.stdout.strip()) == (0, "interrupted, child reaped"), done.stderr
 
 
 #: A child stuck before its work (an after-fork hook waiting forever on a lock another thread
@@ -328,8 +359,6 @@ def _ended(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 def test_a_child_whose_parent_is_killed_ends_by_itself(valid):
     """SIGKILL the waiting parent (a spinning child is still at work): the child's alarm ends it."""
-    import time
-
     parent = subprocess.Popen([sys.executable, "-c", ORPHAN, str(valid)], stdout=subprocess.PIPE, text=True)
     try:
         child = int(parent.stdout.readline())
