@@ -47,6 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.device.jit import njit
 from bench.device.params import Gas
 
 #: Prandtl number of air at 20 °C [-] (VDI Heat Atlas, 2nd ed., 2010, D2.2: 0.71).
@@ -64,7 +65,7 @@ LENGTH_RANGE = (1.0, 5.0)
 END_VOLUME = 2.0e-6
 END_VOLUME_RANGE = (0.0, 2.0e-5)
 #: Reynolds number below which Churchill's correlation is taken laminar exactly (64 / Re) [-].
-_LAMINAR_RE = 1.0e3
+LAMINAR_RE = 1.0e3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -136,8 +137,14 @@ def friction_factor(reynolds: float, relative_roughness: float) -> float:
     """
     if reynolds <= 0.0:
         return math.inf
-    if reynolds < _LAMINAR_RE:
+    if reynolds < LAMINAR_RE:
         return 64.0 / reynolds
+    return float(churchill(reynolds, relative_roughness))
+
+
+@njit(inline=True)
+def churchill(reynolds: float, relative_roughness: float) -> float:
+    """Churchill's f [-] at ``reynolds`` >= :data:`LAMINAR_RE` [-]: :func:`friction_factor`'s, and the run's ladder's."""
     a = (2.457 * math.log(1.0 / ((7.0 / reynolds) ** 0.9 + 0.27 * relative_roughness))) ** 16
     b = (37530.0 / reynolds) ** 16
     return 8.0 * ((8.0 / reynolds) ** 12 + (a + b) ** -1.5) ** (1.0 / 12.0)
@@ -297,10 +304,12 @@ __all__ = [
     "END_VOLUME",
     "END_VOLUME_RANGE",
     "FRICTION_MODELS",
+    "LAMINAR_RE",
     "LENGTH_RANGE",
     "PRANDTL",
     "Hose",
     "LineConstants",
+    "churchill",
     "density",
     "friction_factor",
     "incremental_resistance",

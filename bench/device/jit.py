@@ -17,7 +17,7 @@ from typing import Any
 from analysis.base.compiled import KernelSet
 
 #: Every module whose functions are compiled into the solver.
-COMPILED_SOURCES = ("fitpoly.py", "gas.py", "model.py", "solver.py", "jit.py", "ladder.py")
+COMPILED_SOURCES = ("fitpoly.py", "gas.py", "model.py", "solver.py", "jit.py", "ladder.py", "hose.py")
 
 #: The device's compiled functions and their extension module.
 KERNELS = KernelSet("device", [Path(__file__).resolve().parent / name for name in COMPILED_SOURCES],

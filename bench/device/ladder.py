@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from bench.device.hose import Hose
+from bench.device.hose import LAMINAR_RE, Hose, churchill
 from bench.device.jit import njit
 from bench.device.model import N_PARAM, N_STATE, P_LINE_G, P_TAB_FIRST, P_TAB_RATE, flows, rhs, table_value
 from bench.device.params import Device
@@ -51,11 +51,9 @@ def _friction(q: float, p_mean: float, p: np.ndarray) -> float:
     rho = p_mean / p[o + L_RT]
     d = p[o + L_BORE]
     re = 4.0 * abs(q) / (math.pi * d * p[o + L_MU])
-    if re < 1.0e3:
+    if re < LAMINAR_RE:
         return 128.0 * p[o + L_MU] * q / (math.pi * d * d * d * d * rho)
-    a = (2.457 * math.log(1.0 / ((7.0 / re) ** 0.9 + 0.27 * p[o + L_ROUGH]))) ** 16
-    b = (37530.0 / re) ** 16
-    f = 8.0 * ((8.0 / re) ** 12 + (a + b) ** -1.5) ** (1.0 / 12.0)
+    f = churchill(re, p[o + L_ROUGH])
     u = q / (rho * p[o + L_AREA])
     return f * rho * u * abs(u) / (2.0 * d)
 
